@@ -1,0 +1,5 @@
+"""``python -m fmon`` runs the CLI."""
+
+from fmon.cli import main
+
+main()

@@ -1,0 +1,259 @@
+"""Each UAV's fire maps (paper sec. 3.4 and 5.1).
+
+* fire map — True where the UAV believes the cell is on fire (burning and burned alike); a
+  cell once on fire stays so unless an explicit correction clears it.
+* fire augmentation map — fire cells and every cell within ``r_l / cell + 1`` cells of fire:
+  a virtual agent outside it keeps its UAV's loiter circle off the fire.
+* virtual agent area map — non-fire cells within ``(d_mon + r_cov) / cell`` cells of fire:
+  where a virtual agent provides useful coverage.
+* monitoring-area priority map (evaluation only) — 1.0 for the ring of non-fire cells
+  8-adjacent to fire, 0.2 for the other non-fire cells within ``d_mon / cell``, 0 elsewhere.
+
+Kernels (sec. 5.1). The paper convolves the fire map with a circular kernel and marks a cell
+when the result is >= 1. Its 5 x 5 example (corners 0) is a disc of radius 2 that includes
+offsets (2, 1) at 2.24 cells: we read a radius of R cells as "offsets with
+dr^2 + dc^2 <= (R + 0.5)^2", i.e. the cell centre lies within R of the fire cell's edge.
+This reproduces the example for R = 2.
+
+Incremental update. Instead of booleans we keep, per kernel, the COUNT of fire cells under
+the kernel at every cell. A delta of k cells adds or subtracts the kernel around each of them
+and the derived maps are re-thresholded only in the window the delta can affect, so any
+sequence of deltas (including corrections back to not-on-fire) leaves exactly what a
+from-scratch convolution gives (``recompute``).
+
+Pure: numpy and OpenCV arithmetic only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from fmon.grid import Grid
+
+BoolMap = npt.NDArray[np.bool_]
+CountMap = npt.NDArray[np.int32]
+
+RING_PRIORITY = 1.0
+NEAR_PRIORITY = 0.2
+
+
+def disc_kernel(radius_cells: float) -> npt.NDArray[np.uint8]:
+    """Circular kernel of the given radius in cells (sec. 5.1), shape (2h+1, 2h+1)."""
+    if radius_cells < 0:
+        raise ValueError("radius must be >= 0")
+    reach = (radius_cells + 0.5) ** 2
+    half = int(np.floor(radius_cells + 0.5))
+    d = np.arange(-half, half + 1)
+    return ((d[:, None] ** 2 + d[None, :] ** 2) <= reach).astype(np.uint8)
+
+
+@dataclass(frozen=True, slots=True)
+class MapRadii:
+    """Kernel radii in cells of the three derived maps."""
+
+    augmentation: float  #: r_l / cell + 1
+    va_area: float  #: (d_mon + r_cov) / cell
+    monitoring: float  #: d_mon / cell
+
+    @classmethod
+    def from_metres(cls, cell_m: float, r_l_m: float, d_mon_m: float, r_cov_m: float) -> MapRadii:
+        return cls(r_l_m / cell_m + 1.0, (d_mon_m + r_cov_m) / cell_m, d_mon_m / cell_m)
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """The four kernels: 8-adjacency ring, augmentation, VA area, monitoring distance."""
+
+    radii: MapRadii
+
+    @cached_property
+    def adjacent(self) -> npt.NDArray[np.uint8]:
+        return np.ones((3, 3), dtype=np.uint8)
+
+    @cached_property
+    def augmentation(self) -> npt.NDArray[np.uint8]:
+        return disc_kernel(self.radii.augmentation)
+
+    @cached_property
+    def va_area(self) -> npt.NDArray[np.uint8]:
+        return disc_kernel(self.radii.va_area)
+
+    @cached_property
+    def monitoring(self) -> npt.NDArray[np.uint8]:
+        return disc_kernel(self.radii.monitoring)
+
+    def all(self) -> dict[str, npt.NDArray[np.uint8]]:
+        return {
+            "adjacent": self.adjacent,
+            "augmentation": self.augmentation,
+            "va_area": self.va_area,
+            "monitoring": self.monitoring,
+        }
+
+    @property
+    def reach(self) -> int:
+        """Half-size of the largest kernel: how far one cell's change can reach."""
+        return max(k.shape[0] // 2 for k in self.all().values())
+
+
+def convolve_count(fire: BoolMap, kernel: npt.NDArray[np.uint8]) -> CountMap:
+    """Number of fire cells under ``kernel`` centred on every cell (the paper's convolution).
+
+    OpenCV switches to a DFT for large kernels; counts are integers, so rounding is exact.
+    """
+    out = cv2.filter2D(
+        fire.astype(np.float32), cv2.CV_32F, kernel.astype(np.float32),
+        borderType=cv2.BORDER_CONSTANT,
+    )  # fmt: skip
+    return np.rint(out).astype(np.int32)
+
+
+@dataclass(frozen=True)
+class DerivedMaps:
+    """The maps a from-scratch recompute gives for one fire map (the reference)."""
+
+    augmentation: BoolMap
+    va_area: BoolMap
+    priority: npt.NDArray[np.float32]
+
+
+def derive(fire: BoolMap, counts: dict[str, CountMap]) -> DerivedMaps:
+    """Threshold the kernel counts into the augmentation, VA area and priority maps."""
+    not_fire = ~fire
+    ring = not_fire & (counts["adjacent"] > 0)
+    near = not_fire & (counts["monitoring"] > 0)
+    priority = np.where(ring, RING_PRIORITY, np.where(near, NEAR_PRIORITY, 0.0))
+    return DerivedMaps(
+        augmentation=counts["augmentation"] > 0,
+        va_area=not_fire & (counts["va_area"] > 0),
+        priority=priority.astype(np.float32),
+    )
+
+
+def recompute(fire: BoolMap, kernels: Kernels) -> DerivedMaps:
+    """All derived maps from scratch, the paper's way: each kernel convolved over the map."""
+    counts = {name: convolve_count(fire, k) for name, k in kernels.all().items()}
+    return derive(fire, counts)
+
+
+class FireMaps:
+    """One UAV's fire map and its derived maps, updated incrementally from deltas."""
+
+    def __init__(self, grid: Grid, radii: MapRadii, fire: BoolMap | None = None) -> None:
+        self.grid = grid
+        self.kernels = Kernels(radii)
+        self._fire = np.zeros(grid.shape, dtype=bool) if fire is None else fire.astype(bool)
+        if self._fire.shape != grid.shape:
+            raise ValueError(f"fire map shape {self._fire.shape} != grid {grid.shape}")
+        self._stamps = {n: k.astype(np.int32) for n, k in self.kernels.all().items()}
+        self._counts = {n: convolve_count(self._fire, k) for n, k in self.kernels.all().items()}
+        d = derive(self._fire, self._counts)
+        self._aug, self._va, self._priority = d.augmentation, d.va_area, d.priority
+        rows, cols = np.nonzero(self._fire)
+        self._n = int(rows.size)
+        self._sum_rc = np.array([rows.sum(), cols.sum()], dtype=np.int64)
+
+    # Read-only views: the maps belong to this object.
+    @property
+    def fire(self) -> BoolMap:
+        return _readonly(self._fire)
+
+    @property
+    def augmentation(self) -> BoolMap:
+        return _readonly(self._aug)
+
+    @property
+    def va_area(self) -> BoolMap:
+        return _readonly(self._va)
+
+    @property
+    def priority(self) -> npt.NDArray[np.float32]:
+        return _readonly(self._priority)
+
+    @property
+    def fire_cells(self) -> int:
+        return self._n
+
+    def centre_m(self) -> tuple[float, float] | None:
+        """(east_m, north_m) of the fire's centre of gravity (sec. 5.2.1), None if no fire."""
+        if self._n == 0:
+            return None
+        r, c = self._sum_rc / self._n
+        return ((c + 0.5) * self.grid.cell_m, (r + 0.5) * self.grid.cell_m)
+
+    def apply(
+        self, on_ids: npt.ArrayLike = (), off_ids: npt.ArrayLike = ()
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """Set cells on fire / clear them (corrections); return the ids that changed.
+
+        Idempotent: a cell already in the requested state is not a change. Ids outside the
+        grid raise ``ValueError``. A cell both set and cleared in one call ends cleared.
+        """
+        on = self._valid(on_ids)
+        off = self._valid(off_ids)
+        flat = self._fire.reshape(-1)
+        on = np.setdiff1d(on, off)
+        on = on[~flat[on]]
+        off = off[flat[off]]
+        if on.size == 0 and off.size == 0:
+            return on, off
+        flat[on] = True
+        flat[off] = False
+        self._update_counts(on, +1)
+        self._update_counts(off, -1)
+        self._rederive(np.concatenate([on, off]))
+        return on, off
+
+    def _valid(self, ids: npt.ArrayLike) -> npt.NDArray[np.int64]:
+        a = np.unique(np.asarray(ids, dtype=np.int64).reshape(-1))
+        if a.size and (a[0] < 0 or a[-1] >= self.grid.size):
+            raise ValueError(f"cell id out of range 0..{self.grid.size - 1}")
+        return a
+
+    def _update_counts(self, ids: npt.NDArray[np.int64], sign: int) -> None:
+        if ids.size == 0:
+            return
+        rows, cols = self.grid.rowcol(ids)
+        self._n += sign * int(ids.size)
+        self._sum_rc += sign * np.array([rows.sum(), cols.sum()], dtype=np.int64)
+        for name, kernel in self._stamps.items():
+            _stamp(self._counts[name], kernel, rows, cols, sign)
+
+    def _rederive(self, ids: npt.NDArray[np.int64]) -> None:
+        rows, cols = self.grid.rowcol(ids)
+        reach = self.kernels.reach
+        r0, r1 = max(0, int(rows.min()) - reach), min(self.grid.rows, int(rows.max()) + reach + 1)
+        c0, c1 = max(0, int(cols.min()) - reach), min(self.grid.cols, int(cols.max()) + reach + 1)
+        win = (slice(r0, r1), slice(c0, c1))
+        d = derive(self._fire[win], {n: c[win] for n, c in self._counts.items()})
+        self._aug[win] = d.augmentation
+        self._va[win] = d.va_area
+        self._priority[win] = d.priority
+
+
+def _stamp(
+    counts: CountMap, kernel: npt.NDArray[np.int32], rows: npt.NDArray[np.int64],
+    cols: npt.NDArray[np.int64], sign: int,
+) -> None:  # fmt: skip
+    """Add (sign +1) or subtract (-1) ``kernel`` centred on each (row, col), clipped."""
+    h = kernel.shape[0] // 2
+    n_rows, n_cols = counts.shape
+    for r, c in zip(rows.tolist(), cols.tolist(), strict=True):
+        r0, r1 = max(0, r - h), min(n_rows, r + h + 1)
+        c0, c1 = max(0, c - h), min(n_cols, c + h + 1)
+        part = kernel[r0 - r + h : r1 - r + h, c0 - c + h : c1 - c + h]
+        if sign > 0:
+            counts[r0:r1, c0:c1] += part
+        else:
+            counts[r0:r1, c0:c1] -= part
+
+
+def _readonly(a: npt.NDArray) -> npt.NDArray:
+    v = a.view()
+    v.flags.writeable = False
+    return v

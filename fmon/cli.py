@@ -1,0 +1,112 @@
+"""The ``fmon`` command line (typer). Errors a user can cause end in one line, exit != 0."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import typer
+
+from fmon import mission as mission_mod
+
+app = typer.Typer(
+    name="fmon",
+    help="Persistent wildfire monitoring with a team of fixed-wing UAVs.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+fire_app = typer.Typer(help="The true fire world (cellular automaton, paper sec. 3.3).")
+app.add_typer(fire_app, name="fire")
+
+EXIT_BAD_INPUT = 2
+
+MissionOpt = Annotated[
+    str, typer.Option("--mission", "-m", help="Bundled mission name or path to a .toml file.")
+]
+SeedOpt = Annotated[int | None, typer.Option(help="Random seed (default: the mission's).")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+
+
+def fail(message: str, code: int = 1) -> typer.Exit:
+    """Print one error line on stderr; return the Exit to raise."""
+    typer.echo(f"fmon: error: {message}", err=True)
+    return typer.Exit(code)
+
+
+def load_mission(name: str) -> mission_mod.Mission:
+    try:
+        return mission_mod.load(name)
+    except mission_mod.MissionError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+
+
+@fire_app.command("preview")
+def fire_preview(
+    mission: MissionOpt = "exp1",
+    seed: SeedOpt = None,
+    out: Annotated[Path | None, typer.Option(help="PNG to write.")] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """Grow the mission's fire, run its fire updates and draw it (like the paper's fig. 2)."""
+    from fmon import plots
+    from fmon.simplane import fire_world
+
+    m = load_mission(mission)
+    seed = m.mission.seed if seed is None else seed
+    try:
+        world = fire_world.from_mission(m, np.random.default_rng(seed))
+    except RuntimeError as err:
+        raise fail(f"{m.name}: {err}") from None
+    initial_state = world.state.copy()
+    initial = world.fire_cells
+    for _ in range(m.mission.fire_updates):
+        world.step()
+    out = out or Path(f"fire_{m.name}_seed{seed}.png")
+    try:
+        plots.fire_states(
+            m.grid,
+            [(f"start: {initial} cells", initial_state),
+             (f"after {world.steps} updates: {world.fire_cells} cells", world.state)],
+            out,
+            f"{m.name} (seed {seed}): burning red, burned black",
+        )  # fmt: skip
+    except OSError as err:
+        raise fail(f"cannot write {out}: {err}") from None
+    record = {
+        "mission": m.name,
+        "seed": seed,
+        "initial_cells": initial,
+        "final_cells": world.fire_cells,
+        "updates": world.steps,
+    }
+    if json_out:
+        typer.echo(json.dumps(record))
+    else:
+        typer.echo(
+            f"{m.name} seed {seed}: {initial} -> {world.fire_cells} cells on fire "
+            f"after {world.steps} updates; picture: {out}"
+        )
+
+
+@app.command("missions")
+def list_missions() -> None:
+    """List the bundled missions."""
+    for name in mission_mod.bundled_names():
+        m = mission_mod.load(name)
+        typer.echo(f"{name:8s} {m.mission.description}")
+
+
+def main() -> None:
+    try:
+        app()
+    except KeyboardInterrupt:
+        typer.echo("fmon: interrupted", err=True)
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,271 @@
+"""Mission files (TOML) -> validated, frozen configuration (paper tables 1 and 2).
+
+A mission file has the sections ``[mission]``, ``[area]``, ``[fire]``, ``[team]``, ``[uav]``,
+``[monitoring]`` and ``[modules]``; see ``missions/exp1.toml`` for a commented example.
+``load(path_or_name)`` accepts a path to a ``.toml`` file or the name of a bundled mission
+(``"exp1"``, ``"small"``...). Any defect raises ``MissionError`` whose message is ONE line
+naming the file, the key and why; the CLI prints it and exits with code 2.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Literal
+
+import msgspec
+
+from fmon.agent.fire_map import MapRadii
+from fmon.geo import GeoOrigin
+from fmon.grid import Grid
+from fmon.simplane.camera import coverage_radius_m, footprint_width_m
+
+Positive = Annotated[float, msgspec.Meta(gt=0)]
+NonNegative = Annotated[float, msgspec.Meta(ge=0)]
+Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
+Factor = Annotated[float, msgspec.Meta(ge=-1, le=1)]
+Degrees = Annotated[float, msgspec.Meta(ge=-360, le=360)]
+
+
+class MissionError(ValueError):
+    """A mission file that cannot be used; the message is one line for the user."""
+
+
+class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
+    pass
+
+
+class MissionInfo(_Section, kw_only=True):
+    """[mission]: identity and timing (sec. 6.1: 20 minutes, 190 fire updates)."""
+
+    name: str = ""  #: defaults to the file's stem
+    description: str = ""
+    duration_s: Positive = 1200.0  #: mission length, simulated seconds
+    fire_updates: Annotated[int, msgspec.Meta(ge=0)] = 190  #: true-fire steps in duration_s
+    seed: Annotated[int, msgspec.Meta(ge=0)] = 0  #: default seed of a run
+
+
+class Area(_Section, kw_only=True):
+    """[area]: the grid of the area of interest and where it lies on Earth."""
+
+    cell_m: Positive = 10.0  #: side of a square cell (table 1)
+    rows: Annotated[int, msgspec.Meta(ge=10, le=4000)] = 500
+    cols: Annotated[int, msgspec.Meta(ge=10, le=4000)] = 500
+    origin_lat_deg: Annotated[float, msgspec.Meta(ge=-89, le=89)]  #: south-west corner
+    origin_lon_deg: Annotated[float, msgspec.Meta(ge=-180, le=180)]
+
+
+class Fire(_Section, kw_only=True):
+    """[fire]: the true fire (sec. 3.3) and how big it is when the mission starts."""
+
+    initial_cells: Annotated[int, msgspec.Meta(ge=1)]  #: grown from the ignition first
+    p_spread: Probability  #: uniform law: p per burning neighbour per update
+    law: Literal["uniform", "alexandridis"] = "uniform"
+    burn_steps: Annotated[int, msgspec.Meta(ge=1, le=100_000)] = 65  #: updates a cell burns
+    diagonal_factor: Probability = 0.15  #: uniform law: diagonal p = p_spread * this
+    ignition_east_m: NonNegative | None = None  #: default: the centre of the area
+    ignition_north_m: NonNegative | None = None
+    # Alexandridis et al. 2008 inputs (law = "alexandridis").
+    wind_speed_m_s: Annotated[float, msgspec.Meta(ge=0, le=60)] = 0.0
+    wind_toward_deg: Degrees = 0.0  #: compass bearing the wind blows TO
+    p_veg: Factor = 0.0
+    p_den: Factor = 0.0
+    slope_deg: Annotated[float, msgspec.Meta(ge=0, lt=80)] = 0.0  #: a planar slope
+    uphill_toward_deg: Degrees = 0.0  #: compass bearing of the uphill direction
+
+
+class Team(_Section, kw_only=True):
+    """[team]: how many UAVs and where they start (a base away from the fire)."""
+
+    uavs: Annotated[int, msgspec.Meta(ge=1, le=256)]
+    base_east_m: NonNegative  #: centre of the start line, local frame
+    base_north_m: NonNegative
+    spacing_m: Annotated[float, msgspec.Meta(gt=0, le=10_000)] = 100.0  #: between UAVs
+
+
+class Uav(_Section, kw_only=True):
+    """[uav]: the platform constants of table 1."""
+
+    alt_m: Annotated[float, msgspec.Meta(gt=0, le=5000)] = 300.0
+    loiter_radius_m: Positive = 150.0  #: r_l
+    vel_max_m_s: Positive = 25.0  #: virtual agent speed limit (eq. 12)
+    safety_radius_m: Positive = 30.0  #: r_s; a collision is a distance < 2 r_s
+    neighbour_radius_m: Positive = 500.0  #: d_n, neighbourhood for avoidance and sync
+    comm_radius_m: Positive = 1500.0  #: r_com, VAs that exert formation force (eq. 6)
+    #: horizontal camera angle. The paper's text says 1.047 rad but its footprint of
+    #: 305.65 m at 300 m (and r_cov 302.8 m) follows from eq. 3 only for 0.94231 rad; we keep
+    #: the paper's geometry. See fmon/simplane/camera.py.
+    camera_hfov_rad: Annotated[float, msgspec.Meta(gt=0, lt=math.pi)] = 0.94231
+
+
+class Monitoring(_Section, kw_only=True):
+    """[monitoring]: the area the team must watch (sec. 3.4) and metric windows (sec. 6.2)."""
+
+    distance_m: Positive = 350.0  #: d_mon
+    uav_coverage_window_s: Positive = 60.0
+
+
+class Modules(_Section, kw_only=True):
+    """[modules]: switches of table 2."""
+
+    collision_avoidance: bool = True
+    synchronisation: bool = True
+
+
+class Mission(_Section, kw_only=True):
+    """A whole validated mission. Derived quantities are properties."""
+
+    mission: MissionInfo
+    area: Area
+    fire: Fire
+    team: Team
+    uav: Uav = Uav()
+    monitoring: Monitoring = Monitoring()
+    modules: Modules = Modules()
+
+    @property
+    def name(self) -> str:
+        return self.mission.name
+
+    @property
+    def grid(self) -> Grid:
+        return Grid(self.area.rows, self.area.cols, self.area.cell_m)
+
+    @property
+    def origin(self) -> GeoOrigin:
+        """WGS84 position of the area's south-west corner (local frame origin)."""
+        return GeoOrigin(self.area.origin_lat_deg, self.area.origin_lon_deg)
+
+    @property
+    def width_fov_m(self) -> float:
+        """Camera footprint width (eq. 3)."""
+        return footprint_width_m(self.uav.alt_m, self.uav.camera_hfov_rad)
+
+    @property
+    def r_cov_m(self) -> float:
+        """Coverage radius of a UAV loitering over a point (eq. 2)."""
+        return coverage_radius_m(self.uav.loiter_radius_m, self.width_fov_m)
+
+    @property
+    def map_radii(self) -> MapRadii:
+        """Kernel radii of the fire maps (sec. 5.1)."""
+        return MapRadii.from_metres(
+            self.area.cell_m, self.uav.loiter_radius_m, self.monitoring.distance_m, self.r_cov_m
+        )
+
+    @property
+    def ignition_m(self) -> tuple[float, float]:
+        e, n = self.grid.centre_m
+        f = self.fire
+        return (
+            e if f.ignition_east_m is None else f.ignition_east_m,
+            n if f.ignition_north_m is None else f.ignition_north_m,
+        )
+
+    def __post_init__(self) -> None:
+        _check(self)
+
+
+def _check(m: Mission) -> None:
+    """Cross-field rules; each raises ValueError naming its key (msgspec adds the place)."""
+    grid = Grid(m.area.rows, m.area.cols, m.area.cell_m)
+    width = footprint_width_m(m.uav.alt_m, m.uav.camera_hfov_rad)
+    if not width / 2.0 > m.uav.loiter_radius_m:
+        raise ValueError(
+            f"uav.loiter_radius_m {m.uav.loiter_radius_m:g} must be below half the camera "
+            f"footprint {width / 2:.1f} m (eq. 2)"
+        )
+    if m.fire.initial_cells >= grid.size // 2:
+        raise ValueError(f"fire.initial_cells {m.fire.initial_cells} must be < half the grid")
+    e, n = m.ignition_m
+    if not (e < grid.width_m and n < grid.height_m):
+        raise ValueError(f"fire.ignition ({e:g}, {n:g}) m lies outside the area")
+    if not (m.team.base_east_m < grid.width_m and m.team.base_north_m < grid.height_m):
+        raise ValueError("team.base_east_m/base_north_m lies outside the area")
+    # The base must be outside the monitoring area of the initial fire (coverage starts at 0,
+    # sec. 6.3.1): estimate the fire as a disc of its initial size.
+    fire_r = math.sqrt(m.fire.initial_cells / math.pi) * m.area.cell_m
+    r_cov = coverage_radius_m(m.uav.loiter_radius_m, width)
+    need = fire_r + m.monitoring.distance_m + r_cov + m.uav.loiter_radius_m
+    have = math.hypot(m.team.base_east_m - e, m.team.base_north_m - n)
+    if have < need:
+        raise ValueError(
+            f"team.base_east_m/base_north_m is {have:.0f} m from the ignition; it must be "
+            f">= {need:.0f} m so the team starts outside the monitoring area"
+        )
+    if m.team.spacing_m <= 2.0 * m.uav.safety_radius_m:
+        raise ValueError("team.spacing_m must exceed 2 * uav.safety_radius_m")
+
+
+_PLACE = re.compile(r"^(?P<what>.*?)(?: - at `\$(?P<where>[^`]*)`)?$")
+_FIELD = re.compile(r"^Object (?P<kind>missing required|contains unknown) field `(?P<key>[^`]*)`$")
+
+
+def _one_line(source: str, err: Exception) -> str:
+    """'file: [section] key: why' from a msgspec ValidationError."""
+    match = _PLACE.match(str(err).replace("\n", " "))
+    what = match.group("what") if match else str(err)
+    parts = [p for p in ((match.group("where") or "") if match else "").split(".") if p]
+    field = _FIELD.match(what)
+    if field:  # name the key itself, not its parent table
+        parts.append(field.group("key"))
+        what = "missing" if field.group("kind") == "missing required" else "unknown"
+        what += " section" if len(parts) == 1 else " key"
+    if not parts:
+        return f"{source}: {what}"
+    section, keys = parts[0], ".".join(parts[1:])
+    return f"{source}: [{section}]{' ' + keys if keys else ''}: {what}"
+
+
+def bundled_dir() -> Path:
+    """Where the missions shipped with fmon live."""
+    return Path(str(resources.files("fmon.missions")))
+
+
+def bundled_names() -> list[str]:
+    return sorted(p.stem for p in bundled_dir().glob("*.toml"))
+
+
+def resolve(path_or_name: str | Path) -> Path:
+    """A mission file path from a path, or from the name of a bundled mission."""
+    text = str(path_or_name)
+    if text.endswith(".toml") or "/" in text or Path(text).exists():
+        return Path(text)
+    path = bundled_dir() / f"{text}.toml"
+    if not path.exists():
+        known = ", ".join(bundled_names())
+        raise MissionError(f"{text}: no such mission (bundled: {known})")
+    return path
+
+
+def parse(text: str, source: str = "<mission>") -> Mission:
+    """Validate a mission given as TOML text."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise MissionError(f"{source}: not valid TOML: {err}") from None
+    try:
+        mission = msgspec.convert(raw, type=Mission)
+    except msgspec.ValidationError as err:
+        raise MissionError(_one_line(source, err)) from None
+    if not mission.mission.name:
+        stem = Path(source).stem if source != "<mission>" else "mission"
+        mission = msgspec.structs.replace(
+            mission, mission=msgspec.structs.replace(mission.mission, name=stem)
+        )
+    return mission
+
+
+def load(path_or_name: str | Path) -> Mission:
+    """Load and validate a mission file or a bundled mission by name."""
+    path = resolve(path_or_name)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionError(f"{path}: no such mission file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise MissionError(f"{path}: cannot read: {err}") from None
+    return parse(text, str(path))

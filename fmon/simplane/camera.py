@@ -1,0 +1,68 @@
+"""The ideal downward camera of each UAV (paper sec. 3.2, eq. 2-3).
+
+The camera sits on a gimbal that keeps it pointing straight down; its footprint is a square
+of side ``width_fov`` centred under the UAV and turned with the UAV's heading (a square
+sensor: the paper gives one angle only). Its detector is ideal: it reports the true
+on-fire state of every cell whose centre lies in the footprint (sec. 6.1).
+
+A note on the paper's numbers: eq. 3 with 1.047 rad at 300 m gives 346.3 m, not the
+305.65 m the text quotes; 305.65 m (and r_cov = 302.8 m, used by the paper throughout)
+follows from eq. 3 for 0.94231 rad (54 deg). The bundled missions keep the paper's geometry
+by carrying 0.94231 rad; eq. 3 itself is applied exactly.
+
+Pure: numpy only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from fmon.grid import Grid
+
+
+def footprint_width_m(alt_m: float, hfov_rad: float) -> float:
+    """Width of the camera footprint on the ground (eq. 3)."""
+    return 2.0 * alt_m * math.tan(hfov_rad / 2.0)
+
+
+def coverage_radius_m(loiter_radius_m: float, width_fov_m: float) -> float:
+    """Radius covered during one loiter circle (eq. 2); needs width/2 > r_l."""
+    return loiter_radius_m + width_fov_m / 2.0
+
+
+def footprint_cells(
+    grid: Grid, east_m: float, north_m: float, yaw_rad: float, width_m: float
+) -> npt.NDArray[np.int64]:
+    """Flat ids of the in-grid cells whose centres the camera sees.
+
+    ``yaw_rad`` is the paper's heading (counter-clockwise from east); the footprint square
+    has its sides along and across the heading.
+    """
+    half = width_m / 2.0
+    reach = half * math.sqrt(2.0)
+    r_lo, c_lo = grid.cell_of(east_m - reach, north_m - reach)
+    r_hi, c_hi = grid.cell_of(east_m + reach, north_m + reach)
+    r_lo, c_lo = max(0, int(r_lo)), max(0, int(c_lo))
+    r_hi, c_hi = min(grid.rows - 1, int(r_hi)), min(grid.cols - 1, int(c_hi))
+    if r_lo > r_hi or c_lo > c_hi:
+        return np.empty(0, dtype=np.int64)
+    rows = np.arange(r_lo, r_hi + 1)
+    cols = np.arange(c_lo, c_hi + 1)
+    east, north = grid.cell_centre_m(rows[:, None], cols[None, :])
+    dx, dy = east - east_m, north - north_m
+    cos_y, sin_y = math.cos(yaw_rad), math.sin(yaw_rad)
+    along = dx * cos_y + dy * sin_y
+    across = -dx * sin_y + dy * cos_y
+    seen = (np.abs(along) <= half) & (np.abs(across) <= half)
+    rr, cc = np.nonzero(seen)
+    return grid.ids(rr + r_lo, cc + c_lo)
+
+
+def detect(
+    true_on_fire: npt.NDArray[np.bool_], ids: npt.NDArray[np.int64]
+) -> npt.NDArray[np.bool_]:
+    """Ideal detector: the true on-fire state of the seen cells (same order as ``ids``)."""
+    return true_on_fire.reshape(-1)[ids]

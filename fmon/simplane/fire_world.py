@@ -1,0 +1,275 @@
+"""The true fire: a cellular automaton of wildfire spread (paper sec. 3.3).
+
+Each cell is in one of four states (``CellState``). At every fire update a burning cell
+tries to ignite each of its eight (Moore) neighbours that is burnable.
+
+Two spread laws are offered:
+
+* ``uniform`` — the paper's simplification: every burning neighbour ignites a burnable cell
+  with the same probability ``p_spread``.
+* ``alexandridis`` — Alexandridis et al. 2008 (the paper's ref. [21]):
+  ``p_burn = p_h (1 + p_veg)(1 + p_den) p_w p_s`` clipped to 1, with
+  ``p_w = exp(c1 V) exp(c2 V (cos(theta) - 1))`` (V wind speed in m/s, theta the angle between
+  the spread direction, source -> target, and the direction the wind blows to) and
+  ``p_s = exp(a theta_s)`` with the slope angle ``theta_s = atan(dE / l)`` in DEGREES,
+  ``dE = E_target - E_source`` (uphill spreads faster) and ``l`` the cell size, or ``l sqrt(2)``
+  for diagonal neighbours.
+
+Burning duration (a documented departure from the paper). The paper says a burning cell
+becomes burned after one step; with ``p_spread = 0.01`` such a fire dies out at once (each
+cell would ignite on average 0.08 neighbours). We keep a cell burning for ``burn_steps``
+updates, so the chance that it ignites a given neighbour is ``1 - (1 - p)^burn_steps``.
+
+With all eight neighbours at full ``p_spread`` a fire at p 0.025 grows twice as fast as
+table 2 says while one at p 0.01 barely survives; no single burning duration fits both.
+Two calibrated constants reproduce all three of the paper's growth curves:
+``burn_steps = 65`` updates and diagonal neighbours igniting with ``p_spread * 0.15``
+(``diagonal_factor``; 0 is the von Neumann neighbourhood, 1 the full Moore one).
+``benchmarks/fire_growth.py`` measures it: over 190 updates, mean of seeds 0-2,
+exp1 460 -> 793, exp2 2600 -> 3385 (p 0.01), exp3 1000 -> 3025 (p 0.025).
+
+The Alexandridis law keeps its own constants (p_h = 0.58 is meant for cells that burn one
+step): use it with ``burn_steps = 1``.
+
+Pure: no I/O; randomness from the ``numpy.random.Generator`` passed in.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from fmon.grid import Grid
+from fmon.mission import Fire as FireSpec
+from fmon.mission import Mission
+
+#: Moore neighbourhood offsets (d_row, d_col) from a target cell to its source neighbour.
+NEIGHBOURS: tuple[tuple[int, int], ...] = (
+    (-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1),
+)  # fmt: skip
+
+
+# Alexandridis et al. 2008 constants.
+P_H = 0.58
+WIND_C1 = 0.045
+WIND_C2 = 0.131
+SLOPE_A = 0.078
+
+
+class CellState(enum.IntEnum):
+    """State of one cell of the true fire (paper sec. 3.3)."""
+
+    NON_BURNABLE = 0
+    BURNABLE = 1
+    BURNING = 2
+    BURNED = 3
+
+
+@dataclass(frozen=True, slots=True)
+class Terrain:
+    """Per-cell inputs of the Alexandridis spread law; arrays are (rows, cols)."""
+
+    elevation_m: npt.NDArray[np.float64]  #: terrain height above any datum, metres
+    p_veg: npt.NDArray[np.float64]  #: vegetation type factor (-1..1)
+    p_den: npt.NDArray[np.float64]  #: vegetation density factor (-1..1)
+
+
+@dataclass(frozen=True, slots=True)
+class Wind:
+    speed_m_s: float  #: wind speed V
+    toward_east: float  #: unit vector (east component) of where the wind blows to
+    toward_north: float  #: unit vector (north component)
+
+
+def uniform_probabilities(p_spread: float, diagonal_factor: float) -> npt.NDArray[np.float32]:
+    """The paper's uniform law, one p_burn per direction, shape (8,).
+
+    Edge neighbours ignite with ``p_spread``, diagonal ones with ``p_spread * diagonal_factor``.
+    """
+    diag = np.array([dr != 0 and dc != 0 for dr, dc in NEIGHBOURS])
+    return np.where(diag, p_spread * diagonal_factor, p_spread).astype(np.float32)
+
+
+def alexandridis_probabilities(grid: Grid, terrain: Terrain, wind: Wind) -> npt.NDArray[np.float32]:
+    """p_burn per spread direction and target cell, shape (8, rows, cols).
+
+    Entry ``[k, r, c]`` is the probability that a burning cell at ``(r, c) + NEIGHBOURS[k]``
+    ignites the burnable cell ``(r, c)`` in one update. Cells whose source lies outside the
+    grid get 0.
+    """
+    rows, cols = grid.shape
+    base = P_H * (1.0 + terrain.p_veg) * (1.0 + terrain.p_den)
+    elev = terrain.elevation_m
+    out = np.zeros((len(NEIGHBOURS), rows, cols), dtype=np.float32)
+    for k, (dr, dc) in enumerate(NEIGHBOURS):
+        # Spread direction source -> target is (-dr, -dc) in (north, east) cells.
+        dist = np.hypot(dr, dc)
+        cos_theta = (-dc * wind.toward_east - dr * wind.toward_north) / dist
+        p_w = np.exp(WIND_C1 * wind.speed_m_s) * np.exp(
+            WIND_C2 * wind.speed_m_s * (cos_theta - 1.0)
+        )
+        tr, sr = _overlap(rows, dr), _overlap(rows, -dr)
+        tc, sc = _overlap(cols, dc), _overlap(cols, -dc)
+        d_e = elev[tr, tc] - elev[sr, sc]
+        theta_s_deg = np.degrees(np.arctan(d_e / (grid.cell_m * dist)))
+        p = base[tr, tc] * p_w * np.exp(SLOPE_A * theta_s_deg)
+        out[k, tr, tc] = np.clip(p, 0.0, 1.0)
+    return out
+
+
+def _overlap(n: int, d: int) -> slice:
+    """Slice of target indices whose neighbour at offset ``d`` is inside ``[0, n)``."""
+    return slice(max(0, -d), n - max(0, d))
+
+
+class FireWorld:
+    """The true state of the fire on the mission grid.
+
+    ``p_dir`` is the per-direction p_burn: shape (8,) from ``uniform_probabilities`` or
+    (8, rows, cols) from ``alexandridis_probabilities``.
+    """
+
+    def __init__(
+        self,
+        grid: Grid,
+        p_dir: npt.NDArray[np.float32],
+        burn_steps: int,
+        rng: np.random.Generator,
+        state: npt.NDArray[np.uint8] | None = None,
+    ) -> None:
+        if burn_steps < 1:
+            raise ValueError("burn_steps must be >= 1")
+        self.grid = grid
+        self.burn_steps = burn_steps
+        self._p = np.asarray(p_dir, dtype=np.float32)
+        self._rng = rng
+        if state is None:
+            state = np.full(grid.shape, CellState.BURNABLE, dtype=np.uint8)
+        self.state = state
+        self.burn_age = np.zeros(grid.shape, dtype=np.int32)
+        self.steps = 0
+
+    @property
+    def on_fire(self) -> npt.NDArray[np.bool_]:
+        """Burning or burned: what counts as fire in the fire maps (sec. 3.4)."""
+        return self.state >= CellState.BURNING
+
+    @property
+    def fire_cells(self) -> int:
+        return int(np.count_nonzero(self.on_fire))
+
+    @property
+    def burning_cells(self) -> int:
+        return int(np.count_nonzero(self.state == CellState.BURNING))
+
+    def ignite(self, row: int, col: int) -> None:
+        if self.state[row, col] == CellState.BURNABLE:
+            self.state[row, col] = CellState.BURNING
+            self.burn_age[row, col] = 0
+
+    def step(self) -> npt.NDArray[np.int64]:
+        """Advance one fire update; return the flat ids of cells that caught fire."""
+        self.steps += 1
+        burning = self.state == CellState.BURNING
+        if not burning.any():
+            return np.empty(0, dtype=np.int64)
+        r0, r1, c0, c1 = _bbox(burning, pad=1, shape=self.grid.shape)
+        sub_state = self.state[r0:r1, c0:c1]
+        sub_burn = burning[r0:r1, c0:c1]
+        not_ignited = np.ones(sub_state.shape, dtype=np.float64)
+        for k, (dr, dc) in enumerate(NEIGHBOURS):
+            src = _shift(sub_burn, dr, dc)
+            p = self._p[k] if self._p.ndim == 1 else self._p[k, r0:r1, c0:c1]
+            not_ignited *= np.where(src, 1.0 - p, 1.0)
+        draw = self._rng.random(sub_state.shape)
+        new = (sub_state == CellState.BURNABLE) & (draw < 1.0 - not_ignited)
+        # Age the cells that were burning; those that have burned long enough go out.
+        age = self.burn_age[r0:r1, c0:c1]
+        age[sub_burn] += 1
+        sub_state[sub_burn & (age >= self.burn_steps)] = CellState.BURNED
+        sub_state[new] = CellState.BURNING
+        age[new] = 0
+        rr, cc = np.nonzero(new)
+        return self.grid.ids(rr + r0, cc + c0)
+
+    def grow_to(self, cells: int, max_steps: int = 20_000) -> int:
+        """Step until at least ``cells`` cells are on fire; return the steps taken.
+
+        Raises ``RuntimeError`` if the fire dies out or ``max_steps`` pass first.
+        """
+        taken = 0
+        while self.fire_cells < cells:
+            if self.burning_cells == 0:
+                raise RuntimeError(f"fire died out at {self.fire_cells} cells (< {cells})")
+            if taken >= max_steps:
+                raise RuntimeError(f"fire reached only {self.fire_cells} cells in {taken} steps")
+            self.step()
+            taken += 1
+        return taken
+
+
+def _shift(a: npt.NDArray[np.bool_], dr: int, dc: int) -> npt.NDArray[np.bool_]:
+    """``out[r, c] = a[r + dr, c + dc]`` with False outside ``a``."""
+    out = np.zeros_like(a)
+    rows, cols = a.shape
+    out[_overlap(rows, dr), _overlap(cols, dc)] = a[_overlap(rows, -dr), _overlap(cols, -dc)]
+    return out
+
+
+def _bbox(
+    mask: npt.NDArray[np.bool_], pad: int, shape: tuple[int, int]
+) -> tuple[int, int, int, int]:
+    """Bounding box (r0, r1, c0, c1) of the True cells of ``mask``, padded and clipped."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    return (
+        max(0, int(rows[0]) - pad),
+        min(shape[0], int(rows[-1]) + pad + 1),
+        max(0, int(cols[0]) - pad),
+        min(shape[1], int(cols[-1]) + pad + 1),
+    )
+
+
+def terrain_from_mission(grid: Grid, fire: FireSpec) -> tuple[Terrain, Wind]:
+    """Uniform vegetation and a planar slope, and a steady wind, from the mission's [fire]."""
+    up = np.radians(fire.uphill_toward_deg)  # compass bearing: east = sin, north = cos
+    east, north = grid.cell_centre_m(np.arange(grid.rows)[:, None], np.arange(grid.cols)[None, :])
+    along = east * np.sin(up) + north * np.cos(up)
+    elevation = np.tan(np.radians(fire.slope_deg)) * along
+    terrain = Terrain(
+        elevation_m=elevation,
+        p_veg=np.full(grid.shape, fire.p_veg),
+        p_den=np.full(grid.shape, fire.p_den),
+    )
+    to = np.radians(fire.wind_toward_deg)
+    return terrain, Wind(fire.wind_speed_m_s, float(np.sin(to)), float(np.cos(to)))
+
+
+def from_mission(mission: Mission, rng: np.random.Generator, attempts: int = 20) -> FireWorld:
+    """The mission's true fire, grown from its ignition point to ``initial_cells``.
+
+    A fire that dies out while growing (possible near the spread threshold) is lit again,
+    drawing from the same generator, so the result stays deterministic for a seed.
+    """
+    grid, spec = mission.grid, mission.fire
+    if spec.law == "uniform":
+        p_dir = uniform_probabilities(spec.p_spread, spec.diagonal_factor)
+    else:
+        p_dir = alexandridis_probabilities(grid, *terrain_from_mission(grid, spec))
+    row, col = (int(v) for v in grid.cell_of(*mission.ignition_m))
+    for _ in range(attempts):
+        world = FireWorld(grid, p_dir, spec.burn_steps, rng)
+        world.ignite(row, col)
+        try:
+            world.grow_to(spec.initial_cells)
+        except RuntimeError:
+            continue
+        world.steps = 0
+        return world
+    raise RuntimeError(
+        f"the fire could not be grown to {spec.initial_cells} cells in {attempts} attempts "
+        f"(p_spread {spec.p_spread}, burn_steps {spec.burn_steps})"
+    )

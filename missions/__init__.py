@@ -1,0 +1,1 @@
+"""The bundled mission files (installed as package data ``fmon.missions``)."""

@@ -1,0 +1,51 @@
+"""The command line: fire preview output, and clean failures."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from tests.conftest import run_fmon
+
+
+def test_fire_preview_json_and_picture(tmp_path: Path) -> None:
+    out = tmp_path / "fire.png"
+    result = run_fmon(["fire", "preview", "--mission", "small", "--seed", "3", "--out",
+                       str(out), "--json"])  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    record = json.loads(result.stdout)
+    assert set(record) == {"mission", "seed", "initial_cells", "final_cells", "updates"}
+    assert record["mission"] == "small"
+    assert record["seed"] == 3
+    assert record["updates"] == 38
+    assert record["final_cells"] >= record["initial_cells"] >= 60
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_fire_preview_is_deterministic(tmp_path: Path) -> None:
+    args = ["fire", "preview", "-m", "small", "--json", "--out", str(tmp_path / "a.png")]
+    assert run_fmon(args).stdout == run_fmon(args).stdout
+
+
+def test_unwritable_output_is_one_line(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    result = run_fmon(["fire", "preview", "-m", "small", "--out", str(blocker / "x.png")])
+    assert result.returncode == 1
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert "cannot write" in result.stderr
+
+
+def test_unknown_mission_name() -> None:
+    result = run_fmon(["fire", "preview", "-m", "nowhere"])
+    assert result.returncode == 2
+    assert "no such mission" in result.stderr
+    assert "exp1" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_missions_lists_the_bundled_ones() -> None:
+    result = run_fmon(["missions"])
+    assert result.returncode == 0
+    names = [line.split()[0] for line in result.stdout.splitlines()]
+    assert {"exp1", "exp2", "exp2_1", "exp3", "exp3_1", "exp4", "exp5", "small"} <= set(names)

@@ -1,0 +1,142 @@
+"""Each UAV's fire maps (sec. 3.4, 5.1): kernels, incremental == from-scratch, priorities."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fmon import mission
+from fmon.agent.fire_map import (
+    NEAR_PRIORITY,
+    RING_PRIORITY,
+    FireMaps,
+    MapRadii,
+    disc_kernel,
+    recompute,
+)
+from fmon.grid import Grid
+
+PAPER_KERNEL = np.array(
+    [[0, 1, 1, 1, 0], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1], [0, 1, 1, 1, 0]]
+)
+GRID = Grid(48, 40, 10.0)
+RADII = MapRadii(augmentation=3.0, va_area=7.5, monitoring=4.0)
+
+
+def test_kernel_of_radius_2_is_the_papers_example() -> None:
+    assert np.array_equal(disc_kernel(2), PAPER_KERNEL)
+    assert disc_kernel(0).tolist() == [[1]]
+
+
+def test_mission_radii_follow_sec_5_1(exp1: mission.Mission) -> None:
+    r = exp1.map_radii
+    assert r.augmentation == pytest.approx(150 / 10 + 1)
+    assert r.va_area == pytest.approx((350 + exp1.r_cov_m) / 10)
+    assert r.monitoring == pytest.approx(35.0)
+
+
+def _assert_matches_scratch(maps: FireMaps) -> None:
+    ref = recompute(maps.fire, maps.kernels)
+    assert np.array_equal(maps.augmentation, ref.augmentation)
+    assert np.array_equal(maps.va_area, ref.va_area)
+    assert np.array_equal(maps.priority, ref.priority)
+    rows, cols = np.nonzero(maps.fire)
+    assert maps.fire_cells == rows.size
+    if rows.size:
+        east, north = maps.centre_m()
+        assert east == pytest.approx((cols.mean() + 0.5) * GRID.cell_m)
+        assert north == pytest.approx((rows.mean() + 0.5) * GRID.cell_m)
+    else:
+        assert maps.centre_m() is None
+
+
+cells = st.integers(0, GRID.size - 1)
+deltas = st.lists(
+    st.tuples(st.lists(cells, max_size=25), st.lists(cells, max_size=10)), max_size=12
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(deltas=deltas, start=st.lists(cells, max_size=40))
+def test_any_delta_sequence_equals_recompute(deltas, start) -> None:
+    initial = np.zeros(GRID.shape, dtype=bool)
+    initial.reshape(-1)[start] = True
+    maps = FireMaps(GRID, RADII, initial)
+    _assert_matches_scratch(maps)
+    for on, off in deltas:
+        maps.apply(on, off)
+        _assert_matches_scratch(maps)
+
+
+def test_full_size_random_deltas_equal_recompute(exp1: mission.Mission) -> None:
+    grid = exp1.grid
+    rng = np.random.default_rng(5)
+    maps = FireMaps(grid, exp1.map_radii)
+    for k in range(30):
+        centre = rng.integers(0, grid.rows, 2)
+        rows = np.clip(centre[0] + rng.integers(-8, 9, 20), 0, grid.rows - 1)
+        cols = np.clip(centre[1] + rng.integers(-8, 9, 20), 0, grid.cols - 1)
+        ids = grid.ids(rows, cols)
+        if k % 3 == 2:
+            maps.apply((), ids)  # corrections back to not-on-fire
+        else:
+            maps.apply(ids)
+    ref = recompute(maps.fire, maps.kernels)
+    assert np.array_equal(maps.augmentation, ref.augmentation)
+    assert np.array_equal(maps.va_area, ref.va_area)
+    assert np.array_equal(maps.priority, ref.priority)
+
+
+def test_apply_is_idempotent_and_reports_changes() -> None:
+    maps = FireMaps(GRID, RADII)
+    on, off = maps.apply([5, 6, 6])
+    assert on.tolist() == [5, 6]
+    assert off.size == 0
+    on, off = maps.apply([5, 6])
+    assert on.size == 0
+    assert off.size == 0
+    on, off = maps.apply((), [6, 7])
+    assert on.size == 0
+    assert off.tolist() == [6]
+    assert maps.fire.reshape(-1)[[5, 6, 7]].tolist() == [True, False, False]
+
+
+def test_cell_both_set_and_cleared_ends_cleared() -> None:
+    maps = FireMaps(GRID, RADII)
+    maps.apply([10], [10])
+    assert not maps.fire.reshape(-1)[10]
+
+
+def test_out_of_range_ids_are_rejected() -> None:
+    maps = FireMaps(GRID, RADII)
+    with pytest.raises(ValueError, match="out of range"):
+        maps.apply([GRID.size])
+    with pytest.raises(ValueError, match="out of range"):
+        maps.apply((), [-1])
+    assert maps.fire_cells == 0
+
+
+def test_maps_are_read_only_views() -> None:
+    maps = FireMaps(GRID, RADII)
+    with pytest.raises(ValueError, match="read-only"):
+        maps.fire[0, 0] = True
+
+
+def test_priority_ring_near_and_far() -> None:
+    fire = np.zeros(GRID.shape, dtype=bool)
+    fire[20:23, 20:23] = True
+    maps = FireMaps(GRID, RADII, fire)
+    p = maps.priority
+    assert p[21, 21] == 0.0  # fire itself
+    assert p[19, 19] == RING_PRIORITY  # 8-adjacent (diagonal)
+    assert p[23, 21] == RING_PRIORITY
+    assert p[24, 21] == pytest.approx(NEAR_PRIORITY)  # within d_mon, not adjacent
+    assert p[22 + 5, 21] == 0.0  # 5 cells from the fire edge > d_mon of 4
+    assert maps.augmentation[21, 21]
+    assert maps.augmentation[22 + 3, 21]
+    assert not maps.augmentation[22 + 4, 21]
+    assert not maps.va_area[21, 21]
+    assert maps.va_area[22 + 7, 21]
+    assert not maps.va_area[22 + 9, 21]

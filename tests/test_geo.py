@@ -1,0 +1,51 @@
+"""Frames: local metres <-> WGS84 and yaw <-> compass heading."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from fmon.geo import GeoOrigin, heading_deg_to_yaw, yaw_to_heading_deg
+from fmon.grid import Grid
+
+ORIGIN = GeoOrigin(38.10, 21.70)
+
+
+@given(st.floats(-6000, 6000), st.floats(-6000, 6000))
+def test_local_geo_round_trip(east: float, north: float) -> None:
+    lat, lon = ORIGIN.to_geo(east, north)
+    e2, n2 = ORIGIN.to_local(lat, lon)
+    assert e2 == pytest.approx(east, abs=1e-6)
+    assert n2 == pytest.approx(north, abs=1e-6)
+
+
+def test_one_km_north_and_east_at_38_degrees() -> None:
+    lat, _ = ORIGIN.to_geo(0.0, 1000.0)
+    _, lon = ORIGIN.to_geo(1000.0, 0.0)
+    # WGS84 at 38.1 deg: 1 deg of latitude ~ 111.0 km, of longitude ~ 87.7 km
+    assert (lat - 38.10) * 111_014 == pytest.approx(1000.0, rel=2e-3)
+    assert (lon - 21.70) * 87_717 == pytest.approx(1000.0, rel=3e-3)
+
+
+@pytest.mark.parametrize(
+    ("yaw", "heading"), [(0.0, 90.0), (math.pi / 2, 0.0), (math.pi, 270.0), (-math.pi / 2, 180.0)]
+)
+def test_yaw_heading(yaw: float, heading: float) -> None:
+    assert yaw_to_heading_deg(yaw) == pytest.approx(heading)
+    back = heading_deg_to_yaw(heading)
+    assert math.cos(back) == pytest.approx(math.cos(yaw))
+    assert math.sin(back) == pytest.approx(math.sin(yaw))
+
+
+def test_grid_cells_and_ids() -> None:
+    g = Grid(5, 7, 10.0)
+    r, c = g.cell_of(15.0, 42.0)
+    assert (int(r), int(c)) == (4, 1)
+    e, n = g.cell_centre_m(4, 1)
+    assert (float(e), float(n)) == (15.0, 45.0)
+    assert g.rowcol(g.ids(4, 1)) == (4, 1)
+    assert not g.inside(5, 0)
+    assert g.inside(4, 6)
