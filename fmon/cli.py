@@ -92,6 +92,83 @@ def fire_preview(
         )
 
 
+def _write_series(path: Path, series: list[dict[str, float]]) -> None:
+    import csv
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(series[0]))
+        writer.writeheader()
+        writer.writerows(series)
+
+
+@app.command("sim")
+def sim(
+    uavs: Annotated[
+        int | None, typer.Option(min=1, max=256, help="Team size (default: the mission's).")
+    ] = None,
+    mission: MissionOpt = "exp2_1",
+    seed: SeedOpt = None,
+    duration: Annotated[float | None, typer.Option(min=1.0, help="Simulated seconds.")] = None,
+    out: Annotated[Path, typer.Option(help="Directory for the CSV and figures.")] = Path("out"),
+    json_out: JsonOpt = False,
+) -> None:
+    """Fly a whole mission offline (virtual clock) and report the paper's six metrics."""
+    from fmon import plots
+    from fmon.sim.engine import Engine
+
+    m = load_mission(mission)
+    try:
+        engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration)
+    except RuntimeError as err:
+        raise fail(f"{m.name}: {err}") from None
+    stem = f"{m.name}_{engine.n}uav_seed{engine.seed}"
+    if json_out:
+        result = engine.run()
+    else:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        with Progress(
+            TextColumn(f"{m.name}, {engine.n} UAVs"), BarColumn(),
+            TextColumn("{task.completed:.0f}/{task.total:.0f} s"), TimeRemainingColumn(),
+        ) as bar:  # fmt: skip
+            task = bar.add_task("sim", total=engine.duration_s)
+            result = engine.run(lambda t: bar.update(task, completed=t))
+    try:
+        series_path = out / f"{stem}.csv"
+        _write_series(series_path, result.series)
+        figures = [
+            plots.run_tracks(
+                m.grid,
+                result,
+                out / f"{stem}_tracks.png",
+                f"{m.name}: {engine.n} UAVs, seed {engine.seed}",
+            ),
+            plots.metric_curves({stem: result.series}, out / f"{stem}_metrics.png", m.name),
+        ]
+    except OSError as err:
+        raise fail(f"cannot write to {out}: {err}") from None
+    record = {
+        "mission": m.name, "uavs": engine.n, "seed": engine.seed, "engine": "offline",
+        "sim_seconds": result.sim_seconds, "wall_seconds": round(result.wall_seconds, 3),
+        "metrics": result.final, "series": str(series_path),
+    }  # fmt: skip
+    if json_out:
+        typer.echo(json.dumps(record))
+        return
+    f = result.final
+    typer.echo(
+        f"{m.name}: {engine.n} UAVs, {result.sim_seconds:.0f} s simulated in "
+        f"{result.wall_seconds:.1f} s ({result.sim_seconds / result.wall_seconds:.0f}x real time)\n"
+        f"  VA coverage {f['va_coverage']:.3f}  UAV coverage {f['uav_coverage']:.3f}  "
+        f"efficiency {f['uav_coverage_efficiency']:.3f}\n"
+        f"  conflicts {f['conflicts']:.0f}  collisions {f['collisions']:.0f}  "
+        f"fire inaccuracy {f['fire_inaccuracy']:.1f} cells "
+        f"(of {result.series[-1]['fire_cells']:.0f})\n"
+        f"  series {series_path}\n  figures {' '.join(str(p) for p in figures)}"
+    )
+
+
 @app.command("missions")
 def list_missions() -> None:
     """List the bundled missions."""

@@ -1,7 +1,8 @@
 """Mission files (TOML) -> validated, frozen configuration (paper tables 1 and 2).
 
 A mission file has the sections ``[mission]``, ``[area]``, ``[fire]``, ``[team]``, ``[uav]``,
-``[monitoring]`` and ``[modules]``; see ``missions/exp1.toml`` for a commented example.
+``[monitoring]``, ``[modules]``, ``[formation]``, ``[plane]`` and ``[guidance]``; see
+``missions/exp1.toml`` for a commented example.
 ``load(path_or_name)`` accepts a path to a ``.toml`` file or the name of a bundled mission
 (``"exp1"``, ``"small"``...). Any defect raises ``MissionError`` whose message is ONE line
 naming the file, the key and why; the CLI prints it and exits with code 2.
@@ -108,6 +109,55 @@ class Monitoring(_Section, kw_only=True):
     uav_coverage_window_s: Positive = 60.0
 
 
+class Formation(_Section, kw_only=True):
+    """[formation]: the virtual-force constants (sec. 5.2) and the placement step.
+
+    Forces are velocities in m/s (eq. 12 adds them to the VA position every ``step_s``); the
+    GA of sec. 5.2.6 bounds each constant to (0, 20). The defaults are hand-picked from a
+    coarse sweep with fmon.sim.placement_sim (exp1, exp2_1, exp3, seed 0) until the GA ships.
+    """
+
+    c1: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 9.0  #: attraction inside the VA area
+    c2: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 19.0  #: attraction outside it
+    c3: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 18.0  #: formation repulsion gain
+    c4: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 13.0  #: repulsion from fire
+    c5: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 15.0  #: local-minimum escape
+    e3: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 1.0  #: formation exponent
+    t1: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 0.5  #: weak-force threshold, m/s
+    t2: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 0.5  #: local-minimum formation threshold
+    step_s: Annotated[float, msgspec.Meta(gt=0, le=10)] = 1.0  #: placement period
+    adaptive_spacing: bool = False  #: stretch d so the team rings the fire (placement.py)
+    reinit_distance_m: Positive = 450.0  #: UAV-VA distance that re-initialises the VA
+
+
+class Plane(_Section, kw_only=True):
+    """[plane]: the kinematic fixed-wing model (eq. 1 under a PX4-like attitude loop)."""
+
+    v_min_m_s: Positive = 16.0  #: speed at thrust_at_v_min (stall margin included)
+    v_max_m_s: Positive = 26.0  #: speed at full thrust
+    thrust_at_v_min: Annotated[float, msgspec.Meta(ge=0, lt=1)] = 0.4
+    speed_tau_s: Positive = 3.0  #: speed response time constant
+    max_bank_deg: Annotated[float, msgspec.Meta(gt=0, lt=70)] = 35.0
+    roll_tau_s: Positive = 0.5  #: attitude loop time constant (roll and pitch)
+    roll_rate_deg_s: Positive = 60.0
+    max_pitch_deg: Annotated[float, msgspec.Meta(gt=0, lt=45)] = 15.0
+    max_climb_m_s: Positive = 5.0
+
+
+class Guidance(_Section, kw_only=True):
+    """[guidance]: control rates and gains (sec. 5.3)."""
+
+    control_hz: Annotated[float, msgspec.Meta(ge=1, le=50)] = 10.0  #: brain control rate
+    sense_hz: Annotated[float, msgspec.Meta(gt=0, le=20)] = 1.0  #: camera and map update
+    state_hz: Annotated[float, msgspec.Meta(gt=0, le=50)] = 5.0  #: state messages to peers
+    heading_gain: Positive = 0.8  #: turn rate per rad of heading error, 1/s
+    altitude_gain: Positive = 0.3  #: climb rate per m of altitude error, 1/s
+    rvo_horizon_s: Positive = 12.0  #: time horizon of the velocity obstacles
+    neighbour_timeout_s: Positive = 3.0  #: a peer silent this long is dropped
+    heat_limit_c: Positive = 80.0  #: thermometer reading that makes a UAV climb
+    heat_climb_m: Positive = 60.0  #: how much higher it goes while too hot
+
+
 class Modules(_Section, kw_only=True):
     """[modules]: switches of table 2."""
 
@@ -125,6 +175,9 @@ class Mission(_Section, kw_only=True):
     uav: Uav = Uav()
     monitoring: Monitoring = Monitoring()
     modules: Modules = Modules()
+    formation: Formation = Formation()
+    plane: Plane = Plane()
+    guidance: Guidance = Guidance()
 
     @property
     def name(self) -> str:
@@ -198,6 +251,14 @@ def _check(m: Mission) -> None:
         )
     if m.team.spacing_m <= 2.0 * m.uav.safety_radius_m:
         raise ValueError("team.spacing_m must exceed 2 * uav.safety_radius_m")
+    if m.plane.v_max_m_s <= m.plane.v_min_m_s:
+        raise ValueError("plane.v_max_m_s must exceed plane.v_min_m_s")
+    g_turn = 9.81 * math.tan(math.radians(m.plane.max_bank_deg))
+    if m.plane.v_max_m_s**2 / g_turn >= m.uav.loiter_radius_m:
+        raise ValueError(
+            f"plane: at v_max {m.plane.v_max_m_s:g} m/s and {m.plane.max_bank_deg:g} deg bank "
+            f"the turn radius exceeds uav.loiter_radius_m {m.uav.loiter_radius_m:g}"
+        )
 
 
 _PLACE = re.compile(r"^(?P<what>.*?)(?: - at `\$(?P<where>[^`]*)`)?$")

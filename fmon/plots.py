@@ -67,3 +67,60 @@ def fire_states(
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def run_tracks(grid: Grid, result, out: Path, title: str) -> Path:
+    """Fire at the end with VA and UAV trajectories (like the paper's figs. 6-7)."""
+    tracks = result.tracks
+    fig, axes = plt.subplots(1, 2, figsize=(12, 6))
+    rs, cs = _crop([result.fire_end], pad=70)
+    r0, c0 = rs.start or 0, cs.start or 0
+    sub = result.fire_end[rs, cs]
+    extent = (c0 * grid.cell_m, (c0 + sub.shape[1]) * grid.cell_m,
+              r0 * grid.cell_m, (r0 + sub.shape[0]) * grid.cell_m)  # fmt: skip
+    for ax, key, label in ((axes[0], "va", "virtual agents"), (axes[1], "uav", "UAVs")):
+        ax.imshow(sub, origin="lower", cmap=_STATE_COLOURS, vmin=0, vmax=3, extent=extent,
+                  interpolation="nearest")  # fmt: skip
+        pts = tracks[key]
+        for i in range(pts.shape[1]):
+            line = ax.plot(pts[:, i, 0], pts[:, i, 1], lw=0.8, label=f"{i}")[0]
+            ax.plot(pts[-1, i, 0], pts[-1, i, 1], "o", color=line.get_color(), ms=5)
+        ax.set_xlim(extent[0], extent[1])
+        ax.set_ylim(extent[2], extent[3])
+        ax.set_title(f"{label} trajectories")
+        ax.set_xlabel("east (m)")
+        ax.set_ylabel("north (m)")
+        ax.set_aspect("equal")
+    axes[0].legend(title="UAV", fontsize=7, loc="upper right")
+    fig.suptitle(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def metric_curves(curves: dict[str, list[dict[str, float]]], out: Path, title: str) -> Path:
+    """The six metrics over time, one line per run or experiment (like figs. 8-12)."""
+    names = [
+        ("va_coverage", "VA coverage"), ("uav_coverage", "UAV coverage"),
+        ("uav_coverage_efficiency", "UAV coverage efficiency"),
+        ("fire_inaccuracy", "fire inaccuracy (cells)"),
+        ("conflicts", "conflicts (cumulative)"), ("collisions", "collisions (cumulative)"),
+    ]  # fmt: skip
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
+    for ax, (key, label) in zip(axes.flat, names, strict=True):
+        for name, series in curves.items():
+            ax.plot([row["t"] for row in series], [row[key] for row in series], label=name, lw=1)
+        ax.set_title(label)
+        ax.set_xlabel("time (s)")
+        if "coverage" in key:
+            ax.set_ylim(0, 1.05)
+        ax.grid(alpha=0.3)
+    axes.flat[0].legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

@@ -179,12 +179,32 @@ class FireMaps:
     def fire_cells(self) -> int:
         return self._n
 
+    @property
+    def augmentation_cells(self) -> int:
+        return int(np.count_nonzero(self._aug))
+
     def centre_m(self) -> tuple[float, float] | None:
         """(east_m, north_m) of the fire's centre of gravity (sec. 5.2.1), None if no fire."""
         if self._n == 0:
             return None
         r, c = self._sum_rc / self._n
         return ((c + 0.5) * self.grid.cell_m, (r + 0.5) * self.grid.cell_m)
+
+    def _sample(self, layer: npt.NDArray, points: npt.NDArray[np.float64]) -> npt.NDArray:
+        """``layer`` at the cells under (N, 2) east/north points; 0/False outside the grid."""
+        rows, cols = self.grid.cell_of(points[..., 0], points[..., 1])
+        inside = self.grid.inside(rows, cols)
+        out = np.zeros(rows.shape, dtype=layer.dtype)
+        out[inside] = layer[rows[inside], cols[inside]]
+        return out
+
+    def in_augmentation(self, points: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        """Whether each point lies in the fire augmentation map."""
+        return self._sample(self._aug, points)
+
+    def within_va_reach(self, points: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        """Whether each point is within (d_mon + r_cov) of fire, fire cells included."""
+        return self._sample(self._counts["va_area"], points) > 0
 
     def apply(
         self, on_ids: npt.ArrayLike = (), off_ids: npt.ArrayLike = ()

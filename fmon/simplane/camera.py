@@ -66,3 +66,27 @@ def detect(
 ) -> npt.NDArray[np.bool_]:
     """Ideal detector: the true on-fire state of the seen cells (same order as ``ids``)."""
     return true_on_fire.reshape(-1)[ids]
+
+
+AMBIENT_C = 20.0
+PLUME_PEAK_C = 1200.0  #: reading right above a fully burning area at ground level
+PLUME_DECAY_M = 150.0  #: e-folding height of the plume temperature
+PLUME_RADIUS_M = 60.0  #: radius of the area under the UAV that heats it
+
+
+def thermometer(
+    grid: Grid, burning: npt.NDArray[np.bool_], east_m: float, north_m: float, alt_m: float
+) -> float:
+    """Air temperature at the UAV, degrees C: a simple plume model (sec. 3, 5.3.3).
+
+    ``AMBIENT + PEAK * (burning fraction within PLUME_RADIUS below) * exp(-alt / DECAY)``:
+    about 180 C at 300 m over a fully burning patch, ambient away from burning cells.
+    """
+    r = math.ceil(PLUME_RADIUS_M / grid.cell_m)
+    row, col = (int(v) for v in grid.cell_of(east_m, north_m))
+    r0, r1 = max(0, row - r), min(grid.rows, row + r + 1)
+    c0, c1 = max(0, col - r), min(grid.cols, col + r + 1)
+    if r0 >= r1 or c0 >= c1:
+        return AMBIENT_C
+    fraction = float(burning[r0:r1, c0:c1].mean())
+    return AMBIENT_C + PLUME_PEAK_C * fraction * math.exp(-max(alt_m, 0.0) / PLUME_DECAY_M)

@@ -151,11 +151,23 @@ class FireWorld:
         self.state = state
         self.burn_age = np.zeros(grid.shape, dtype=np.int32)
         self.steps = 0
+        self._masks: tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]] | None = None
+
+    def _cached(self) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        if self._masks is None:
+            on, burning = self.state >= CellState.BURNING, self.state == CellState.BURNING
+            on.flags.writeable = burning.flags.writeable = False
+            self._masks = (on, burning)
+        return self._masks
 
     @property
     def on_fire(self) -> npt.NDArray[np.bool_]:
-        """Burning or burned: what counts as fire in the fire maps (sec. 3.4)."""
-        return self.state >= CellState.BURNING
+        """Burning or burned: what counts as fire in the fire maps (sec. 3.4). Read-only."""
+        return self._cached()[0]
+
+    @property
+    def burning(self) -> npt.NDArray[np.bool_]:
+        return self._cached()[1]
 
     @property
     def fire_cells(self) -> int:
@@ -163,9 +175,10 @@ class FireWorld:
 
     @property
     def burning_cells(self) -> int:
-        return int(np.count_nonzero(self.state == CellState.BURNING))
+        return int(np.count_nonzero(self.burning))
 
     def ignite(self, row: int, col: int) -> None:
+        self._masks = None
         if self.state[row, col] == CellState.BURNABLE:
             self.state[row, col] = CellState.BURNING
             self.burn_age[row, col] = 0
@@ -173,7 +186,8 @@ class FireWorld:
     def step(self) -> npt.NDArray[np.int64]:
         """Advance one fire update; return the flat ids of cells that caught fire."""
         self.steps += 1
-        burning = self.state == CellState.BURNING
+        self._masks = None
+        burning = self.burning
         if not burning.any():
             return np.empty(0, dtype=np.int64)
         r0, r1, c0, c1 = _bbox(burning, pad=1, shape=self.grid.shape)
@@ -192,6 +206,7 @@ class FireWorld:
         sub_state[sub_burn & (age >= self.burn_steps)] = CellState.BURNED
         sub_state[new] = CellState.BURNING
         age[new] = 0
+        self._masks = None
         rr, cc = np.nonzero(new)
         return self.grid.ids(rr + r0, cc + c0)
 

@@ -1,0 +1,237 @@
+"""One UAV's brain: the per-UAV pipeline of the paper's fig. 4, pure and clock-free.
+
+    camera detections -> fire delta to publish + local map update (own and peers' deltas)
+    -> virtual agent placement -> VA following + synchronisation -> avoidance -> command
+
+``Brain.step(obs)`` runs one control step. The slow parts run when due by the time in the
+observation: the map update whenever a camera frame is in the observation, VA placement
+every ``formation.step_s``. The offline engine and the distributed agent both drive the
+same ``Brain``; neither the wall clock nor any I/O is touched here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from fmon.agent import avoidance, guidance, placement
+from fmon.agent.fire_map import FireMaps
+from fmon.messages import FireDelta, UavState
+from fmon.mission import Mission
+from fmon.simplane.kinematics import PlaneParams
+
+
+@dataclass(frozen=True, slots=True)
+class Pose:
+    """Where the UAV is, from its autopilot (paper frame)."""
+
+    east_m: float
+    north_m: float
+    alt_m: float
+    yaw_rad: float
+    speed_m_s: float
+
+
+@dataclass(slots=True)
+class Observation:
+    """Everything that reached the brain since its last step."""
+
+    t: float  #: mission time, s
+    pose: Pose
+    seen_ids: npt.NDArray[np.int64] | None = None  #: cells in a new camera frame
+    seen_on_fire: npt.NDArray[np.bool_] | None = None  #: the detector's verdict per cell
+    heat_c: float = 20.0  #: thermometer reading
+    fire_deltas: list[FireDelta] = field(default_factory=list)  #: from peers
+    states: list[UavState] = field(default_factory=list)  #: from neighbours
+
+
+@dataclass(frozen=True, slots=True)
+class StepOutput:
+    command: guidance.AttitudeCommand
+    fire_delta: FireDelta | None  #: to publish to every UAV, if the camera saw a change
+    conflicts: tuple[int, ...]  #: neighbours whose RVO holds the desired velocity
+    yaw_desired: float  #: before avoidance, for logs
+
+
+@dataclass(frozen=True, slots=True)
+class BrainConfig:
+    """What a brain needs from the mission, resolved once."""
+
+    mission: Mission
+    plane: PlaneParams
+    constants: placement.FormationConstants
+    lattice_d_m: float
+    team: int  #: UAVs in the mission (the adaptive lattice spacing needs it)
+
+    @classmethod
+    def from_mission(cls, m: Mission, team: int | None = None) -> BrainConfig:
+        return cls(
+            team=team or m.team.uavs,
+            mission=m,
+            plane=PlaneParams.from_mission(m.plane),
+            constants=placement.FormationConstants.from_mission(m.formation),
+            lattice_d_m=placement.lattice_distance(m.r_cov_m),
+        )
+
+
+class Brain:
+    """The decision-making of one UAV."""
+
+    def __init__(self, uav: int, cfg: BrainConfig, fire: npt.NDArray[np.bool_], pose: Pose) -> None:
+        self.uav = uav
+        self.cfg = cfg
+        m = cfg.mission
+        self.maps = FireMaps(m.grid, m.map_radii, fire)
+        self.va = placement.init_va(
+            np.array([[pose.east_m, pose.north_m]]), [pose.yaw_rad], m.uav.loiter_radius_m
+        )[0]
+        self.va_vel = np.zeros(2)
+        self.alt_target_m = m.uav.alt_m
+        self.local_minimum = False
+        self._next_place_t = -math.inf
+        self._seq = 0
+        self._neighbours: dict[int, UavState] = {}
+
+    # -- inputs ---------------------------------------------------------------------------
+    def _take_messages(self, obs: Observation) -> None:
+        for delta in obs.fire_deltas:
+            if delta.uav == self.uav:
+                continue
+            try:
+                self.maps.apply(delta.on, delta.off)
+            except ValueError:
+                continue  # ids outside this mission's grid: a message for another mission
+        for state in obs.states:
+            old = self._neighbours.get(state.uav)
+            if state.uav != self.uav and (old is None or state.seq > old.seq):
+                self._neighbours[state.uav] = state
+        timeout = self.cfg.mission.guidance.neighbour_timeout_s
+        for uav in [u for u, s in self._neighbours.items() if obs.t - s.t > timeout]:
+            del self._neighbours[uav]
+
+    def _sense(self, obs: Observation) -> FireDelta | None:
+        """Compare the camera frame with the local map; apply and return what changed."""
+        if obs.seen_ids is None or obs.seen_on_fire is None or obs.seen_ids.size == 0:
+            return None
+        known = self.maps.fire.reshape(-1)[obs.seen_ids]
+        new_on = obs.seen_ids[obs.seen_on_fire & ~known]
+        new_off = obs.seen_ids[~obs.seen_on_fire & known]
+        if new_on.size == 0 and new_off.size == 0:
+            return None
+        self.maps.apply(new_on, new_off)
+        self._seq += 1
+        return FireDelta(
+            uav=self.uav, seq=self._seq, t=obs.t, on=new_on.tolist(), off=new_off.tolist()
+        )
+
+    # -- placement ------------------------------------------------------------------------
+    def _place(self, obs: Observation) -> None:
+        m, pose = self.cfg.mission, obs.pose
+        dt = m.formation.step_s
+        pos = np.array([pose.east_m, pose.north_m])
+        if np.linalg.norm(self.va - pos) > m.formation.reinit_distance_m:
+            self.va = placement.init_va(pos[None], [pose.yaw_rad], m.uav.loiter_radius_m)[0]
+        centre = self.maps.centre_m()
+        if centre is None:
+            self.va_vel = np.zeros(2)
+            return
+        others = [
+            (s.va_east_m, s.va_north_m)
+            for s in self._neighbours.values()
+            if math.hypot(s.east_m - pose.east_m, s.north_m - pose.north_m) < m.uav.comm_radius_m
+        ]
+        q = np.array([tuple(self.va), *others], dtype=np.float64)
+        c = np.broadcast_to(np.array(centre), q.shape)
+        linked = np.zeros((len(q), len(q)), dtype=bool)
+        linked[0, 1:] = True
+        d = self.cfg.lattice_d_m
+        if m.formation.adaptive_spacing:
+            d = placement.adaptive_lattice_distance(
+                d, self.maps.augmentation_cells, m.area.cell_m, self.cfg.team
+            )
+        moved, stuck = placement.place(
+            q, c, self.maps.within_va_reach(q), linked, d, self.cfg.constants,
+            m.uav.vel_max_m_s, dt, self.maps.in_augmentation,
+        )  # fmt: skip
+        new = moved[0]
+        self.va_vel = (new - self.va) / dt
+        self.va = new
+        self.local_minimum = bool(stuck[0])
+
+    # -- control --------------------------------------------------------------------------
+    def _neighbours_within(self, pose: Pose, radius: float) -> list[UavState]:
+        return [
+            s for s in self._neighbours.values()
+            if math.hypot(s.east_m - pose.east_m, s.north_m - pose.north_m) < radius
+        ]  # fmt: skip
+
+    def _control(self, obs: Observation) -> tuple[guidance.AttitudeCommand, tuple[int, ...], float]:
+        m, cfg, pose = self.cfg.mission, self.cfg, obs.pose
+        near = self._neighbours_within(pose, m.uav.neighbour_radius_m)
+        demand = guidance.follow_va(
+            pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s,
+            float(self.va[0]), float(self.va[1]), float(self.va_vel[0]), float(self.va_vel[1]),
+            m.uav.loiter_radius_m,
+        )  # fmt: skip
+        phase = guidance.polar_angle(
+            pose.east_m, pose.north_m, float(self.va[0]), float(self.va[1])
+        )
+        if m.modules.synchronisation:
+            thrust = guidance.sync_thrust(phase, [s.phase_rad for s in near])
+        else:
+            thrust = guidance.THRUST_NOMINAL
+        omega_max = guidance.max_turn_rate(pose.speed_m_s, cfg.plane.max_bank_rad)
+        omega = guidance.turn_rate(demand, pose.yaw_rad, m.guidance.heading_gain, omega_max)
+        yaw_des = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
+        outcome = avoidance.avoid(
+            pose.east_m, pose.north_m,
+            pose.speed_m_s * math.cos(pose.yaw_rad), pose.speed_m_s * math.sin(pose.yaw_rad),
+            yaw_des, cfg.plane.steady_speed_scalar(thrust),
+            [avoidance.Neighbour(s.uav, s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s)
+             for s in near],
+            m.uav.safety_radius_m, m.guidance.rvo_horizon_s,
+        )  # fmt: skip
+        yaw_cmd = yaw_des
+        if m.modules.collision_avoidance and outcome.yaw_cmd != yaw_des:
+            yaw_cmd = outcome.yaw_cmd
+            omega = guidance.heading_rate(
+                yaw_cmd, pose.yaw_rad, 0.0, m.guidance.heading_gain, omega_max
+            )
+        self.alt_target_m = avoidance.heat_altitude(
+            obs.heat_c, m.guidance.heat_limit_c, pose.alt_m, m.uav.alt_m, m.guidance.heat_climb_m,
+            self.alt_target_m,
+        )  # fmt: skip
+        command = guidance.attitude_command(
+            omega, pose.speed_m_s, pose.alt_m, self.alt_target_m, yaw_cmd, thrust,
+            cfg.plane.max_bank_rad, cfg.plane.max_pitch_rad, cfg.plane.max_climb_m_s,
+            m.guidance.altitude_gain,
+        )  # fmt: skip
+        return command, outcome.conflicts, yaw_des
+
+    def step(self, obs: Observation) -> StepOutput:
+        """One pass of fig. 4 for this UAV."""
+        self._take_messages(obs)
+        delta = self._sense(obs)
+        if obs.t >= self._next_place_t:
+            self._place(obs)
+            self._next_place_t = obs.t + self.cfg.mission.formation.step_s - 1e-9
+        command, conflicts, yaw_des = self._control(obs)
+        return StepOutput(command, delta, conflicts, yaw_des)
+
+    def state(self, t: float, pose: Pose) -> UavState:
+        """The state message neighbours need (sec. 4, message type 2)."""
+        self._seq += 1
+        return UavState(
+            uav=self.uav, seq=self._seq, t=t,
+            east_m=pose.east_m, north_m=pose.north_m, alt_m=pose.alt_m, yaw_rad=pose.yaw_rad,
+            speed_m_s=pose.speed_m_s,
+            vel_east_m_s=pose.speed_m_s * math.cos(pose.yaw_rad),
+            vel_north_m_s=pose.speed_m_s * math.sin(pose.yaw_rad),
+            va_east_m=float(self.va[0]), va_north_m=float(self.va[1]),
+            phase_rad=guidance.polar_angle(
+                pose.east_m, pose.north_m, float(self.va[0]), float(self.va[1])
+            ),
+        )  # fmt: skip

@@ -1,0 +1,147 @@
+"""UAV control (paper sec. 5.3.1-5.3.2): VA following, phase synchronisation, command.
+
+Scalar ``math`` on purpose: this runs at the control rate for every UAV.
+
+VA following (eq. 14-15). The UAV keeps its VA on its left (anticlockwise loiter). While the
+VA is on the right or dead ahead (eq. 14 <= 0) it turns right at its maximum rate (the
+paper's ``yaw - dyaw`` every step). Otherwise it steers to the vector-field heading
+
+    yaw_d = phi + 2 atan(d_va / r_l)
+
+where ``phi`` is the polar angle of the UAV around its VA. This is eq. 15 with its polar
+angle taken as the tangent direction ``phi + pi/2`` (the figure that defines it is missing
+from the paper); it gives the limits the loiter needs: straight out from the VA at d = 0,
+tangent anticlockwise at d = r_l, straight at the VA far away. A turn-rate feed-forward
+(the rate of change of ``yaw_d`` along the UAV's motion) lets a P-loop on heading error hold
+the circle without a steady-state error.
+
+Synchronisation (eq. 16-18). Thrust ``0.7 + 0.3 s(dphi)`` with ``s(x) = 2 (1/(1+e^{2.3x}) - 0.5)``
+and ``dphi`` the wrapped difference between the UAV's polar angle and the circular mean of
+the polar angles of itself and its neighbours (angles must be averaged as angles), bounded
+to ``[0.4, 1.0] thrust_max``. A UAV ahead of the group slows down, one behind speeds up.
+
+Command. Fixed-wing PX4 offboard takes roll, pitch and thrust (docs/px4-fixedwing-mavlink.md):
+``roll = atan(omega v / g)`` for the turn rate wanted, ``pitch = asin(climb / v)`` for the
+climb rate that closes the altitude error.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+G = 9.81
+THRUST_MAX = 1.0
+THRUST_NOMINAL = 0.7 * THRUST_MAX
+
+
+def wrap(angle: float) -> float:
+    """Angle in (-pi, pi]."""
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def va_on_left(x: float, y: float, yaw: float, va_x: float, va_y: float) -> float:
+    """Eq. 14: > 0 when the VA lies in the left half-plane of the UAV's heading."""
+    return math.cos(yaw) * (va_y - y) - math.sin(yaw) * (va_x - x)
+
+
+def polar_angle(x: float, y: float, va_x: float, va_y: float) -> float:
+    """Polar angle of the UAV around its VA (the loiter phase)."""
+    return math.atan2(y - va_y, x - va_x)
+
+
+@dataclass(frozen=True, slots=True)
+class TurnDemand:
+    """What VA following asks for."""
+
+    yaw_d: float  #: desired heading, rad (paper frame)
+    omega_ff: float  #: feed-forward turn rate, rad/s (positive = anticlockwise)
+    hard_right: bool  #: True while turning right at full rate (VA not on the left)
+
+
+def follow_va(
+    x: float, y: float, yaw: float, speed: float,
+    va_x: float, va_y: float, va_vx: float, va_vy: float, r_l: float,
+) -> TurnDemand:  # fmt: skip
+    """Desired heading and turn-rate feed-forward to loiter anticlockwise over the VA."""
+    if va_on_left(x, y, yaw, va_x, va_y) <= 0.0:
+        return TurnDemand(yaw, 0.0, True)
+    px, py = x - va_x, y - va_y
+    d = math.hypot(px, py)
+    yaw_d = math.atan2(py, px) + 2.0 * math.atan(d / r_l)
+    # d/dt of yaw_d along the relative motion (UAV velocity minus VA velocity).
+    wx, wy = speed * math.cos(yaw) - va_vx, speed * math.sin(yaw) - va_vy
+    d2 = max(d * d, 1e-6)
+    phi_dot = (px * wy - py * wx) / d2
+    d_dot = (px * wx + py * wy) / max(d, 1e-3)
+    omega_ff = phi_dot + 2.0 * r_l * d_dot / (r_l * r_l + d2)
+    return TurnDemand(wrap(yaw_d), omega_ff, False)
+
+
+def turn_rate(demand: TurnDemand, yaw: float, gain: float, omega_max: float) -> float:
+    """Turn rate to fly: full right while eq. 14 fails, else feed-forward + P on error."""
+    if demand.hard_right:
+        return -omega_max
+    omega = demand.omega_ff + gain * wrap(demand.yaw_d - yaw)
+    return max(-omega_max, min(omega_max, omega))
+
+
+def heading_rate(
+    yaw_cmd: float, yaw: float, omega_ff: float, gain: float, omega_max: float
+) -> float:
+    """Turn rate that brings the heading to ``yaw_cmd`` (after collision avoidance)."""
+    omega = omega_ff + gain * wrap(yaw_cmd - yaw)
+    return max(-omega_max, min(omega_max, omega))
+
+
+def circular_mean(angles: Iterable[float]) -> float:
+    s = c = 0.0
+    for a in angles:
+        s += math.sin(a)
+        c += math.cos(a)
+    return math.atan2(s, c)
+
+
+def s_thrust(x: float) -> float:
+    """Eq. 17: a sigmoid in (-1, 1), decreasing in x."""
+    z = max(-50.0, min(50.0, 2.3 * x))
+    return 2.0 * (1.0 / (1.0 + math.exp(z)) - 0.5)
+
+
+def sync_thrust(own_phase: float, neighbour_phases: Iterable[float]) -> float:
+    """Eq. 16-18: thrust that pulls the UAV's loiter phase to its neighbourhood's mean."""
+    phases = [own_phase, *neighbour_phases]
+    d_phase = wrap(own_phase - circular_mean(phases))
+    thrust = THRUST_NOMINAL + 0.3 * s_thrust(d_phase)
+    return max(0.4 * THRUST_MAX, min(THRUST_MAX, thrust))
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudeCommand:
+    """PX4 fixed-wing offboard setpoint (SET_ATTITUDE_TARGET), paper frame angles."""
+
+    roll_rad: float  #: positive = right wing down = turning right (clockwise)
+    pitch_rad: float  #: positive = nose up
+    yaw_rad: float  #: heading wanted (PX4 ignores it in the air; logged)
+    thrust: float  #: 0..1
+
+
+def attitude_command(
+    omega: float, speed: float, alt: float, alt_target: float, yaw_cmd: float, thrust: float,
+    max_bank_rad: float, max_pitch_rad: float, max_climb: float, altitude_gain: float,
+) -> AttitudeCommand:  # fmt: skip
+    """Coordinated-turn bank for ``omega`` and pitch for the climb that closes the altitude."""
+    v = max(speed, 1.0)
+    # Anticlockwise turn (omega > 0) is a LEFT bank: roll is negative in the aircraft frame.
+    roll = -math.atan(omega * v / G)
+    roll = max(-max_bank_rad, min(max_bank_rad, roll))
+    climb = max(-max_climb, min(max_climb, altitude_gain * (alt_target - alt)))
+    pitch = math.asin(max(-1.0, min(1.0, climb / v)))
+    pitch = max(-max_pitch_rad, min(max_pitch_rad, pitch))
+    return AttitudeCommand(roll, pitch, yaw_cmd, thrust)
+
+
+def max_turn_rate(speed: float, max_bank_rad: float) -> float:
+    """Coordinated-turn rate at full bank: g tan(bank) / v."""
+    return G * math.tan(max_bank_rad) / max(speed, 1.0)

@@ -1,0 +1,224 @@
+"""Virtual agent placement by virtual forces (paper sec. 5.2, eq. 4-13).
+
+Every function is pure and works on (N, 2) arrays of east/north positions in metres, so the
+same code moves one UAV's virtual agent (VA) in its brain and many VAs at once in the GA.
+
+Readings of the paper (its figures are missing; each choice is the one that serves flying):
+
+* Forces are velocities in m/s. Eq. 12 adds the resultant to the VA position once per
+  placement step ``dt`` (1 s by default): ``q(t+dt) = q(t) + F dt``.
+* "Normalised to vel_max" (eq. 12) is read as a clip: ``|F| <= vel_max``. A VA then slows
+  as forces balance, which is what the paper's fig. 7 describes.
+* Eq. 7, ``c3 pow(d_ij - d, e3)``, is negative inside ``d`` and undefined for a fractional
+  ``e3``; we use the relative deficit ``c3 ((d - d_ij) / d)^e3`` along ``n_ji`` (repulsive),
+  which keeps the constants scale-free across mission sizes.
+* Eq. 5 uses ``c1`` while the VA is within ``d_mon + r_cov`` of fire, fire cells included
+  (the VA-area map leaves fire cells out only so that VAs are not placed there; a VA the
+  fire has overtaken must not be pulled inward harder), and ``c2`` when farther out.
+* A hard constraint joins the soft fire repulsion (eq. 9): a step that would carry the VA
+  from outside the augmentation map into it keeps only its tangential part, or is dropped.
+  So a VA, once formed, never enters the augmentation map and its UAV never loiters over
+  fire; if the fire grows over a VA, eq. 9 pushes it out and no other force may push it
+  towards the fire centre meanwhile.
+* The escape force (eq. 13) is perpendicular to the VA -> fire-centre direction, turned
+  anticlockwise, so stuck VAs circle the fire in the loiter direction.
+* Local minima (sec. 5.2.5) are judged on the VA's REALISED velocity, after the constraint
+  above: a VA pressed against the fire by its neighbours has a large resultant that the
+  constraint cancels, and is as stuck as one whose forces cancel. Without this, a team that
+  arrives from one side piles up there as a lattice instead of spreading round the fire.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from fmon.mission import Formation
+
+Points = npt.NDArray[np.float64]  # (N, 2) east/north metres
+EPS = 1e-9
+
+
+@dataclass(frozen=True, slots=True)
+class FormationConstants:
+    """The eight constants the GA tunes (sec. 5.2.6); forces in m/s."""
+
+    c1: float
+    c2: float
+    c3: float
+    c4: float
+    c5: float
+    e3: float
+    t1: float
+    t2: float
+
+    @classmethod
+    def from_mission(cls, f: Formation) -> FormationConstants:
+        return cls(f.c1, f.c2, f.c3, f.c4, f.c5, f.e3, f.t1, f.t2)
+
+
+def lattice_distance(r_cov_m: float) -> float:
+    """Triangular-lattice spacing d = 2 r_cov / sqrt(2) (eq. 8)."""
+    return 2.0 * r_cov_m / math.sqrt(2.0)
+
+
+def adaptive_lattice_distance(d: float, augmentation_cells: int, cell_m: float, team: int) -> float:
+    """Lattice spacing stretched so a team can ring the fire: max(d, L / team).
+
+    An extension of the paper (switch ``[formation] adaptive_spacing``): with few UAVs
+    around a large fire, ``d`` of eq. 8 is shorter than the ring's length over the team size,
+    VAs stop repelling before they surround the fire and one side stays unwatched. ``L`` is
+    the perimeter of the circle with the augmentation map's area, where VAs settle.
+    """
+    ring = 2.0 * math.pi * math.sqrt(augmentation_cells * cell_m * cell_m / math.pi)
+    return max(d, ring / max(team, 1))
+
+
+def init_va(pos: Points, yaw_rad: npt.ArrayLike, r_l_m: float) -> Points:
+    """VA r_l ahead of each UAV along its heading (eq. 4)."""
+    yaw = np.asarray(yaw_rad, dtype=np.float64)
+    return pos + r_l_m * np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
+
+
+def _unit(v: Points) -> tuple[Points, npt.NDArray[np.float64]]:
+    norm = np.linalg.norm(v, axis=-1)
+    return v / np.maximum(norm, EPS)[..., None], norm
+
+
+def attraction(
+    q: Points, centre: Points, in_area: npt.NDArray[np.bool_], k: FormationConstants
+) -> Points:
+    """Pull towards the fire's centre of gravity: c1 inside the VA area, c2 outside (eq. 5)."""
+    direction, _ = _unit(centre - q)
+    gain = np.where(in_area, k.c1, k.c2)
+    return gain[..., None] * direction
+
+
+def formation_force(
+    q: Points, linked: npt.NDArray[np.bool_], d: float, k: FormationConstants
+) -> Points:
+    """Triangular-lattice repulsion between linked VAs closer than d (eq. 6-8).
+
+    ``linked[i, j]`` says VA j acts on VA i (UAV j within r_com of UAV i); the diagonal is
+    ignored. Returns the (N, 2) sum over j of ``c3 ((d - d_ij) / d)^e3 n_ji``.
+    """
+    diff = q[:, None, :] - q[None, :, :]  # n_ji points from j to i
+    dist = np.linalg.norm(diff, axis=-1)
+    active = linked & (dist < d) & ~np.eye(len(q), dtype=bool)
+    deficit = np.where(active, (d - dist) / d, 0.0)
+    magnitude = np.where(active, k.c3 * deficit**k.e3, 0.0)
+    coincident = active & (dist < EPS)
+    # Two VAs on the same point: split them along a fixed, index-ordered direction.
+    sign = np.sign(np.arange(len(q))[:, None] - np.arange(len(q))[None, :]).astype(np.float64)
+    unit = np.where(
+        coincident[..., None],
+        np.stack([sign, np.zeros_like(sign)], axis=-1),
+        diff / np.maximum(dist, EPS)[..., None],
+    )
+    return (magnitude[..., None] * unit).sum(axis=1)
+
+
+def fire_repulsion(
+    q: Points, centre: Points, in_aug: npt.NDArray[np.bool_], k: FormationConstants
+) -> Points:
+    """Push away from the fire centre while inside the augmentation area (eq. 9)."""
+    direction, _ = _unit(q - centre)
+    return np.where(in_aug[..., None], k.c4 * direction, 0.0)
+
+
+def escape_force(q: Points, centre: Points, k: FormationConstants) -> Points:
+    """c5 along the anticlockwise perpendicular of the VA -> fire-centre direction (eq. 13)."""
+    direction, _ = _unit(centre - q)
+    return k.c5 * np.stack([-direction[..., 1], direction[..., 0]], axis=-1)
+
+
+@dataclass(frozen=True, slots=True)
+class Forces:
+    """Resultant velocity of each VA and which ones were stuck in a local minimum."""
+
+    velocity: Points  #: (N, 2) m/s, after thresholds, escape and the vel_max clip
+    local_minimum: npt.NDArray[np.bool_]  #: (N,)
+    formation: Points  #: (N, 2) the formation part, for logs
+
+
+def resultant(
+    q: Points,
+    centre: Points,
+    in_area: npt.NDArray[np.bool_],
+    in_aug: npt.NDArray[np.bool_],
+    linked: npt.NDArray[np.bool_],
+    d: float,
+    k: FormationConstants,
+    vel_max: float,
+) -> Forces:
+    """Eq. 10-13: sum the forces, drop weak ones, escape local minima, clip to vel_max."""
+    f_form = formation_force(q, linked, d, k)
+    total = attraction(q, centre, in_area, k) + f_form + fire_repulsion(q, centre, in_aug, k)
+    norm = np.linalg.norm(total, axis=-1)
+    weak = norm < k.t1
+    stuck = weak & (np.linalg.norm(f_form, axis=-1) > k.t2)
+    total = np.where(weak[..., None], 0.0, total)
+    total = np.where(stuck[..., None], escape_force(q, centre, k), total)
+    norm = np.linalg.norm(total, axis=-1)
+    scale = np.minimum(1.0, vel_max / np.maximum(norm, EPS))
+    return Forces(total * scale[..., None], stuck, f_form)
+
+
+Blocked = Callable[[Points], npt.NDArray[np.bool_]]
+
+
+def constrained_move(
+    q: Points, velocity: Points, centre: Points, dt: float, blocked: Blocked
+) -> Points:
+    """Position update (eq. 12) that never carries a VA into, or deeper into, the fire.
+
+    ``blocked(points)`` says which points lie in the augmentation map. A VA outside keeps
+    only the tangential part of a step that would enter, or stays; a VA already inside (the
+    fire grew over it) may not move towards the fire centre, so its neighbours' repulsion
+    cannot push it in while eq. 9 pushes it out.
+    """
+    radial, _ = _unit(centre - q)
+    inward = np.maximum((velocity * radial).sum(axis=-1), 0.0)
+    tangential = velocity - inward[..., None] * radial
+    was_in = blocked(q)
+    velocity = np.where(was_in[..., None], tangential, velocity)
+    target = q + velocity * dt
+    enters = blocked(target) & ~was_in
+    if not enters.any():
+        return target
+    slide = q + tangential * dt
+    fallback = np.where((blocked(slide) & ~was_in)[..., None], q, slide)
+    return np.where(enters[..., None], fallback, target)
+
+
+def place(
+    q: Points,
+    centre: Points,
+    in_area: npt.NDArray[np.bool_],
+    linked: npt.NDArray[np.bool_],
+    d: float,
+    k: FormationConstants,
+    vel_max: float,
+    dt: float,
+    blocked: Blocked,
+) -> tuple[Points, npt.NDArray[np.bool_]]:
+    """One placement step for every VA (eq. 10-13 and the constraint): new positions, stuck.
+
+    A VA whose realised speed is below t1 while its formation force exceeds t2 is in a local
+    minimum: it takes the escape force instead (still under the constraint).
+    """
+    in_aug = blocked(q)
+    forces = resultant(q, centre, in_area, in_aug, linked, d, k, vel_max)
+    moved = constrained_move(q, forces.velocity, centre, dt, blocked)
+    realised = np.linalg.norm(moved - q, axis=-1) / dt
+    stuck = (realised < k.t1) & (np.linalg.norm(forces.formation, axis=-1) > k.t2)
+    if stuck.any():
+        esc = escape_force(q, centre, k)
+        esc *= np.minimum(1.0, vel_max / np.maximum(np.linalg.norm(esc, axis=-1), EPS))[..., None]
+        escaped = constrained_move(q, esc, centre, dt, blocked)
+        moved = np.where(stuck[..., None], escaped, moved)
+    return moved, stuck | forces.local_minimum

@@ -1,0 +1,68 @@
+"""In-memory mesh for the offline engine and tests: the real message types, no network.
+
+Fire deltas go to every other UAV, state messages to the UAVs within range of the sender.
+For tests it can drop, delay, duplicate and (with a delay spread) reorder messages, driven
+by a seeded ``numpy.random.Generator``.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from fmon.messages import FireDelta, UavState
+
+
+@dataclass(frozen=True, slots=True)
+class Faults:
+    drop: float = 0.0  #: probability a delivery is lost
+    duplicate: float = 0.0  #: probability a delivery arrives twice
+    delay_s: float = 0.0  #: fixed latency
+    jitter_s: float = 0.0  #: extra uniform latency in [0, jitter): reorders messages
+
+
+@dataclass
+class MemoryBus:
+    n: int
+    state_range_m: float = float("inf")
+    faults: Faults = Faults()
+    rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
+
+    def __post_init__(self) -> None:
+        self._queue: list[tuple[float, int, int, FireDelta | UavState]] = []
+        self._order = itertools.count()
+
+    def _send(self, t: float, to: int, msg: FireDelta | UavState) -> None:
+        f = self.faults
+        copies = 0 if (f.drop and self.rng.random() < f.drop) else 1
+        if copies and f.duplicate and self.rng.random() < f.duplicate:
+            copies = 2
+        for _ in range(copies):
+            due = t + f.delay_s + (self.rng.random() * f.jitter_s if f.jitter_s else 0.0)
+            heapq.heappush(self._queue, (due, next(self._order), to, msg))
+
+    def publish_fire(self, t: float, delta: FireDelta) -> None:
+        for to in range(self.n):
+            if to != delta.uav:
+                self._send(t, to, delta)
+
+    def publish_state(self, t: float, state: UavState, positions: npt.NDArray[np.float64]) -> None:
+        d = np.hypot(positions[:, 0] - state.east_m, positions[:, 1] - state.north_m)
+        for to in np.flatnonzero(d < self.state_range_m).tolist():
+            if to != state.uav:
+                self._send(t, to, state)
+
+    def collect(self, t: float) -> list[tuple[list[FireDelta], list[UavState]]]:
+        """Everything due by ``t``, per receiver: (fire deltas, states)."""
+        inbox: list[tuple[list[FireDelta], list[UavState]]] = [([], []) for _ in range(self.n)]
+        while self._queue and self._queue[0][0] <= t:
+            _, _, to, msg = heapq.heappop(self._queue)
+            if isinstance(msg, FireDelta):
+                inbox[to][0].append(msg)
+            else:
+                inbox[to][1].append(msg)
+        return inbox

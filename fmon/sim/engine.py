@@ -1,0 +1,221 @@
+"""Offline engine: N brains, N kinematic planes, the true fire and the cameras on a virtual
+clock, talking over the in-memory bus with the real message types (DESIGN.md).
+
+Timeline, per control step ``dt = 1 / control_hz``: the fire advances when an update is due
+(``fire_updates`` evenly over the mission, sec. 6.1); each UAV gets its inbox, a camera frame
+when one is due (``sense_hz``), its thermometer reading, and steps its brain; state
+messages go out at ``state_hz``; the planes fly the commands for ``dt``; the metrics are
+sampled every simulated second. Deterministic for a seed.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
+from fmon.agent.fire_map import FireMaps
+from fmon.mission import Mission
+from fmon.sim import metrics
+from fmon.sim.bus import Faults, MemoryBus
+from fmon.simplane import camera, fire_world, kinematics
+
+METRIC_NAMES = (
+    "va_coverage", "uav_coverage", "uav_coverage_efficiency", "conflicts", "collisions",
+    "fire_inaccuracy",
+)  # fmt: skip
+
+
+@dataclass
+class RunResult:
+    """What a run measured."""
+
+    mission: str
+    uavs: int
+    seed: int
+    sim_seconds: float
+    wall_seconds: float
+    series: list[dict[str, float]]  #: one row per simulated second
+    tracks: dict[str, npt.NDArray[np.float64]]  #: t (T,), uav (T,N,2), va (T,N,2), alt (T,N)
+    fire_start: npt.NDArray[np.uint8]
+    fire_end: npt.NDArray[np.uint8]
+    stats: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def final(self) -> dict[str, float]:
+        last = self.series[-1]
+        return {k: last[k] for k in METRIC_NAMES}
+
+    def averaged(self) -> dict[str, float]:
+        return {k: float(np.mean([row[k] for row in self.series])) for k in METRIC_NAMES}
+
+
+def start_poses(m: Mission, n: int, speed: float) -> list[Pose]:
+    """UAVs on a line through the base, across the direction to the fire, heading to it."""
+    ie, inorth = m.ignition_m
+    be, bn = m.team.base_east_m, m.team.base_north_m
+    yaw = math.atan2(inorth - bn, ie - be)
+    across = (-math.sin(yaw), math.cos(yaw))
+    offsets = (np.arange(n) - (n - 1) / 2.0) * m.team.spacing_m
+    return [Pose(be + o * across[0], bn + o * across[1], m.uav.alt_m, yaw, speed) for o in offsets]
+
+
+class Engine:
+    """One offline mission run."""
+
+    def __init__(
+        self, m: Mission, uavs: int | None = None, seed: int | None = None,
+        duration_s: float | None = None, faults: Faults | None = None,
+    ) -> None:  # fmt: skip
+        self.m = m
+        self.n = uavs or m.team.uavs
+        self.seed = m.mission.seed if seed is None else seed
+        self.duration_s = m.mission.duration_s if duration_s is None else duration_s
+        rng = np.random.default_rng(self.seed)
+        self.world = fire_world.from_mission(m, rng)
+        self.truth = FireMaps(m.grid, m.map_radii, self.world.on_fire)
+        cfg = BrainConfig.from_mission(m, self.n)
+        self.plane = cfg.plane
+        speed = float(cfg.plane.steady_speed(0.7))
+        poses = start_poses(m, self.n, speed)
+        self.brains = [Brain(i, cfg, self.world.on_fire, p) for i, p in enumerate(poses)]
+        self.planes = kinematics.PlaneStates(
+            east_m=np.array([p.east_m for p in poses]),
+            north_m=np.array([p.north_m for p in poses]),
+            alt_m=np.array([p.alt_m for p in poses]),
+            yaw_rad=np.array([p.yaw_rad for p in poses]),
+            speed_m_s=np.full(self.n, speed),
+        )
+        self.bus = MemoryBus(
+            self.n, m.uav.comm_radius_m, faults or Faults(), np.random.default_rng(self.seed + 1)
+        )
+        self.seen = metrics.SeenWindow(m.grid, m.monitoring.uav_coverage_window_s)
+        self.conflicts = metrics.PairEpisodes()
+        self.collisions = metrics.PairEpisodes()
+        self.footprints: list[npt.NDArray[np.int64]] = [np.empty(0, np.int64)] * self.n
+        self.heat = [camera.AMBIENT_C] * self.n
+        self.min_separation_m = math.inf
+        self.va_in_augmentation_s = 0.0
+
+    def _pose(self, i: int) -> Pose:
+        s = self.planes
+        return Pose(
+            float(s.east_m[i]),
+            float(s.north_m[i]),
+            float(s.alt_m[i]),
+            float(s.yaw_rad[i]),
+            float(s.speed_m_s[i]),
+        )
+
+    def _sense(
+        self, t: float, i: int, pose: Pose
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+        m = self.m
+        width = camera.footprint_width_m(pose.alt_m, m.uav.camera_hfov_rad)
+        ids = camera.footprint_cells(m.grid, pose.east_m, pose.north_m, pose.yaw_rad, width)
+        self.footprints[i] = ids
+        self.seen.saw(t, ids)
+        self.heat[i] = camera.thermometer(
+            m.grid, self.world.burning, pose.east_m, pose.north_m, pose.alt_m
+        )
+        return ids, camera.detect(self.world.on_fire, ids)
+
+    def _sample(self, t: float) -> dict[str, float]:
+        m, pr = self.m, self.truth.priority
+        vas = np.array([b.va for b in self.brains])
+        return {
+            "t": t,
+            "va_coverage": metrics.va_coverage(m.grid, pr, vas, m.r_cov_m),
+            "uav_coverage": self.seen.coverage(t, pr),
+            "uav_coverage_efficiency": metrics.coverage_efficiency(pr, self.footprints),
+            "conflicts": float(self.conflicts.count),
+            "collisions": float(self.collisions.count),
+            "fire_inaccuracy": metrics.inaccuracy(
+                self.world.on_fire, (b.maps.fire for b in self.brains)
+            ),
+            "fire_cells": float(self.world.fire_cells),
+        }
+
+    def run(self, progress: Callable[[float], None] | None = None) -> RunResult:
+        m, n = self.m, self.n
+        dt = 1.0 / m.guidance.control_hz
+        steps = round(self.duration_s * m.guidance.control_hz)
+        fire_every = m.mission.duration_s / max(1, m.mission.fire_updates)
+        sense_every = max(1, round(m.guidance.control_hz / m.guidance.sense_hz))
+        state_every = max(1, round(m.guidance.control_hz / m.guidance.state_hz))
+        sample_every = max(1, round(m.guidance.control_hz))
+        next_fire = fire_every
+        start_state = self.world.state.copy()
+        series: list[dict[str, float]] = [self._sample(0.0)]
+        tracks: dict[str, list] = {"t": [], "uav": [], "va": [], "alt": []}
+        wall0 = time.perf_counter()
+        for k in range(1, steps + 1):
+            t = k * dt
+            while t >= next_fire - 1e-9 and self.world.steps < m.mission.fire_updates:
+                self.truth.apply(self.world.step())
+                next_fire += fire_every
+            self._t = t
+            self._control_step(t, k, sense_every, state_every)
+            kinematics.step(self.planes, *self._commands, self.plane, dt)
+            self._safety(dt)
+            if k % sample_every == 0:
+                series.append(self._sample(t))
+                tracks["t"].append(t)
+                tracks["uav"].append(self.planes.pos.copy())
+                tracks["va"].append(np.array([b.va for b in self.brains]))
+                tracks["alt"].append(self.planes.alt_m.copy())
+                if progress:
+                    progress(t)
+        wall = time.perf_counter() - wall0
+        return RunResult(
+            mission=m.name, uavs=n, seed=self.seed, sim_seconds=steps * dt, wall_seconds=wall,
+            series=series, tracks={k: np.array(v) for k, v in tracks.items()},
+            fire_start=start_state, fire_end=self.world.state.copy(),
+            stats={"min_separation_m": self.min_separation_m,
+                   "va_in_augmentation_s": self.va_in_augmentation_s},
+        )  # fmt: skip
+
+    def _control_step(self, t: float, k: int, sense_every: int, state_every: int) -> None:
+        inbox = self.bus.collect(t)
+        roll, pitch, thrust = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
+        conflict_pairs: list[tuple[int, int]] = []
+        for i, brain in enumerate(self.brains):
+            pose = self._pose(i)
+            obs = Observation(t=t, pose=pose, fire_deltas=inbox[i][0], states=inbox[i][1])
+            if k % sense_every == 0:
+                obs.seen_ids, obs.seen_on_fire = self._sense(t, i, pose)
+            obs.heat_c = self.heat[i]
+            out = brain.step(obs)
+            if out.fire_delta is not None:
+                self.bus.publish_fire(t, out.fire_delta)
+            conflict_pairs.extend((i, j) for j in out.conflicts)
+            roll[i], pitch[i], thrust[i] = (
+                out.command.roll_rad,
+                out.command.pitch_rad,
+                out.command.thrust,
+            )
+        if k % state_every == 0:
+            pos = self.planes.pos
+            for i, brain in enumerate(self.brains):
+                self.bus.publish_state(t, brain.state(t, self._pose(i)), pos)
+        self.conflicts.update(conflict_pairs)
+        self._commands = (roll, pitch, thrust)
+
+    def _safety(self, dt: float) -> None:
+        pos = self.planes.pos
+        r_s = self.m.uav.safety_radius_m
+        self.collisions.update(metrics.close_pairs(pos, 2.0 * r_s))
+        if self.n > 1:
+            d = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
+            d[np.diag_indices(self.n)] = np.inf
+            if d.min() < self.min_separation_m:
+                self.min_separation_m = float(d.min())
+                self.min_separation_at = (self._t, *np.unravel_index(int(d.argmin()), d.shape))
+        vas = np.array([b.va for b in self.brains])
+        if self.truth.in_augmentation(vas).any():
+            self.va_in_augmentation_s += dt

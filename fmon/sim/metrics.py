@@ -1,0 +1,113 @@
+"""The six metrics of the paper (table 3, sec. 6.2), computed against the TRUE fire.
+
+* VA coverage — cells within r_cov of any virtual agent; summed priorities of the union
+  over the summed priorities of the monitoring area (the priority map of the true fire).
+* UAV coverage — the same for the cells any UAV's camera saw in the last 60 s.
+* UAV coverage efficiency — summed priorities of the union of the UAVs' current
+  footprints over the sum of each UAV's own summed priorities (1 when nothing is covered).
+* Conflicts — onsets of a pair of UAVs being in conflict (one's desired velocity inside the
+  other's reciprocal velocity obstacle, sec. 5.3.3).
+* Collisions — onsets of a pair of UAVs closer than 2 r_s.
+* Fire-representation inaccuracy — cells whose state in a UAV's fire map differs from the
+  true fire, averaged over the UAVs.
+
+Pairs are counted once per episode (onset), not once per control step, so the figures do
+not depend on the control rate. Pure: numpy only.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from fmon.grid import Grid
+
+
+def disc_cells(
+    grid: Grid, points: npt.NDArray[np.float64], radius_m: float
+) -> npt.NDArray[np.bool_]:
+    """Mask of cells whose centres lie within ``radius_m`` of any of the (N, 2) points."""
+    out = np.zeros(grid.shape, dtype=bool)
+    for east, north in points:
+        r_lo, c_lo = grid.cell_of(east - radius_m, north - radius_m)
+        r_hi, c_hi = grid.cell_of(east + radius_m, north + radius_m)
+        r_lo, c_lo = max(0, int(r_lo)), max(0, int(c_lo))
+        r_hi, c_hi = min(grid.rows - 1, int(r_hi)), min(grid.cols - 1, int(c_hi))
+        if r_lo > r_hi or c_lo > c_hi:
+            continue
+        e, n = grid.cell_centre_m(
+            np.arange(r_lo, r_hi + 1)[:, None], np.arange(c_lo, c_hi + 1)[None, :]
+        )
+        out[r_lo : r_hi + 1, c_lo : c_hi + 1] |= (e - east) ** 2 + (n - north) ** 2 <= radius_m**2
+    return out
+
+
+def priority_share(priority: npt.NDArray[np.float32], covered: npt.NDArray[np.bool_]) -> float:
+    """Summed priority of the covered cells over that of the whole monitoring area."""
+    total = float(priority.sum(dtype=np.float64))
+    if total <= 0.0:
+        return 0.0
+    return float(priority[covered].sum(dtype=np.float64)) / total
+
+
+def va_coverage(
+    grid: Grid, priority: npt.NDArray[np.float32], vas: npt.NDArray[np.float64], r_cov_m: float
+) -> float:
+    return priority_share(priority, disc_cells(grid, vas, r_cov_m))
+
+
+def coverage_efficiency(
+    priority: npt.NDArray[np.float32], footprints: Sequence[npt.NDArray[np.int64]]
+) -> float:
+    flat = priority.reshape(-1)
+    individual = sum(float(flat[ids].sum(dtype=np.float64)) for ids in footprints)
+    if individual <= 0.0:
+        return 1.0
+    union = np.unique(np.concatenate(footprints)) if footprints else np.empty(0, np.int64)
+    return float(flat[union].sum(dtype=np.float64)) / individual
+
+
+def inaccuracy(truth: npt.NDArray[np.bool_], maps: Iterable[npt.NDArray[np.bool_]]) -> float:
+    counts = [int(np.count_nonzero(m != truth)) for m in maps]
+    return float(np.mean(counts)) if counts else 0.0
+
+
+class SeenWindow:
+    """When each cell was last seen by any camera, for the UAV coverage window."""
+
+    def __init__(self, grid: Grid, window_s: float) -> None:
+        self.window_s = window_s
+        self._last = np.full(grid.size, -np.inf)
+
+    def saw(self, t: float, ids: npt.NDArray[np.int64]) -> None:
+        self._last[ids] = t
+
+    def coverage(self, t: float, priority: npt.NDArray[np.float32]) -> float:
+        recent = (self._last >= t - self.window_s).reshape(priority.shape)
+        return priority_share(priority, recent)
+
+
+class PairEpisodes:
+    """Counts onsets of a pairwise condition (conflict, collision) between UAVs."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self._active: set[tuple[int, int]] = set()
+
+    def update(self, pairs: Iterable[tuple[int, int]]) -> int:
+        """Give the pairs for which the condition holds now; return the new onsets."""
+        now = {(min(a, b), max(a, b)) for a, b in pairs if a != b}
+        new = len(now - self._active)
+        self.count += new
+        self._active = now
+        return new
+
+
+def close_pairs(pos: npt.NDArray[np.float64], distance_m: float) -> list[tuple[int, int]]:
+    """Pairs of (N, 2) positions closer than ``distance_m``."""
+    diff = pos[:, None, :] - pos[None, :, :]
+    close = (diff**2).sum(-1) < distance_m**2
+    return [(i, j) for i, j in itertools.combinations(range(len(pos)), 2) if close[i, j]]

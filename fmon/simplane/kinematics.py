@@ -1,0 +1,148 @@
+"""Kinematic fixed-wing plane (paper eq. 1) under a PX4-like attitude controller.
+
+The input is what PX4 fixed-wing offboard takes from ``SET_ATTITUDE_TARGET``: roll, pitch
+and thrust (docs/px4-fixedwing-mavlink.md). The attitude loop brings roll and pitch to
+their setpoints as a first-order lag with a rate limit; the plane then turns in a
+coordinated turn, ``omega = g tan(roll) / v`` (clockwise for a positive, right-wing-down
+roll), climbs at ``v sin(pitch)`` (bounded), and its
+speed follows thrust between ``v_min`` (at ``thrust_at_v_min``, stall margin included) and
+``v_max`` (thrust 1) with a first-order lag. Heading is the paper's yaw (counter-clockwise
+from east); no wind, so ground speed is airspeed.
+
+All arrays are shape (N,): one entry per plane, stepped together. Pure: numpy only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from fmon.mission import Plane
+
+G = 9.81
+Vec = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class PlaneParams:
+    """Plane constants in SI units (from the mission's [plane])."""
+
+    v_min_m_s: float
+    v_max_m_s: float
+    thrust_at_v_min: float
+    speed_tau_s: float
+    max_bank_rad: float
+    attitude_tau_s: float
+    roll_rate_rad_s: float
+    max_pitch_rad: float
+    max_climb_m_s: float
+
+    @classmethod
+    def from_mission(cls, p: Plane) -> PlaneParams:
+        return cls(
+            v_min_m_s=p.v_min_m_s,
+            v_max_m_s=p.v_max_m_s,
+            thrust_at_v_min=p.thrust_at_v_min,
+            speed_tau_s=p.speed_tau_s,
+            max_bank_rad=np.radians(p.max_bank_deg),
+            attitude_tau_s=p.roll_tau_s,
+            roll_rate_rad_s=np.radians(p.roll_rate_deg_s),
+            max_pitch_rad=np.radians(p.max_pitch_deg),
+            max_climb_m_s=p.max_climb_m_s,
+        )
+
+    def steady_speed(self, thrust: npt.ArrayLike) -> Vec:
+        """Speed the plane settles at for a thrust (0..1), clipped to [v_min, v_max]."""
+        span = 1.0 - self.thrust_at_v_min
+        frac = np.clip((np.asarray(thrust, dtype=np.float64) - self.thrust_at_v_min) / span, 0, 1)
+        return self.v_min_m_s + frac * (self.v_max_m_s - self.v_min_m_s)
+
+    def steady_speed_scalar(self, thrust: float) -> float:
+        """``steady_speed`` for one plain float (the control hot path)."""
+        frac = (thrust - self.thrust_at_v_min) / (1.0 - self.thrust_at_v_min)
+        return self.v_min_m_s + min(1.0, max(0.0, frac)) * (self.v_max_m_s - self.v_min_m_s)
+
+    def thrust_for_speed(self, speed_m_s: npt.ArrayLike) -> Vec:
+        """Inverse of ``steady_speed`` inside [v_min, v_max]."""
+        frac = (np.asarray(speed_m_s, dtype=np.float64) - self.v_min_m_s) / (
+            self.v_max_m_s - self.v_min_m_s
+        )
+        return self.thrust_at_v_min + np.clip(frac, 0, 1) * (1.0 - self.thrust_at_v_min)
+
+
+@dataclass(slots=True)
+class PlaneStates:
+    """The state of N planes; every field is an (N,) array."""
+
+    east_m: Vec
+    north_m: Vec
+    alt_m: Vec
+    yaw_rad: Vec  #: paper yaw: counter-clockwise from east
+    speed_m_s: Vec
+    roll_rad: Vec = field(default=None)  # type: ignore[assignment]  # + = right wing down
+    pitch_rad: Vec = field(default=None)  # type: ignore[assignment]  # + = nose up
+
+    def __post_init__(self) -> None:
+        n = self.east_m.shape
+        if self.roll_rad is None:
+            self.roll_rad = np.zeros(n)
+        if self.pitch_rad is None:
+            self.pitch_rad = np.zeros(n)
+
+    @property
+    def n(self) -> int:
+        return int(self.east_m.shape[0])
+
+    @property
+    def vel(self) -> npt.NDArray[np.float64]:
+        """(N, 2) east/north ground velocity."""
+        return np.stack(
+            [self.speed_m_s * np.cos(self.yaw_rad), self.speed_m_s * np.sin(self.yaw_rad)], 1
+        )
+
+    @property
+    def pos(self) -> npt.NDArray[np.float64]:
+        """(N, 2) east/north position."""
+        return np.stack([self.east_m, self.north_m], 1)
+
+
+def _track(value: Vec, target: Vec, tau: float, rate: float, dt: float) -> Vec:
+    """First-order lag toward ``target`` with a rate limit."""
+    change = (target - value) * min(1.0, dt / tau)
+    return value + np.clip(change, -rate * dt, rate * dt)
+
+
+def step(
+    s: PlaneStates, roll_cmd: Vec, pitch_cmd: Vec, thrust: Vec, p: PlaneParams, dt: float
+) -> None:
+    """Advance all planes by ``dt`` seconds in place (eq. 1)."""
+    roll_cmd = np.clip(roll_cmd, -p.max_bank_rad, p.max_bank_rad)
+    pitch_cmd = np.clip(pitch_cmd, -p.max_pitch_rad, p.max_pitch_rad)
+    s.roll_rad = _track(s.roll_rad, roll_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
+    s.pitch_rad = _track(s.pitch_rad, pitch_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
+    v_target = p.steady_speed(thrust)
+    s.speed_m_s = s.speed_m_s + (v_target - s.speed_m_s) * min(1.0, dt / p.speed_tau_s)
+    s.speed_m_s = np.clip(s.speed_m_s, p.v_min_m_s, p.v_max_m_s)
+    # Aircraft roll is positive right wing down: a right (clockwise) turn, so the paper's
+    # anticlockwise yaw DEcreases.
+    omega = -G * np.tan(s.roll_rad) / s.speed_m_s
+    # Integrate the heading over the step (exact arc for constant omega and speed).
+    yaw0 = s.yaw_rad
+    yaw1 = yaw0 + omega * dt
+    straight = np.abs(omega) < 1e-9
+    safe_omega = np.where(straight, 1.0, omega)
+    de = np.where(
+        straight, s.speed_m_s * np.cos(yaw0) * dt,
+        s.speed_m_s / safe_omega * (np.sin(yaw1) - np.sin(yaw0)),
+    )  # fmt: skip
+    dn = np.where(
+        straight, s.speed_m_s * np.sin(yaw0) * dt,
+        -s.speed_m_s / safe_omega * (np.cos(yaw1) - np.cos(yaw0)),
+    )  # fmt: skip
+    s.east_m = s.east_m + de
+    s.north_m = s.north_m + dn
+    s.yaw_rad = np.arctan2(np.sin(yaw1), np.cos(yaw1))
+    climb = np.clip(s.speed_m_s * np.sin(s.pitch_rad), -p.max_climb_m_s, p.max_climb_m_s)
+    s.alt_m = s.alt_m + climb * dt
