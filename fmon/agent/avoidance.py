@@ -9,7 +9,12 @@ is our addition: without one, every pair of loitering UAVs whose circles ever li
 permanent "conflict". The UAV is in conflict with j when its desired velocity (desired yaw
 and the speed that the desired thrust gives) lies in RVO_ij. It then flies the heading
 nearest the desired one whose velocity lies outside every RVO; if no candidate heading is
-free it takes the one whose earliest contact is latest.
+free it takes the one whose earliest contact is latest. Two additions for planes that turn
+slowly (both found by the head-on tests): the heading is chosen against discs inflated by
+``margin`` (conflicts are still counted with the paper's 2 r_s), so a choice on a cone's
+edge leaves room for the turn; and while a conflict lasts (and for a hold time after it)
+the UAV keeps the heading it chose (``hold_yaw``) as long as that stays free, instead of
+re-choosing each step and flipping sides together with the other plane.
 
 Fire: a thermometer reading above the platform's limit makes the UAV climb until it is safe
 (``heat_altitude``).
@@ -87,9 +92,11 @@ class Avoidance:
 def avoid(
     east: float, north: float, vel_east: float, vel_north: float,
     yaw_des: float, speed_des: float, neighbours: list[Neighbour],
-    safety_radius_m: float, horizon_s: float,
+    safety_radius_m: float, horizon_s: float, hold_yaw: float | None = None,
+    margin: float = 1.5,
 ) -> Avoidance:  # fmt: skip
-    """Reciprocal velocity obstacles: keep ``yaw_des`` if it is free, else the nearest free."""
+    """Reciprocal velocity obstacles: ``hold_yaw`` if given and free, else ``yaw_des`` if it
+    is free, else the free heading nearest ``yaw_des`` (free: against discs * margin)."""
     radius = 2.0 * safety_radius_m
     vx, vy = speed_des * math.cos(yaw_des), speed_des * math.sin(yaw_des)
     conflicts = tuple(
@@ -98,15 +105,17 @@ def avoid(
                            2 * vx - vel_east - n.vel_east_m_s, 2 * vy - vel_north - n.vel_north_m_s,
                            radius, horizon_s)
     )  # fmt: skip
-    if not conflicts:
+    if not conflicts and hold_yaw is None:
         return Avoidance(yaw_des, ())
     p = np.array([[n.east_m - east, n.north_m - north] for n in neighbours])
     v_j = np.array([[n.vel_east_m_s, n.vel_north_m_s] for n in neighbours])
     v_i = np.array([vel_east, vel_north])
     yaws = yaw_des + _OFFSETS
+    if hold_yaw is not None:
+        yaws = np.concatenate([[hold_yaw], yaws])
     cand = speed_des * np.stack([np.cos(yaws), np.sin(yaws)], axis=-1)  # (M, 2)
     rel = 2.0 * cand[:, None, :] - v_i - v_j[None, :, :]  # (M, K, 2)
-    ttc = time_to_contact(p[None, :, :], rel, radius)  # (M, K)
+    ttc = time_to_contact(p[None, :, :], rel, radius * margin)  # (M, K)
     inside = ttc <= horizon_s
     free = ~inside.any(axis=1)
     # Candidates are ordered by closeness to yaw_des; with none free, the latest contact.

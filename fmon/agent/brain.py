@@ -77,6 +77,18 @@ class BrainConfig:
         )
 
 
+def _extrapolated(s: UavState, t: float) -> avoidance.Neighbour:
+    """A neighbour where its last state says it is now (dead reckoning over the message age)."""
+    age = min(max(t - s.t, 0.0), 5.0)
+    return avoidance.Neighbour(
+        s.uav, s.east_m + s.vel_east_m_s * age, s.north_m + s.vel_north_m_s * age,
+        s.vel_east_m_s, s.vel_north_m_s,
+    )  # fmt: skip
+
+
+AVOID_HOLD_S = 3.0  #: keep an avoidance heading this long after the last conflict
+
+
 class Brain:
     """The decision-making of one UAV."""
 
@@ -94,6 +106,8 @@ class Brain:
         self._next_place_t = -math.inf
         self._seq = 0
         self._neighbours: dict[int, UavState] = {}
+        self._avoid_yaw: float | None = None  #: heading held while a conflict lasts
+        self._avoid_until = -math.inf
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -171,10 +185,11 @@ class Brain:
     def _control(self, obs: Observation) -> tuple[guidance.AttitudeCommand, tuple[int, ...], float]:
         m, cfg, pose = self.cfg.mission, self.cfg, obs.pose
         near = self._neighbours_within(pose, m.uav.neighbour_radius_m)
+        omega_max = guidance.max_turn_rate(pose.speed_m_s, cfg.plane.max_bank_rad)
         demand = guidance.follow_va(
             pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s,
             float(self.va[0]), float(self.va[1]), float(self.va_vel[0]), float(self.va_vel[1]),
-            m.uav.loiter_radius_m,
+            m.uav.loiter_radius_m, pose.speed_m_s / omega_max,
         )  # fmt: skip
         phase = guidance.polar_angle(
             pose.east_m, pose.north_m, float(self.va[0]), float(self.va[1])
@@ -183,17 +198,19 @@ class Brain:
             thrust = guidance.sync_thrust(phase, [s.phase_rad for s in near])
         else:
             thrust = guidance.THRUST_NOMINAL
-        omega_max = guidance.max_turn_rate(pose.speed_m_s, cfg.plane.max_bank_rad)
         omega = guidance.turn_rate(demand, pose.yaw_rad, m.guidance.heading_gain, omega_max)
         yaw_des = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
         outcome = avoidance.avoid(
             pose.east_m, pose.north_m,
             pose.speed_m_s * math.cos(pose.yaw_rad), pose.speed_m_s * math.sin(pose.yaw_rad),
             yaw_des, cfg.plane.steady_speed_scalar(thrust),
-            [avoidance.Neighbour(s.uav, s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s)
-             for s in near],
+            [_extrapolated(s, obs.t) for s in near],
             m.uav.safety_radius_m, m.guidance.rvo_horizon_s,
+            self._avoid_yaw if obs.t < self._avoid_until else None,
         )  # fmt: skip
+        if outcome.conflicts:
+            self._avoid_until = obs.t + AVOID_HOLD_S
+        self._avoid_yaw = outcome.yaw_cmd if outcome.yaw_cmd != yaw_des else None
         yaw_cmd = yaw_des
         if m.modules.collision_avoidance and outcome.yaw_cmd != yaw_des:
             yaw_cmd = outcome.yaw_cmd

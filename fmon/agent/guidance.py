@@ -4,7 +4,10 @@ Scalar ``math`` on purpose: this runs at the control rate for every UAV.
 
 VA following (eq. 14-15). The UAV keeps its VA on its left (anticlockwise loiter). While the
 VA is on the right or dead ahead (eq. 14 <= 0) it turns right at its maximum rate (the
-paper's ``yaw - dyaw`` every step). Otherwise it steers to the vector-field heading
+paper's ``yaw - dyaw`` every step) -- but only while the VA is farther than the plane's
+minimum turn diameter: closer, the right-turn circle can enclose the VA and the rule would
+circle it clockwise for ever (seen in tests), so there the vector field takes over at once.
+Otherwise it steers to the vector-field heading
 
     yaw_d = phi + 2 atan(d_va / r_l)
 
@@ -62,13 +65,13 @@ class TurnDemand:
 
 def follow_va(
     x: float, y: float, yaw: float, speed: float,
-    va_x: float, va_y: float, va_vx: float, va_vy: float, r_l: float,
+    va_x: float, va_y: float, va_vx: float, va_vy: float, r_l: float, min_turn_radius: float,
 ) -> TurnDemand:  # fmt: skip
     """Desired heading and turn-rate feed-forward to loiter anticlockwise over the VA."""
-    if va_on_left(x, y, yaw, va_x, va_y) <= 0.0:
-        return TurnDemand(yaw, 0.0, True)
     px, py = x - va_x, y - va_y
     d = math.hypot(px, py)
+    if d > 2.0 * min_turn_radius and va_on_left(x, y, yaw, va_x, va_y) <= 0.0:
+        return TurnDemand(yaw, 0.0, True)
     yaw_d = math.atan2(py, px) + 2.0 * math.atan(d / r_l)
     # d/dt of yaw_d along the relative motion (UAV velocity minus VA velocity).
     wx, wy = speed * math.cos(yaw) - va_vx, speed * math.sin(yaw) - va_vy

@@ -133,7 +133,8 @@ def fire_repulsion(
 def escape_force(q: Points, centre: Points, k: FormationConstants) -> Points:
     """c5 along the anticlockwise perpendicular of the VA -> fire-centre direction (eq. 13)."""
     direction, _ = _unit(centre - q)
-    return k.c5 * np.stack([-direction[..., 1], direction[..., 0]], axis=-1)
+    # The VA -> centre direction turned clockwise by 90 deg is the anticlockwise tangent.
+    return k.c5 * np.stack([direction[..., 1], -direction[..., 0]], axis=-1)
 
 
 @dataclass(frozen=True, slots=True)

@@ -1,0 +1,99 @@
+"""Offline engine: short scenario runs with physical assertions, determinism, CLI output."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fmon import mission
+from fmon.sim.bus import Faults
+from fmon.sim.engine import METRIC_NAMES, Engine
+from tests.conftest import run_fmon
+
+
+@pytest.fixture(scope="module")
+def small_run():
+    m = mission.load("small")
+    return m, Engine(m, seed=1).run()
+
+
+def test_small_mission_covers_the_fire_safely(small_run) -> None:
+    m, r = small_run
+    assert r.series[0]["va_coverage"] == 0.0  # the team starts outside the monitoring area
+    assert r.series[0]["uav_coverage"] == 0.0
+    final = r.final
+    assert final["va_coverage"] >= 0.9
+    assert final["uav_coverage"] >= 0.9
+    assert final["collisions"] == 0
+    assert r.stats["min_separation_m"] > 2 * m.uav.safety_radius_m
+    assert final["fire_inaccuracy"] <= 0.05 * r.series[-1]["fire_cells"]
+    for row in r.series:
+        for key in ("va_coverage", "uav_coverage", "uav_coverage_efficiency"):
+            assert 0.0 <= row[key] <= 1.0
+    alt = r.tracks["alt"]
+    assert np.abs(alt - m.uav.alt_m).max() < 30.0  # held altitude (no fire under it)
+
+
+def test_same_seed_same_run_other_seed_other_run() -> None:
+    m = mission.load("small")
+    a = Engine(m, seed=4, duration_s=60).run()
+    b = Engine(m, seed=4, duration_s=60).run()
+    c = Engine(m, seed=5, duration_s=60).run()
+    assert a.series == b.series
+    assert a.series != c.series
+
+
+def test_lossy_mesh_still_converges() -> None:
+    """Fire deltas lost, duplicated and reordered: maps stay close to the truth."""
+    m = mission.load("small")
+    r = Engine(m, seed=2, faults=Faults(drop=0.2, duplicate=0.2, jitter_s=1.0)).run()
+    assert r.final["va_coverage"] >= 0.8
+    assert r.final["collisions"] == 0
+
+
+@pytest.mark.parametrize("name", mission.bundled_names())
+def test_every_mission_runs(name: str) -> None:
+    m = mission.load(name)
+    r = Engine(m, seed=0, duration_s=20).run()
+    assert len(r.series) == 21
+    assert set(METRIC_NAMES) <= set(r.series[-1])
+    assert r.tracks["uav"].shape == (20, m.team.uavs, 2)
+
+
+def test_uavs_override_team_size() -> None:
+    m = mission.load("small")
+    r = Engine(m, uavs=2, duration_s=10).run()
+    assert r.uavs == 2
+    assert r.tracks["va"].shape[1] == 2
+
+
+def test_sim_json_csv_and_figures(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    result = run_fmon(["sim", "--mission", "small", "--uavs", "3", "--duration", "30",
+                       "--seed", "2", "--out", str(out), "--json"])  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    record = json.loads(result.stdout)
+    assert set(record) == {"mission", "uavs", "seed", "engine", "sim_seconds", "wall_seconds",
+                           "metrics", "series"}  # fmt: skip
+    assert (record["mission"], record["uavs"], record["seed"]) == ("small", 3, 2)
+    assert record["engine"] == "offline"
+    assert record["sim_seconds"] == pytest.approx(30.0)
+    assert set(record["metrics"]) == set(METRIC_NAMES)
+    with Path(record["series"]).open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 31
+    assert float(rows[-1]["va_coverage"]) == pytest.approx(record["metrics"]["va_coverage"])
+    assert len(list(out.glob("*.png"))) == 2
+
+
+def test_sim_bad_arguments_are_one_line() -> None:
+    result = run_fmon(["sim", "--mission", "nope"])
+    assert result.returncode == 2
+    assert "no such mission" in result.stderr
+    result = run_fmon(["sim", "--uavs", "0"])
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr

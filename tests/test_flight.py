@@ -1,0 +1,155 @@
+"""Plane model, VA following, synchronisation and collision avoidance (sec. 3.1, 5.3)."""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+import numpy as np
+import pytest
+
+from fmon import mission
+from fmon.agent import guidance
+from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
+from fmon.simplane import kinematics
+
+# VAs pinned where a test puts them: no re-initialisation however far the UAV is (sec. 5.2).
+_EXP1 = mission.load("exp1")
+M = msgspec.structs.replace(
+    _EXP1, formation=msgspec.structs.replace(_EXP1.formation, reinit_distance_m=1e6)
+)
+CFG = BrainConfig.from_mission(M)
+P = CFG.plane
+NO_FIRE = np.zeros(M.grid.shape, dtype=bool)
+
+
+def _planes(poses: list[Pose]) -> kinematics.PlaneStates:
+    return kinematics.PlaneStates(
+        east_m=np.array([p.east_m for p in poses]), north_m=np.array([p.north_m for p in poses]),
+        alt_m=np.array([p.alt_m for p in poses]), yaw_rad=np.array([p.yaw_rad for p in poses]),
+        speed_m_s=np.array([p.speed_m_s for p in poses]),
+    )  # fmt: skip
+
+
+def _pose(s: kinematics.PlaneStates, i: int) -> Pose:
+    return Pose(float(s.east_m[i]), float(s.north_m[i]), float(s.alt_m[i]), float(s.yaw_rad[i]),
+                float(s.speed_m_s[i]))  # fmt: skip
+
+
+def test_turn_rate_is_g_tan_roll_over_v() -> None:
+    s = _planes([Pose(0, 0, 300, 0, 20.0)])
+    roll = math.radians(20)
+    for _ in range(50):  # let the attitude loop settle
+        kinematics.step(
+            s, np.array([roll]), np.zeros(1), np.array([P.thrust_for_speed(20.0)]), P, 0.1
+        )
+    yaw0 = float(s.yaw_rad[0])
+    kinematics.step(s, np.array([roll]), np.zeros(1), np.array([P.thrust_for_speed(20.0)]), P, 1.0)
+    rate = guidance.wrap(float(s.yaw_rad[0]) - yaw0)
+    assert rate == pytest.approx(-9.81 * math.tan(roll) / 20.0, rel=0.01)  # right bank: clockwise
+
+
+def test_speed_follows_thrust_between_limits() -> None:
+    s = _planes([Pose(0, 0, 300, 0, 20.0)] * 3)
+    for _ in range(400):
+        kinematics.step(s, np.zeros(3), np.zeros(3), np.array([0.0, 0.7, 1.0]), P, 0.1)
+    assert s.speed_m_s == pytest.approx([P.v_min_m_s, P.steady_speed(0.7), P.v_max_m_s], rel=1e-3)
+
+
+@pytest.mark.parametrize("start", [(0, 0, 0.0), (-900, 300, 2.0), (50, -20, -1.0), (400, 400, 3.0)])
+def test_va_following_ends_in_an_anticlockwise_circle_of_r_l(start) -> None:
+    x, y, yaw = start
+    brain = Brain(0, CFG, NO_FIRE, Pose(x, y, 300, yaw, 21.0))
+    brain.va = np.array([0.0, 0.0])
+    s = _planes([Pose(x, y, 300, yaw, 21.0)])
+    radii, turn = [], 0.0
+    for k in range(3000):
+        out = brain.step(Observation(t=k * 0.1, pose=_pose(s, 0)))
+        c = out.command
+        before = math.atan2(s.north_m[0], s.east_m[0])
+        kinematics.step(
+            s, np.array([c.roll_rad]), np.array([c.pitch_rad]), np.array([c.thrust]), P, 0.1
+        )
+        if k >= 2000:
+            radii.append(math.hypot(s.east_m[0], s.north_m[0]))
+            turn += guidance.wrap(math.atan2(s.north_m[0], s.east_m[0]) - before)
+    assert np.mean(radii) == pytest.approx(M.uav.loiter_radius_m, rel=0.05)
+    assert np.ptp(radii) < 0.1 * M.uav.loiter_radius_m
+    assert turn > 2 * math.pi  # anticlockwise, more than a full turn in 100 s
+    assert abs(s.alt_m[0] - 300) < 5
+
+
+def test_sync_thrust_slows_the_leader_and_speeds_the_laggard() -> None:
+    assert (
+        guidance.sync_thrust(0.5, [0.0])
+        < guidance.THRUST_NOMINAL
+        < guidance.sync_thrust(-0.5, [0.0])
+    )
+    assert guidance.sync_thrust(0.0, [0.0, 0.0]) == pytest.approx(0.7)
+    assert 0.4 <= guidance.sync_thrust(3.0, [-3.0]) <= 1.0
+    # angles are averaged as angles: across the +-pi cut the mean is pi, not 0
+    assert (
+        abs(guidance.wrap(guidance.circular_mean([math.pi - 0.1, -math.pi + 0.1]) - math.pi)) < 1e-9
+    )
+
+
+def _fly_pair(
+    first: Pose, second: Pose, vas: list[tuple[float, float]], m: mission.Mission, steps: int
+):
+    cfg = BrainConfig.from_mission(m)
+    brains = [Brain(i, cfg, NO_FIRE, p) for i, p in enumerate((first, second))]
+    for b, va in zip(brains, vas, strict=True):
+        b.va = np.array(va, dtype=float)
+    s = _planes([first, second])
+    gaps, phases = [], []
+    for k in range(steps):
+        t = k * 0.1
+        states = [b.state(t, _pose(s, i)) for i, b in enumerate(brains)]
+        cmds = [b.step(Observation(t=t, pose=_pose(s, i), states=[states[1 - i]]))
+                for i, b in enumerate(brains)]  # fmt: skip
+        kinematics.step(s, np.array([c.command.roll_rad for c in cmds]),
+                        np.array([c.command.pitch_rad for c in cmds]),
+                        np.array([c.command.thrust for c in cmds]), cfg.plane, 0.1)  # fmt: skip
+        gaps.append(math.hypot(s.east_m[0] - s.east_m[1], s.north_m[0] - s.north_m[1]))
+        phases.append([states[i].phase_rad for i in range(2)])
+    return np.array(gaps), np.array(phases)
+
+
+OFFSETS = range(-140, 141, 20)  # lateral offsets of the second plane, m
+
+
+def _head_on(m: mission.Mission, offset: float) -> float:
+    a = Pose(1000, 2500, 300, 0.0, 21.0)
+    b = Pose(3000, 2500 + offset, 300, math.pi, 21.0)
+    # each VA a hair to its UAV's left, so eq. 14 holds and both fly (nearly) straight
+    gaps, _ = _fly_pair(a, b, [(6000, 2501), (-2000, 2499 + offset)], m, 700)
+    return float(gaps.min())
+
+
+def test_two_planes_head_on_with_avoidance_never_collide() -> None:
+    closest = [_head_on(M, o) for o in OFFSETS]
+    assert min(closest) > 2 * M.uav.safety_radius_m, closest
+
+
+def test_head_on_without_avoidance_does_collide() -> None:
+    """The check above can fail: with avoidance off some of the same encounters collide."""
+    m = msgspec.structs.replace(
+        M, modules=msgspec.structs.replace(M.modules, collision_avoidance=False)
+    )
+    closest = [_head_on(m, o) for o in OFFSETS]
+    assert min(closest) < 2 * M.uav.safety_radius_m, closest
+
+
+def test_synchronisation_brings_loiter_phases_together() -> None:
+    a = Pose(2150, 2000, 300, math.pi / 2, 21.0)  # phase 0
+    b = Pose(2250, 2300, 300, -math.pi / 2, 21.0)  # phase pi, VAs 400 m apart (< d_n)
+    vas = [(2000, 2000), (2400, 2000 + 300)]
+    _, phases = _fly_pair(a, b, vas, M, 3000)
+    late = np.abs([guidance.wrap(p0 - p1) for p0, p1 in phases[-300:]])
+    assert late.max() < 0.2
+    m = msgspec.structs.replace(
+        M, modules=msgspec.structs.replace(M.modules, synchronisation=False)
+    )
+    _, phases = _fly_pair(a, b, vas, m, 3000)
+    late = np.abs([guidance.wrap(p0 - p1) for p0, p1 in phases[-300:]])
+    assert late.mean() > 1.0  # started half a turn apart and stays so

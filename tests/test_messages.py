@@ -1,0 +1,47 @@
+"""Wire types: round trip, and strict rejection of malformed or hostile payloads."""
+
+from __future__ import annotations
+
+import msgspec
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from fmon.messages import FireDelta, MessageError, UavState, decode, encode
+
+
+@given(
+    uav=st.integers(0, 255), seq=st.integers(0, 2**40), t=st.floats(0, 1e6),
+    on=st.lists(st.integers(0, 250_000 - 1), max_size=50),
+    off=st.lists(st.integers(0, 250_000 - 1), max_size=5),
+)  # fmt: skip
+def test_fire_delta_round_trip(uav, seq, t, on, off) -> None:
+    msg = FireDelta(uav=uav, seq=seq, t=t, on=on, off=off)
+    assert decode(encode(msg), FireDelta) == msg
+
+
+def test_state_round_trip() -> None:
+    s = UavState(uav=3, seq=9, t=1.5, east_m=1, north_m=2, alt_m=300, yaw_rad=0.1,
+                 speed_m_s=20, vel_east_m_s=19, vel_north_m_s=2, va_east_m=5, va_north_m=6,
+                 phase_rad=1.0)  # fmt: skip
+    assert decode(encode(s), UavState) == s
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"",
+        b"\xff\xff\xff",
+        encode(FireDelta(uav=1, seq=1, t=0.0))[:-3],  # truncated
+        msgspec.msgpack.encode({"schema": 2, "uav": 1, "seq": 1, "t": 0.0}),  # future schema
+        msgspec.msgpack.encode({"uav": 1, "seq": 1, "t": 0.0, "on": [-5]}),  # negative cell
+        msgspec.msgpack.encode({"uav": 999, "seq": 1, "t": 0.0}),  # uav out of range
+        msgspec.msgpack.encode({"uav": 1, "seq": 1, "t": 0.0, "evil": 1}),  # unknown field
+        msgspec.msgpack.encode({"uav": 1, "seq": 1, "t": float("nan")}),  # NaN time
+        msgspec.msgpack.encode([1, 2, 3]),
+    ],
+)
+def test_bad_payloads_are_rejected_with_one_line(payload: bytes) -> None:
+    with pytest.raises(MessageError) as info:
+        decode(payload, FireDelta)
+    assert "\n" not in str(info.value)

@@ -1,0 +1,71 @@
+"""The six metrics of table 3 on hand-made cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fmon.grid import Grid
+from fmon.sim import metrics
+
+GRID = Grid(50, 50, 10.0)
+
+
+def test_va_coverage_counts_priorities_within_r_cov() -> None:
+    priority = np.zeros(GRID.shape, dtype=np.float32)
+    priority[10, 10] = 1.0  # centre (105, 105)
+    priority[10, 40] = 0.2  # centre (405, 105)
+    vas = np.array([[105.0, 105.0]])
+    assert metrics.va_coverage(GRID, priority, vas, 50.0) == pytest.approx(1.0 / 1.2)
+    vas = np.array([[105.0, 105.0], [405.0, 150.0]])
+    assert metrics.va_coverage(GRID, priority, vas, 50.0) == pytest.approx(1.0)
+    assert metrics.va_coverage(GRID, priority, vas, 40.0) == pytest.approx(1.0 / 1.2)
+
+
+def test_no_monitoring_area_is_zero_coverage() -> None:
+    empty = np.zeros(GRID.shape, dtype=np.float32)
+    assert metrics.va_coverage(GRID, empty, np.array([[100.0, 100.0]]), 50.0) == 0.0
+
+
+def test_efficiency_is_union_over_sum() -> None:
+    priority = np.ones(GRID.shape, dtype=np.float32)
+    a, b = np.arange(0, 100), np.arange(100, 200)
+    assert metrics.coverage_efficiency(priority, [a, b]) == pytest.approx(1.0)
+    assert metrics.coverage_efficiency(priority, [a, a]) == pytest.approx(0.5)
+    assert metrics.coverage_efficiency(priority, [a, np.arange(50, 150)]) == pytest.approx(
+        150 / 200
+    )
+    zero = np.zeros(GRID.shape, dtype=np.float32)
+    assert metrics.coverage_efficiency(zero, [a, a]) == 1.0  # nothing covered yet
+
+
+def test_uav_coverage_forgets_after_the_window() -> None:
+    priority = np.zeros(GRID.shape, dtype=np.float32)
+    priority.reshape(-1)[:10] = 1.0
+    seen = metrics.SeenWindow(GRID, 60.0)
+    seen.saw(0.0, np.arange(5))
+    seen.saw(30.0, np.arange(5, 10))
+    assert seen.coverage(50.0, priority) == pytest.approx(1.0)
+    assert seen.coverage(70.0, priority) == pytest.approx(0.5)
+    assert seen.coverage(100.0, priority) == pytest.approx(0.0)
+
+
+def test_pair_episodes_count_onsets_once() -> None:
+    ep = metrics.PairEpisodes()
+    assert ep.update([(0, 1)]) == 1
+    assert ep.update([(1, 0)]) == 0  # same pair, still going
+    assert ep.update([(0, 1), (2, 3)]) == 1
+    assert ep.update([]) == 0
+    assert ep.update([(0, 1)]) == 1  # a new episode
+    assert ep.count == 3
+
+
+def test_close_pairs_and_inaccuracy() -> None:
+    pos = np.array([[0.0, 0.0], [50.0, 0.0], [500.0, 0.0]])
+    assert metrics.close_pairs(pos, 60.0) == [(0, 1)]
+    truth = np.zeros(GRID.shape, dtype=bool)
+    truth[0, :4] = True
+    a, b = truth.copy(), truth.copy()
+    b[0, 0] = False
+    b[5, 5] = True
+    assert metrics.inaccuracy(truth, [a, b]) == pytest.approx(1.0)
