@@ -127,6 +127,8 @@ class Formation(_Section, kw_only=True):
     t2: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 0.5  #: local-minimum formation threshold
     step_s: Annotated[float, msgspec.Meta(gt=0, le=10)] = 1.0  #: placement period
     adaptive_spacing: bool = False  #: stretch d so the team rings the fire (placement.py)
+    minimum_test: Literal["realised", "paper"] = "realised"  #: local-minimum test (placement.py)
+    va_tau_s: Annotated[float, msgspec.Meta(ge=0, le=60)] = 0.0  #: VA velocity lag; 0 = paper
     reinit_distance_m: Positive = 450.0  #: UAV-VA distance that re-initialises the VA
 
 
@@ -153,6 +155,7 @@ class Guidance(_Section, kw_only=True):
     heading_gain: Positive = 0.8  #: turn rate per rad of heading error, 1/s
     altitude_gain: Positive = 0.3  #: climb rate per m of altitude error, 1/s
     rvo_horizon_s: Positive = 12.0  #: time horizon of the velocity obstacles
+    rvo_margin: Annotated[float, msgspec.Meta(ge=1, le=5)] = 1.5  #: disc inflation to choose
     neighbour_timeout_s: Positive = 3.0  #: a peer silent this long is dropped
     heat_limit_c: Positive = 80.0  #: thermometer reading that makes a UAV climb
     heat_climb_m: Positive = 60.0  #: how much higher it goes while too hot

@@ -6,7 +6,6 @@ import csv
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from fmon import mission
@@ -35,7 +34,9 @@ def test_small_mission_covers_the_fire_safely(small_run) -> None:
         for key in ("va_coverage", "uav_coverage", "uav_coverage_efficiency"):
             assert 0.0 <= row[key] <= 1.0
     alt = r.tracks["alt"]
-    assert np.abs(alt - m.uav.alt_m).max() < 30.0  # held altitude (no fire under it)
+    assert alt.min() > m.uav.alt_m - 10.0  # holds altitude, climbs only to clear heat
+    assert alt.max() < m.uav.alt_m + m.guidance.heat_climb_m + 20.0
+    assert r.stats["uav_over_fire_s"] < 0.1 * r.sim_seconds
 
 
 def test_same_seed_same_run_other_seed_other_run() -> None:

@@ -153,3 +153,24 @@ def test_synchronisation_brings_loiter_phases_together() -> None:
     _, phases = _fly_pair(a, b, vas, m, 3000)
     late = np.abs([guidance.wrap(p0 - p1) for p0, p1 in phases[-300:]])
     assert late.mean() > 1.0  # started half a turn apart and stays so
+
+
+def test_heat_makes_the_uav_climb_then_return() -> None:
+    from fmon.agent.avoidance import heat_altitude
+
+    target = heat_altitude(120.0, 80.0, 300.0, 300.0, 60.0, 300.0)
+    assert target == 360.0  # too hot: climb
+    assert heat_altitude(120.0, 80.0, 330.0, 300.0, 60.0, target) == 390.0  # still hot: higher
+    assert heat_altitude(75.0, 80.0, 390.0, 300.0, 60.0, 390.0) == 390.0  # hysteresis band
+    assert heat_altitude(40.0, 80.0, 390.0, 300.0, 60.0, 390.0) == 300.0  # safe: back down
+
+
+def test_thermometer_reads_heat_over_burning_cells() -> None:
+    from fmon.simplane.camera import AMBIENT_C, thermometer
+
+    burning = np.zeros(M.grid.shape, dtype=bool)
+    burning[240:260, 240:260] = True
+    hot = thermometer(M.grid, burning, 2500.0, 2500.0, 300.0)
+    assert hot > M.guidance.heat_limit_c
+    assert thermometer(M.grid, burning, 2500.0, 2500.0, 600.0) < M.guidance.heat_limit_c
+    assert thermometer(M.grid, burning, 1000.0, 1000.0, 300.0) == AMBIENT_C

@@ -101,8 +101,8 @@ def test_lone_va_converges_onto_the_ring_around_a_round_fire() -> None:
     for start in ([600.0, 700.0], [4400.0, 2500.0], [2500.0, 4300.0]):
         q = np.array([start])
         for _ in range(400):
-            q, _ = placement.place(q, centre, maps.within_va_reach(q), np.ones((1, 1), bool),
-                                   D, k, m.uav.vel_max_m_s, 1.0, maps.in_augmentation)  # fmt: skip
+            q, _, _ = placement.place(q, centre, maps.within_va_reach(q), np.ones((1, 1), bool),
+                                   D, k, m.uav.vel_max_m_s, 1.0, maps)  # fmt: skip
         assert not maps.in_augmentation(q)[0]
         dist = np.linalg.norm(q[0] - centre[0])
         ring = 15 * m.area.cell_m + m.map_radii.augmentation * m.area.cell_m
@@ -118,8 +118,8 @@ def test_formed_vas_never_enter_the_augmentation_map() -> None:
     q = centre + 800 * np.stack([np.cos(angles), np.sin(angles)], 1)
     k = placement.FormationConstants.from_mission(m.formation)
     for step in range(600):
-        q, _ = placement.place(q, centre, maps.within_va_reach(q), np.ones((6, 6), bool),
-                               D, k, m.uav.vel_max_m_s, 1.0, maps.in_augmentation)  # fmt: skip
+        q, _, _ = placement.place(q, centre, maps.within_va_reach(q), np.ones((6, 6), bool),
+                               D, k, m.uav.vel_max_m_s, 1.0, maps)  # fmt: skip
         assert not maps.in_augmentation(q).any(), step
     # and they spread round the fire: every pair at least some way apart
     gaps = [np.linalg.norm(a - b) for i, a in enumerate(q) for b in q[i + 1 :]]

@@ -8,13 +8,15 @@ the centres within 2 r_s) into contact within the time horizon ``tau``. A finite
 is our addition: without one, every pair of loitering UAVs whose circles ever line up is in
 permanent "conflict". The UAV is in conflict with j when its desired velocity (desired yaw
 and the speed that the desired thrust gives) lies in RVO_ij. It then flies the heading
-nearest the desired one whose velocity lies outside every RVO; if no candidate heading is
+nearest the desired one whose velocity lies outside every RVO, turning right first (below);
+if no candidate heading is
 free it takes the one whose earliest contact is latest. Two additions for planes that turn
 slowly (both found by the head-on tests): the heading is chosen against discs inflated by
 ``margin`` (conflicts are still counted with the paper's 2 r_s), so a choice on a cone's
 edge leaves room for the turn; and while a conflict lasts (and for a hold time after it)
 the UAV keeps the heading it chose (``hold_yaw``) as long as that stays free, instead of
-re-choosing each step and flipping sides together with the other plane.
+re-choosing each step and flipping sides together with the other plane. Among free
+headings it prefers turns to the right (see ``_OFFSETS``).
 
 Fire: a thermometer reading above the platform's limit makes the UAV climb until it is safe
 (``heat_altitude``).
@@ -30,9 +32,12 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-#: Candidate headings, relative to the desired one, in order of preference (0, +-5 deg, ...).
-_OFFSETS = np.array([0.0] + [s * k for k in range(1, 37) for s in (1.0, -1.0)])[:72] * (
-    math.pi / 36.0
+#: Candidate headings relative to the desired one, in order of preference: the desired one,
+#: then turns to the RIGHT (clockwise, 5 deg steps, to 180 deg), then to the left. Both
+#: UAVs of a conflict turning right is the rule of the air; without a shared preference two
+#: planes picked opposite-but-mirrored sides and met (seen in the engine).
+_OFFSETS = np.radians(
+    np.concatenate([[0.0], -np.arange(5.0, 181.0, 5.0), np.arange(5.0, 180.0, 5.0)])
 )
 
 
@@ -118,7 +123,7 @@ def avoid(
     ttc = time_to_contact(p[None, :, :], rel, radius * margin)  # (M, K)
     inside = ttc <= horizon_s
     free = ~inside.any(axis=1)
-    # Candidates are ordered by closeness to yaw_des; with none free, the latest contact.
+    # Candidates are in order of preference; with none free, the latest contact.
     best = int(np.argmax(free)) if free.any() else int(np.argmax(ttc.min(axis=1)))
     return Avoidance(math.atan2(math.sin(yaws[best]), math.cos(yaws[best])), conflicts)
 

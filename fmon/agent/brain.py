@@ -166,13 +166,14 @@ class Brain:
             d = placement.adaptive_lattice_distance(
                 d, self.maps.augmentation_cells, m.area.cell_m, self.cfg.team
             )
-        moved, stuck = placement.place(
+        velocity = np.zeros_like(q)
+        velocity[0] = self.va_vel
+        moved, vel, stuck = placement.place(
             q, c, self.maps.within_va_reach(q), linked, d, self.cfg.constants,
-            m.uav.vel_max_m_s, dt, self.maps.in_augmentation,
+            m.uav.vel_max_m_s, dt, self.maps,
+            m.formation.minimum_test == "realised", velocity, m.formation.va_tau_s,
         )  # fmt: skip
-        new = moved[0]
-        self.va_vel = (new - self.va) / dt
-        self.va = new
+        self.va, self.va_vel = moved[0], vel[0]
         self.local_minimum = bool(stuck[0])
 
     # -- control --------------------------------------------------------------------------
@@ -206,7 +207,7 @@ class Brain:
             yaw_des, cfg.plane.steady_speed_scalar(thrust),
             [_extrapolated(s, obs.t) for s in near],
             m.uav.safety_radius_m, m.guidance.rvo_horizon_s,
-            self._avoid_yaw if obs.t < self._avoid_until else None,
+            self._avoid_yaw if obs.t < self._avoid_until else None, m.guidance.rvo_margin,
         )  # fmt: skip
         if outcome.conflicts:
             self._avoid_until = obs.t + AVOID_HOLD_S

@@ -206,6 +206,21 @@ class FireMaps:
         """Whether each point is within (d_mon + r_cov) of fire, fire cells included."""
         return self._sample(self._counts["va_area"], points) > 0
 
+    def toward_fire(self, points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """(N, 2) unit vectors up the gradient of the fire-cell count within the VA-area
+        kernel: towards the bulk of nearby fire. Zero where the count is flat (no fire
+        within reach, or deep inside a large fire)."""
+        counts = self._counts["va_area"]
+        rows, cols = self.grid.cell_of(points[..., 0], points[..., 1])
+        r = np.clip(rows, 1, self.grid.rows - 2)
+        c = np.clip(cols, 1, self.grid.cols - 2)
+        inside = self.grid.inside(rows, cols)
+        g_east = (counts[r, c + 1] - counts[r, c - 1]).astype(np.float64)
+        g_north = (counts[r + 1, c] - counts[r - 1, c]).astype(np.float64)
+        g = np.stack([g_east, g_north], axis=-1) * inside[..., None]
+        norm = np.linalg.norm(g, axis=-1, keepdims=True)
+        return np.where(norm > 0, g / np.maximum(norm, 1e-12), 0.0)
+
     def apply(
         self, on_ids: npt.ArrayLike = (), off_ids: npt.ArrayLike = ()
     ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:

@@ -12,6 +12,11 @@ Readings of the paper (its figures are missing; each choice is the one that serv
 * Eq. 7, ``c3 pow(d_ij - d, e3)``, is negative inside ``d`` and undefined for a fractional
   ``e3``; we use the relative deficit ``c3 ((d - d_ij) / d)^e3`` along ``n_ji`` (repulsive),
   which keeps the constants scale-free across mission sizes.
+* "Away from the fire" (eq. 9, and the constraint below) is down the gradient of the number
+  of fire cells within the VA-area kernel, where that gradient exists, else away from the
+  fire's centre of gravity as in the paper. For a round fire the two agree; for a ragged
+  one the centre direction often runs ALONG the fire's edge and a VA the fire overtook
+  slid inside the augmentation map for minutes (seen in exp2_1).
 * Eq. 5 uses ``c1`` while the VA is within ``d_mon + r_cov`` of fire, fire cells included
   (the VA-area map leaves fire cells out only so that VAs are not placed there; a VA the
   fire has overtaken must not be pulled inward harder), and ``c2`` when farther out.
@@ -22,17 +27,20 @@ Readings of the paper (its figures are missing; each choice is the one that serv
   towards the fire centre meanwhile.
 * The escape force (eq. 13) is perpendicular to the VA -> fire-centre direction, turned
   anticlockwise, so stuck VAs circle the fire in the loiter direction.
-* Local minima (sec. 5.2.5) are judged on the VA's REALISED velocity, after the constraint
-  above: a VA pressed against the fire by its neighbours has a large resultant that the
-  constraint cancels, and is as stuck as one whose forces cancel. Without this, a team that
-  arrives from one side piles up there as a lattice instead of spreading round the fire.
+* Local minima (sec. 5.2.5) are by default also judged on the VA's REALISED velocity, after
+  the constraint above (``[formation] minimum_test = "realised"``; "paper" keeps the
+  paper's test only): a VA pressed against the fire by its neighbours has a large resultant
+  that the constraint cancels, and is as stuck as one whose forces cancel. With the paper's
+  test a team arriving from one side piles up there as a lattice (exp1 VA coverage 0.73 vs
+  0.91, exp2_1 0.65 vs 0.78, seed 0); the price is a VA that can chatter between escape and
+  attraction at the fire's edge.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -122,12 +130,25 @@ def formation_force(
     return (magnitude[..., None] * unit).sum(axis=1)
 
 
-def fire_repulsion(
-    q: Points, centre: Points, in_aug: npt.NDArray[np.bool_], k: FormationConstants
-) -> Points:
-    """Push away from the fire centre while inside the augmentation area (eq. 9)."""
-    direction, _ = _unit(q - centre)
-    return np.where(in_aug[..., None], k.c4 * direction, 0.0)
+def fire_repulsion(away: Points, in_aug: npt.NDArray[np.bool_], k: FormationConstants) -> Points:
+    """Push along ``away`` (unit, away from fire) while inside the augmentation area (eq. 9)."""
+    return np.where(in_aug[..., None], k.c4 * away, 0.0)
+
+
+class FireField(Protocol):
+    """What placement needs to know of a fire map (``FireMaps`` provides it)."""
+
+    def in_augmentation(self, points: Points) -> npt.NDArray[np.bool_]: ...
+
+    def toward_fire(self, points: Points) -> Points: ...
+
+
+def away_from_fire(q: Points, centre: Points, field: FireField) -> Points:
+    """Unit vectors away from fire: down the fire-count gradient, else away from the centre."""
+    toward = field.toward_fire(q)
+    fallback, _ = _unit(q - centre)
+    flat = np.linalg.norm(toward, axis=-1) < 0.5
+    return np.where(flat[..., None], fallback, -toward)
 
 
 def escape_force(q: Points, centre: Points, k: FormationConstants) -> Points:
@@ -155,13 +176,23 @@ def resultant(
     d: float,
     k: FormationConstants,
     vel_max: float,
+    away: Points | None = None,
 ) -> Forces:
-    """Eq. 10-13: sum the forces, drop weak ones, escape local minima, clip to vel_max."""
+    """Eq. 10-13: sum the forces, drop weak ones, escape local minima, clip to vel_max.
+
+    ``away`` is the unit direction away from fire for eq. 9 (default: away from the centre).
+    """
     f_form = formation_force(q, linked, d, k)
-    total = attraction(q, centre, in_area, k) + f_form + fire_repulsion(q, centre, in_aug, k)
+    if away is None:
+        away, _ = _unit(q - centre)
+    others = attraction(q, centre, in_area, k) + f_form
+    # Inside the augmentation map safety wins: eq. 9 acts in full and the other forces keep
+    # only their parts that do not point at the fire, so the VA always makes its way out.
+    inward = np.maximum(-(others * away).sum(axis=-1), 0.0) * in_aug
+    total = others + inward[..., None] * away + fire_repulsion(away, in_aug, k)
     norm = np.linalg.norm(total, axis=-1)
     weak = norm < k.t1
-    stuck = weak & (np.linalg.norm(f_form, axis=-1) > k.t2)
+    stuck = weak & (np.linalg.norm(f_form, axis=-1) > k.t2) & ~in_aug
     total = np.where(weak[..., None], 0.0, total)
     total = np.where(stuck[..., None], escape_force(q, centre, k), total)
     norm = np.linalg.norm(total, axis=-1)
@@ -169,30 +200,26 @@ def resultant(
     return Forces(total * scale[..., None], stuck, f_form)
 
 
-Blocked = Callable[[Points], npt.NDArray[np.bool_]]
-
-
 def constrained_move(
-    q: Points, velocity: Points, centre: Points, dt: float, blocked: Blocked
+    q: Points, velocity: Points, away: Points, dt: float, field: FireField
 ) -> Points:
     """Position update (eq. 12) that never carries a VA into, or deeper into, the fire.
 
-    ``blocked(points)`` says which points lie in the augmentation map. A VA outside keeps
-    only the tangential part of a step that would enter, or stays; a VA already inside (the
-    fire grew over it) may not move towards the fire centre, so its neighbours' repulsion
-    cannot push it in while eq. 9 pushes it out.
+    A VA outside the augmentation map keeps only the part of a step that would enter it
+    that does not head towards the fire (``-away``), or stays; a VA already inside (the fire
+    grew over it) may not move towards the fire at all, so its neighbours' repulsion cannot
+    push it in while eq. 9 pushes it out.
     """
-    radial, _ = _unit(centre - q)
-    inward = np.maximum((velocity * radial).sum(axis=-1), 0.0)
-    tangential = velocity - inward[..., None] * radial
-    was_in = blocked(q)
+    inward = np.maximum(-(velocity * away).sum(axis=-1), 0.0)
+    tangential = velocity + inward[..., None] * away
+    was_in = field.in_augmentation(q)
     velocity = np.where(was_in[..., None], tangential, velocity)
     target = q + velocity * dt
-    enters = blocked(target) & ~was_in
+    enters = field.in_augmentation(target) & ~was_in
     if not enters.any():
         return target
     slide = q + tangential * dt
-    fallback = np.where((blocked(slide) & ~was_in)[..., None], q, slide)
+    fallback = np.where((field.in_augmentation(slide) & ~was_in)[..., None], q, slide)
     return np.where(enters[..., None], fallback, target)
 
 
@@ -205,21 +232,38 @@ def place(
     k: FormationConstants,
     vel_max: float,
     dt: float,
-    blocked: Blocked,
-) -> tuple[Points, npt.NDArray[np.bool_]]:
-    """One placement step for every VA (eq. 10-13 and the constraint): new positions, stuck.
+    field: FireField,
+    realised_minima: bool = True,
+    velocity: Points | None = None,
+    tau_s: float = 0.0,
+) -> tuple[Points, Points, npt.NDArray[np.bool_]]:
+    """One placement step for every VA (eq. 10-13 and the constraint).
 
-    A VA whose realised speed is below t1 while its formation force exceeds t2 is in a local
-    minimum: it takes the escape force instead (still under the constraint).
+    Returns the new positions, the realised velocities and which VAs were in a local
+    minimum. Local minima as the paper tests them (``|F| < t1`` and ``|F_form| > t2``) take
+    the escape force in ``resultant``; with ``realised_minima`` a VA whose REALISED speed is
+    below t1 while its formation force exceeds t2 escapes too (the default, see above).
+    With ``tau_s > 0`` the commanded velocity follows the forces through a first-order lag
+    from ``velocity`` (the previous step's), so a VA never jumps between escape and
+    attraction from one second to the next: a fixed-wing plane cannot follow that.
     """
-    in_aug = blocked(q)
-    forces = resultant(q, centre, in_area, in_aug, linked, d, k, vel_max)
-    moved = constrained_move(q, forces.velocity, centre, dt, blocked)
-    realised = np.linalg.norm(moved - q, axis=-1) / dt
-    stuck = (realised < k.t1) & (np.linalg.norm(forces.formation, axis=-1) > k.t2)
-    if stuck.any():
-        esc = escape_force(q, centre, k)
-        esc *= np.minimum(1.0, vel_max / np.maximum(np.linalg.norm(esc, axis=-1), EPS))[..., None]
-        escaped = constrained_move(q, esc, centre, dt, blocked)
-        moved = np.where(stuck[..., None], escaped, moved)
-    return moved, stuck | forces.local_minimum
+    away = away_from_fire(q, centre, field)
+    in_aug = field.in_augmentation(q)
+    forces = resultant(q, centre, in_area, in_aug, linked, d, k, vel_max, away)
+    wanted = forces.velocity
+    stuck = forces.local_minimum
+    if realised_minima:
+        moved = constrained_move(q, wanted, away, dt, field)
+        realised = np.linalg.norm(moved - q, axis=-1) / dt
+        pressed = (realised < k.t1) & (np.linalg.norm(forces.formation, axis=-1) > k.t2) & ~in_aug
+        if pressed.any():
+            esc = escape_force(q, centre, k)
+            esc *= np.minimum(1.0, vel_max / np.maximum(np.linalg.norm(esc, axis=-1), EPS))[
+                ..., None
+            ]
+            wanted = np.where(pressed[..., None], esc, wanted)
+        stuck = stuck | pressed
+    if velocity is not None and tau_s > 0.0:
+        wanted = velocity + (wanted - velocity) * min(1.0, dt / tau_s)
+    moved = constrained_move(q, wanted, away, dt, field)
+    return moved, (moved - q) / dt, stuck

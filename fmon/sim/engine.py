@@ -100,7 +100,9 @@ class Engine:
         self.footprints: list[npt.NDArray[np.int64]] = [np.empty(0, np.int64)] * self.n
         self.heat = [camera.AMBIENT_C] * self.n
         self.min_separation_m = math.inf
-        self.va_in_augmentation_s = 0.0
+        self.min_separation_at: tuple[float, int, int] | None = None
+        self.va_in_augmentation_s = 0.0  #: seconds with any VA inside the TRUE augmentation map
+        self.uav_over_fire_s = 0.0  #: seconds with any UAV above a truly on-fire cell
 
     def _pose(self, i: int) -> Pose:
         s = self.planes
@@ -162,8 +164,15 @@ class Engine:
             self._t = t
             self._control_step(t, k, sense_every, state_every)
             kinematics.step(self.planes, *self._commands, self.plane, dt)
-            self._safety(dt)
+            self._safety()
             if k % sample_every == 0:
+                vas = np.array([b.va for b in self.brains])
+                if self.truth.in_augmentation(vas).any():
+                    self.va_in_augmentation_s += 1.0
+                rows, cols = m.grid.cell_of(self.planes.east_m, self.planes.north_m)
+                inside = m.grid.inside(rows, cols)
+                if self.world.on_fire[rows[inside], cols[inside]].any():
+                    self.uav_over_fire_s += 1.0
                 series.append(self._sample(t))
                 tracks["t"].append(t)
                 tracks["uav"].append(self.planes.pos.copy())
@@ -177,7 +186,8 @@ class Engine:
             series=series, tracks={k: np.array(v) for k, v in tracks.items()},
             fire_start=start_state, fire_end=self.world.state.copy(),
             stats={"min_separation_m": self.min_separation_m,
-                   "va_in_augmentation_s": self.va_in_augmentation_s},
+                   "va_in_augmentation_s": self.va_in_augmentation_s,
+                   "uav_over_fire_s": self.uav_over_fire_s},
         )  # fmt: skip
 
     def _control_step(self, t: float, k: int, sense_every: int, state_every: int) -> None:
@@ -206,16 +216,18 @@ class Engine:
         self.conflicts.update(conflict_pairs)
         self._commands = (roll, pitch, thrust)
 
-    def _safety(self, dt: float) -> None:
-        pos = self.planes.pos
-        r_s = self.m.uav.safety_radius_m
-        self.collisions.update(metrics.close_pairs(pos, 2.0 * r_s))
-        if self.n > 1:
-            d = np.hypot(*(pos[:, None, :] - pos[None, :, :]).transpose(2, 0, 1))
-            d[np.diag_indices(self.n)] = np.inf
-            if d.min() < self.min_separation_m:
-                self.min_separation_m = float(d.min())
-                self.min_separation_at = (self._t, *np.unravel_index(int(d.argmin()), d.shape))
-        vas = np.array([b.va for b in self.brains])
-        if self.truth.in_augmentation(vas).any():
-            self.va_in_augmentation_s += dt
+    def _safety(self) -> None:
+        """Collisions (pairs closer than 2 r_s) and the closest approach, every control step."""
+        if self.n < 2:
+            return
+        e, n = self.planes.east_m, self.planes.north_m
+        d2 = (e[:, None] - e[None, :]) ** 2 + (n[:, None] - n[None, :]) ** 2
+        d2[np.diag_indices(self.n)] = np.inf
+        closest = float(d2.min())
+        limit = (2.0 * self.m.uav.safety_radius_m) ** 2
+        if closest < limit or self.collisions.active:
+            rows, cols = np.nonzero(np.triu(d2 < limit))
+            self.collisions.update(zip(rows.tolist(), cols.tolist(), strict=True))
+        if closest < self.min_separation_m**2:
+            self.min_separation_m = math.sqrt(closest)
+            self.min_separation_at = (self._t, *np.unravel_index(int(d2.argmin()), d2.shape))

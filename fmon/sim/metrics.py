@@ -71,7 +71,21 @@ def coverage_efficiency(
 
 
 def inaccuracy(truth: npt.NDArray[np.bool_], maps: Iterable[npt.NDArray[np.bool_]]) -> float:
-    counts = [int(np.count_nonzero(m != truth)) for m in maps]
+    """Mean over the maps of the cells whose state differs from the truth.
+
+    ``|map xor truth| = |map| + |truth| - 2 |map and truth|``, and the last term only needs
+    the truth's bounding box: much cheaper than comparing whole grids.
+    """
+    rows = np.flatnonzero(truth.any(axis=1))
+    cols = np.flatnonzero(truth.any(axis=0))
+    n_truth = int(np.count_nonzero(truth))
+    counts = []
+    for m in maps:
+        both = 0
+        if rows.size:
+            win = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
+            both = int(np.count_nonzero(m[win] & truth[win]))
+        counts.append(int(np.count_nonzero(m)) + n_truth - 2 * both)
     return float(np.mean(counts)) if counts else 0.0
 
 
@@ -96,6 +110,11 @@ class PairEpisodes:
     def __init__(self) -> None:
         self.count = 0
         self._active: set[tuple[int, int]] = set()
+
+    @property
+    def active(self) -> bool:
+        """Whether some pair is in an episode now."""
+        return bool(self._active)
 
     def update(self, pairs: Iterable[tuple[int, int]]) -> int:
         """Give the pairs for which the condition holds now; return the new onsets."""

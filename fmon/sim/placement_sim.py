@@ -39,6 +39,7 @@ def run(
     fire_every = m.mission.duration_s / max(1, m.mission.fire_updates)
     d0 = placement.lattice_distance(m.r_cov_m)
     linked = np.ones((n, n), dtype=bool)
+    velocity = np.zeros_like(q)
     coverage = []
     next_fire = fire_every
     for step in range(1, math.ceil(duration / dt) + 1):
@@ -52,9 +53,9 @@ def run(
             else d0
         )
         centre = np.broadcast_to(np.array(truth.centre_m()), q.shape)
-        q, _ = placement.place(
-            q, centre, truth.within_va_reach(q), linked, d, k, m.uav.vel_max_m_s, dt,
-            truth.in_augmentation,
+        q, velocity, _ = placement.place(
+            q, centre, truth.within_va_reach(q), linked, d, k, m.uav.vel_max_m_s, dt, truth,
+            m.formation.minimum_test == "realised", velocity, m.formation.va_tau_s,
         )  # fmt: skip
         coverage.append(metrics.va_coverage(m.grid, truth.priority, q, m.r_cov_m))
     return coverage, q, truth
