@@ -169,6 +169,54 @@ def sim(
     )
 
 
+@app.command("experiments")
+def experiments(
+    reps: Annotated[int, typer.Option(min=1, max=100, help="Repetitions (seeds 0..reps-1).")] = 3,
+    out: Annotated[Path, typer.Option(help="Directory for the tables and figures.")] = Path(
+        "out/experiments"
+    ),
+    only: Annotated[
+        list[str] | None, typer.Option("--only", help="Run only these experiments.")
+    ] = None,
+    workers: Annotated[int, typer.Option(min=1, help="Worker processes.")] = 2,
+    duration: Annotated[float | None, typer.Option(min=1.0, help="Simulated seconds.")] = None,
+) -> None:
+    """Run the paper's experiments (table 2) x repetitions: CSV, Markdown, figures 8-12."""
+    from fmon import plots
+    from fmon.sim import experiments as ex
+
+    names = tuple(only) if only else ex.EXPERIMENTS
+    for name in names:
+        load_mission(name)  # fail early, one line, on a bad name
+    done = 0
+
+    def tick(r: ex.RunSummary) -> None:
+        nonlocal done
+        done += 1
+        typer.echo(
+            f"[{done}/{len(names) * reps}] {r.experiment} seed {r.seed}: VA coverage "
+            f"{r.final['va_coverage']:.3f}, collisions {r.final['collisions']:.0f} "
+            f"({r.wall_seconds:.0f} s)",
+            err=True,
+        )
+
+    runs = ex.run_all(names, reps, workers, duration, tick)
+    rows = ex.summary_rows(runs)
+    try:
+        table = ex.write_csv(rows, out / "summary.csv")
+        md = out / "summary.md"
+        md.write_text(ex.markdown(rows))
+        curves = ex.mean_curves(runs)
+        figs = [
+            plots.metric_curves(curves, out / "metrics.png", f"mean of {reps} runs"),
+            plots.safety_bars(rows, out / "safety.png", f"conflicts and collisions, {reps} runs"),
+        ]
+    except OSError as err:
+        raise fail(f"cannot write to {out}: {err}") from None
+    typer.echo(ex.markdown(rows))
+    typer.echo(f"tables {table} {md}\nfigures {' '.join(str(f) for f in figs)}")
+
+
 @app.command("missions")
 def list_missions() -> None:
     """List the bundled missions."""

@@ -124,3 +124,21 @@ def metric_curves(curves: dict[str, list[dict[str, float]]], out: Path, title: s
     fig.savefig(out, dpi=100)
     plt.close(fig)
     return out
+
+
+def safety_bars(rows: list[dict], out: Path, title: str) -> Path:
+    """Conflicts and collisions per experiment, mean over repetitions (like fig. 12)."""
+    names = [str(r["experiment"]) for r in rows]
+    x = np.arange(len(names))
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.bar(x - 0.2, [r["final_conflicts"] for r in rows], 0.4, label="conflicts")
+    ax.bar(x + 0.2, [r["final_collisions"] for r in rows], 0.4, label="collisions")
+    ax.set_xticks(x, names)
+    ax.set_ylabel("per run (mean)")
+    ax.legend()
+    ax.set_title(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

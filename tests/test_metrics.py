@@ -69,3 +69,17 @@ def test_close_pairs_and_inaccuracy() -> None:
     b[0, 0] = False
     b[5, 5] = True
     assert metrics.inaccuracy(truth, [a, b]) == pytest.approx(1.0)
+
+
+def test_monitoring_area_agrees_with_the_full_grid_metrics() -> None:
+    rng = np.random.default_rng(1)
+    priority = np.where(rng.random(GRID.shape) < 0.3, 0.2, 0.0).astype(np.float32)
+    priority[rng.random(GRID.shape) < 0.05] = 1.0
+    area = metrics.MonitoringArea(GRID, priority)
+    vas = rng.uniform(0, 500, (3, 2))
+    assert area.share(area.within(vas, 80.0)) == pytest.approx(
+        metrics.va_coverage(GRID, priority, vas, 80.0)
+    )
+    seen = metrics.SeenWindow(GRID, 60.0)
+    seen.saw(10.0, rng.choice(GRID.size, 400, replace=False))
+    assert seen.coverage_of(30.0, area) == pytest.approx(seen.coverage(30.0, priority))

@@ -157,21 +157,19 @@ class Brain:
             for s in self._neighbours.values()
             if math.hypot(s.east_m - pose.east_m, s.north_m - pose.north_m) < m.uav.comm_radius_m
         ]
-        q = np.array([tuple(self.va), *others], dtype=np.float64)
-        c = np.broadcast_to(np.array(centre), q.shape)
-        linked = np.zeros((len(q), len(q)), dtype=bool)
-        linked[0, 1:] = True
+        q = self.va[None, :]
+        sources = np.array(others, dtype=np.float64).reshape(-1, 2)
+        c = np.array([centre])
         d = self.cfg.lattice_d_m
         if m.formation.adaptive_spacing:
             d = placement.adaptive_lattice_distance(
                 d, self.maps.augmentation_cells, m.area.cell_m, self.cfg.team
             )
-        velocity = np.zeros_like(q)
-        velocity[0] = self.va_vel
         moved, vel, stuck = placement.place(
-            q, c, self.maps.within_va_reach(q), linked, d, self.cfg.constants,
-            m.uav.vel_max_m_s, dt, self.maps,
-            m.formation.minimum_test == "realised", velocity, m.formation.va_tau_s,
+            q, c, self.maps.within_va_reach(q), np.ones((1, len(sources)), dtype=bool), d,
+            self.cfg.constants, m.uav.vel_max_m_s, dt, self.maps,
+            m.formation.minimum_test == "realised", self.va_vel[None, :], m.formation.va_tau_s,
+            sources,
         )  # fmt: skip
         self.va, self.va_vel = moved[0], vel[0]
         self.local_minimum = bool(stuck[0])

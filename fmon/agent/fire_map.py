@@ -157,6 +157,7 @@ class FireMaps:
         rows, cols = np.nonzero(self._fire)
         self._n = int(rows.size)
         self._sum_rc = np.array([rows.sum(), cols.sum()], dtype=np.int64)
+        self.version = 0  #: bumped whenever the map changes
 
     # Read-only views: the maps belong to this object.
     @property
@@ -239,6 +240,7 @@ class FireMaps:
             return on, off
         flat[on] = True
         flat[off] = False
+        self.version += 1
         self._update_counts(on, +1)
         self._update_counts(off, -1)
         self._rederive(np.concatenate([on, off]))

@@ -107,21 +107,27 @@ def attraction(
 
 
 def formation_force(
-    q: Points, linked: npt.NDArray[np.bool_], d: float, k: FormationConstants
-) -> Points:
+    q: Points, linked: npt.NDArray[np.bool_], d: float, k: FormationConstants,
+    sources: Points | None = None,
+) -> Points:  # fmt: skip
     """Triangular-lattice repulsion between linked VAs closer than d (eq. 6-8).
 
-    ``linked[i, j]`` says VA j acts on VA i (UAV j within r_com of UAV i); the diagonal is
-    ignored. Returns the (N, 2) sum over j of ``c3 ((d - d_ij) / d)^e3 n_ji``.
+    ``sources`` (M, 2) are the VAs that push (default: ``q`` itself, M = N, the diagonal then
+    ignored); ``linked[i, j]`` says source j acts on VA i (UAV j within r_com of UAV i).
+    Returns the (N, 2) sum over j of ``c3 ((d - d_ij) / d)^e3 n_ji``.
     """
-    diff = q[:, None, :] - q[None, :, :]  # n_ji points from j to i
+    own = sources is None
+    src = q if own else sources
+    diff = q[:, None, :] - src[None, :, :]  # n_ji points from j to i
     dist = np.linalg.norm(diff, axis=-1)
-    active = linked & (dist < d) & ~np.eye(len(q), dtype=bool)
+    active = linked & (dist < d)
+    if own:
+        active &= ~np.eye(len(q), dtype=bool)
     deficit = np.where(active, (d - dist) / d, 0.0)
     magnitude = np.where(active, k.c3 * deficit**k.e3, 0.0)
     coincident = active & (dist < EPS)
     # Two VAs on the same point: split them along a fixed, index-ordered direction.
-    sign = np.sign(np.arange(len(q))[:, None] - np.arange(len(q))[None, :]).astype(np.float64)
+    sign = np.sign(np.arange(len(q))[:, None] - np.arange(len(src))[None, :] - 0.5 * (not own))
     unit = np.where(
         coincident[..., None],
         np.stack([sign, np.zeros_like(sign)], axis=-1),
@@ -177,12 +183,14 @@ def resultant(
     k: FormationConstants,
     vel_max: float,
     away: Points | None = None,
+    sources: Points | None = None,
 ) -> Forces:
     """Eq. 10-13: sum the forces, drop weak ones, escape local minima, clip to vel_max.
 
-    ``away`` is the unit direction away from fire for eq. 9 (default: away from the centre).
+    ``away`` is the unit direction away from fire for eq. 9 (default: away from the centre);
+    ``sources`` are the VAs exerting the formation force (default: ``q``).
     """
-    f_form = formation_force(q, linked, d, k)
+    f_form = formation_force(q, linked, d, k, sources)
     if away is None:
         away, _ = _unit(q - centre)
     others = attraction(q, centre, in_area, k) + f_form
@@ -236,6 +244,7 @@ def place(
     realised_minima: bool = True,
     velocity: Points | None = None,
     tau_s: float = 0.0,
+    sources: Points | None = None,
 ) -> tuple[Points, Points, npt.NDArray[np.bool_]]:
     """One placement step for every VA (eq. 10-13 and the constraint).
 
@@ -246,10 +255,11 @@ def place(
     With ``tau_s > 0`` the commanded velocity follows the forces through a first-order lag
     from ``velocity`` (the previous step's), so a VA never jumps between escape and
     attraction from one second to the next: a fixed-wing plane cannot follow that.
+    ``sources`` as in ``formation_force``: a brain moves its own VA pushed by its neighbours'.
     """
     away = away_from_fire(q, centre, field)
     in_aug = field.in_augmentation(q)
-    forces = resultant(q, centre, in_area, in_aug, linked, d, k, vel_max, away)
+    forces = resultant(q, centre, in_area, in_aug, linked, d, k, vel_max, away, sources)
     wanted = forces.velocity
     stuck = forces.local_minimum
     if realised_minima:

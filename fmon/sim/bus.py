@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import heapq
 import itertools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 
 from fmon.messages import FireDelta, UavState
 
@@ -50,10 +50,13 @@ class MemoryBus:
             if to != delta.uav:
                 self._send(t, to, delta)
 
-    def publish_state(self, t: float, state: UavState, positions: npt.NDArray[np.float64]) -> None:
-        d = np.hypot(positions[:, 0] - state.east_m, positions[:, 1] - state.north_m)
-        for to in np.flatnonzero(d < self.state_range_m).tolist():
-            if to != state.uav:
+    def publish_state(
+        self, t: float, state: UavState, positions: list[tuple[float, float]]
+    ) -> None:
+        """Send to every other UAV within ``state_range_m`` of the sender."""
+        for to, (east, north) in enumerate(positions):
+            near = math.hypot(east - state.east_m, north - state.north_m) < self.state_range_m
+            if to != state.uav and near:
                 self._send(t, to, state)
 
     def collect(self, t: float) -> list[tuple[list[FireDelta], list[UavState]]]:

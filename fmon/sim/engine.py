@@ -98,6 +98,8 @@ class Engine:
         self.conflicts = metrics.PairEpisodes()
         self.collisions = metrics.PairEpisodes()
         self.footprints: list[npt.NDArray[np.int64]] = [np.empty(0, np.int64)] * self.n
+        self._area_version = -1
+        self._area_cache: metrics.MonitoringArea | None = None
         self.heat = [camera.AMBIENT_C] * self.n
         self.min_separation_m = math.inf
         self.min_separation_at: tuple[float, int, int] | None = None
@@ -127,21 +129,31 @@ class Engine:
         )
         return ids, camera.detect(self.world.on_fire, ids)
 
+    def _area(self) -> metrics.MonitoringArea:
+        """The true monitoring area, rebuilt only when the true fire changed."""
+        if self._area_cache is None or self._area_version != self.truth.version:
+            self._area_cache = metrics.MonitoringArea(self.m.grid, self.truth.priority)
+            self._area_version = self.truth.version
+        return self._area_cache
+
     def _sample(self, t: float) -> dict[str, float]:
-        m, pr = self.m, self.truth.priority
+        m, area = self.m, self._area()
         vas = np.array([b.va for b in self.brains])
         return {
             "t": t,
-            "va_coverage": metrics.va_coverage(m.grid, pr, vas, m.r_cov_m),
-            "uav_coverage": self.seen.coverage(t, pr),
-            "uav_coverage_efficiency": metrics.coverage_efficiency(pr, self.footprints),
+            "va_coverage": area.share(area.within(vas, m.r_cov_m)),
+            "uav_coverage": self.seen.coverage_of(t, area),
+            "uav_coverage_efficiency": metrics.coverage_efficiency(
+                self.truth.priority, self.footprints
+            ),
             "conflicts": float(self.conflicts.count),
             "collisions": float(self.collisions.count),
             "fire_inaccuracy": metrics.inaccuracy(
-                self.world.on_fire, (b.maps.fire for b in self.brains)
+                self.world.on_fire, [b.maps.fire for b in self.brains],
+                [b.maps.fire_cells for b in self.brains],
             ),
             "fire_cells": float(self.world.fire_cells),
-        }
+        }  # fmt: skip
 
     def run(self, progress: Callable[[float], None] | None = None) -> RunResult:
         m, n = self.m, self.n
@@ -210,7 +222,7 @@ class Engine:
                 out.command.thrust,
             )
         if k % state_every == 0:
-            pos = self.planes.pos
+            pos = list(zip(self.planes.east_m.tolist(), self.planes.north_m.tolist(), strict=True))
             for i, brain in enumerate(self.brains):
                 self.bus.publish_state(t, brain.state(t, self._pose(i)), pos)
         self.conflicts.update(conflict_pairs)

@@ -26,6 +26,29 @@ import numpy.typing as npt
 from fmon.grid import Grid
 
 
+class MonitoringArea:
+    """The cells of positive priority, with their centres: what coverage is measured on."""
+
+    def __init__(self, grid: Grid, priority: npt.NDArray[np.float32]) -> None:
+        self.ids = np.flatnonzero(priority.reshape(-1) > 0)
+        rows, cols = grid.rowcol(self.ids)
+        self.east, self.north = grid.cell_centre_m(rows, cols)
+        self.weight = priority.reshape(-1)[self.ids].astype(np.float64)
+        self.total = float(self.weight.sum())
+
+    def share(self, covered: npt.NDArray[np.bool_]) -> float:
+        """Summed priority of the covered cells (mask over ``ids``) over the total."""
+        return float(self.weight[covered].sum()) / self.total if self.total > 0 else 0.0
+
+    def within(self, points: npt.NDArray[np.float64], radius_m: float) -> npt.NDArray[np.bool_]:
+        """Which cells lie within ``radius_m`` of any of the (N, 2) points."""
+        hit = np.zeros(self.ids.size, dtype=bool)
+        r2 = radius_m * radius_m
+        for east, north in points:
+            hit |= (self.east - east) ** 2 + (self.north - north) ** 2 <= r2
+        return hit
+
+
 def disc_cells(
     grid: Grid, points: npt.NDArray[np.float64], radius_m: float
 ) -> npt.NDArray[np.bool_]:
@@ -70,22 +93,28 @@ def coverage_efficiency(
     return float(flat[union].sum(dtype=np.float64)) / individual
 
 
-def inaccuracy(truth: npt.NDArray[np.bool_], maps: Iterable[npt.NDArray[np.bool_]]) -> float:
+def inaccuracy(
+    truth: npt.NDArray[np.bool_], maps: Iterable[npt.NDArray[np.bool_]],
+    sizes: Iterable[int] | None = None,
+) -> float:  # fmt: skip
     """Mean over the maps of the cells whose state differs from the truth.
 
     ``|map xor truth| = |map| + |truth| - 2 |map and truth|``, and the last term only needs
-    the truth's bounding box: much cheaper than comparing whole grids.
+    the truth's bounding box: much cheaper than comparing whole grids. ``sizes`` are the
+    maps' fire-cell counts when the caller knows them.
     """
+    maps = list(maps)
+    known = list(sizes) if sizes is not None else [int(np.count_nonzero(m)) for m in maps]
     rows = np.flatnonzero(truth.any(axis=1))
     cols = np.flatnonzero(truth.any(axis=0))
     n_truth = int(np.count_nonzero(truth))
     counts = []
-    for m in maps:
+    for m, size in zip(maps, known, strict=True):
         both = 0
         if rows.size:
             win = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))
             both = int(np.count_nonzero(m[win] & truth[win]))
-        counts.append(int(np.count_nonzero(m)) + n_truth - 2 * both)
+        counts.append(size + n_truth - 2 * both)
     return float(np.mean(counts)) if counts else 0.0
 
 
@@ -102,6 +131,10 @@ class SeenWindow:
     def coverage(self, t: float, priority: npt.NDArray[np.float32]) -> float:
         recent = (self._last >= t - self.window_s).reshape(priority.shape)
         return priority_share(priority, recent)
+
+    def coverage_of(self, t: float, area: MonitoringArea) -> float:
+        """``coverage`` on a precomputed monitoring area (same value, much cheaper)."""
+        return area.share(self._last[area.ids] >= t - self.window_s)
 
 
 class PairEpisodes:
