@@ -36,6 +36,30 @@ def _crop(states: list[npt.NDArray[np.uint8]], pad: int) -> tuple[slice, slice]:
     )
 
 
+def _draw_fire(ax, grid: Grid, state: npt.NDArray[np.uint8], rs: slice, cs: slice) -> tuple:
+    """Draw the cropped fire state in local metres; return the extent."""
+    sub = state[rs, cs]
+    r0, c0 = rs.start or 0, cs.start or 0
+    extent = (
+        c0 * grid.cell_m, (c0 + sub.shape[1]) * grid.cell_m,
+        r0 * grid.cell_m, (r0 + sub.shape[0]) * grid.cell_m,
+    )  # fmt: skip
+    ax.imshow(sub, origin="lower", cmap=_STATE_COLOURS, vmin=0, vmax=3, extent=extent,
+              interpolation="nearest")  # fmt: skip
+    ax.set_xlabel("east (m)")
+    ax.set_ylabel("north (m)")
+    return extent
+
+
+def _save(fig, out: Path, title: str, dpi: int = 110) -> Path:
+    fig.suptitle(title)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=dpi)
+    plt.close(fig)
+    return out
+
+
 def fire_states(
     grid: Grid,
     panels: list[tuple[str, npt.NDArray[np.uint8]]],
@@ -47,57 +71,27 @@ def fire_states(
     rs, cs = _crop([s for _, s in panels], pad_cells)
     fig, axes = plt.subplots(1, len(panels), figsize=(5.2 * len(panels), 5.0), squeeze=False)
     for ax, (label, state) in zip(axes[0], panels, strict=True):
-        sub = state[rs, cs]
-        r0 = rs.start or 0
-        c0 = cs.start or 0
-        extent = (
-            c0 * grid.cell_m, (c0 + sub.shape[1]) * grid.cell_m,
-            r0 * grid.cell_m, (r0 + sub.shape[0]) * grid.cell_m,
-        )  # fmt: skip
-        ax.imshow(
-            sub, origin="lower", cmap=_STATE_COLOURS, vmin=0, vmax=3,
-            extent=extent, interpolation="nearest",
-        )  # fmt: skip
+        _draw_fire(ax, grid, state, rs, cs)
         ax.set_title(label)
-        ax.set_xlabel("east (m)")
-        ax.set_ylabel("north (m)")
-    fig.suptitle(title)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, out, title)
 
 
 def run_tracks(grid: Grid, result, out: Path, title: str) -> Path:
     """Fire at the end with VA and UAV trajectories (like the paper's figs. 6-7)."""
-    tracks = result.tracks
     fig, axes = plt.subplots(1, 2, figsize=(12, 6))
     rs, cs = _crop([result.fire_end], pad=70)
-    r0, c0 = rs.start or 0, cs.start or 0
-    sub = result.fire_end[rs, cs]
-    extent = (c0 * grid.cell_m, (c0 + sub.shape[1]) * grid.cell_m,
-              r0 * grid.cell_m, (r0 + sub.shape[0]) * grid.cell_m)  # fmt: skip
     for ax, key, label in ((axes[0], "va", "virtual agents"), (axes[1], "uav", "UAVs")):
-        ax.imshow(sub, origin="lower", cmap=_STATE_COLOURS, vmin=0, vmax=3, extent=extent,
-                  interpolation="nearest")  # fmt: skip
-        pts = tracks[key]
+        extent = _draw_fire(ax, grid, result.fire_end, rs, cs)
+        pts = result.tracks[key]
         for i in range(pts.shape[1]):
             line = ax.plot(pts[:, i, 0], pts[:, i, 1], lw=0.8, label=f"{i}")[0]
             ax.plot(pts[-1, i, 0], pts[-1, i, 1], "o", color=line.get_color(), ms=5)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])
         ax.set_title(f"{label} trajectories")
-        ax.set_xlabel("east (m)")
-        ax.set_ylabel("north (m)")
         ax.set_aspect("equal")
     axes[0].legend(title="UAV", fontsize=7, loc="upper right")
-    fig.suptitle(title)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, out, title)
 
 
 def metric_curves(curves: dict[str, list[dict[str, float]]], out: Path, title: str) -> Path:
@@ -118,12 +112,7 @@ def metric_curves(curves: dict[str, list[dict[str, float]]], out: Path, title: s
             ax.set_ylim(0, 1.05)
         ax.grid(alpha=0.3)
     axes.flat[0].legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return _save(fig, out, title, dpi=100)
 
 
 def safety_bars(rows: list[dict], out: Path, title: str) -> Path:
@@ -136,9 +125,4 @@ def safety_bars(rows: list[dict], out: Path, title: str) -> Path:
     ax.set_xticks(x, names)
     ax.set_ylabel("per run (mean)")
     ax.legend()
-    ax.set_title(title)
-    fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return _save(fig, out, title, dpi=100)

@@ -71,13 +71,15 @@ class Engine:
     def __init__(
         self, m: Mission, uavs: int | None = None, seed: int | None = None,
         duration_s: float | None = None, faults: Faults | None = None,
+        world: fire_world.FireWorld | None = None,
     ) -> None:  # fmt: skip
+        """``world`` replaces the mission's grown fire (benchmarks, tests)."""
         self.m = m
         self.n = uavs or m.team.uavs
         self.seed = m.mission.seed if seed is None else seed
         self.duration_s = m.mission.duration_s if duration_s is None else duration_s
         rng = np.random.default_rng(self.seed)
-        self.world = fire_world.from_mission(m, rng)
+        self.world = world if world is not None else fire_world.from_mission(m, rng)
         self.truth = FireMaps(m.grid, m.map_radii, self.world.on_fire)
         cfg = BrainConfig.from_mission(m, self.n)
         self.plane = cfg.plane

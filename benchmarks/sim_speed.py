@@ -1,0 +1,91 @@
+"""Offline engine speed: simulated seconds per wall second, and how cost grows with N.
+
+1. exp2_1 as the paper runs it (8 UAVs, 500 x 500 cells, 20 minutes). Target >= 200.
+2. 16, 32 and 64 UAVs on fires large enough to need them: a disc fire (burned core,
+   burning rim) whose surrounding ring is N lattice spacings long, on a grid that holds
+   its monitoring area. Target >= 20 at 64 UAVs. These run ``--duration`` simulated
+   seconds (default 300) from the start line, so they include the transit.
+
+One core (the engine is single-threaded). The last line is one JSON object.
+
+    python benchmarks/sim_speed.py [--duration 300] [--sizes 16 32 64]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import msgspec
+import numpy as np
+
+from fmon import mission
+from fmon.agent.placement import lattice_distance
+from fmon.sim.engine import Engine
+from fmon.simplane import fire_world
+
+
+def big_fire_mission(n: int) -> tuple[mission.Mission, fire_world.FireWorld]:
+    """A mission and a disc fire sized for ``n`` UAVs around it."""
+    base = mission.load("exp2_1")
+    d = lattice_distance(base.r_cov_m)
+    ring = n * d / (2 * math.pi)  # radius of the VA ring
+    fire_r = ring - (base.uav.loiter_radius_m + base.area.cell_m)
+    reach = base.monitoring.distance_m + base.r_cov_m + base.uav.loiter_radius_m
+    half = fire_r + reach + 1500.0  # room for the start line outside the area of interest
+    cells = math.ceil(2 * half / base.area.cell_m)
+    m = msgspec.structs.replace(
+        base,
+        area=msgspec.structs.replace(base.area, rows=cells, cols=cells),
+        fire=msgspec.structs.replace(base.fire, initial_cells=int(math.pi * (fire_r / 10) ** 2)),
+        team=msgspec.structs.replace(base.team, uavs=n, base_east_m=500.0, base_north_m=500.0),
+    )
+    grid = m.grid
+    r, c = np.mgrid[: grid.rows, : grid.cols]
+    dist = np.hypot(r - grid.rows / 2, c - grid.cols / 2) * grid.cell_m
+    state = np.full(grid.shape, fire_world.CellState.BURNABLE, dtype=np.uint8)
+    state[dist <= fire_r] = fire_world.CellState.BURNED
+    state[(dist <= fire_r) & (dist > fire_r - 30.0)] = fire_world.CellState.BURNING
+    world = fire_world.FireWorld(
+        grid, fire_world.uniform_probabilities(m.fire.p_spread, m.fire.diagonal_factor),
+        m.fire.burn_steps, np.random.default_rng(0), state,
+    )  # fmt: skip
+    return m, world
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=300.0)
+    parser.add_argument("--sizes", type=int, nargs="*", default=[16, 32, 64])
+    args = parser.parse_args()
+
+    m = mission.load("exp2_1")
+    r = Engine(m, seed=0).run()
+    ratio_8 = r.sim_seconds / r.wall_seconds
+    per_step = {8: r.wall_seconds / (r.sim_seconds * m.guidance.control_hz) * 1e3}
+    print(f"exp2_1, 8 UAVs, 500x500, {r.sim_seconds:.0f} s: wall {r.wall_seconds:.1f} s, "
+          f"ratio {ratio_8:.0f} (target 200), {per_step[8]:.2f} ms per control step")  # fmt: skip
+    figures: dict[str, float] = {"ratio_exp2_1_8": round(ratio_8, 1)}
+    for n in args.sizes:
+        mm, world = big_fire_mission(n)
+        r = Engine(mm, seed=0, duration_s=args.duration, world=world).run()
+        ratio = r.sim_seconds / r.wall_seconds
+        per_step[n] = r.wall_seconds / (r.sim_seconds * mm.guidance.control_hz) * 1e3
+        figures[f"ratio_{n}"] = round(ratio, 1)
+        print(f"{n:3d} UAVs, {mm.area.rows}x{mm.area.cols}, fire {world.fire_cells} cells, "
+              f"{r.sim_seconds:.0f} s: wall {r.wall_seconds:.1f} s, ratio {ratio:.1f}, "
+              f"{per_step[n]:.2f} ms per control step ({per_step[n] / n * 1e3:.0f} us per UAV), "
+              f"VA coverage {r.final['va_coverage']:.2f}")  # fmt: skip
+    sizes = sorted(per_step)
+    slope = np.polyfit(np.log(sizes), np.log([per_step[s] for s in sizes]), 1)[0]
+    figures["cost_exponent"] = round(float(slope), 2)  # cost per step ~ N^exponent
+    figures["ms_per_step"] = {str(k): round(v, 3) for k, v in per_step.items()}
+    figures["target_8"] = 200
+    figures["target_64"] = 20
+    print(f"cost per control step grows as N^{slope:.2f}")
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()
