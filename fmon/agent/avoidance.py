@@ -1,22 +1,23 @@
 """Collision and fire avoidance (paper sec. 5.3.3).
 
-Inter-UAV: 2D reciprocal velocity obstacles (van den Berg, Lin and Manocha 2008). For a
-neighbour j (within d_n) with position p_j and velocity v_j, a velocity v' of UAV i lies in
-the reciprocal velocity obstacle RVO_ij when the relative velocity ``2 v' - v_i - v_j``
-(each UAV taking half of the avoidance) brings the two safety discs (radius r_s each, so
-the centres within 2 r_s) into contact within the time horizon ``tau``. A finite horizon
-is our addition: without one, every pair of loitering UAVs whose circles ever line up is in
-permanent "conflict". The UAV is in conflict with j when its desired velocity (desired yaw
-and the speed that the desired thrust gives) lies in RVO_ij. It then flies the heading
-nearest the desired one whose velocity lies outside every RVO, turning right first (below);
-if no candidate heading is
-free it takes the one whose earliest contact is latest. Two additions for planes that turn
-slowly (both found by the head-on tests): the heading is chosen against discs inflated by
-``margin`` (conflicts are still counted with the paper's 2 r_s), so a choice on a cone's
-edge leaves room for the turn; and while a conflict lasts (and for a hold time after it)
-the UAV keeps the heading it chose (``hold_yaw``) as long as that stays free, instead of
-re-choosing each step and flipping sides together with the other plane. Among free
-headings it prefers turns to the right (see ``_OFFSETS``).
+Conflict detection is the paper's: 2D reciprocal velocity obstacles (van den Berg, Lin and
+Manocha 2008). For a neighbour j (within d_n) with position p_j and velocity v_j, a velocity
+v' of UAV i lies in RVO_ij when the relative velocity ``2 v' - v_i - v_j`` (each UAV taking
+half of the avoidance) brings the two safety discs (radius r_s each, so the centres within
+2 r_s) into contact within the time horizon ``tau``. A finite horizon is our addition:
+without one, every pair of loitering UAVs whose circles ever line up is in permanent
+"conflict". The UAV is in conflict with j when its desired velocity (desired yaw and the
+speed the desired thrust gives) lies in RVO_ij; the metrics count these.
+
+Resolution departs from the paper, which flies the heading nearest the desired one outside
+every RVO cone. That assumes the velocity can jump to a new heading; a fixed wing needs
+seconds to turn, and in the 8-UAV runs two planes crossing in a crowd met while both were
+"avoiding", choosing cone edges they could not reach in time and flipping sides
+(``resolve_turn``, measured: collisions per exp2_1 run 1.7 -> see the issue note). Instead
+the UAV samples turn rates it can fly, predicts each as an arc over the horizon against
+each neighbour's own predicted arc, and flies the one nearest its desired turn rate whose
+closest approach keeps ``margin * 2 r_s`` -- holding that choice for a few seconds after
+the conflict ends, and breaking ties with a right turn (the rule of the air).
 
 Fire: a thermometer reading above the platform's limit makes the UAV climb until it is safe
 (``heat_altitude``).
@@ -32,14 +33,6 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-#: Candidate headings relative to the desired one, in order of preference: the desired one,
-#: then turns to the RIGHT (clockwise, 5 deg steps, to 180 deg), then to the left. Both
-#: UAVs of a conflict turning right is the rule of the air; without a shared preference two
-#: planes picked opposite-but-mirrored sides and met (seen in the engine).
-_OFFSETS = np.radians(
-    np.concatenate([[0.0], -np.arange(5.0, 181.0, 5.0), np.arange(5.0, 180.0, 5.0)])
-)
-
 
 @dataclass(frozen=True, slots=True)
 class Neighbour:
@@ -50,25 +43,7 @@ class Neighbour:
     north_m: float
     vel_east_m_s: float
     vel_north_m_s: float
-
-
-def time_to_contact(
-    rel_pos: npt.NDArray[np.float64], rel_vel: npt.NDArray[np.float64], radius: float
-) -> npt.NDArray[np.float64]:
-    """Earliest t >= 0 at which ``|rel_pos - rel_vel t| <= radius`` (inf if never).
-
-    ``rel_pos`` (..., 2) is the neighbour's position relative to the UAV, ``rel_vel`` (..., 2)
-    the UAV's velocity relative to the neighbour; 0 where the discs already overlap.
-    """
-    a = (rel_vel * rel_vel).sum(-1)
-    b = (rel_vel * rel_pos).sum(-1)
-    c = (rel_pos * rel_pos).sum(-1) - radius * radius
-    disc = b * b - a * c
-    with np.errstate(invalid="ignore", divide="ignore"):
-        t = (b - np.sqrt(np.maximum(disc, 0.0))) / a
-    hit = (disc >= 0.0) & (b > 0.0) & (a > 1e-12)
-    out = np.where(hit, t, np.inf)
-    return np.where(c <= 0.0, 0.0, out)
+    turn_rate_rad_s: float = 0.0  #: estimated from its successive states
 
 
 def _contact_within(
@@ -86,46 +61,85 @@ def _contact_within(
     return disc >= 0.0 and (b - math.sqrt(disc)) / a <= horizon
 
 
-@dataclass(frozen=True, slots=True)
-class Avoidance:
-    """The outcome of the RVO step."""
-
-    yaw_cmd: float  #: heading to fly, rad
-    conflicts: tuple[int, ...]  #: neighbours whose RVO contains the desired velocity
-
-
-def avoid(
+def rvo_conflicts(
     east: float, north: float, vel_east: float, vel_north: float,
     yaw_des: float, speed_des: float, neighbours: list[Neighbour],
-    safety_radius_m: float, horizon_s: float, hold_yaw: float | None = None,
-    margin: float = 1.5,
-) -> Avoidance:  # fmt: skip
-    """Reciprocal velocity obstacles: ``hold_yaw`` if given and free, else ``yaw_des`` if it
-    is free, else the free heading nearest ``yaw_des`` (free: against discs * margin)."""
+    safety_radius_m: float, horizon_s: float,
+) -> tuple[int, ...]:  # fmt: skip
+    """Neighbours whose reciprocal velocity obstacle holds the desired velocity (sec. 5.3.3).
+
+    ``2 v' - v_i - v_j`` brings the safety discs (centres within 2 r_s) into contact within
+    ``horizon_s``: the paper's conflict, counted by the metrics.
+    """
     radius = 2.0 * safety_radius_m
     vx, vy = speed_des * math.cos(yaw_des), speed_des * math.sin(yaw_des)
-    conflicts = tuple(
+    return tuple(
         n.uav for n in neighbours
         if _contact_within(n.east_m - east, n.north_m - north,
                            2 * vx - vel_east - n.vel_east_m_s, 2 * vy - vel_north - n.vel_north_m_s,
                            radius, horizon_s)
     )  # fmt: skip
-    if not conflicts and hold_yaw is None:
-        return Avoidance(yaw_des, ())
-    p = np.array([[n.east_m - east, n.north_m - north] for n in neighbours])
-    v_j = np.array([[n.vel_east_m_s, n.vel_north_m_s] for n in neighbours])
-    v_i = np.array([vel_east, vel_north])
-    yaws = yaw_des + _OFFSETS
-    if hold_yaw is not None:
-        yaws = np.concatenate([[hold_yaw], yaws])
-    cand = speed_des * np.stack([np.cos(yaws), np.sin(yaws)], axis=-1)  # (M, 2)
-    rel = 2.0 * cand[:, None, :] - v_i - v_j[None, :, :]  # (M, K, 2)
-    ttc = time_to_contact(p[None, :, :], rel, radius * margin)  # (M, K)
-    inside = ttc <= horizon_s
-    free = ~inside.any(axis=1)
-    # Candidates are in order of preference; with none free, the latest contact.
-    best = int(np.argmax(free)) if free.any() else int(np.argmax(ttc.min(axis=1)))
-    return Avoidance(math.atan2(math.sin(yaws[best]), math.cos(yaws[best])), conflicts)
+
+
+def _arcs(
+    east: npt.NDArray[np.float64], north: npt.NDArray[np.float64], yaw: npt.NDArray[np.float64],
+    speed: npt.NDArray[np.float64], omega: npt.NDArray[np.float64], t: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:  # fmt: skip
+    """Positions at times ``t`` (last axis) of planes flying constant-rate turns (eq. 1)."""
+    e, n, y, v, w = (a[..., None] for a in (east, north, yaw, speed, omega))
+    straight = np.abs(w) < 1e-6
+    safe_w = np.where(straight, 1.0, w)
+    de = np.where(straight, v * np.cos(y) * t, v / safe_w * (np.sin(y + w * t) - np.sin(y)))
+    dn = np.where(straight, v * np.sin(y) * t, -v / safe_w * (np.cos(y + w * t) - np.cos(y)))
+    return e + de, n + dn
+
+
+@dataclass(frozen=True, slots=True)
+class TurnChoice:
+    """The outcome of the turn-rate resolution."""
+
+    omega: float  #: turn rate to fly, rad/s (positive anticlockwise)
+    clearance_m: float  #: predicted closest approach over the horizon with that turn rate
+
+
+def resolve_turn(
+    east: float, north: float, yaw: float, speed: float, omega_des: float, omega_max: float,
+    neighbours: list[Neighbour], clearance_m: float, horizon_s: float,
+    hold_omega: float | None = None,
+) -> TurnChoice:  # fmt: skip
+    """Conflict resolution for a fixed wing: the reachable turn rate nearest the desired one.
+
+    The paper's RVO picks a new heading as if the velocity could jump to it; a fixed wing
+    needs seconds to turn, and two planes crossing in a crowd met while both "avoided"
+    (seen in exp2_1). Here each candidate turn rate in [-omega_max, omega_max] is flown
+    forward as an arc over the horizon against every neighbour's own arc (its estimated turn
+    rate), and the UAV keeps the candidate nearest ``omega_des`` whose closest approach
+    stays above ``clearance_m``; ``hold_omega`` (the last choice) first, while it is safe;
+    ties go to the right (clockwise) turn; with nothing safe, the largest clearance.
+    """
+    steps = np.linspace(-1.0, 1.0, 21) * omega_max
+    cand = np.concatenate([[omega_des], [] if hold_omega is None else [hold_omega], steps])
+    t = np.linspace(0.5, horizon_s, max(2, int(2 * horizon_s)))
+    own_e, own_n = _arcs(np.full(cand.shape, east), np.full(cand.shape, north),
+                         np.full(cand.shape, yaw), np.full(cand.shape, speed), cand, t)  # fmt: skip
+    nb = np.array([[n.east_m, n.north_m, math.atan2(n.vel_north_m_s, n.vel_east_m_s),
+                    math.hypot(n.vel_east_m_s, n.vel_north_m_s), n.turn_rate_rad_s]
+                   for n in neighbours])  # fmt: skip
+    nb_e, nb_n = _arcs(nb[:, 0], nb[:, 1], nb[:, 2], nb[:, 3], nb[:, 4], t)  # (M, S)
+    gap = np.hypot(own_e[:, None, :] - nb_e[None], own_n[:, None, :] - nb_n[None])
+    closest = gap.min(axis=(1, 2))  # (K,)
+    safe = closest >= clearance_m
+    if safe[0]:
+        return TurnChoice(omega_des, float(closest[0]))
+    if hold_omega is not None and safe[1]:
+        return TurnChoice(hold_omega, float(closest[1]))
+    if safe.any():
+        # nearest to the desired turn rate; on a tie the more clockwise (right) turn
+        key = np.where(safe, np.abs(cand - omega_des) + 1e-6 * cand, np.inf)
+        best = int(np.argmin(key))
+    else:
+        best = int(np.argmax(closest))
+    return TurnChoice(float(cand[best]), float(closest[best]))
 
 
 def heat_altitude(

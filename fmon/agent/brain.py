@@ -77,15 +77,6 @@ class BrainConfig:
         )
 
 
-def _extrapolated(s: UavState, t: float) -> avoidance.Neighbour:
-    """A neighbour where its last state says it is now (dead reckoning over the message age)."""
-    age = min(max(t - s.t, 0.0), 5.0)
-    return avoidance.Neighbour(
-        s.uav, s.east_m + s.vel_east_m_s * age, s.north_m + s.vel_north_m_s * age,
-        s.vel_east_m_s, s.vel_north_m_s,
-    )  # fmt: skip
-
-
 AVOID_HOLD_S = 3.0  #: keep an avoidance heading this long after the last conflict
 
 
@@ -103,10 +94,12 @@ class Brain:
         self.va_vel = np.zeros(2)
         self.alt_target_m = m.uav.alt_m
         self.local_minimum = False
+        self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self._next_place_t = -math.inf
         self._seq = 0
         self._neighbours: dict[int, UavState] = {}
-        self._avoid_yaw: float | None = None  #: heading held while a conflict lasts
+        self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
+        self._turn_rates: dict[int, float] = {}  #: neighbours' turn rates from their states
         self._avoid_until = -math.inf
 
     # -- inputs ---------------------------------------------------------------------------
@@ -122,6 +115,9 @@ class Brain:
             old = self._neighbours.get(state.uav)
             if state.uav != self.uav and (old is None or state.seq > old.seq):
                 self._neighbours[state.uav] = state
+                if old is not None and state.t > old.t:
+                    dyaw = guidance.wrap(state.yaw_rad - old.yaw_rad)
+                    self._turn_rates[state.uav] = dyaw / (state.t - old.t)
         timeout = self.cfg.mission.guidance.neighbour_timeout_s
         for uav in [u for u, s in self._neighbours.items() if obs.t - s.t > timeout]:
             del self._neighbours[uav]
@@ -148,6 +144,7 @@ class Brain:
         pos = np.array([pose.east_m, pose.north_m])
         if np.linalg.norm(self.va - pos) > m.formation.reinit_distance_m:
             self.va = placement.init_va(pos[None], [pose.yaw_rad], m.uav.loiter_radius_m)[0]
+            self.reinits += 1
         centre = self.maps.centre_m()
         if centre is None:
             self.va_vel = np.zeros(2)
@@ -175,6 +172,14 @@ class Brain:
         self.local_minimum = bool(stuck[0])
 
     # -- control --------------------------------------------------------------------------
+    def _extrapolated(self, s: UavState, t: float) -> avoidance.Neighbour:
+        """A neighbour where its last state says it is now (dead reckoning over its age)."""
+        age = min(max(t - s.t, 0.0), 5.0)
+        return avoidance.Neighbour(
+            s.uav, s.east_m + s.vel_east_m_s * age, s.north_m + s.vel_north_m_s * age,
+            s.vel_east_m_s, s.vel_north_m_s, self._turn_rates.get(s.uav, 0.0),
+        )  # fmt: skip
+
     def _neighbours_within(self, pose: Pose, radius: float) -> list[UavState]:
         return [
             s for s in self._neighbours.values()
@@ -199,23 +204,26 @@ class Brain:
             thrust = guidance.THRUST_NOMINAL
         omega = guidance.turn_rate(demand, pose.yaw_rad, m.guidance.heading_gain, omega_max)
         yaw_des = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
-        outcome = avoidance.avoid(
+        neighbours = [self._extrapolated(s, obs.t) for s in near]
+        conflicts = avoidance.rvo_conflicts(
             pose.east_m, pose.north_m,
             pose.speed_m_s * math.cos(pose.yaw_rad), pose.speed_m_s * math.sin(pose.yaw_rad),
-            yaw_des, cfg.plane.steady_speed_scalar(thrust),
-            [_extrapolated(s, obs.t) for s in near],
+            yaw_des, cfg.plane.steady_speed_scalar(thrust), neighbours,
             m.uav.safety_radius_m, m.guidance.rvo_horizon_s,
-            self._avoid_yaw if obs.t < self._avoid_until else None, m.guidance.rvo_margin,
         )  # fmt: skip
-        if outcome.conflicts:
-            self._avoid_until = obs.t + AVOID_HOLD_S
-        self._avoid_yaw = outcome.yaw_cmd if outcome.yaw_cmd != yaw_des else None
         yaw_cmd = yaw_des
-        if m.modules.collision_avoidance and outcome.yaw_cmd != yaw_des:
-            yaw_cmd = outcome.yaw_cmd
-            omega = guidance.heading_rate(
-                yaw_cmd, pose.yaw_rad, 0.0, m.guidance.heading_gain, omega_max
-            )
+        holding = obs.t < self._avoid_until
+        if m.modules.collision_avoidance and (conflicts or holding):
+            if conflicts:
+                self._avoid_until = obs.t + AVOID_HOLD_S
+            choice = avoidance.resolve_turn(
+                pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max,
+                neighbours, m.guidance.rvo_margin * 2.0 * m.uav.safety_radius_m,
+                m.guidance.rvo_horizon_s, self._avoid_omega if holding else None,
+            )  # fmt: skip
+            self._avoid_omega = choice.omega if choice.omega != omega else None
+            omega = choice.omega
+            yaw_cmd = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
         self.alt_target_m = avoidance.heat_altitude(
             obs.heat_c, m.guidance.heat_limit_c, pose.alt_m, m.uav.alt_m, m.guidance.heat_climb_m,
             self.alt_target_m,
@@ -225,7 +233,7 @@ class Brain:
             cfg.plane.max_bank_rad, cfg.plane.max_pitch_rad, cfg.plane.max_climb_m_s,
             m.guidance.altitude_gain,
         )  # fmt: skip
-        return command, outcome.conflicts, yaw_des
+        return command, conflicts, yaw_des
 
     def step(self, obs: Observation) -> StepOutput:
         """One pass of fig. 4 for this UAV."""

@@ -214,9 +214,10 @@ def constrained_move(
     """Position update (eq. 12) that never carries a VA into, or deeper into, the fire.
 
     A VA outside the augmentation map keeps only the part of a step that would enter it
-    that does not head towards the fire (``-away``), or stays; a VA already inside (the fire
-    grew over it) may not move towards the fire at all, so its neighbours' repulsion cannot
-    push it in while eq. 9 pushes it out.
+    that does not head towards the fire (``-away``), bent outwards as much as it takes to
+    stay out (it follows the map's edge, which curves away from a straight slide), or stays;
+    a VA already inside (the fire grew over it) may not move towards the fire at all, so its
+    neighbours' repulsion cannot push it in while eq. 9 pushes it out.
     """
     inward = np.maximum(-(velocity * away).sum(axis=-1), 0.0)
     tangential = velocity + inward[..., None] * away
@@ -226,9 +227,17 @@ def constrained_move(
     enters = field.in_augmentation(target) & ~was_in
     if not enters.any():
         return target
-    slide = q + tangential * dt
-    fallback = np.where((field.in_augmentation(slide) & ~was_in)[..., None], q, slide)
-    return np.where(enters[..., None], fallback, target)
+    speed = np.linalg.norm(tangential, axis=-1, keepdims=True)
+    result = np.where(enters[..., None], q, target)
+    pending = enters.copy()
+    for bend in (0.0, 0.25, 0.5, 1.0):  # outward share of the slide
+        slide = q + (tangential + bend * speed * away) * dt
+        ok = pending & ~field.in_augmentation(slide)
+        result = np.where(ok[..., None], slide, result)
+        pending &= ~ok
+        if not pending.any():
+            break
+    return result
 
 
 def place(

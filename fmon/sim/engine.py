@@ -201,7 +201,8 @@ class Engine:
             fire_start=start_state, fire_end=self.world.state.copy(),
             stats={"min_separation_m": self.min_separation_m,
                    "va_in_augmentation_s": self.va_in_augmentation_s,
-                   "uav_over_fire_s": self.uav_over_fire_s},
+                   "uav_over_fire_s": self.uav_over_fire_s,
+                   "va_reinits": float(sum(b.reinits for b in self.brains))},
         )  # fmt: skip
 
     def _control_step(self, t: float, k: int, sense_every: int, state_every: int) -> None:
