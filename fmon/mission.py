@@ -130,6 +130,9 @@ class Formation(_Section, kw_only=True):
     minimum_test: Literal["realised", "paper"] = "realised"  #: local-minimum test (placement.py)
     va_tau_s: Annotated[float, msgspec.Meta(ge=0, le=60)] = 0.0  #: VA velocity lag; 0 = paper
     reinit_distance_m: Positive = 450.0  #: UAV-VA distance that re-initialises the VA
+    #: extra width of each UAV's augmentation map: absorbs the lag of its fire map behind a
+    #: growing fire so its VA stays out of the TRUE augmentation map (0 = the paper's).
+    fire_margin_m: NonNegative = 20.0
 
 
 class Plane(_Section, kw_only=True):
@@ -207,10 +210,18 @@ class Mission(_Section, kw_only=True):
 
     @property
     def map_radii(self) -> MapRadii:
-        """Kernel radii of the fire maps (sec. 5.1)."""
+        """Kernel radii of the fire maps as the paper defines them (sec. 5.1): the truth."""
         return MapRadii.from_metres(
             self.area.cell_m, self.uav.loiter_radius_m, self.monitoring.distance_m, self.r_cov_m
         )
+
+    @property
+    def brain_radii(self) -> MapRadii:
+        """The radii a UAV's own maps use: the augmentation widened by ``fire_margin_m``."""
+        return MapRadii.from_metres(
+            self.area.cell_m, self.uav.loiter_radius_m, self.monitoring.distance_m, self.r_cov_m,
+            self.formation.fire_margin_m,
+        )  # fmt: skip
 
     @property
     def ignition_m(self) -> tuple[float, float]:

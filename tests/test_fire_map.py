@@ -140,3 +140,11 @@ def test_priority_ring_near_and_far() -> None:
     assert not maps.va_area[21, 21]
     assert maps.va_area[22 + 7, 21]
     assert not maps.va_area[22 + 9, 21]
+
+
+def test_brain_maps_widen_only_the_augmentation(exp1: mission.Mission) -> None:
+    paper, own = exp1.map_radii, exp1.brain_radii
+    assert own.augmentation == pytest.approx(
+        paper.augmentation + exp1.formation.fire_margin_m / exp1.area.cell_m
+    )
+    assert (own.va_area, own.monitoring) == (paper.va_area, paper.monitoring)

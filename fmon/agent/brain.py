@@ -87,7 +87,7 @@ class Brain:
         self.uav = uav
         self.cfg = cfg
         m = cfg.mission
-        self.maps = FireMaps(m.grid, m.map_radii, fire)
+        self.maps = FireMaps(m.grid, m.brain_radii, fire)
         self.va = placement.init_va(
             np.array([[pose.east_m, pose.north_m]]), [pose.yaw_rad], m.uav.loiter_radius_m
         )[0]
@@ -101,6 +101,7 @@ class Brain:
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
         self._turn_rates: dict[int, float] = {}  #: neighbours' turn rates from their states
         self._avoid_until = -math.inf
+        self._next_sweep_t = -math.inf
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -118,9 +119,11 @@ class Brain:
                 if old is not None and state.t > old.t:
                     dyaw = guidance.wrap(state.yaw_rad - old.yaw_rad)
                     self._turn_rates[state.uav] = dyaw / (state.t - old.t)
-        timeout = self.cfg.mission.guidance.neighbour_timeout_s
-        for uav in [u for u, s in self._neighbours.items() if obs.t - s.t > timeout]:
-            del self._neighbours[uav]
+        if obs.t >= self._next_sweep_t:  # drop silent neighbours, once a second
+            self._next_sweep_t = obs.t + 1.0
+            timeout = self.cfg.mission.guidance.neighbour_timeout_s
+            for uav in [u for u, s in self._neighbours.items() if obs.t - s.t > timeout]:
+                del self._neighbours[uav]
 
     def _sense(self, obs: Observation) -> FireDelta | None:
         """Compare the camera frame with the local map; apply and return what changed."""

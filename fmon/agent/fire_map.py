@@ -61,8 +61,13 @@ class MapRadii:
     monitoring: float  #: d_mon / cell
 
     @classmethod
-    def from_metres(cls, cell_m: float, r_l_m: float, d_mon_m: float, r_cov_m: float) -> MapRadii:
-        return cls(r_l_m / cell_m + 1.0, (d_mon_m + r_cov_m) / cell_m, d_mon_m / cell_m)
+    def from_metres(
+        cls, cell_m: float, r_l_m: float, d_mon_m: float, r_cov_m: float, margin_m: float = 0.0
+    ) -> MapRadii:
+        """The paper's radii (sec. 5.1); ``margin_m`` widens the augmentation map only."""
+        return cls(
+            (r_l_m + margin_m) / cell_m + 1.0, (d_mon_m + r_cov_m) / cell_m, d_mon_m / cell_m
+        )
 
 
 @dataclass(frozen=True)
@@ -247,7 +252,9 @@ class FireMaps:
         return on, off
 
     def _valid(self, ids: npt.ArrayLike) -> npt.NDArray[np.int64]:
-        a = np.unique(np.asarray(ids, dtype=np.int64).reshape(-1))
+        a = np.asarray(ids, dtype=np.int64).reshape(-1)
+        if a.size > 1 and not (a[1:] > a[:-1]).all():  # cameras send sorted ids: skip
+            a = np.unique(a)
         if a.size and (a[0] < 0 or a[-1] >= self.grid.size):
             raise ValueError(f"cell id out of range 0..{self.grid.size - 1}")
         return a

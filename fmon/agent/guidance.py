@@ -40,8 +40,8 @@ THRUST_NOMINAL = 0.7 * THRUST_MAX
 
 
 def wrap(angle: float) -> float:
-    """Angle in (-pi, pi]."""
-    return math.atan2(math.sin(angle), math.cos(angle))
+    """Angle in [-pi, pi)."""
+    return (angle + math.pi) % math.tau - math.pi
 
 
 def va_on_left(x: float, y: float, yaw: float, va_x: float, va_y: float) -> float:
