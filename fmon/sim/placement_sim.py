@@ -2,7 +2,8 @@
 
 VAs start where the UAVs would put them (eq. 4 from the start line) and move by the forces
 of sec. 5.2 with perfect knowledge of the true fire, as the paper's GA fitness does
-(sec. 5.2.6). Used to tune the formation constants and in tests.
+(sec. 5.2.6): placed on maps with the UAVs' radii (``brain_radii``), scored on the
+paper's (``map_radii``). Used to tune the formation constants and in tests.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ def run(
     adaptive = m.formation.adaptive_spacing if adaptive is None else adaptive
     world = fire_world.from_mission(m, np.random.default_rng(seed))
     truth = FireMaps(m.grid, m.map_radii, world.on_fire)
+    known = FireMaps(m.grid, m.brain_radii, world.on_fire)
     poses = start_poses(m, n, 20.0)
     q = placement.init_va(
         np.array([[p.east_m, p.north_m] for p in poses]), [p.yaw_rad for p in poses],
@@ -45,16 +47,18 @@ def run(
     for step in range(1, math.ceil(duration / dt) + 1):
         t = step * dt
         while t >= next_fire - 1e-9 and world.steps < m.mission.fire_updates:
-            truth.apply(world.step())
+            new = world.step()
+            truth.apply(new)
+            known.apply(new)
             next_fire += fire_every
         d = (
-            placement.adaptive_lattice_distance(d0, truth.augmentation_cells, m.area.cell_m, n)
+            placement.adaptive_lattice_distance(d0, known.augmentation_cells, m.area.cell_m, n)
             if adaptive
             else d0
         )
-        centre = np.broadcast_to(np.array(truth.centre_m()), q.shape)
+        centre = np.broadcast_to(np.array(known.centre_m()), q.shape)
         q, velocity, _ = placement.place(
-            q, centre, truth.within_va_reach(q), linked, d, k, m.uav.vel_max_m_s, dt, truth,
+            q, centre, known.within_va_reach(q), linked, d, k, m.uav.vel_max_m_s, dt, known,
             m.formation.minimum_test == "realised", velocity, m.formation.va_tau_s,
         )  # fmt: skip
         coverage.append(metrics.va_coverage(m.grid, truth.priority, q, m.r_cov_m))
