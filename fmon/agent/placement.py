@@ -271,18 +271,20 @@ def place(
     forces = resultant(q, centre, in_area, in_aug, linked, d, k, vel_max, away, sources)
     wanted = forces.velocity
     stuck = forces.local_minimum
+    moved = None  # the first constrained move serves unless the velocity changes below
     if realised_minima:
         moved = constrained_move(q, wanted, away, dt, field)
         realised = np.linalg.norm(moved - q, axis=-1) / dt
         pressed = (realised < k.t1) & (np.linalg.norm(forces.formation, axis=-1) > k.t2) & ~in_aug
         if pressed.any():
             esc = escape_force(q, centre, k)
-            esc *= np.minimum(1.0, vel_max / np.maximum(np.linalg.norm(esc, axis=-1), EPS))[
-                ..., None
-            ]
-            wanted = np.where(pressed[..., None], esc, wanted)
+            scale = np.minimum(1.0, vel_max / np.maximum(np.linalg.norm(esc, axis=-1), EPS))
+            wanted = np.where(pressed[..., None], esc * scale[..., None], wanted)
+            moved = None
         stuck = stuck | pressed
     if velocity is not None and tau_s > 0.0:
         wanted = velocity + (wanted - velocity) * min(1.0, dt / tau_s)
-    moved = constrained_move(q, wanted, away, dt, field)
+        moved = None
+    if moved is None:
+        moved = constrained_move(q, wanted, away, dt, field)
     return moved, (moved - q) / dt, stuck

@@ -89,8 +89,10 @@ def coverage_efficiency(
     individual = sum(float(flat[ids].sum(dtype=np.float64)) for ids in footprints)
     if individual <= 0.0:
         return 1.0
-    union = np.unique(np.concatenate(footprints)) if footprints else np.empty(0, np.int64)
-    return float(flat[union].sum(dtype=np.float64)) / individual
+    seen = np.zeros(flat.shape, dtype=bool)
+    for ids in footprints:
+        seen[ids] = True
+    return float(flat[seen].sum(dtype=np.float64)) / individual
 
 
 def inaccuracy(
