@@ -126,7 +126,7 @@ class Formation(_Section, kw_only=True):
     t1: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 0.5  #: weak-force threshold, m/s
     t2: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 0.5  #: local-minimum formation threshold
     step_s: Annotated[float, msgspec.Meta(gt=0, le=10)] = 1.0  #: placement period
-    adaptive_spacing: bool = False  #: stretch d so the team rings the fire (placement.py)
+    adaptive_spacing: bool = True  #: stretch d so the team rings the fire (placement.py)
     minimum_test: Literal["realised", "paper"] = "realised"  #: local-minimum test (placement.py)
     va_tau_s: Annotated[float, msgspec.Meta(ge=0, le=60)] = 0.0  #: VA velocity lag; 0 = paper
     reinit_distance_m: Positive = 450.0  #: UAV-VA distance that re-initialises the VA
