@@ -36,7 +36,10 @@ def test_small_mission_covers_the_fire_safely(small_run) -> None:
     alt = r.tracks["alt"]
     assert alt.min() > m.uav.alt_m - 10.0  # holds altitude, climbs only to clear heat
     assert alt.max() < m.uav.alt_m + m.guidance.heat_climb_m + 20.0
-    assert r.stats["uav_over_fire_s"] < 0.1 * r.sim_seconds
+    # no UAV loiters over fire; its VA keeps out of the true augmentation map but for the
+    # seconds its fire map lags a growing fire (0-7 s over seeds 0-5)
+    assert r.stats["uav_over_fire_s"] <= 2.0
+    assert r.stats["va_in_augmentation_s"] <= 0.05 * r.sim_seconds
 
 
 def test_same_seed_same_run_other_seed_other_run() -> None:
