@@ -102,6 +102,31 @@ def _write_series(path: Path, series: list[dict[str, float]]) -> None:
         writer.writerows(series)
 
 
+def _run_with_progress(engine, label: str):
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    with Progress(
+        TextColumn(label), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
+        TimeRemainingColumn(),
+    ) as bar:  # fmt: skip
+        task = bar.add_task("sim", total=engine.duration_s)
+        return engine.run(lambda t: bar.update(task, completed=t))
+
+
+def _summary(name: str, n: int, result, series: Path, figures: list[Path]) -> str:
+    f = result.final
+    return (
+        f"{name}: {n} UAVs, {result.sim_seconds:.0f} s simulated in "
+        f"{result.wall_seconds:.1f} s ({result.sim_seconds / result.wall_seconds:.0f}x real time)\n"
+        f"  VA coverage {f['va_coverage']:.3f}  UAV coverage {f['uav_coverage']:.3f}  "
+        f"efficiency {f['uav_coverage_efficiency']:.3f}\n"
+        f"  conflicts {f['conflicts']:.0f}  collisions {f['collisions']:.0f}  "
+        f"fire inaccuracy {f['fire_inaccuracy']:.1f} cells "
+        f"(of {result.series[-1]['fire_cells']:.0f})\n"
+        f"  series {series}\n  figures {' '.join(str(p) for p in figures)}"
+    )
+
+
 @app.command("sim")
 def sim(
     uavs: Annotated[
@@ -123,50 +148,26 @@ def sim(
     except RuntimeError as err:
         raise fail(f"{m.name}: {err}") from None
     stem = f"{m.name}_{engine.n}uav_seed{engine.seed}"
-    if json_out:
-        result = engine.run()
-    else:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-        with Progress(
-            TextColumn(f"{m.name}, {engine.n} UAVs"), BarColumn(),
-            TextColumn("{task.completed:.0f}/{task.total:.0f} s"), TimeRemainingColumn(),
-        ) as bar:  # fmt: skip
-            task = bar.add_task("sim", total=engine.duration_s)
-            result = engine.run(lambda t: bar.update(task, completed=t))
+    result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {engine.n} UAVs")
     try:
-        series_path = out / f"{stem}.csv"
-        _write_series(series_path, result.series)
+        series = out / f"{stem}.csv"
+        _write_series(series, result.series)
+        title = f"{m.name}: {engine.n} UAVs, seed {engine.seed}"
         figures = [
-            plots.run_tracks(
-                m.grid,
-                result,
-                out / f"{stem}_tracks.png",
-                f"{m.name}: {engine.n} UAVs, seed {engine.seed}",
-            ),
+            plots.run_tracks(m.grid, result, out / f"{stem}_tracks.png", title),
             plots.metric_curves({stem: result.series}, out / f"{stem}_metrics.png", m.name),
         ]
     except OSError as err:
         raise fail(f"cannot write to {out}: {err}") from None
-    record = {
-        "mission": m.name, "uavs": engine.n, "seed": engine.seed, "engine": "offline",
-        "sim_seconds": result.sim_seconds, "wall_seconds": round(result.wall_seconds, 3),
-        "metrics": result.final, "series": str(series_path),
-    }  # fmt: skip
     if json_out:
+        record = {
+            "mission": m.name, "uavs": engine.n, "seed": engine.seed, "engine": "offline",
+            "sim_seconds": result.sim_seconds, "wall_seconds": round(result.wall_seconds, 3),
+            "metrics": result.final, "series": str(series),
+        }  # fmt: skip
         typer.echo(json.dumps(record))
-        return
-    f = result.final
-    typer.echo(
-        f"{m.name}: {engine.n} UAVs, {result.sim_seconds:.0f} s simulated in "
-        f"{result.wall_seconds:.1f} s ({result.sim_seconds / result.wall_seconds:.0f}x real time)\n"
-        f"  VA coverage {f['va_coverage']:.3f}  UAV coverage {f['uav_coverage']:.3f}  "
-        f"efficiency {f['uav_coverage_efficiency']:.3f}\n"
-        f"  conflicts {f['conflicts']:.0f}  collisions {f['collisions']:.0f}  "
-        f"fire inaccuracy {f['fire_inaccuracy']:.1f} cells "
-        f"(of {result.series[-1]['fire_cells']:.0f})\n"
-        f"  series {series_path}\n  figures {' '.join(str(p) for p in figures)}"
-    )
+    else:
+        typer.echo(_summary(m.name, engine.n, result, series, figures))
 
 
 @app.command("experiments")

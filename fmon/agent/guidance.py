@@ -90,14 +90,6 @@ def turn_rate(demand: TurnDemand, yaw: float, gain: float, omega_max: float) -> 
     return max(-omega_max, min(omega_max, omega))
 
 
-def heading_rate(
-    yaw_cmd: float, yaw: float, omega_ff: float, gain: float, omega_max: float
-) -> float:
-    """Turn rate that brings the heading to ``yaw_cmd`` (after collision avoidance)."""
-    omega = omega_ff + gain * wrap(yaw_cmd - yaw)
-    return max(-omega_max, min(omega_max, omega))
-
-
 def circular_mean(angles: Iterable[float]) -> float:
     s = c = 0.0
     for a in angles:

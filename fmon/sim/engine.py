@@ -100,6 +100,8 @@ class Engine:
         self.conflicts = metrics.PairEpisodes()
         self.collisions = metrics.PairEpisodes()
         self.footprints: list[npt.NDArray[np.int64]] = [np.empty(0, np.int64)] * self.n
+        self._t = 0.0  #: mission time of the step being run
+        self._commands = (np.zeros(self.n), np.zeros(self.n), np.full(self.n, 0.7))
         self._area_version = -1
         self._area_cache: metrics.MonitoringArea | None = None
         self.heat = [camera.AMBIENT_C] * self.n
@@ -241,8 +243,8 @@ class Engine:
         closest = float(d2.min())
         limit = (2.0 * self.m.uav.safety_radius_m) ** 2
         if closest < limit or self.collisions.active:
-            rows, cols = np.nonzero(np.triu(d2 < limit))
-            self.collisions.update(zip(rows.tolist(), cols.tolist(), strict=True))
+            pairs = metrics.close_pairs(self.planes.pos, 2.0 * self.m.uav.safety_radius_m)
+            self.collisions.update(pairs)
         if closest < self.min_separation_m**2:
             self.min_separation_m = math.sqrt(closest)
             self.min_separation_at = (self._t, *np.unravel_index(int(d2.argmin()), d2.shape))

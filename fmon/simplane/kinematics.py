@@ -96,13 +96,6 @@ class PlaneStates:
         return int(self.east_m.shape[0])
 
     @property
-    def vel(self) -> npt.NDArray[np.float64]:
-        """(N, 2) east/north ground velocity."""
-        return np.stack(
-            [self.speed_m_s * np.cos(self.yaw_rad), self.speed_m_s * np.sin(self.yaw_rad)], 1
-        )
-
-    @property
     def pos(self) -> npt.NDArray[np.float64]:
         """(N, 2) east/north position."""
         return np.stack([self.east_m, self.north_m], 1)
