@@ -215,18 +215,11 @@ class Brain:
             m.uav.safety_radius_m, m.guidance.rvo_horizon_s,
         )  # fmt: skip
         yaw_cmd = yaw_des
-        holding = obs.t < self._avoid_until
-        if m.modules.collision_avoidance and (conflicts or holding):
-            if conflicts:
-                self._avoid_until = obs.t + AVOID_HOLD_S
-            choice = avoidance.resolve_turn(
-                pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max,
-                neighbours, m.guidance.rvo_margin * 2.0 * m.uav.safety_radius_m,
-                m.guidance.rvo_horizon_s, self._avoid_omega if holding else None,
-            )  # fmt: skip
-            self._avoid_omega = choice.omega if choice.omega != omega else None
-            omega = choice.omega
-            yaw_cmd = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
+        if m.modules.collision_avoidance:
+            avoided = self._resolve(obs.t, pose, omega, omega_max, conflicts, neighbours)
+            if avoided != omega:
+                omega = avoided
+                yaw_cmd = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
         self.alt_target_m = avoidance.heat_altitude(
             obs.heat_c, m.guidance.heat_limit_c, pose.alt_m, m.uav.alt_m, m.guidance.heat_climb_m,
             self.alt_target_m,
@@ -237,6 +230,25 @@ class Brain:
             m.guidance.altitude_gain,
         )  # fmt: skip
         return command, conflicts, yaw_des
+
+    def _resolve(
+        self, t: float, pose: Pose, omega: float, omega_max: float, conflicts: tuple[int, ...],
+        neighbours: list[avoidance.Neighbour],
+    ) -> float:  # fmt: skip
+        """Turn rate after conflict resolution; holds a manoeuvre AVOID_HOLD_S past a conflict."""
+        holding = t < self._avoid_until
+        if not (conflicts or holding):
+            return omega
+        if conflicts:
+            self._avoid_until = t + AVOID_HOLD_S
+        m = self.cfg.mission
+        choice = avoidance.resolve_turn(
+            pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max, neighbours,
+            m.guidance.rvo_margin * 2.0 * m.uav.safety_radius_m, m.guidance.rvo_horizon_s,
+            self._avoid_omega if holding else None,
+        )  # fmt: skip
+        self._avoid_omega = choice.omega if choice.omega != omega else None
+        return choice.omega
 
     def step(self, obs: Observation) -> StepOutput:
         """One pass of fig. 4 for this UAV."""
