@@ -218,6 +218,79 @@ def experiments(
     typer.echo(f"tables {table} {md}\nfigures {' '.join(str(f) for f in figs)}")
 
 
+@app.command("tune")
+def tune_cmd(
+    population: Annotated[int, typer.Option(min=4, max=10_000)] = 50,
+    generations: Annotated[int, typer.Option(min=1, max=100_000)] = 200,
+    scenarios: Annotated[int, typer.Option(min=1, max=1000)] = 6,
+    seed: Annotated[int, typer.Option(min=0)] = 0,
+    workers: Annotated[int, typer.Option(min=1, help="Worker processes.")] = 2,
+    out: Annotated[Path, typer.Option(help="Constants TOML to write.")] = Path(
+        "constants/tuned.toml"
+    ),
+    resume: Annotated[Path | None, typer.Option(help="Continue from this checkpoint.")] = None,
+    checkpoint: Annotated[
+        Path | None, typer.Option(help="Checkpoint file (default: OUT.ckpt.json).")
+    ] = None,
+    held_out: Annotated[
+        int, typer.Option(min=0, help="Held-out scenarios to score the best on.")
+    ] = 6,
+    json_out: JsonOpt = False,
+) -> None:
+    """Tune the eight formation constants with the paper's GA (sec. 5.2.6)."""
+    from fmon.sim import tune as tuning
+
+    ckpt = checkpoint or resume or out.with_suffix(".ckpt.json")
+    if resume is not None:
+        try:
+            run = tuning.Run.load(resume)
+        except ValueError as err:
+            raise fail(str(err), EXIT_BAD_INPUT) from None
+    else:
+        run = tuning.Run.start(seed, population, generations, scenarios)
+    try:
+        run.save(ckpt)
+    except OSError as err:
+        raise fail(f"cannot write checkpoint {ckpt}: {err}") from None
+    try:
+        run, best = _tune_with_progress(tuning, run, ckpt, workers, quiet=json_out)
+    except KeyboardInterrupt:
+        raise fail(f"interrupted; resume with --resume {ckpt}", 130) from None
+    held = tuning.held_out_fitness(best, run.seed, held_out) if held_out else float("nan")
+    train = run.history[-1]["best"]
+    note = (f"fmon tune: GA of sec. 5.2.6, population {run.population_size}, "
+            f"{run.generations} generations, {run.scenarios} scenarios, seed {run.seed}\n"
+            f"training fitness {train:.4f}, "
+            f"held-out fitness ({held_out} scenarios) {held:.4f}")  # fmt: skip
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(tuning.constants_toml(best, note))
+    except OSError as err:
+        raise fail(f"cannot write {out}: {err}") from None
+    record = {"constants": dict(zip(tuning.ga.GENES, best.tolist(), strict=True)),
+              "training_fitness": train, "held_out_fitness": held, "out": str(out),
+              "checkpoint": str(ckpt), "generations": run.generations}  # fmt: skip
+    typer.echo(json.dumps(record) if json_out else f"{note}\nconstants {out}")
+
+
+def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):
+    if quiet:
+        return tuning.tune(run, ckpt, workers)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    with Progress(
+        TextColumn("GA"), BarColumn(), MofNCompleteColumn(),
+        TextColumn("best {task.fields[best]:.4f} mean {task.fields[mean]:.4f}"),
+    ) as bar:  # fmt: skip
+        task = bar.add_task("ga", total=run.generations, completed=run.generation, best=0.0,
+                            mean=0.0)  # fmt: skip
+
+        def tick(r: dict[str, float]) -> None:
+            bar.update(task, completed=r["generation"] + 1, best=r["best"], mean=r["mean"])
+
+        return tuning.tune(run, ckpt, workers, tick)
+
+
 @app.command("missions")
 def list_missions() -> None:
     """List the bundled missions."""

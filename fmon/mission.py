@@ -114,8 +114,12 @@ class Formation(_Section, kw_only=True):
 
     Forces are velocities in m/s (eq. 12 adds them to the VA position every ``step_s``); the
     GA of sec. 5.2.6 bounds each constant to (0, 20). The defaults are hand-picked from a
-    coarse sweep with fmon.sim.placement_sim (exp1, exp2_1, exp3, seed 0) until the GA ships.
+    coarse sweep with fmon.sim.placement_sim (exp1, exp2_1, exp3, seeds 0-1).
+    ``constants = "FILE"`` takes the eight constants from FILE's ``[formation]`` table (a
+    ``fmon tune`` output), resolved next to the mission file; keys given here win.
     """
+
+    constants: str = ""  #: constants file this table took its c1..t2 from, if any
 
     c1: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 9.0  #: attraction inside the VA area
     c2: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 19.0  #: attraction outside it
@@ -316,12 +320,41 @@ def resolve(path_or_name: str | Path) -> Path:
     return path
 
 
+GENES = ("c1", "c2", "c3", "c4", "c5", "e3", "t1", "t2")
+
+
+def _merge_constants(raw: dict, source: str) -> None:
+    """Fill ``[formation]`` c1..t2 from the file its ``constants`` key names."""
+    formation = raw.get("formation")
+    if not isinstance(formation, dict) or not formation.get("constants"):
+        return
+    name = formation["constants"]
+    if not isinstance(name, str):
+        raise MissionError(f"{source}: [formation] constants: expected a file name")
+    path = Path(source).parent / name
+    try:
+        table = tomllib.loads(path.read_text(encoding="utf-8")).get("formation", {})
+    except (OSError, UnicodeDecodeError) as err:
+        raise MissionError(f"{source}: [formation] constants: cannot read {path}: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise MissionError(
+            f"{source}: [formation] constants: {path}: not valid TOML: {err}"
+        ) from None
+    unknown = sorted(set(table) - set(GENES))
+    if unknown:
+        raise MissionError(f"{source}: [formation] constants: {path}: unknown key `{unknown[0]}`")
+    for gene in GENES:
+        if gene in table:
+            formation.setdefault(gene, table[gene])
+
+
 def parse(text: str, source: str = "<mission>") -> Mission:
-    """Validate a mission given as TOML text."""
+    """Validate a mission given as TOML text (``source`` locates referenced files)."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise MissionError(f"{source}: not valid TOML: {err}") from None
+    _merge_constants(raw, source)
     try:
         mission = msgspec.convert(raw, type=Mission)
     except msgspec.ValidationError as err:

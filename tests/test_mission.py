@@ -61,6 +61,16 @@ def _exp1_text() -> str:
     return (mission.bundled_dir() / "exp1.toml").read_text()
 
 
+def _mission_file(folder: Path, text: str, name: str = "bad.toml") -> Path:
+    """Write a mission next to a copy of the bundled constants it refers to."""
+    (folder / "constants").mkdir(exist_ok=True)
+    for f in (mission.bundled_dir() / "constants").glob("*.toml"):
+        (folder / "constants" / f.name).write_text(f.read_text())
+    path = folder / name
+    path.write_text(text)
+    return path
+
+
 def _replace(text: str, old: str, new: str) -> str:
     assert old in text, old
     return text.replace(old, new, 1)
@@ -93,8 +103,7 @@ def test_bad_file_is_one_line_naming_file_and_key(case: str, tmp_path: Path) -> 
     text = _exp1_text()
     for old, new in zip(edits[::2], edits[1::2], strict=True):
         text = _replace(text, old, new)
-    path = tmp_path / "bad.toml"
-    path.write_text(text)
+    path = _mission_file(tmp_path, text)
     with pytest.raises(mission.MissionError) as info:
         mission.load(path)
     message = str(info.value)
@@ -119,8 +128,7 @@ def test_not_utf8(tmp_path: Path) -> None:
 
 
 def test_cli_bad_mission_exits_2_with_one_line(tmp_path: Path) -> None:
-    path = tmp_path / "bad.toml"
-    path.write_text(_replace(_exp1_text(), "rows = 500", "rows = -5"))
+    path = _mission_file(tmp_path, _replace(_exp1_text(), "rows = 500", "rows = -5"))
     result = run_fmon(["fire", "preview", "--mission", str(path), "--json"])
     assert result.returncode == 2
     assert result.stdout == ""
@@ -149,3 +157,50 @@ base_north_m = 300.0
     assert m.uav.alt_m == 300.0
     assert m.modules.synchronisation
     assert m.r_cov_m == pytest.approx(150.0 + 300.0 * math.tan(0.94231 / 2))
+
+
+def test_formation_constants_from_a_file(tmp_path: Path) -> None:
+    (tmp_path / "k").mkdir()
+    (tmp_path / "k" / "tuned.toml").write_text("[formation]\nc1 = 3.5\nc3 = 7.0\n")
+    text = _replace(
+        _exp1_text(), 'constants = "constants/tuned.toml"', 'constants = "k/tuned.toml"\nc3 = 18.0'
+    )
+    path = tmp_path / "m.toml"
+    path.write_text(text)
+    m = mission.load(path)
+    assert m.formation.c1 == 3.5  # taken from the file ...
+    assert m.formation.c3 == 18.0  # ... unless the mission says otherwise
+    assert m.formation.c2 == mission.Formation().c2  # not in either: the default
+    assert m.formation.constants == "k/tuned.toml"
+
+
+@pytest.mark.parametrize(
+    ("content", "why"),
+    [
+        (None, "cannot read"),
+        ("[formation\n", "not valid TOML"),
+        ("[formation]\nzz = 1\n", "unknown key"),
+    ],
+)
+def test_bad_constants_file_is_one_line(tmp_path: Path, content: str | None, why: str) -> None:
+    if content is not None:
+        (tmp_path / "c.toml").write_text(content)
+    text = _replace(_exp1_text(), 'constants = "constants/tuned.toml"', 'constants = "c.toml"')
+    path = tmp_path / "m.toml"
+    path.write_text(text)
+    with pytest.raises(mission.MissionError, match=why) as info:
+        mission.load(path)
+    assert "\n" not in str(info.value)
+
+
+def test_experiments_fly_the_shipped_tuned_constants() -> None:
+    path = mission.bundled_dir() / "constants" / "tuned.toml"
+    text = path.read_text()
+    assert text.startswith("# fmon tune: GA of sec. 5.2.6, population 50, 200 generations")
+    table = mission.tomllib.loads(text)["formation"]
+    assert set(table) == set(mission.GENES)
+    assert all(0.0 < v < 20.0 for v in table.values())
+    for name in EXPERIMENTS:
+        f = mission.load(name).formation
+        assert f.constants == "constants/tuned.toml"
+        assert [getattr(f, g) for g in mission.GENES] == [table[g] for g in mission.GENES]

@@ -94,6 +94,11 @@ def init_va(pos: Points, yaw_rad: npt.ArrayLike, r_l_m: float) -> Points:
     return pos + r_l_m * np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
 
 
+def _col(x: float | npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """A constant (scalar, or one per batch row) ready to scale (..., N, 2) vectors."""
+    return np.asarray(x, dtype=np.float64)[..., None]
+
+
 def _unit(v: Points) -> tuple[Points, npt.NDArray[np.float64]]:
     norm = np.linalg.norm(v, axis=-1)
     return v / np.maximum(norm, EPS)[..., None], norm
@@ -116,31 +121,33 @@ def formation_force(
 
     ``sources`` (M, 2) are the VAs that push (default: ``q`` itself, M = N, the diagonal then
     ignored); ``linked[i, j]`` says source j acts on VA i (UAV j within r_com of UAV i).
-    Returns the (N, 2) sum over j of ``c3 ((d - d_ij) / d)^e3 n_ji``.
+    Returns the (N, 2) sum over j of ``c3 ((d - d_ij) / d)^e3 n_ji``. Leading batch axes
+    (..., N, 2) are allowed, with constants of shape (..., 1) (one chromosome per batch).
     """
     own = sources is None
     src = q if own else sources
-    diff = q[:, None, :] - src[None, :, :]  # n_ji points from j to i
+    n, m = q.shape[-2], src.shape[-2]
+    diff = q[..., :, None, :] - src[..., None, :, :]  # n_ji points from j to i
     dist = np.linalg.norm(diff, axis=-1)
     active = linked & (dist < d)
     if own:
-        active &= ~np.eye(len(q), dtype=bool)
+        active &= ~np.eye(n, dtype=bool)
     deficit = np.where(active, (d - dist) / d, 0.0)
-    magnitude = np.where(active, k.c3 * deficit**k.e3, 0.0)
+    magnitude = np.where(active, _col(k.c3) * deficit ** _col(k.e3), 0.0)
     coincident = active & (dist < EPS)
     # Two VAs on the same point: split them along a fixed, index-ordered direction.
-    sign = np.sign(np.arange(len(q))[:, None] - np.arange(len(src))[None, :] - 0.5 * (not own))
+    sign = np.sign(np.arange(n)[:, None] - np.arange(m)[None, :] - 0.5 * (not own))
     unit = np.where(
         coincident[..., None],
         np.stack([sign, np.zeros_like(sign)], axis=-1),
         diff / np.maximum(dist, EPS)[..., None],
     )
-    return (magnitude[..., None] * unit).sum(axis=1)
+    return (magnitude[..., None] * unit).sum(axis=-2)
 
 
 def fire_repulsion(away: Points, in_aug: npt.NDArray[np.bool_], k: FormationConstants) -> Points:
     """Push along ``away`` (unit, away from fire) while inside the augmentation area (eq. 9)."""
-    return np.where(in_aug[..., None], k.c4 * away, 0.0)
+    return np.where(in_aug[..., None], _col(k.c4) * away, 0.0)
 
 
 class FireField(Protocol):
@@ -163,7 +170,7 @@ def escape_force(q: Points, centre: Points, k: FormationConstants) -> Points:
     """c5 along the anticlockwise perpendicular of the VA -> fire-centre direction (eq. 13)."""
     direction, _ = _unit(centre - q)
     # The VA -> centre direction turned clockwise by 90 deg is the anticlockwise tangent.
-    return k.c5 * np.stack([direction[..., 1], -direction[..., 0]], axis=-1)
+    return _col(k.c5) * np.stack([direction[..., 1], -direction[..., 0]], axis=-1)
 
 
 @dataclass(frozen=True, slots=True)
