@@ -17,6 +17,14 @@ CORE = [
     "fmon.agent.fire_map",
     "fmon.simplane.fire_world",
     "fmon.simplane.camera",
+    "fmon.simplane.kinematics",
+    "fmon.agent.placement",
+    "fmon.agent.guidance",
+    "fmon.agent.avoidance",
+    "fmon.agent.brain",
+    "fmon.messages",
+    "fmon.sim.metrics",
+    "fmon.sim.ga",
 ]
 FORBIDDEN = {"asyncio", "mavsdk", "zenoh", "pymavlink", "typer", "rich", "socket", "matplotlib"}
 ROOT = Path(fmon.__file__).parent
