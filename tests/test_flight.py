@@ -174,3 +174,18 @@ def test_thermometer_reads_heat_over_burning_cells() -> None:
     assert hot > M.guidance.heat_limit_c
     assert thermometer(M.grid, burning, 2500.0, 2500.0, 600.0) < M.guidance.heat_limit_c
     assert thermometer(M.grid, burning, 1000.0, 1000.0, 300.0) == AMBIENT_C
+
+
+def test_fire_safe_turn_keeps_a_clear_arc_and_turns_away_from_fire() -> None:
+    from fmon.agent.avoidance import fire_safe_turn
+
+    fire = np.zeros((100, 100), dtype=bool)
+    fire[:, 60:] = True  # a fire wall east of x = 600 m
+    omega_max = 0.3
+    # heading west, away from the fire: the desired turn rate stands
+    assert fire_safe_turn(500.0, 500.0, math.pi, 20.0, 0.05, omega_max, fire, 10.0) == 0.05
+    # heading east at it, 110 m short (turn radius 67 m): a hard turn that stays off it
+    omega = fire_safe_turn(490.0, 500.0, 0.0, 20.0, 0.0, omega_max, fire, 10.0)
+    assert abs(omega) > 0.5 * omega_max
+    for t in (2.0, 4.0, 6.0, 8.0):
+        assert 490.0 + 20.0 / omega * math.sin(omega * t) < 600.0

@@ -19,8 +19,9 @@ each neighbour's own predicted arc, and flies the one nearest its desired turn r
 closest approach keeps ``margin * 2 r_s`` -- holding that choice for a few seconds after
 the conflict ends, and breaking ties with a right turn (the rule of the air).
 
-Fire: a thermometer reading above the platform's limit makes the UAV climb until it is safe
-(``heat_altitude``).
+Fire: a UAV does not turn onto an arc that crosses fire it knows of (``fire_safe_turn``);
+a thermometer reading above the platform's limit makes it climb until it is safe
+(``heat_altitude``), as the paper resolves heat vertically.
 
 Pure: numpy and math only.
 """
@@ -140,6 +141,55 @@ def resolve_turn(
     else:
         best = int(np.argmax(closest))
     return TurnChoice(float(cand[best]), float(closest[best]))
+
+
+#: Look-ahead times (s) at which a UAV's predicted arc is checked against its fire map.
+FIRE_LOOKAHEAD_S = np.arange(0.5, 8.01, 0.5)  # every ~10 m along the arc
+
+
+def _arc_clear(
+    east: float, north: float, yaw: float, speed: float, omega: float,
+    fire: npt.NDArray[np.bool_], cell_m: float,
+) -> bool:  # fmt: skip
+    """Scalar check that the arc of ``omega`` stays off ``fire`` at the look-ahead times."""
+    rows, cols = fire.shape
+    for t in FIRE_LOOKAHEAD_S.tolist():
+        if abs(omega) < 1e-6:
+            e, n = east + speed * math.cos(yaw) * t, north + speed * math.sin(yaw) * t
+        else:
+            e = east + speed / omega * (math.sin(yaw + omega * t) - math.sin(yaw))
+            n = north - speed / omega * (math.cos(yaw + omega * t) - math.cos(yaw))
+        r, c = math.floor(n / cell_m), math.floor(e / cell_m)
+        if 0 <= r < rows and 0 <= c < cols and fire[r, c]:
+            return False
+    return True
+
+
+def fire_safe_turn(
+    east: float, north: float, yaw: float, speed: float, omega_des: float, omega_max: float,
+    fire: npt.NDArray[np.bool_], cell_m: float,
+) -> float:  # fmt: skip
+    """The turn rate nearest ``omega_des`` whose arc stays off the fire for a few seconds.
+
+    Loitering over a VA outside the augmentation map never crosses fire, but a UAV joining
+    its circle can cut across the fire's edge (1-4 s per run in the experiments). Each
+    candidate turn rate is flown forward as an arc and checked at ``FIRE_LOOKAHEAD_S``
+    against the ``fire`` map (cells of ``cell_m``); with every candidate over fire, the one
+    over it least.
+    """
+    if _arc_clear(east, north, yaw, speed, omega_des, fire, cell_m):
+        return omega_des  # the common case, without numpy
+    cand = np.linspace(-1.0, 1.0, 21) * omega_max
+    e, n = _arcs(np.full(cand.shape, east), np.full(cand.shape, north),
+                 np.full(cand.shape, yaw), np.full(cand.shape, speed), cand,
+                 FIRE_LOOKAHEAD_S)  # fmt: skip
+    r, c = np.floor(n / cell_m).astype(np.int64), np.floor(e / cell_m).astype(np.int64)
+    inside = (r >= 0) & (r < fire.shape[0]) & (c >= 0) & (c < fire.shape[1])
+    hit = np.zeros(r.shape, dtype=bool)
+    hit[inside] = fire[r[inside], c[inside]]
+    hits = hit.sum(axis=-1)  # (K,)
+    key = np.where(hits == hits.min(), np.abs(cand - omega_des), np.inf)
+    return float(cand[int(np.argmin(key))])
 
 
 def heat_altitude(
