@@ -101,3 +101,15 @@ def test_sim_bad_arguments_are_one_line() -> None:
     result = run_fmon(["sim", "--uavs", "0"])
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
+
+
+def test_exp2_1_full_mission_is_safe_and_covers_the_fire() -> None:
+    """The paper's 8-UAV experiment, 20 minutes (seed 0: VA coverage 0.925 when written)."""
+    m = mission.load("exp2_1")
+    r = Engine(m, seed=0).run()
+    assert r.final["collisions"] == 0
+    assert r.stats["uav_over_fire_s"] == 0
+    assert r.stats["min_separation_m"] > 2 * m.uav.safety_radius_m
+    assert r.final["va_coverage"] >= 0.85
+    assert r.final["uav_coverage_efficiency"] >= 0.95
+    assert r.final["fire_inaccuracy"] <= 0.02 * r.series[-1]["fire_cells"]
