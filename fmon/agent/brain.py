@@ -93,7 +93,6 @@ class Brain:
         )[0]
         self.va_vel = np.zeros(2)
         self.alt_target_m = m.uav.alt_m
-        self.local_minimum = False
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self._next_place_t = -math.inf
         self._seq = 0
@@ -165,14 +164,13 @@ class Brain:
             d = placement.adaptive_lattice_distance(
                 d, self.maps.augmentation_cells, m.area.cell_m, self.cfg.team
             )
-        moved, vel, stuck = placement.place(
+        moved, vel, _ = placement.place(
             q, c, self.maps.within_va_reach(q), np.ones((1, len(sources)), dtype=bool), d,
             self.cfg.constants, m.uav.vel_max_m_s, dt, self.maps,
             m.formation.minimum_test == "realised", self.va_vel[None, :], m.formation.va_tau_s,
             sources,
         )  # fmt: skip
         self.va, self.va_vel = moved[0], vel[0]
-        self.local_minimum = bool(stuck[0])
 
     # -- control --------------------------------------------------------------------------
     def _extrapolated(self, s: UavState, t: float) -> avoidance.Neighbour:

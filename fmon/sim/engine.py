@@ -102,8 +102,7 @@ class Engine:
         self.footprints: list[npt.NDArray[np.int64]] = [np.empty(0, np.int64)] * self.n
         self._t = 0.0  #: mission time of the step being run
         self._commands = (np.zeros(self.n), np.zeros(self.n), np.full(self.n, 0.7))
-        self._area_version = -1
-        self._area_cache: metrics.MonitoringArea | None = None
+        self.area = metrics.LiveArea(m.grid, self.truth)  #: the true monitoring area
         self.heat = [camera.AMBIENT_C] * self.n
         self.min_separation_m = math.inf
         self.min_separation_at: tuple[float, int, int] | None = None
@@ -133,15 +132,8 @@ class Engine:
         )
         return ids, camera.detect(self.world.on_fire, ids)
 
-    def _area(self) -> metrics.MonitoringArea:
-        """The true monitoring area, rebuilt only when the true fire changed."""
-        if self._area_cache is None or self._area_version != self.truth.version:
-            self._area_cache = metrics.MonitoringArea(self.m.grid, self.truth.priority)
-            self._area_version = self.truth.version
-        return self._area_cache
-
     def _sample(self, t: float) -> dict[str, float]:
-        m, area = self.m, self._area()
+        m, area = self.m, self.area.area
         vas = np.array([b.va for b in self.brains])
         return {
             "t": t,

@@ -23,6 +23,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from fmon.agent.fire_map import FireMaps
 from fmon.grid import Grid
 
 
@@ -36,17 +37,34 @@ class MonitoringArea:
         self.weight = priority.reshape(-1)[self.ids].astype(np.float64)
         self.total = float(self.weight.sum())
 
-    def share(self, covered: npt.NDArray[np.bool_]) -> float:
-        """Summed priority of the covered cells (mask over ``ids``) over the total."""
-        return float(self.weight[covered].sum()) / self.total if self.total > 0 else 0.0
+    def share(self, covered: npt.NDArray[np.bool_]) -> float | npt.NDArray[np.float64]:
+        """Summed priority of the covered cells (mask over ``ids``, leading batch axes
+        allowed) over the total: a float, or one per batch row."""
+        if self.total <= 0:
+            return 0.0 if covered.ndim == 1 else np.zeros(covered.shape[:-1])
+        out = covered @ self.weight / self.total
+        return float(out) if covered.ndim == 1 else out
 
     def within(self, points: npt.NDArray[np.float64], radius_m: float) -> npt.NDArray[np.bool_]:
-        """Which cells lie within ``radius_m`` of any of the (N, 2) points."""
-        hit = np.zeros(self.ids.size, dtype=bool)
-        r2 = radius_m * radius_m
-        for east, north in points:
-            hit |= (self.east - east) ** 2 + (self.north - north) ** 2 <= r2
-        return hit
+        """Which cells lie within ``radius_m`` of any of the (..., N, 2) points: (..., cells)."""
+        d2 = (self.east - points[..., 0:1]) ** 2 + (self.north - points[..., 1:2]) ** 2
+        return (d2 <= radius_m * radius_m).any(axis=-2)
+
+
+class LiveArea:
+    """The ``MonitoringArea`` of a fire map, rebuilt only when that map has changed."""
+
+    def __init__(self, grid: Grid, maps: FireMaps) -> None:
+        self._grid, self._maps = grid, maps
+        self._version = -1
+        self._area: MonitoringArea | None = None
+
+    @property
+    def area(self) -> MonitoringArea:
+        if self._area is None or self._version != self._maps.version:
+            self._area = MonitoringArea(self._grid, self._maps.priority)
+            self._version = self._maps.version
+        return self._area
 
 
 def disc_cells(

@@ -43,7 +43,7 @@ def run(
     linked = np.ones((n, n), dtype=bool)
     velocity = np.zeros_like(q)
     coverage = []
-    area, area_version = None, -1
+    area = metrics.LiveArea(m.grid, truth)
     next_fire = fire_every
     for step in range(1, math.ceil(duration / dt) + 1):
         t = step * dt
@@ -62,7 +62,5 @@ def run(
             q, centre, known.within_va_reach(q), linked, d, k, m.uav.vel_max_m_s, dt, known,
             m.formation.minimum_test == "realised", velocity, m.formation.va_tau_s,
         )  # fmt: skip
-        if area is None or area_version != truth.version:
-            area, area_version = metrics.MonitoringArea(m.grid, truth.priority), truth.version
-        coverage.append(area.share(area.within(q, m.r_cov_m)))
+        coverage.append(area.area.share(area.area.within(q, m.r_cov_m)))
     return coverage, q, truth

@@ -135,6 +135,7 @@ def score(population: ga.Population, seed: int, kind: str) -> npt.NDArray[np.flo
     """Fitness of every chromosome on one scenario, shape (P,)."""
     s = make_scenario(seed, kind)
     known, truth = FireMaps(s.grid, s.own, s.fire), FireMaps(s.grid, s.paper, s.fire)
+    area = metrics.LiveArea(s.grid, truth)
     k = constants_of(population)
     p, n = len(population), len(s.start)
     q = np.broadcast_to(s.start, (p, n, 2)).copy()
@@ -154,17 +155,8 @@ def score(population: ga.Population, seed: int, kind: str) -> npt.NDArray[np.flo
         )  # fmt: skip
         inside += truth.in_augmentation(q).mean(axis=-1)
         if step >= s.steps - tail:
-            coverage += _coverage(metrics.MonitoringArea(s.grid, truth.priority), q, s.r_cov_m)
+            coverage += area.area.share(area.area.within(q, s.r_cov_m))
     return coverage / tail - PENALTY * inside / s.steps
-
-
-def _coverage(
-    a: metrics.MonitoringArea, q: npt.NDArray[np.float64], r_cov_m: float
-) -> npt.NDArray[np.float64]:
-    """VA coverage of each chromosome's VAs (P, N, 2) on a monitoring area."""
-    d2 = (a.east[None, None, :] - q[..., 0:1]) ** 2 + (a.north[None, None, :] - q[..., 1:2]) ** 2
-    covered = (d2 <= r_cov_m**2).any(axis=1)  # (P, cells)
-    return covered @ a.weight / a.total if a.total > 0 else np.zeros(len(q))
 
 
 def scenario_plan(seed: int, count: int, held_out: bool = False) -> list[tuple[int, str]]:
