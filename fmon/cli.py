@@ -291,6 +291,102 @@ def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):
         return tuning.tune(run, ckpt, workers, tick)
 
 
+@app.command("simplane")
+def simplane(
+    uavs: Annotated[
+        int | None, typer.Option(min=1, max=256, help="Planes (default: the mission's team).")
+    ] = None,
+    mission: MissionOpt = "exp2_1",
+    base_port: Annotated[
+        int, typer.Option(min=1, max=65535, help="Plane k sends to UDP base-port + k.")
+    ] = 14540,
+    host: Annotated[str, typer.Option(help="Host the agents listen on.")] = "127.0.0.1",
+    speed: Annotated[
+        float, typer.Option(min=0.01, max=100.0, help="Plane time per wall second.")
+    ] = 1.0,
+    duration: Annotated[
+        float | None, typer.Option(min=0.1, help="Stop after this much plane time (s).")
+    ] = None,
+    gps_fix_after: Annotated[
+        float, typer.Option(min=0.0, help="Seconds from boot before GPS fix (not armable).")
+    ] = 2.0,
+    battery_mah: Annotated[float, typer.Option(min=1.0, help="Battery capacity.")] = 16000.0,
+    quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
+) -> None:
+    """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it)."""
+    from fmon.simplane import server
+
+    m = load_mission(mission)
+    n = m.team.uavs if uavs is None else uavs
+    if base_port + n - 1 > 65535:
+        raise fail(f"--base-port {base_port} + {n} planes runs past port 65535", EXIT_BAD_INPUT)
+    _log_to_stderr("warning" if quiet else "info")
+    try:
+        planes = server.Simplane(
+            m, n, host=host, base_port=base_port, speed=speed,
+            gps_fix_after_s=gps_fix_after, battery_mah=battery_mah,
+        )  # fmt: skip
+    except OSError as err:
+        raise fail(f"cannot open UDP sockets for {host}: {err}") from None
+    with planes:
+        for k, (h, port) in enumerate(planes.dests):
+            lat, lon = m.origin.to_geo(*planes.planes[k].home_m)
+            typer.echo(f"plane {k + 1}: sysid {k + 1} -> udp {h}:{port}, home {lat:.6f} {lon:.6f}")
+        typer.echo(f"{n} planes of mission {m.name} flying at {speed:g}x real time; Ctrl-C stops")
+        sys.stdout.flush()
+        _run_until_signal(lambda stop: planes.run(stop, duration))
+
+
+def _log_to_stderr(level: str) -> None:
+    import logging
+
+    logging.basicConfig(level=level.upper(), format="%(name)s: %(message)s", stream=sys.stderr)
+
+
+def _run_until_signal(body) -> None:
+    """Run ``body(stop_event)``; SIGINT and SIGTERM set the event (a clean stop, exit 0)."""
+    import signal
+    import threading
+
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    body(stop)
+
+
+autopilot_app = typer.Typer(help="The autopilot link (MAVSDK): pre-flight checks.")
+app.add_typer(autopilot_app, name="autopilot")
+
+
+@autopilot_app.command("check")
+def autopilot_check(
+    url: Annotated[
+        str, typer.Option(help="MAVSDK connection URL of the autopilot.")
+    ] = "udpin://0.0.0.0:14540",
+    timeout: Annotated[
+        float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for the autopilot.")
+    ] = 10.0,
+    json_out: JsonOpt = False,
+) -> None:
+    """Connect to an autopilot (PX4, PX4 SITL, fmon simplane) and report whether it can fly.
+
+    Exit 0 when it is ready (fixed wing, position, health and battery fine), 1 otherwise.
+    """
+    import asyncio
+
+    from fmon.agent import autopilot
+
+    autopilot.route_mavsdk_logs()
+    try:
+        snap = asyncio.run(autopilot.check(url, timeout, read_timeout_s=min(timeout, 3.0)))
+    except autopilot.BadUrlError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    except autopilot.AutopilotError as err:
+        raise fail(str(err)) from None
+    typer.echo(json.dumps(snap.as_dict()) if json_out else autopilot.describe(snap))
+    raise typer.Exit(0 if not snap.problems() else 1)
+
+
 @app.command("missions")
 def list_missions() -> None:
     """List the bundled missions."""

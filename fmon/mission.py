@@ -227,6 +227,17 @@ class Mission(_Section, kw_only=True):
             self.formation.fire_margin_m,
         )  # fmt: skip
 
+    def start_line(self, n: int) -> list[tuple[float, float, float]]:
+        """(east_m, north_m, yaw_rad) of ``n`` UAVs on a line through the base, across the
+        direction to the fire, heading to it (where the engine starts them and where the
+        simulated planes have their homes)."""
+        ie, inorth = self.ignition_m
+        be, bn = self.team.base_east_m, self.team.base_north_m
+        yaw = math.atan2(inorth - bn, ie - be)
+        across = (-math.sin(yaw), math.cos(yaw))
+        offsets = [(k - (n - 1) / 2.0) * self.team.spacing_m for k in range(n)]
+        return [(be + o * across[0], bn + o * across[1], yaw) for o in offsets]
+
     @property
     def ignition_m(self) -> tuple[float, float]:
         e, n = self.grid.centre_m

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import tempfile
 from collections.abc import Sequence
+from typing import IO
 
 import pytest
 
@@ -30,3 +32,87 @@ def run_fmon(args: Sequence[str], timeout: float = 120.0) -> subprocess.Complete
         timeout=timeout,
         check=False,
     )
+
+
+def free_udp_base(n: int, low: int = 20000, high: int = 60000) -> int:
+    """A base port such that base .. base + n - 1 are all free UDP ports on 127.0.0.1."""
+    import random
+    import socket
+
+    rng = random.Random()
+    for _ in range(200):
+        base = rng.randrange(low, high - n)
+        socks = []
+        try:
+            for k in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", base + k))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no free UDP port range on 127.0.0.1")
+
+
+class SimplaneProcess:
+    """A running ``fmon simplane`` child on loopback (see the ``simplane`` fixture)."""
+
+    def __init__(
+        self, proc: subprocess.Popen[str], log: IO[str], base_port: int, n: int, speed: float
+    ) -> None:
+        self.proc, self.log, self.base_port, self.n, self.speed = proc, log, base_port, n, speed
+
+    def url(self, k: int = 0) -> str:
+        return f"udpin://127.0.0.1:{self.base_port + k}"
+
+    def stop(self) -> str:
+        """Stop the child (SIGTERM, then SIGKILL) and return what it logged on stderr."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(timeout=5)
+        self.log.seek(0)
+        return self.log.read()
+
+
+@pytest.fixture
+def simplane():
+    """Factory: ``simplane(n, speed=2.0, *extra_args)`` starts planes on free loopback ports.
+
+    Every child started is stopped when the test ends, whatever happens.
+    """
+    import time
+
+    started: list[SimplaneProcess] = []
+
+    def start(n: int = 1, speed: float = 2.0, *extra: str) -> SimplaneProcess:
+        base = free_udp_base(n)
+        # a file, not a pipe: a chatty child never blocks; closed in the fixture's finally
+        log = tempfile.TemporaryFile("w+")  # noqa: SIM115
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "fmon", "simplane", "--uavs", str(n), "--mission", "small",
+             "--base-port", str(base), "--host", "127.0.0.1", "--speed", str(speed), *extra],
+            stdout=subprocess.PIPE, stderr=log, text=True,
+        )  # fmt: skip
+        sp = SimplaneProcess(proc, log, base, n, speed)
+        started.append(sp)
+        deadline = time.monotonic() + 30
+        assert proc.stdout is not None
+        for line in proc.stdout:  # the banner ends with the "flying" line
+            if "flying" in line or time.monotonic() > deadline:
+                break
+        assert proc.poll() is None, sp.stop()
+        return sp
+
+    try:
+        yield start
+    finally:
+        for sp in started:
+            sp.stop()
+            sp.log.close()

@@ -18,6 +18,7 @@ CORE = [
     "fmon.simplane.fire_world",
     "fmon.simplane.camera",
     "fmon.simplane.kinematics",
+    "fmon.simplane.navigator",
     "fmon.agent.placement",
     "fmon.agent.guidance",
     "fmon.agent.avoidance",

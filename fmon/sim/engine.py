@@ -56,13 +56,8 @@ class RunResult:
 
 
 def start_poses(m: Mission, n: int, speed: float) -> list[Pose]:
-    """UAVs on a line through the base, across the direction to the fire, heading to it."""
-    ie, inorth = m.ignition_m
-    be, bn = m.team.base_east_m, m.team.base_north_m
-    yaw = math.atan2(inorth - bn, ie - be)
-    across = (-math.sin(yaw), math.cos(yaw))
-    offsets = (np.arange(n) - (n - 1) / 2.0) * m.team.spacing_m
-    return [Pose(be + o * across[0], bn + o * across[1], m.uav.alt_m, yaw, speed) for o in offsets]
+    """UAVs on the mission's start line (``Mission.start_line``), in the air at speed."""
+    return [Pose(e, nn, m.uav.alt_m, yaw, speed) for e, nn, yaw in m.start_line(n)]
 
 
 class Engine:

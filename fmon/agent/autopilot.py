@@ -1,0 +1,243 @@
+"""The MAVSDK link to a PX4 fixed-wing autopilot (or ``fmon simplane``). I/O edge, not core.
+
+Uses the native ``mavsdk`` >= 4 binding (``mavsdk.asyncio``), with the facts measured in
+docs/px4-fixedwing-mavlink.md: ``udpin://0.0.0.0:<port>`` URLs, ``first_autopilot`` returns
+None on time-out, telemetry subscriptions yield only on new messages, getters return NaN
+before the first one. MAVSDK's own console log is routed into Python logging
+(logger ``mavsdk``) so that a command-line error stays one line.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+from collections.abc import AsyncIterator, Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from mavsdk import logging as mavsdk_logging
+from mavsdk.asyncio import (
+    Autopilot as AutopilotType,
+)
+from mavsdk.asyncio import (
+    ComponentType,
+    Configuration,
+    Mavsdk,
+    MavsdkConnectionError,
+    Vehicle,
+)
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+log = logging.getLogger("fmon.autopilot")
+_mavsdk_log = logging.getLogger("mavsdk")
+_mavsdk_log.addHandler(logging.NullHandler())  # no "last resort" printing of its errors
+
+
+class AutopilotError(RuntimeError):
+    """The autopilot cannot be reached or used; the message is one line for the user."""
+
+
+class BadUrlError(AutopilotError):
+    """The connection URL is not one MAVSDK accepts."""
+
+
+def route_mavsdk_logs() -> None:
+    """Send MAVSDK's C++ log lines to the ``mavsdk`` Python logger instead of the console."""
+    levels = {0: logging.DEBUG, 1: logging.DEBUG, 2: logging.WARNING, 3: logging.ERROR}
+
+    def handler(level: mavsdk_logging.LogLevel, message: str, file: str | None, line: int) -> bool:
+        _mavsdk_log.log(levels.get(int(level), logging.INFO), "%s", message)
+        return True  # suppress MAVSDK's own printing
+
+    mavsdk_logging.log_subscribe(handler)
+
+
+def _label(health_field: str) -> str:
+    """``is_home_position_ok`` -> ``home position``."""
+    return health_field.removeprefix("is_").removesuffix("_ok").replace("_", " ")
+
+
+@dataclass(frozen=True, slots=True)
+class Snapshot:
+    """What a pre-flight check reads off an autopilot; NaN / None where nothing arrived."""
+
+    url: str
+    system_id: int
+    vehicle: str
+    autopilot: str
+    mode: str | None
+    armed: bool | None
+    in_air: bool | None
+    lat_deg: float
+    lon_deg: float
+    rel_alt_m: float
+    abs_alt_m: float
+    heading_deg: float
+    groundspeed_m_s: float
+    health: dict[str, bool] | None
+    battery_percent: float
+    battery_v: float
+
+    def problems(self) -> list[str]:
+        """Why this autopilot is not ready to fly a mission (empty when it is)."""
+        out = []
+        if self.vehicle != "FIXED_WING":
+            out.append(f"vehicle is {self.vehicle}, not FIXED_WING")
+        if self.mode is None or self.armed is None:
+            out.append("no heartbeat mode/armed state")
+        if not math.isfinite(self.lat_deg):
+            out.append("no position")
+        if self.health is None:
+            out.append("no health report")
+        else:
+            out += [
+                f"{_label(name)} not ok"
+                for name, ok in self.health.items()
+                if not ok and name != "is_armable"
+            ]
+            if not self.health.get("is_armable", False) and not self.armed:
+                out.append("not armable")
+        if not math.isfinite(self.battery_percent):
+            out.append("no battery report")
+        elif self.battery_percent < 30.0:
+            out.append(f"battery {self.battery_percent:.0f}%")
+        return out
+
+    def as_dict(self) -> dict[str, Any]:
+        record = asdict(self)
+        record["problems"] = self.problems()
+        return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                for k, v in record.items()}  # fmt: skip
+
+
+async def _settled_health(tel: TelemetryAsync, timeout_s: float) -> Any | None:
+    """The health report once it settles: the first all-good one, else the last one seen.
+
+    MAVSDK's health merges several messages (SYS_STATUS at 1 Hz, HOME_POSITION...), so
+    its first report may predate the first SYS_STATUS; listen for ``timeout_s``.
+    """
+    last = None
+    gen = tel.subscribe_health()
+
+    async def listen() -> None:
+        nonlocal last
+        async for health in gen:
+            last = health
+            if all(vars(health).values()):
+                return
+
+    try:
+        await asyncio.wait_for(listen(), timeout_s)
+    except TimeoutError:
+        pass
+    finally:
+        await gen.aclose()  # type: ignore[attr-defined]
+    return last
+
+
+async def _first(subscribe: Callable[[], AsyncIterator[Any]], timeout_s: float) -> Any | None:
+    """The first value a telemetry subscription yields, or None after ``timeout_s``."""
+    gen = subscribe()
+    try:
+        return await asyncio.wait_for(anext(gen), timeout_s)
+    except (TimeoutError, StopAsyncIteration):
+        return None
+    finally:
+        await gen.aclose()  # type: ignore[attr-defined]
+
+
+class AutopilotLink:
+    """One MAVSDK instance connected to one autopilot: ``async with AutopilotLink(url)``."""
+
+    def __init__(self, url: str, connect_timeout_s: float = 10.0) -> None:
+        self.url, self.connect_timeout_s = url, connect_timeout_s
+        self._mavsdk: Mavsdk | None = None
+        self.system: Any = None
+
+    async def __aenter__(self) -> AutopilotLink:
+        cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        self._mavsdk = Mavsdk(cfg)
+        try:
+            await self._mavsdk.add_any_connection(self.url)
+        except MavsdkConnectionError as err:
+            await self.__aexit__()
+            reason = str(err).removeprefix("Connection failed: ")
+            if "URL_INVALID" in reason:
+                raise BadUrlError(
+                    f"invalid autopilot URL {self.url!r} (e.g. udpin://0.0.0.0:14540)"
+                ) from None
+            if "BIND" in reason:
+                raise AutopilotError(f"cannot listen on {self.url}: port in use") from None
+            raise AutopilotError(f"cannot open {self.url}: {reason}") from None
+        self.system = await self._mavsdk.first_autopilot(timeout_s=self.connect_timeout_s)
+        if self.system is None:
+            await self.__aexit__()
+            raise AutopilotError(
+                f"no autopilot heard on {self.url} within {self.connect_timeout_s:g} s"
+            )
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        if self._mavsdk is not None:
+            self._mavsdk.destroy()
+            self._mavsdk = None
+
+    async def snapshot(self, timeout_s: float = 3.0) -> Snapshot:
+        """Read type, mode, arming, position, health and battery (each waits ``timeout_s``)."""
+        system = self.system
+        tel = TelemetryAsync(system)
+        mode, armed, in_air, pos, health, battery, fw = await asyncio.gather(
+            _first(tel.subscribe_flight_mode, timeout_s), _first(tel.subscribe_armed, timeout_s),
+            _first(tel.subscribe_in_air, timeout_s), _first(tel.subscribe_position, timeout_s),
+            _settled_health(tel, timeout_s), _first(tel.subscribe_battery, timeout_s),
+            _first(tel.subscribe_fixedwing_metrics, timeout_s),
+        )  # fmt: skip
+        nan = math.nan
+        return Snapshot(
+            url=self.url,
+            system_id=int(await system.get_system_id()),
+            vehicle=Vehicle(await system.vehicle_type()).name,
+            autopilot=AutopilotType(await system.autopilot_type()).name,
+            mode=None if mode is None else mode.name,
+            armed=armed, in_air=in_air,
+            lat_deg=pos.latitude_deg if pos else nan, lon_deg=pos.longitude_deg if pos else nan,
+            rel_alt_m=pos.relative_altitude_m if pos else nan,
+            abs_alt_m=pos.absolute_altitude_m if pos else nan,
+            heading_deg=fw.heading_deg if fw else nan,
+            groundspeed_m_s=fw.groundspeed_m_s if fw else nan,
+            health=None if health is None else {k: bool(v) for k, v in vars(health).items()},
+            battery_percent=battery.remaining_percent if battery else nan,
+            battery_v=battery.voltage_v if battery else nan,
+        )  # fmt: skip
+
+
+def describe(s: Snapshot) -> str:
+    """A pilot's reading of a snapshot, a few lines."""
+
+    def num(v: float, fmt: str) -> str:
+        return format(v, fmt) if math.isfinite(v) else "?"
+
+    state = "?" if s.armed is None else ("armed" if s.armed else "disarmed")
+    air = "?" if s.in_air is None else ("in the air" if s.in_air else "on the ground")
+    health = "?" if s.health is None else ", ".join(
+        f"{_label(k)} {'ok' if v else 'NOT OK'}" for k, v in s.health.items()
+    )  # fmt: skip
+    problems = s.problems()
+    verdict = "READY" if not problems else "NOT READY: " + "; ".join(problems)
+    return "\n".join([
+        f"autopilot  {s.url}: system {s.system_id}, {s.vehicle}, {s.autopilot}",
+        f"mode       {s.mode or '?'}, {state}, {air}",
+        f"position   {num(s.lat_deg, '.7f')} {num(s.lon_deg, '.7f')}, "
+        f"{num(s.rel_alt_m, '.1f')} m above home ({num(s.abs_alt_m, '.1f')} m AMSL), "
+        f"heading {num(s.heading_deg, '.0f')} deg, {num(s.groundspeed_m_s, '.1f')} m/s",
+        f"health     {health}",
+        f"battery    {num(s.battery_percent, '.0f')}% {num(s.battery_v, '.2f')} V",
+        f"result     {verdict}",
+    ])  # fmt: skip
+
+
+async def check(url: str, connect_timeout_s: float, read_timeout_s: float) -> Snapshot:
+    """Connect to the autopilot at ``url`` and read a snapshot (raises AutopilotError)."""
+    async with AutopilotLink(url, connect_timeout_s) as link:
+        return await link.snapshot(read_timeout_s)

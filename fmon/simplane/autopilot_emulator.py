@@ -1,0 +1,605 @@
+"""One emulated PX4 fixed-wing autopilot, as MAVSDK sees it over MAVLink 2.
+
+Follows docs/px4-fixedwing-mavlink.md (measured on MAVSDK 4.1.0 and a real PX4 SITL):
+HEARTBEAT as PX4 (type fixed wing, autopilot PX4, custom mode ``main << 16 | sub << 24``),
+the telemetry MAVSDK reads at PX4-like rates, the commands MAVSDK sends (arm, takeoff,
+land, DO_SET_MODE for Hold / RTL / offboard, message intervals and requests), the
+parameter protocol (PX4's byte-wise int encoding), and offboard ``SET_ATTITUDE_TARGET``.
+
+PX4 behaviour kept:
+- arming is refused while not armable (no GPS fix yet, battery low) and disarming in the
+  air unless forced (param2 21196, which MAVSDK 4.1's ``arm_force`` sends: the plane goes
+  down, as a forced disarm would take it);
+- ``takeoff`` climbs to ``MIS_TAKEOFF_ALT`` and STAYS in TAKEOFF circling there (as real
+  PX4 does; the doc measured it), Hold loiters where it was engaged, RTL flies home and
+  loiters at ``max(alt, RTL_RETURN_ALT)``, land circles down and disarms on the ground
+  after ``COM_DISARM_LAND`` s;
+- OFFBOARD is refused (TEMPORARILY_REJECTED) unless a setpoint arrived in the last 0.5 s,
+  and left for Hold once setpoints stop for ``COM_OF_LOSS_T`` (1 s); in offboard roll,
+  pitch and thrust drive ``kinematics.py`` and the setpoint's yaw is ignored;
+- every other command is ACKed UNSUPPORTED; malformed messages and messages for another
+  system are dropped with a (rate-limited) log line; the battery drains with time and
+  thrust, and a critical battery in the air triggers RTL.
+
+Time is the plane's own clock ``t`` (seconds since boot, what ``time_boot_ms`` carries). The
+server (``server.py``) advances it, possibly faster than real time.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import struct
+import time
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from fmon.geo import GeoOrigin, yaw_to_heading_deg
+from fmon.simplane import navigator
+from fmon.simplane.kinematics import PlaneParams, PlaneStates
+
+log = logging.getLogger("fmon.simplane")
+
+M = mavlink
+FORCE_MAGIC = 21196  #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces it
+SETPOINT_FRESH_S = 0.5  #: OFFBOARD needs a setpoint this recent
+SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+)  # fmt: skip
+PREARM = M.MAV_SYS_STATUS_PREARM_CHECK
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+)  # fmt: skip
+
+
+class Mode(enum.Enum):
+    """PX4 flight modes the emulator flies, as (main mode, sub mode)."""
+
+    HOLD = (4, 3)  #: AUTO.LOITER
+    TAKEOFF = (4, 2)
+    RTL = (4, 5)
+    LAND = (4, 6)
+    OFFBOARD = (6, 0)
+
+    @property
+    def custom_mode(self) -> int:
+        main, sub = self.value
+        return main << 16 | sub << 24
+
+    @classmethod
+    def from_px4(cls, main: int, sub: int) -> Mode | None:
+        for mode in cls:
+            if mode.value[0] == main and (main != 4 or mode.value[1] == sub):
+                return mode
+        return None
+
+
+#: Telemetry streamed by default: message id -> rate (Hz, plane time), as the doc's table.
+DEFAULT_RATES_HZ = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 20.0,
+    M.MAVLINK_MSG_ID_ATTITUDE: 20.0,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 20.0,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 2.0,
+    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,
+    M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+    M.MAVLINK_MSG_ID_VFR_HUD: 5.0,
+}
+
+
+@dataclass(slots=True)
+class Battery:
+    """A 4S LiPo: current from avionics plus thrust, voltage from the charge left."""
+
+    capacity_mah: float = 16000.0
+    used_mah: float = 0.0
+    current_a: float = 0.5
+    IDLE_A = 0.5  #: avionics, camera, radio
+    FULL_THRUST_A = 40.0  #: motor at thrust 1
+
+    def drain(self, dt_s: float, thrust: float, motor_on: bool) -> None:
+        self.current_a = self.IDLE_A + (self.FULL_THRUST_A * thrust**1.5 if motor_on else 0.0)
+        self.used_mah += self.current_a * dt_s / 3.6
+
+    @property
+    def remaining(self) -> float:
+        """0..1."""
+        return max(0.0, 1.0 - self.used_mah / self.capacity_mah)
+
+    @property
+    def cell_mv(self) -> int:
+        return int(3300 + 900 * self.remaining)
+
+
+class _Throttled:
+    """Log a recurring warning at most once per second per kind, counting the rest."""
+
+    def __init__(self, prefix: str) -> None:
+        self.prefix = prefix
+        self._last: dict[str, float] = {}
+        self._skipped: dict[str, int] = {}
+
+    def warning(self, kind: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last.get(kind, -math.inf) < 1.0:
+            self._skipped[kind] = self._skipped.get(kind, 0) + 1
+            return
+        more = self._skipped.pop(kind, 0)
+        self._last[kind] = now
+        log.warning("%s %s%s", self.prefix, text, f" (+{more} more)" if more else "")
+
+
+def _quaternion(roll: float, pitch: float, yaw: float) -> list[float]:
+    """(w, x, y, z) of a ZYX (yaw, pitch, roll) rotation."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ]
+
+
+def roll_pitch(q: list[float]) -> tuple[float, float] | None:
+    """Roll and pitch of a (w, x, y, z) quaternion; None unless it is a unit quaternion."""
+    w, x, y, z = q
+    norm = math.sqrt(w * w + x * x + y * y + z * z)
+    if not math.isfinite(norm) or abs(norm - 1.0) > 0.05:
+        return None
+    w, x, y, z = w / norm, x / norm, y / norm, z / norm
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    return roll, pitch
+
+
+def _finite(value: float) -> float:
+    """A command parameter, NaN (MAVLink's "unset") read as 0."""
+    return value if math.isfinite(value) else 0.0
+
+
+def _int_bits(value: int) -> float:
+    """PX4's byte-wise encoding of an INT32 parameter in PARAM_VALUE's float field."""
+    return struct.unpack("<f", struct.pack("<i", value))[0]
+
+
+def _bits_int(value: float) -> int:
+    return struct.unpack("<i", struct.pack("<f", value))[0]
+
+
+@dataclass(slots=True)
+class Param:
+    value: float | int
+    kind: int  #: MAV_PARAM_TYPE_REAL32 or MAV_PARAM_TYPE_INT32
+    low: float = -math.inf
+    high: float = math.inf
+
+
+class EmulatedPx4:
+    """The PX4 side of one plane; ``states[index]`` is its kinematic state."""
+
+    def __init__(
+        self, sysid: int, index: int, states: PlaneStates, home_m: tuple[float, float],
+        geo: GeoOrigin, plane: PlaneParams, loiter_radius_m: float, *,
+        gps_fix_after_s: float = 2.0, battery_mah: float = 16000.0,
+    ) -> None:  # fmt: skip
+        self.sysid, self.index, self.states = sysid, index, states
+        self.home_m, self.geo, self.plane = home_m, geo, plane
+        self.gps_fix_after_s = gps_fix_after_s
+        self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=1)
+        self.mav.robust_parsing = True
+        self.log = _Throttled(f"plane {sysid}:")
+        self.t = 0.0
+        self.armed = False
+        self.in_air = False
+        self.mode = Mode.HOLD
+        self.landed_state = M.MAV_LANDED_STATE_ON_GROUND
+        self.circle = navigator.Circle(*home_m, loiter_radius_m, 0.0)
+        self.setpoint: tuple[float, float, float] | None = None
+        self.setpoint_t = -math.inf
+        self.thrust = 0.0
+        self.climb_m_s = 0.0
+        self.landed_t = 0.0
+        self.battery = Battery(capacity_mah=battery_mah)
+        trim = float(plane.thrust_for_speed(0.5 * (plane.v_min_m_s + plane.v_max_m_s)))
+        real, i32 = M.MAV_PARAM_TYPE_REAL32, M.MAV_PARAM_TYPE_INT32
+        self.params: dict[str, Param] = {
+            "MIS_TAKEOFF_ALT": Param(40.0, real, 5.0, 2000.0),
+            "NAV_LOITER_RAD": Param(float(loiter_radius_m), real, 25.0, 5000.0),
+            "RTL_RETURN_ALT": Param(60.0, real, 0.0, 2000.0),
+            "COM_OF_LOSS_T": Param(1.0, real, 0.1, 60.0),
+            "COM_DISARM_LAND": Param(2.0, real, -1.0, 20.0),
+            "FW_AIRSPD_MIN": Param(plane.v_min_m_s, real),
+            "FW_AIRSPD_MAX": Param(plane.v_max_m_s, real),
+            "FW_AIRSPD_TRIM": Param(0.5 * (plane.v_min_m_s + plane.v_max_m_s), real),
+            "FW_THR_ASPD_MIN": Param(plane.thrust_at_v_min, real),
+            "FW_THR_ASPD_MAX": Param(1.0, real),
+            "FW_THR_TRIM": Param(trim, real),
+            "FW_R_LIM": Param(math.degrees(plane.max_bank_rad), real),
+            "FW_P_LIM_MAX": Param(math.degrees(plane.max_pitch_rad), real),
+            "FW_T_CLMB_MAX": Param(plane.max_climb_m_s, real),
+            "MAV_SYS_ID": Param(sysid, i32),
+        }
+        self.trim_thrust = trim
+        self.intervals = {k: 1.0 / hz for k, hz in DEFAULT_RATES_HZ.items()}
+        # stagger the streams of different planes so they do not all send at once
+        self.next_due = {k: (sysid * 0.013) % v for k, v in self.intervals.items()}
+
+    # -- state ------------------------------------------------------------------------
+    @property
+    def gps_ok(self) -> bool:
+        return self.t >= self.gps_fix_after_s
+
+    def not_armable_because(self) -> str | None:
+        if not self.gps_ok:
+            return "GPS has no fix"
+        if self.battery.remaining < 0.15:
+            return f"battery low ({self.battery.remaining:.0%})"
+        return None
+
+    def _param(self, name: str) -> float:
+        return float(self.params[name].value)
+
+    def _pose(self) -> tuple[float, float, float, float, float]:
+        s, i = self.states, self.index
+        return (float(s.east_m[i]), float(s.north_m[i]), float(s.alt_m[i]),
+                float(s.yaw_rad[i]), float(s.speed_m_s[i]) if self.in_air else 0.0)  # fmt: skip
+
+    def _set_mode(self, mode: Mode, why: str) -> list[bytes]:
+        east, north, alt, _, _ = self._pose()
+        radius = self._param("NAV_LOITER_RAD")
+        if mode is Mode.HOLD:
+            self.circle = navigator.Circle(east, north, radius, max(alt, 10.0))
+        elif mode is Mode.RTL:
+            self.circle = navigator.Circle(*self.home_m, radius,
+                                           max(alt, self._param("RTL_RETURN_ALT")))  # fmt: skip
+        elif mode is Mode.LAND:
+            self.circle = navigator.Circle(east, north, radius, 0.0)
+            self.landed_state = M.MAV_LANDED_STATE_LANDING
+        elif mode is Mode.TAKEOFF:
+            self.circle = navigator.Circle(east, north, radius, self._param("MIS_TAKEOFF_ALT"))
+        if mode is not self.mode:
+            log.info("plane %d: %s -> %s (%s)", self.sysid, self.mode.name, mode.name, why)
+        self.mode = mode
+        return [self._heartbeat()]  # show the new mode at once
+
+    # -- flying -----------------------------------------------------------------------
+    def command(self) -> tuple[float, float, float]:
+        """(roll, pitch, thrust) for the next physics step, from the mode."""
+        if not self.in_air:
+            return 0.0, 0.0, 0.0
+        east, north, alt, yaw, speed = self._pose()
+        if self.mode is Mode.OFFBOARD and self.setpoint is not None:
+            return self.setpoint
+        if self.mode is Mode.TAKEOFF and alt < min(15.0, 0.5 * self.circle.alt_m):
+            return navigator.climb_out_command(alt, self.circle.alt_m, self.plane)
+        return navigator.loiter_command(east, north, alt, yaw, speed, self.circle,
+                                        self.trim_thrust, self.plane)  # fmt: skip
+
+    def after_step(self, t: float, dt: float, alt_before: float, thrust: float) -> list[bytes]:
+        """Bookkeeping after the fleet moved: ground contact, battery, failsafes."""
+        self.t = t
+        out: list[bytes] = []
+        s, i = self.states, self.index
+        if not self.in_air:
+            s.east_m[i], s.north_m[i] = self.circle.east_m, self.circle.north_m
+            s.alt_m[i], s.speed_m_s[i], s.roll_rad[i], s.pitch_rad[i] = 0.0, 0.0, 0.0, 0.0
+            delay = self._param("COM_DISARM_LAND")
+            if self.armed and self.landed_t and delay >= 0 and t - self.landed_t > delay:
+                self.armed = False
+                log.info("plane %d: landed, disarmed", self.sysid)
+                out.append(self._heartbeat())
+        else:
+            self.climb_m_s = (float(s.alt_m[i]) - alt_before) / dt
+            climbing = self.landed_state == M.MAV_LANDED_STATE_TAKEOFF
+            if climbing and s.alt_m[i] >= 0.95 * self.circle.alt_m:
+                self.landed_state = M.MAV_LANDED_STATE_IN_AIR
+            if self.mode is Mode.LAND and s.alt_m[i] <= 0.3:
+                self._touch_down(t)
+            timeout = self._param("COM_OF_LOSS_T")
+            if self.mode is Mode.OFFBOARD and t - self.setpoint_t > timeout:
+                out += self._set_mode(Mode.HOLD, f"no offboard setpoint for {timeout:g} s")
+            if self.battery.remaining < 0.10 and self.mode not in (Mode.RTL, Mode.LAND):
+                out += self._set_mode(Mode.RTL, "battery critical")
+                out.append(self._status_text(M.MAV_SEVERITY_CRITICAL, "Battery critical: RTL"))
+        self.thrust = thrust if self.armed else 0.0
+        self.battery.drain(dt, self.thrust, self.armed)
+        return out
+
+    def _touch_down(self, t: float) -> None:
+        self.in_air = False
+        self.landed_state = M.MAV_LANDED_STATE_ON_GROUND
+        self.landed_t = t
+        e, n, _, _, _ = self._pose()
+        self.circle = navigator.Circle(e, n, self.circle.radius_m, 0.0)
+
+    # -- incoming ---------------------------------------------------------------------
+    def receive(self, data: bytes) -> list[bytes]:
+        """Parse a datagram; answer what needs answering."""
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception as err:  # pymavlink raises bare MAVError and struct errors
+            self.log.warning("malformed", f"malformed MAVLink dropped: {err}")
+            return []
+        out: list[bytes] = []
+        for msg in msgs:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.log.warning("malformed", f"malformed MAVLink dropped: {msg.reason}")
+                continue
+            target = getattr(msg, "target_system", 0)
+            if target not in (0, self.sysid):
+                self.log.warning("foreign", f"{kind} for system {target} ignored")
+                continue
+            handler = _HANDLERS.get(kind)
+            if handler is None:
+                continue
+            try:
+                out += handler(self, msg)
+            except (ValueError, TypeError, OverflowError, IndexError, KeyError) as err:
+                # A well-formed message with values no PX4 accepts: drop it, keep flying.
+                self.log.warning("rejected", f"{kind} rejected: {err}")
+        return out
+
+    def _ack(self, msg, result: int) -> bytes:
+        return self.mav.command_ack_encode(
+            msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        ).pack(self.mav)
+
+    def _status_text(self, severity: int, text: str) -> bytes:
+        return self.mav.statustext_encode(severity, text.encode()[:50]).pack(self.mav)
+
+    def _deny(self, msg, result: int, why: str) -> list[bytes]:
+        log.info("plane %d: command %d refused: %s", self.sysid, msg.command, why)
+        return [self._status_text(M.MAV_SEVERITY_WARNING, why), self._ack(msg, result)]
+
+    def _on_command(self, msg) -> list[bytes]:
+        p = [_finite(msg.param1), _finite(msg.param2), _finite(msg.param3), _finite(msg.param4)]
+        cmd = msg.command
+        if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            return self._arm_disarm(msg, p[0] > 0.5, int(p[1]) == FORCE_MAGIC)
+        if cmd == M.MAV_CMD_NAV_TAKEOFF:
+            return self._takeoff(msg)
+        if cmd == M.MAV_CMD_NAV_LAND:
+            return self._mode_command(msg, Mode.LAND)
+        if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return self._mode_command(msg, Mode.RTL)
+        if cmd == M.MAV_CMD_DO_SET_MODE:
+            mode = Mode.from_px4(int(p[1]), int(p[2])) if int(p[0]) & 1 else None
+            if mode is None:
+                return self._deny(
+                    msg, M.MAV_RESULT_UNSUPPORTED, f"mode {p[1]:g}/{p[2]:g} unsupported"
+                )
+            return self._mode_command(msg, mode)
+        if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(msg, int(p[0]), p[1])
+        if cmd in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+            wanted = (
+                M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+                if cmd != M.MAV_CMD_REQUEST_MESSAGE
+                else int(p[0])
+            )
+            reply = self._telemetry_message(wanted)
+            if reply is None:
+                return [self._ack(msg, M.MAV_RESULT_UNSUPPORTED)]
+            return [self._ack(msg, M.MAV_RESULT_ACCEPTED), reply]
+        return [self._ack(msg, M.MAV_RESULT_UNSUPPORTED)]
+
+    def _arm_disarm(self, msg, arm: bool, force: bool) -> list[bytes]:
+        if arm:
+            why = None if self.armed else self.not_armable_because()
+            if why is not None:
+                return self._deny(msg, M.MAV_RESULT_DENIED, f"Arming denied: {why}")
+            self.armed = True
+            self.landed_t = 0.0
+            log.info("plane %d: armed", self.sysid)
+            return [self._ack(msg, M.MAV_RESULT_ACCEPTED), self._heartbeat()]
+        if self.in_air and not force:
+            return self._deny(msg, M.MAV_RESULT_DENIED, "Disarming denied: in air")
+        if self.in_air:
+            log.warning("plane %d: forced disarm in the air: the plane goes down", self.sysid)
+            self._touch_down(self.t)
+        self.armed = False
+        return [self._ack(msg, M.MAV_RESULT_ACCEPTED), self._heartbeat()]
+
+    def _takeoff(self, msg) -> list[bytes]:
+        if not self.armed:
+            return self._deny(msg, M.MAV_RESULT_DENIED, "Takeoff denied: disarmed")
+        if math.isfinite(msg.param7) and msg.param7 > 0:
+            self.params["MIS_TAKEOFF_ALT"].value = float(msg.param7)
+        if not self.in_air:
+            self.in_air = True
+            self.landed_state = M.MAV_LANDED_STATE_TAKEOFF
+            self.states.speed_m_s[self.index] = self.plane.v_min_m_s  # launched
+        return [self._ack(msg, M.MAV_RESULT_ACCEPTED), *self._set_mode(Mode.TAKEOFF, "takeoff")]
+
+    def _mode_command(self, msg, mode: Mode) -> list[bytes]:
+        if mode is Mode.OFFBOARD and self.t - self.setpoint_t > SETPOINT_FRESH_S:
+            return self._deny(msg, M.MAV_RESULT_TEMPORARILY_REJECTED,
+                              "Offboard denied: no setpoint stream")  # fmt: skip
+        if mode in (Mode.RTL, Mode.LAND) and not self.in_air:
+            return self._deny(msg, M.MAV_RESULT_DENIED, f"{mode.name} denied: landed")
+        if mode is Mode.TAKEOFF:
+            return self._takeoff(msg)
+        return [self._ack(msg, M.MAV_RESULT_ACCEPTED), *self._set_mode(mode, "commanded")]
+
+    def _set_interval(self, msg, msg_id: int, interval_us: float) -> list[bytes]:
+        if msg_id not in self.intervals and self._telemetry_message(msg_id) is None:
+            return [self._ack(msg, M.MAV_RESULT_UNSUPPORTED)]
+        if interval_us < 0:
+            self.intervals.pop(msg_id, None)
+        elif interval_us == 0:
+            self.intervals[msg_id] = 1.0 / DEFAULT_RATES_HZ.get(msg_id, 1.0)
+        else:
+            self.intervals[msg_id] = max(interval_us * 1e-6, 0.001)
+        self.next_due[msg_id] = self.t
+        return [self._ack(msg, M.MAV_RESULT_ACCEPTED)]
+
+    def _on_attitude_target(self, msg) -> list[bytes]:
+        attitude = None if msg.type_mask & 128 else roll_pitch(list(msg.q))
+        thrust = msg.thrust
+        if attitude is None or not math.isfinite(thrust):
+            self.log.warning("setpoint", "SET_ATTITUDE_TARGET without a usable attitude ignored")
+            return []
+        self.setpoint = (attitude[0], attitude[1], max(0.0, min(1.0, thrust)))
+        self.setpoint_t = self.t
+        return []
+
+    def _on_param_set(self, msg) -> list[bytes]:
+        name = msg.param_id.rstrip("\x00")
+        param = self.params.get(name)
+        if param is None:
+            self.log.warning("param", f"PARAM_SET of unknown {name!r} ignored")
+            return []
+        value = (
+            _bits_int(msg.param_value) if param.kind == M.MAV_PARAM_TYPE_INT32 else msg.param_value
+        )
+        if msg.param_type != param.kind or not (param.low <= value <= param.high):
+            self.log.warning("param", f"PARAM_SET {name} = {value} rejected")
+        else:
+            param.value = value
+        return [self._param_value(name)]
+
+    def _on_param_read(self, msg) -> list[bytes]:
+        names = list(self.params)
+        name = msg.param_id.rstrip("\x00")
+        if msg.param_index >= 0:
+            name = names[msg.param_index] if msg.param_index < len(names) else ""
+        return [self._param_value(name)] if name in self.params else []
+
+    def _on_param_list(self, msg) -> list[bytes]:
+        return [self._param_value(name) for name in self.params]
+
+    def _on_ping(self, msg) -> list[bytes]:
+        if msg.target_system != 0:
+            return []  # a reply to our own ping
+        return [self.mav.ping_encode(msg.time_usec, msg.seq, msg.get_srcSystem(),
+                                     msg.get_srcComponent()).pack(self.mav)]  # fmt: skip
+
+    def _param_value(self, name: str) -> bytes:
+        p, names = self.params[name], list(self.params)
+        value = _int_bits(int(p.value)) if p.kind == M.MAV_PARAM_TYPE_INT32 else float(p.value)
+        return self.mav.param_value_encode(
+            name.encode(), value, p.kind, len(names), names.index(name)
+        ).pack(self.mav)
+
+    # -- telemetry --------------------------------------------------------------------
+    def telemetry(self) -> list[bytes]:
+        """The streamed messages due at the plane's time ``self.t``."""
+        out = []
+        for msg_id, interval in self.intervals.items():
+            if self.t >= self.next_due[msg_id]:
+                self.next_due[msg_id] = max(self.next_due[msg_id] + interval, self.t)
+                packed = self._telemetry_message(msg_id)
+                if packed is not None:
+                    out.append(packed)
+        return out
+
+    def _heartbeat(self) -> bytes:
+        base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+            M.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0
+        )
+        status = M.MAV_STATE_ACTIVE if self.armed else M.MAV_STATE_STANDBY
+        return self.mav.heartbeat_encode(
+            M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_PX4, base, self.mode.custom_mode, status
+        ).pack(self.mav)
+
+    def _telemetry_message(self, msg_id: int) -> bytes | None:
+        mav, t_ms = self.mav, int(self.t * 1000) & 0xFFFFFFFF
+        east, north, alt, yaw, speed = self._pose()
+        lat, lon = self.geo.to_geo(east, north)
+        home_lat, home_lon = self.geo.to_geo(*self.home_m)
+        amsl = self.geo.alt_amsl_m
+        heading = yaw_to_heading_deg(yaw)
+        ned_yaw = math.remainder(math.radians(heading), 2 * math.pi)
+        vn, ve = speed * math.sin(yaw), speed * math.cos(yaw)
+        roll = float(self.states.roll_rad[self.index])
+        pitch = float(self.states.pitch_rad[self.index])
+        yaw_rate = 9.81 * math.tan(roll) / speed if speed > 1.0 else 0.0
+        fix = 3 if self.gps_ok else 1
+        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
+            return self._heartbeat()
+        if msg_id == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
+            return mav.global_position_int_encode(
+                t_ms, int(lat * 1e7), int(lon * 1e7), int((amsl + alt) * 1000), int(alt * 1000),
+                int(vn * 100), int(ve * 100), int(-self.climb_m_s * 100),
+                int(heading * 100) % 36000,
+            ).pack(mav)  # fmt: skip
+        if msg_id == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+            return mav.local_position_ned_encode(
+                t_ms, north - self.home_m[1], east - self.home_m[0], -alt, vn, ve, -self.climb_m_s
+            ).pack(mav)
+        if msg_id == M.MAVLINK_MSG_ID_ATTITUDE:
+            return mav.attitude_encode(t_ms, roll, pitch, ned_yaw, 0.0, 0.0, yaw_rate).pack(mav)
+        if msg_id == M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
+            w, x, y, z = _quaternion(roll, pitch, ned_yaw)
+            return mav.attitude_quaternion_encode(t_ms, w, x, y, z, 0.0, 0.0, yaw_rate).pack(mav)
+        if msg_id == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
+            return mav.extended_sys_state_encode(
+                M.MAV_VTOL_STATE_UNDEFINED, self.landed_state
+            ).pack(mav)
+        if msg_id == M.MAVLINK_MSG_ID_SYS_STATUS:
+            health = SENSORS & ~(0 if self.gps_ok else M.MAV_SYS_STATUS_SENSOR_GPS)
+            if self.not_armable_because() is None:
+                health |= PREARM
+            b = self.battery
+            return mav.sys_status_encode(
+                SENSORS | PREARM, SENSORS | PREARM, health, 200, 4 * b.cell_mv,
+                int(b.current_a * 100), int(b.remaining * 100), 0, 0, 0, 0, 0, 0,
+            ).pack(mav)  # fmt: skip
+        if msg_id == M.MAVLINK_MSG_ID_BATTERY_STATUS:
+            b = self.battery
+            cells = [b.cell_mv] * 4 + [65535] * 6
+            return mav.battery_status_encode(
+                0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, cells,
+                int(b.current_a * 100), int(b.used_mah), -1, int(b.remaining * 100),
+            ).pack(mav)  # fmt: skip
+        if msg_id == M.MAVLINK_MSG_ID_GPS_RAW_INT:
+            return mav.gps_raw_int_encode(
+                int(self.t * 1e6), fix, int(lat * 1e7), int(lon * 1e7), int((amsl + alt) * 1000),
+                80, 120, int(speed * 100), int(heading * 100) % 36000, 12 if self.gps_ok else 0,
+            ).pack(mav)  # fmt: skip
+        if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION:
+            if not self.gps_ok:
+                return None
+            return mav.home_position_encode(
+                int(home_lat * 1e7), int(home_lon * 1e7), int(amsl * 1000), 0.0, 0.0, 0.0,
+                [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+            ).pack(mav)  # fmt: skip
+        if msg_id == M.MAVLINK_MSG_ID_VFR_HUD:
+            return mav.vfr_hud_encode(
+                speed, speed, int(heading) % 360, int(self.thrust * 100), amsl + alt, self.climb_m_s
+            ).pack(mav)
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            caps = CAPABILITIES
+            return mav.autopilot_version_encode(
+                caps, 0x010F0000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid
+            ).pack(mav)
+        return None
+
+
+def _on_command_int(plane: EmulatedPx4, msg) -> list[bytes]:
+    msg.param5, msg.param6, msg.param7 = msg.x, msg.y, msg.z  # same layout as COMMAND_LONG
+    return plane._on_command(msg)
+
+
+_HANDLERS = {
+    "COMMAND_LONG": EmulatedPx4._on_command,
+    "COMMAND_INT": _on_command_int,
+    "SET_ATTITUDE_TARGET": EmulatedPx4._on_attitude_target,
+    "PARAM_SET": EmulatedPx4._on_param_set,
+    "PARAM_REQUEST_READ": EmulatedPx4._on_param_read,
+    "PARAM_REQUEST_LIST": EmulatedPx4._on_param_list,
+    "PING": EmulatedPx4._on_ping,
+}

@@ -1,0 +1,143 @@
+"""N emulated PX4 planes in one process, on UDP like PX4 multi-vehicle SITL.
+
+Plane ``k`` (0-based, MAVLink system id ``k + 1``) sends to UDP ``base_port + k`` on
+``host`` from its own socket and answers on that socket, so an agent (or any MAVSDK
+client) listens with ``udpin://0.0.0.0:<base_port + k>`` exactly as for PX4 SITL instance
+``k``. Homes are the mission's start line (``Mission.start_line``) at its geographic origin.
+
+Time. The planes share one clock, their time since boot, which is what every message's
+``time_boot_ms``/``time_usec`` carries. It runs ``speed`` times faster than the wall clock:
+physics (50 Hz of plane time), telemetry rates, setpoint time-outs (0.5 s to enter offboard,
+``COM_OF_LOSS_T`` to leave it) and the battery all scale. A client of a ``speed`` K run must
+therefore read time from the autopilot (e.g. MAVSDK's ``attitude_euler().timestamp_us``)
+or multiply its wall-clock intervals by K, and stream setpoints at least every
+``0.5 / K`` wall seconds (MAVSDK's own 20 Hz repetition covers K <= 10).
+One thread: a select loop wakes for the next physics step or an incoming datagram.
+"""
+
+from __future__ import annotations
+
+import logging
+import select
+import socket
+import threading
+import time
+
+import numpy as np
+
+from fmon.mission import Mission
+from fmon.simplane import kinematics
+from fmon.simplane.autopilot_emulator import EmulatedPx4, _Throttled
+
+log = logging.getLogger("fmon.simplane")
+
+PHYSICS_DT_S = 0.02  #: plane time per physics step (50 Hz)
+MAX_CATCH_UP = 50  #: physics steps per loop pass when the machine falls behind
+
+
+class Simplane:
+    """The planes of a mission, their sockets and their shared clock."""
+
+    def __init__(
+        self, m: Mission, n: int, *, host: str = "127.0.0.1", base_port: int = 14540,
+        speed: float = 1.0, gps_fix_after_s: float = 2.0, battery_mah: float = 16000.0,
+    ) -> None:  # fmt: skip
+        if speed <= 0:
+            raise ValueError("speed must be positive")
+        self.speed, self.t = speed, 0.0
+        self.params = kinematics.PlaneParams.from_mission(m.plane)
+        line = m.start_line(n)
+        self.states = kinematics.PlaneStates(
+            np.array([e for e, _, _ in line]), np.array([nn for _, nn, _ in line]),
+            np.zeros(n), np.array([y for _, _, y in line]), np.zeros(n),
+        )  # fmt: skip
+        geo = m.origin
+        self.planes = [
+            EmulatedPx4(k + 1, k, self.states, line[k][:2], geo, self.params,
+                        m.uav.loiter_radius_m, gps_fix_after_s=gps_fix_after_s,
+                        battery_mah=battery_mah)
+            for k in range(n)
+        ]  # fmt: skip
+        self.dests = [(host, base_port + k) for k in range(n)]
+        self.sockets: list[socket.socket] = []
+        try:
+            for _ in range(n):
+                self.sockets.append(_udp_socket(host))
+        except OSError:
+            self.close()
+            raise
+        self._by_fd = {s.fileno(): k for k, s in enumerate(self.sockets)}
+        self._send_log = _Throttled("simplane:")
+
+    def close(self) -> None:
+        for s in self.sockets:
+            s.close()
+        self.sockets = []
+
+    def __enter__(self) -> Simplane:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- one pass ---------------------------------------------------------------------
+    def _send(self, k: int, packets: list[bytes], dest: tuple[str, int] | None = None) -> None:
+        for data in packets:
+            try:
+                self.sockets[k].sendto(data, dest or self.dests[k])
+            except OSError as err:  # nobody listening (ICMP), buffer full, network down
+                self._send_log.warning(f"send{k}", f"plane {k + 1}: send failed: {err}")
+
+    def step(self) -> None:
+        """One physics step of every plane, then the telemetry that fell due."""
+        commands = np.array([p.command() for p in self.planes]).reshape(-1, 3)
+        alt_before = self.states.alt_m.copy()
+        kinematics.step(self.states, commands[:, 0], commands[:, 1], commands[:, 2],
+                        self.params, PHYSICS_DT_S)  # fmt: skip
+        self.t += PHYSICS_DT_S
+        for k, plane in enumerate(self.planes):
+            self._send(k, plane.after_step(self.t, PHYSICS_DT_S, float(alt_before[k]),
+                                          float(commands[k, 2])))  # fmt: skip
+            self._send(k, plane.telemetry())
+
+    def _receive(self, timeout_s: float) -> None:
+        readable, _, _ = select.select(self.sockets, [], [], max(0.0, timeout_s))
+        for sock in readable:
+            k = self._by_fd[sock.fileno()]
+            for _ in range(256):  # drain, bounded
+                try:
+                    data, sender = sock.recvfrom(65535)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError as err:  # e.g. ICMP port unreachable reported late
+                    self._send_log.warning(f"recv{k}", f"plane {k + 1}: receive error: {err}")
+                    break
+                self._send(k, self.planes[k].receive(data), sender)
+
+    def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
+        """Fly until ``stop`` is set (or ``duration_s`` of plane time has passed)."""
+        wall0 = time.monotonic() - self.t / self.speed
+        behind = _Throttled("simplane:")
+        while not stop.is_set():
+            target = (time.monotonic() - wall0) * self.speed
+            steps = 0
+            while self.t + PHYSICS_DT_S <= target and steps < MAX_CATCH_UP:
+                self.step()
+                steps += 1
+            if steps == MAX_CATCH_UP:
+                behind.warning("lag", f"behind the clock by {target - self.t:.2f} s plane time")
+            if duration_s is not None and self.t >= duration_s:
+                return
+            wake = wall0 + (self.t + PHYSICS_DT_S) / self.speed
+            self._receive(wake - time.monotonic())
+
+
+def _udp_socket(host: str) -> socket.socket:
+    """A non-blocking UDP socket on an ephemeral port of the interface that reaches host."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((host, 0))
+    except OSError:  # host is not one of ours: any interface
+        sock.bind(("0.0.0.0", 0))
+    sock.setblocking(False)
+    return sock

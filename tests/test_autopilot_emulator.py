@@ -1,0 +1,163 @@
+"""The emulated PX4 (fmon/simplane/autopilot_emulator.py) driven in-process, no sockets.
+
+Messages are packed with pymavlink as a ground station would and fed to the plane; the
+plane's answers are parsed back. The live MAVSDK tests are in test_simplane_mavsdk.py.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from fmon import mission
+from fmon.simplane import server
+from fmon.simplane.autopilot_emulator import EmulatedPx4, Mode, roll_pitch
+from fmon.simplane.kinematics import PlaneParams, PlaneStates
+
+SMALL = mission.load("small")
+GCS = mavlink.MAVLink(None, srcSystem=245, srcComponent=190)
+PARSER = mavlink.MAVLink(None)
+
+
+def make_plane(**kw) -> EmulatedPx4:
+    states = PlaneStates(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
+    return EmulatedPx4(1, 0, states, (0.0, 0.0), SMALL.origin,
+                       PlaneParams.from_mission(SMALL.plane), 60.0, **kw)  # fmt: skip
+
+
+def send(plane: EmulatedPx4, msg) -> list:
+    out = []
+    for data in plane.receive(msg.pack(GCS)):
+        out += PARSER.parse_buffer(data) or []
+    return out
+
+
+def ack(replies: list) -> int:
+    (a,) = [m for m in replies if m.get_type() == "COMMAND_ACK"]
+    return a.result
+
+
+def command(plane: EmulatedPx4, cmd: int, *params: float) -> int:
+    p = list(params) + [0.0] * (7 - len(params))
+    return ack(send(plane, GCS.command_long_encode(1, 1, cmd, 0, *p)))
+
+
+def fly(plane: EmulatedPx4, seconds: float, dt: float = 0.02) -> None:
+    """Step a lone plane as the server does."""
+    from fmon.simplane import kinematics
+
+    for _ in range(round(seconds / dt)):
+        roll, pitch, thrust = plane.command()
+        before = float(plane.states.alt_m[0])
+        kinematics.step(plane.states, np.array([roll]), np.array([pitch]), np.array([thrust]),
+                        plane.plane, dt)  # fmt: skip
+        plane.after_step(plane.t + dt, dt, before, thrust)
+
+
+def test_unknown_commands_are_unsupported_and_nan_params_do_not_crash():
+    plane = make_plane()
+    assert command(plane, 31000) == mavlink.MAV_RESULT_UNSUPPORTED
+    nan = math.nan
+    # NaN (unset) param1 reads as 0, a disarm: accepted, nothing to do on the ground
+    assert command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, nan, nan) == 0
+    assert not plane.armed
+    assert command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_DENIED
+    fly(plane, 2.5)  # GPS fix after 2 s
+    assert (
+        command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, nan) == mavlink.MAV_RESULT_ACCEPTED
+    )
+    assert command(plane, mavlink.MAV_CMD_DO_SET_MODE, 1, 1, 0) == mavlink.MAV_RESULT_UNSUPPORTED
+
+
+def test_parameters_round_trip_in_px4_encoding_and_reject_bad_sets():
+    plane = make_plane()
+    (v,) = send(plane, GCS.param_request_read_encode(1, 1, b"MAV_SYS_ID", -1))
+    assert v.param_type == mavlink.MAV_PARAM_TYPE_INT32
+    assert np.float32(v.param_value).view(np.int32) == 1  # byte-wise, as PX4
+    (v,) = send(plane, GCS.param_set_encode(1, 1, b"MIS_TAKEOFF_ALT", 55.0,
+                                            mavlink.MAV_PARAM_TYPE_REAL32))  # fmt: skip
+    assert v.param_value == 55.0
+    assert plane.params["MIS_TAKEOFF_ALT"].value == 55.0
+    (v,) = send(plane, GCS.param_set_encode(1, 1, b"MIS_TAKEOFF_ALT", -5.0,
+                                            mavlink.MAV_PARAM_TYPE_REAL32))  # fmt: skip
+    assert v.param_value == 55.0  # out of range: the old value is echoed
+    assert send(plane, GCS.param_set_encode(1, 1, b"NO_SUCH", 1.0, 9)) == []
+    listed = send(plane, GCS.param_request_list_encode(1, 1))
+    assert {m.param_id for m in listed} == set(plane.params)
+    assert {m.param_count for m in listed} == {len(plane.params)}
+
+
+def test_message_interval_changes_the_stream_rate():
+    plane = make_plane()
+
+    def count(msg_id: int, seconds: float) -> int:
+        n = 0
+        for _ in range(round(seconds / 0.02)):
+            plane.t += 0.02
+            n += sum(1 for d in plane.telemetry() if PARSER.parse_buffer(d)[0].id == msg_id)
+        return n
+
+    gpi = mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+    assert count(gpi, 10.0) == pytest.approx(100, abs=2)  # 10 Hz default
+    assert command(plane, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, gpi, 500_000) == 0
+    assert count(gpi, 10.0) == pytest.approx(20, abs=2)
+    assert command(plane, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, gpi, -1) == 0
+    assert count(gpi, 2.0) == 0
+
+
+def test_takeoff_circles_at_the_takeoff_altitude_and_land_disarms_on_the_ground():
+    plane = make_plane(gps_fix_after_s=0.0)
+    assert command(plane, mavlink.MAV_CMD_NAV_TAKEOFF) == mavlink.MAV_RESULT_DENIED  # disarmed
+    command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert command(plane, mavlink.MAV_CMD_NAV_TAKEOFF) == mavlink.MAV_RESULT_ACCEPTED
+    fly(plane, 60.0)
+    assert plane.mode is Mode.TAKEOFF
+    assert plane.in_air
+    assert plane.states.alt_m[0] == pytest.approx(40.0, abs=1.0)  # MIS_TAKEOFF_ALT default
+    r = math.hypot(plane.states.east_m[0], plane.states.north_m[0])
+    assert r == pytest.approx(60.0, abs=6.0)  # on the loiter circle round the launch point
+    assert command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0) == mavlink.MAV_RESULT_DENIED
+    assert command(plane, mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_ACCEPTED
+    fly(plane, 40.0)
+    assert not plane.in_air
+    assert not plane.armed
+    assert plane.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+
+
+def test_battery_drains_with_time_and_faster_with_thrust():
+    idle, cruise, full = make_plane(), make_plane(), make_plane()
+    for plane, thrust, armed in ((idle, 0.0, False), (cruise, 0.6, True), (full, 1.0, True)):
+        plane.armed = armed
+        for _ in range(600):
+            plane.battery.drain(1.0, thrust, armed)
+    assert 1.0 > idle.battery.remaining > cruise.battery.remaining > full.battery.remaining
+
+
+def test_critical_battery_in_the_air_returns_home():
+    plane = make_plane(gps_fix_after_s=0.0, battery_mah=60.0)
+    command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    command(plane, mavlink.MAV_CMD_NAV_TAKEOFF)
+    fly(plane, 10.0)
+    assert plane.mode is Mode.RTL
+
+
+def test_quaternion_reading_rejects_non_unit_quaternions():
+    assert roll_pitch([1.0, 0.0, 0.0, 0.0]) == (0.0, 0.0)
+    r, p = roll_pitch([math.cos(0.1), math.sin(0.1), 0.0, 0.0])
+    assert (r, p) == (pytest.approx(0.2), pytest.approx(0.0))
+    assert roll_pitch([math.nan, 0.0, 0.0, 0.0]) is None
+    assert roll_pitch([2.0, 0.0, 0.0, 0.0]) is None
+
+
+def test_speed_factor_runs_plane_time_faster_than_the_wall_clock():
+    with server.Simplane(SMALL, 2, base_port=9, speed=10.0) as planes:  # discard port
+        wall = time.monotonic()
+        planes.run(threading.Event(), duration_s=10.0)
+        wall = time.monotonic() - wall
+    assert planes.t == pytest.approx(10.0, abs=0.05)
+    assert 0.8 < wall < 1.6  # 10 s of plane time at 10x

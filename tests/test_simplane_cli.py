@@ -1,0 +1,94 @@
+"""``fmon simplane`` and ``fmon autopilot check`` as a pilot runs them (child processes)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import subprocess
+import sys
+
+from conftest import free_udp_base, run_fmon
+
+
+def one_error_line(stderr: str) -> str:
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr
+    return lines[0]
+
+
+def test_check_reports_a_ready_simplane(simplane):
+    sp = simplane(1)
+    r = run_fmon(["autopilot", "check", "--url", sp.url(0), "--timeout", "10"], timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "system 1, FIXED_WING, PX4" in r.stdout
+    assert "result     READY" in r.stdout
+    r = run_fmon(["autopilot", "check", "--url", sp.url(0), "--json"], timeout=60)
+    record = json.loads(r.stdout)
+    assert r.returncode == 0
+    assert record["problems"] == []
+    assert record["mode"] == "HOLD"
+
+
+def test_check_says_not_ready_when_the_plane_cannot_arm(simplane):
+    sp = simplane(1, 2.0, "--gps-fix-after", "3600")
+    r = run_fmon(["autopilot", "check", "--url", sp.url(0), "--timeout", "10"], timeout=60)
+    assert r.returncode == 1
+    assert "NOT READY" in r.stdout
+    assert "not armable" in r.stdout
+
+
+def test_check_without_an_autopilot_is_one_line_and_exit_1():
+    port = free_udp_base(1)
+    r = run_fmon(["autopilot", "check", "--url", f"udpin://127.0.0.1:{port}", "--timeout", "1"])
+    assert r.returncode == 1
+    assert "no autopilot heard on" in one_error_line(r.stderr)
+
+
+def test_check_on_a_port_in_use_is_one_line_and_exit_1():
+    port = free_udp_base(1)
+    blocker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    blocker.bind(("127.0.0.1", port))
+    try:
+        r = run_fmon(["autopilot", "check", "--url", f"udpin://127.0.0.1:{port}"])
+    finally:
+        blocker.close()
+    assert r.returncode == 1
+    assert "port in use" in one_error_line(r.stderr)
+
+
+def test_check_with_a_bad_url_is_one_line_and_exit_2():
+    r = run_fmon(["autopilot", "check", "--url", "udpin://:14540"])
+    assert r.returncode == 2
+    assert "invalid autopilot URL" in one_error_line(r.stderr)
+
+
+def test_simplane_rejects_ports_past_65535_and_bad_missions():
+    r = run_fmon(["simplane", "--uavs", "8", "--base-port", "65530"])
+    assert r.returncode == 2
+    assert "runs past port 65535" in one_error_line(r.stderr)
+    r = run_fmon(["simplane", "--mission", "no_such_mission"])
+    assert r.returncode == 2
+    assert "no_such_mission" in one_error_line(r.stderr)
+
+
+def test_simplane_stops_cleanly_on_ctrl_c():
+    base = free_udp_base(2)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fmon", "simplane", "--uavs", "2", "--mission", "small",
+         "--base-port", str(base), "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert proc.stdout is not None
+        banner = [proc.stdout.readline() for _ in range(3)]
+        assert f"udp 127.0.0.1:{base + 1}" in banner[1]
+        proc.send_signal(signal.SIGINT)
+        _out, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=5)
+    assert proc.returncode == 0
+    assert "Traceback" not in err
