@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -29,6 +30,10 @@ MissionOpt = Annotated[
 ]
 SeedOpt = Annotated[int | None, typer.Option(help="Random seed (default: the mission's).")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+ZenohOpt = Annotated[
+    list[str] | None,
+    typer.Option(help="Zenoh endpoint to connect to (repeatable; default tcp/127.0.0.1:7447)."),
+]
 
 
 def fail(message: str, code: int = 1) -> typer.Exit:
@@ -136,23 +141,54 @@ def sim(
     seed: SeedOpt = None,
     duration: Annotated[float | None, typer.Option(min=1.0, help="Simulated seconds.")] = None,
     out: Annotated[Path, typer.Option(help="Directory for the CSV and figures.")] = Path("out"),
+    full: Annotated[
+        bool,
+        typer.Option(
+            help="The distributed stack on loopback: ground base, simplane, "
+            "world and N agents over MAVSDK and Zenoh (wall clock)."
+        ),
+    ] = False,
+    speed: Annotated[
+        float, typer.Option(min=0.1, max=20.0, help="--full: mission time per wall second.")
+    ] = 1.0,
     json_out: JsonOpt = False,
 ) -> None:
     """Fly a whole mission offline (virtual clock) and report the paper's six metrics."""
-    from fmon import plots
     from fmon.sim.engine import Engine
 
     m = load_mission(mission)
-    try:
-        engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration)
-    except RuntimeError as err:
-        raise fail(f"{m.name}: {err}") from None
-    stem = f"{m.name}_{engine.n}uav_seed{engine.seed}"
-    result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {engine.n} UAVs")
+    if full:
+        from fmon.sim.full import FullRunError, run_full
+
+        n = uavs or m.team.uavs
+        seed = m.mission.seed if seed is None else seed
+        if not json_out:
+            typer.echo(f"{m.name}: full stack, {n} agents, time x{speed:g} ...", err=True)
+        try:
+            result = run_full(mission, m, n, seed, duration or m.mission.duration_s, speed, out)
+        except FullRunError as err:
+            raise fail(str(err)) from None
+        engine_name, stem = "full", f"{m.name}_{n}uav_seed{seed}_full"
+    else:
+        try:
+            engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration)
+        except RuntimeError as err:
+            raise fail(f"{m.name}: {err}") from None
+        n, seed = engine.n, engine.seed
+        engine_name, stem = "offline", f"{m.name}_{n}uav_seed{seed}"
+        result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {n} UAVs")
+    _report(m, n, seed, engine_name, stem, result, out, json_out)
+
+
+def _report(m, n: int, seed: int, engine_name: str, stem: str, result, out: Path,
+            json_out: bool) -> None:  # fmt: skip
+    """Series CSV, figures, and the JSON object or the human summary of a run."""
+    from fmon import plots
+
     try:
         series = out / f"{stem}.csv"
         _write_series(series, result.series)
-        title = f"{m.name}: {engine.n} UAVs, seed {engine.seed}"
+        title = f"{m.name}: {n} UAVs, seed {seed} ({engine_name})"
         figures = [
             plots.run_tracks(m.grid, result, out / f"{stem}_tracks.png", title),
             plots.metric_curves({stem: result.series}, out / f"{stem}_metrics.png", m.name),
@@ -161,13 +197,13 @@ def sim(
         raise fail(f"cannot write to {out}: {err}") from None
     if json_out:
         record = {
-            "mission": m.name, "uavs": engine.n, "seed": engine.seed, "engine": "offline",
+            "mission": m.name, "uavs": n, "seed": seed, "engine": engine_name,
             "sim_seconds": result.sim_seconds, "wall_seconds": round(result.wall_seconds, 3),
             "metrics": result.final, "series": str(series),
         }  # fmt: skip
         typer.echo(json.dumps(record))
     else:
-        typer.echo(_summary(m.name, engine.n, result, series, figures))
+        typer.echo(_summary(m.name, n, result, series, figures))
 
 
 @app.command("experiments")
@@ -311,30 +347,74 @@ def simplane(
         float, typer.Option(min=0.0, help="Seconds from boot before GPS fix (not armable).")
     ] = 2.0,
     battery_mah: Annotated[float, typer.Option(min=1.0, help="Battery capacity.")] = 16000.0,
+    world: Annotated[
+        bool, typer.Option(help="Also run the world sim (true fire, cameras) on Zenoh.")
+    ] = False,
+    mission_id: Annotated[
+        str | None, typer.Option(help="With --world: the ground base's mission id.")
+    ] = None,
+    zenoh: ZenohOpt = None,
     quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
 ) -> None:
-    """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it)."""
-    from fmon.simplane import server
+    """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it).
 
-    m = load_mission(mission)
-    n = m.team.uavs if uavs is None else uavs
+    With --world the mission, team size and clock come from the ground base (--mission-id).
+    """
+    from fmon.agent import mesh as mesh_mod
+    from fmon.simplane import server
+    from fmon.simplane.world import World
+
+    _log_to_stderr("warning" if quiet else "info")
+    mesh = announce = None
+    if world:
+        mesh = _open_mesh(mission_id or mission, zenoh or [mesh_mod.DEFAULT_ENDPOINT], [])
+        try:
+            announce, m = mesh_mod.wait_for_mission(mesh, 30.0)
+        except mesh_mod.MeshError as err:
+            mesh.close()
+            raise fail(str(err)) from None
+        n, speed = announce.uavs, announce.time_scale
+    else:
+        m = load_mission(mission)
+        n = m.team.uavs if uavs is None else uavs
     if base_port + n - 1 > 65535:
         raise fail(f"--base-port {base_port} + {n} planes runs past port 65535", EXIT_BAD_INPUT)
-    _log_to_stderr("warning" if quiet else "info")
     try:
         planes = server.Simplane(
             m, n, host=host, base_port=base_port, speed=speed,
             gps_fix_after_s=gps_fix_after, battery_mah=battery_mah,
         )  # fmt: skip
     except OSError as err:
+        if mesh is not None:
+            mesh.close()
         raise fail(f"cannot open UDP sockets for {host}: {err}") from None
+    if mesh is not None and announce is not None:
+        try:
+            planes.world = World(announce, m, mesh)
+        except ValueError as err:
+            planes.close()
+            mesh.close()
+            raise fail(str(err)) from None
     with planes:
         for k, (h, port) in enumerate(planes.dests):
             lat, lon = m.origin.to_geo(*planes.planes[k].home_m)
             typer.echo(f"plane {k + 1}: sysid {k + 1} -> udp {h}:{port}, home {lat:.6f} {lon:.6f}")
         typer.echo(f"{n} planes of mission {m.name} flying at {speed:g}x real time; Ctrl-C stops")
         sys.stdout.flush()
-        _run_until_signal(lambda stop: planes.run(stop, duration))
+        try:
+            _run_until_signal(lambda stop: planes.run(stop, duration))
+        finally:
+            if mesh is not None:
+                mesh.close()
+
+
+def _open_mesh(mission_id: str, connect: list[str], listen: list[str]):
+    from fmon.agent import mesh as mesh_mod
+
+    try:
+        return mesh_mod.Mesh(mission_id, connect, listen)
+    except mesh_mod.MeshError as err:
+        raise fail(str(err)) from None
 
 
 def _log_to_stderr(level: str) -> None:
@@ -385,6 +465,118 @@ def autopilot_check(
         raise fail(str(err)) from None
     typer.echo(json.dumps(snap.as_dict()) if json_out else autopilot.describe(snap))
     raise typer.Exit(0 if not snap.problems() else 1)
+
+
+@app.command("agent")
+def agent(
+    uav: Annotated[int, typer.Option(min=0, max=255, help="This aircraft's UAV index (0-based).")],
+    mission_id: Annotated[str, typer.Option(help="Mission id the ground base serves.")],
+    autopilot: Annotated[
+        str | None, typer.Option(help="MAVSDK URL (default udpin://0.0.0.0:<14540 + uav>).")
+    ] = None,
+    zenoh: ZenohOpt = None,
+    listen: Annotated[
+        list[str] | None, typer.Option(help="Zenoh endpoint to listen on (repeatable).")
+    ] = None,
+    mission_timeout: Annotated[
+        float, typer.Option(min=0.1, help="Seconds to wait for the ground base.")
+    ] = 30.0,
+    autopilot_timeout: Annotated[
+        float, typer.Option(min=0.1, help="Seconds to wait for the autopilot.")
+    ] = 20.0,
+    stats: Annotated[
+        Path | None, typer.Option(help="Write the run report (JSON) here at exit.")
+    ] = None,
+    quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
+) -> None:
+    """Fly one aircraft in the formation: MAVSDK to its autopilot, Zenoh to the team."""
+    import asyncio
+
+    from fmon.agent import autopilot as autopilot_mod
+    from fmon.agent import mesh as mesh_mod
+    from fmon.agent import runtime
+
+    _log_to_stderr("warning" if quiet else "info")
+    autopilot_mod.route_mavsdk_logs()
+    opts = runtime.AgentOptions(
+        uav=uav, mission_id=mission_id,
+        autopilot_url=autopilot or f"udpin://0.0.0.0:{14540 + uav}",
+        zenoh_connect=tuple(zenoh or [mesh_mod.DEFAULT_ENDPOINT]), zenoh_listen=tuple(listen or []),
+        mission_timeout_s=mission_timeout, autopilot_timeout_s=autopilot_timeout,
+        stats_path=str(stats) if stats else None,
+    )  # fmt: skip
+    try:
+        asyncio.run(runtime.run(opts))
+    except (runtime.AgentError, mesh_mod.MeshError) as err:
+        raise fail(str(err)) from None
+
+
+groundbase_app = typer.Typer(help="The ground base: issues the mission, watches, records.")
+app.add_typer(groundbase_app, name="groundbase")
+
+
+@groundbase_app.command("start")
+def groundbase_start(
+    mission: MissionOpt = "exp2_1",
+    mission_id: Annotated[
+        str | None, typer.Option(help="Id agents ask for (default: the mission's name).")
+    ] = None,
+    listen: Annotated[str, typer.Option(help="Zenoh endpoint agents connect to.")] = (
+        "tcp/127.0.0.1:7447"
+    ),
+    uavs: Annotated[int | None, typer.Option(min=1, max=256, help="Team size.")] = None,
+    seed: SeedOpt = None,
+    speed: Annotated[
+        float, typer.Option(min=0.01, max=100.0, help="Mission time per wall second.")
+    ] = 1.0,
+    log: Annotated[Path | None, typer.Option(help="Mission log file.")] = None,
+    duration: Annotated[
+        float | None, typer.Option(min=0.1, help="Stop after this much mission time.")
+    ] = None,
+    quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
+) -> None:
+    """Issue the mission and the first fire map over Zenoh; show a live table; record all."""
+    from fmon.agent import mesh as mesh_mod
+    from fmon.groundbase.base import GroundBase
+    from fmon.groundbase.monitor import live_table
+
+    m = load_mission(mission)
+    mid = mission_id or m.name
+    if not re.fullmatch(r"[\w.-]{1,64}", mid):
+        raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
+    log_path = log or Path(f"{mid}.fmonlog")
+    try:
+        base = GroundBase(
+            m, mid, m.mission.seed if seed is None else seed, uavs or m.team.uavs, listen,
+            log_path, speed,
+        )  # fmt: skip
+    except mesh_mod.MeshError as err:
+        raise fail(str(err)) from None
+    except OSError as err:
+        raise fail(f"cannot write the mission log {log_path}: {err}") from None
+    end = m.mission.duration_s if duration is None else duration
+    typer.echo(f"ground base: mission {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
+               f"log {log_path}", err=True)  # fmt: skip
+    with base:
+        _run_until_signal(lambda stop: live_table(base, stop, end, quiet))
+    typer.echo(f"ground base: {base.log.records} messages recorded in {log_path}", err=True)
+
+
+@app.command("monitor")
+def monitor(
+    mission_id: Annotated[str, typer.Option(help="Mission id to watch.")],
+    zenoh: ZenohOpt = None,
+) -> None:
+    """A live terminal view of a running mission (any machine on the mesh)."""
+    from fmon.agent import mesh as mesh_mod
+    from fmon.groundbase import monitor as monitor_mod
+
+    try:
+        _run_until_signal(
+            lambda stop: monitor_mod.monitor(mission_id, zenoh or [mesh_mod.DEFAULT_ENDPOINT], stop)
+        )
+    except mesh_mod.MeshError as err:
+        raise fail(str(err)) from None
 
 
 @app.command("missions")

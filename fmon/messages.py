@@ -9,9 +9,12 @@ of order leaves a map as it should be.
 
 from __future__ import annotations
 
+import hashlib
 from typing import Annotated, Literal, TypeVar
 
 import msgspec
+import numpy as np
+import numpy.typing as npt
 
 SCHEMA = 1
 MAX_CELLS = 4000 * 4000  #: largest grid a mission allows
@@ -56,7 +59,56 @@ class UavState(_Message, frozen=True, kw_only=True):
     va_east_m: Finite
     va_north_m: Finite
     phase_rad: Finite  #: polar angle of the UAV around its VA
-    mode: str = "formation"
+    mode: Annotated[str, msgspec.Meta(max_length=32)] = "formation"
+    thrust: Annotated[float, msgspec.Meta(ge=0, le=1)] = 0.0
+    conflicts: Annotated[list[UavId], msgspec.Meta(max_length=256)] = []  #: RVO conflicts now
+
+
+Bits = Annotated[bytes, msgspec.Meta(max_length=MAX_CELLS // 8 + 1)]
+Digest = Annotated[str, msgspec.Meta(max_length=64)]
+WORLD = 255  #: ``uav`` of messages from the world sim
+BASE = 254  #: ``uav`` of messages from the ground base
+
+
+class MapSnapshot(_Message, frozen=True, kw_only=True):
+    """A UAV's whole fire map, slowly: repairs lost deltas, feeds the inaccuracy metric."""
+
+    bits: Bits  #: ``pack_map`` of the fire map
+    cells: Annotated[int, msgspec.Meta(ge=0, le=MAX_CELLS)]
+    digest: Digest
+
+
+class Sense(_Message, frozen=True, kw_only=True):
+    """One camera frame for ``uav``, from the world sim (what an on-board detector gives)."""
+
+    ids: CellIds  #: cells in the footprint
+    fire: CellIds  #: those of them the detector calls on fire
+    heat_c: Finite  #: thermometer reading
+
+
+class Truth(_Message, frozen=True, kw_only=True):
+    """The true fire and the true separation of the planes, from the world sim (metrics)."""
+
+    bits: Bits
+    fire_updates: Annotated[int, msgspec.Meta(ge=0)]
+    collisions: Annotated[int, msgspec.Meta(ge=0)]  #: episodes so far (distance < 2 r_s)
+    min_separation_m: Annotated[float, msgspec.Meta(ge=0)]
+
+
+class MissionAnnounce(_Message, frozen=True, kw_only=True):
+    """What the ground base issues: the mission, the team, the clock and the first fire map.
+
+    Mission time is ``(unix time - start_unix_s) * time_scale`` on every process.
+    """
+
+    mission_id: Annotated[str, msgspec.Meta(min_length=1, max_length=64, pattern=r"^[\w.-]+$")]
+    mission: Annotated[bytes, msgspec.Meta(max_length=1 << 20)]  #: msgpack of mission.Mission
+    seed: Annotated[int, msgspec.Meta(ge=0)]
+    uavs: Annotated[int, msgspec.Meta(ge=1, le=256)]
+    start_unix_s: Annotated[float, msgspec.Meta(ge=0, le=1e11)]
+    time_scale: Annotated[float, msgspec.Meta(gt=0, le=100)]
+    fire_bits: Bits
+    digest: Digest
 
 
 T = TypeVar("T", bound=msgspec.Struct)
@@ -77,3 +129,21 @@ def decode(payload: bytes, kind: type[T]) -> T:
         return decoder.decode(payload)
     except (msgspec.ValidationError, msgspec.DecodeError) as err:
         raise MessageError(f"bad {kind.__name__}: {err}") from None
+
+
+def pack_map(fire: npt.NDArray[np.bool_]) -> bytes:
+    """A boolean map as bits (row-major)."""
+    return np.packbits(fire.reshape(-1)).tobytes()
+
+
+def unpack_map(bits: bytes, shape: tuple[int, int]) -> npt.NDArray[np.bool_]:
+    """Inverse of ``pack_map``; ``MessageError`` when the size does not fit ``shape``."""
+    n = shape[0] * shape[1]
+    if len(bits) != (n + 7) // 8:
+        raise MessageError(f"map of {len(bits)} bytes does not fit a {shape[0]}x{shape[1]} grid")
+    return np.unpackbits(np.frombuffer(bits, dtype=np.uint8), count=n).astype(bool).reshape(shape)
+
+
+def map_digest(fire: npt.NDArray[np.bool_]) -> str:
+    """A short digest of a fire map, to compare maps without sending them."""
+    return hashlib.blake2b(pack_map(fire), digest_size=16).hexdigest()

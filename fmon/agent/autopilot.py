@@ -136,12 +136,23 @@ async def _settled_health(tel: TelemetryAsync, timeout_s: float) -> Any | None:
     return last
 
 
-async def _first(subscribe: Callable[[], AsyncIterator[Any]], timeout_s: float) -> Any | None:
-    """The first value a telemetry subscription yields, or None after ``timeout_s``."""
+async def first(
+    subscribe: Callable[[], AsyncIterator[Any]], timeout_s: float,
+    predicate: Callable[[Any], bool] = lambda _: True,
+) -> Any | None:  # fmt: skip
+    """The first value a telemetry subscription yields that satisfies ``predicate``, or None
+    after ``timeout_s``; the subscription is closed either way."""
     gen = subscribe()
+
+    async def scan() -> Any:
+        async for value in gen:
+            if predicate(value):
+                return value
+        return None
+
     try:
-        return await asyncio.wait_for(anext(gen), timeout_s)
-    except (TimeoutError, StopAsyncIteration):
+        return await asyncio.wait_for(scan(), timeout_s)
+    except TimeoutError:
         return None
     finally:
         await gen.aclose()  # type: ignore[attr-defined]
@@ -188,10 +199,10 @@ class AutopilotLink:
         system = self.system
         tel = TelemetryAsync(system)
         mode, armed, in_air, pos, health, battery, fw = await asyncio.gather(
-            _first(tel.subscribe_flight_mode, timeout_s), _first(tel.subscribe_armed, timeout_s),
-            _first(tel.subscribe_in_air, timeout_s), _first(tel.subscribe_position, timeout_s),
-            _settled_health(tel, timeout_s), _first(tel.subscribe_battery, timeout_s),
-            _first(tel.subscribe_fixedwing_metrics, timeout_s),
+            first(tel.subscribe_flight_mode, timeout_s), first(tel.subscribe_armed, timeout_s),
+            first(tel.subscribe_in_air, timeout_s), first(tel.subscribe_position, timeout_s),
+            _settled_health(tel, timeout_s), first(tel.subscribe_battery, timeout_s),
+            first(tel.subscribe_fixedwing_metrics, timeout_s),
         )  # fmt: skip
         nan = math.nan
         return Snapshot(

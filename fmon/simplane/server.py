@@ -28,6 +28,7 @@ import numpy as np
 from fmon.mission import Mission
 from fmon.simplane import kinematics
 from fmon.simplane.autopilot_emulator import EmulatedPx4, _Throttled
+from fmon.simplane.world import World
 
 log = logging.getLogger("fmon.simplane")
 
@@ -67,6 +68,7 @@ class Simplane:
             self.close()
             raise
         self._by_fd = {s.fileno(): k for k, s in enumerate(self.sockets)}
+        self.world: World | None = None  #: the world sim, ticked after every physics step
         self._send_log = _Throttled("simplane:")
 
     def close(self) -> None:
@@ -99,6 +101,8 @@ class Simplane:
             self._send(k, plane.after_step(self.t, PHYSICS_DT_S, float(alt_before[k]),
                                           float(commands[k, 2])))  # fmt: skip
             self._send(k, plane.telemetry())
+        if self.world is not None:
+            self.world.tick(self.states, [p.in_air for p in self.planes])
 
     def _receive(self, timeout_s: float) -> None:
         readable, _, _ = select.select(self.sockets, [], [], max(0.0, timeout_s))

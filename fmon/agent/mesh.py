@@ -1,0 +1,163 @@
+"""The Zenoh link of one process: keys of DESIGN.md, payloads of ``fmon.messages``.
+
+Keys live under ``fmon/<mission_id>/``: ``mission`` (ground base; also a queryable for late
+joiners), ``fire/<uav>``, ``state/<uav>``, ``map/<uav>`` (agents), ``sense/<uav>`` and
+``truth`` (world sim). Zenoh calls back on its own threads; a callback only hands
+``(key, payload)`` to the asyncio loop (``call_soon_threadsafe``) or to a plain callable the
+owner made thread-safe. Decoding happens on the consumer's side, where a bad payload is a
+logged rejection (``Inbox``), never an exception in Zenoh's thread.
+
+Sessions are peers: the ground base listens (others connect to it), agents connect to the
+given endpoints and listen on loopback or the given endpoints; multicast scouting is off
+so that a test on loopback never reaches another machine.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import msgspec
+import zenoh
+
+from fmon import messages
+from fmon.mission import Mission
+
+log = logging.getLogger("fmon.mesh")
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+class MeshError(RuntimeError):
+    """The mesh cannot be opened or used; one line for the user."""
+
+
+def key(mission_id: str, *parts: object) -> str:
+    return "/".join(["fmon", mission_id, *(str(p) for p in parts)])
+
+
+def config(connect: Sequence[str] = (), listen: Sequence[str] = ()) -> zenoh.Config:
+    """A peer configuration: connect to ``connect``, listen on ``listen``, no multicast."""
+    c = zenoh.Config()
+    c.insert_json5("mode", json.dumps("peer"))
+    c.insert_json5("scouting/multicast/enabled", "false")
+    c.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    c.insert_json5("listen/endpoints", json.dumps(list(listen) or ["tcp/127.0.0.1:0"]))
+    return c
+
+
+class Mesh:
+    """One Zenoh session and the publishers of one process."""
+
+    def __init__(self, mission_id: str, connect: Sequence[str] = (), listen: Sequence[str] = ()):
+        self.mission_id = mission_id
+        try:
+            self.session = zenoh.open(config(connect, listen))
+        except zenoh.ZError as err:
+            text = str(err)
+            if "Address already in use" in text:
+                where = ", ".join(listen) or "loopback"
+                raise MeshError(f"cannot listen on {where}: address already in use") from None
+            raise MeshError(f"cannot open the Zenoh session: {text.splitlines()[0]}") from None
+        except Exception as err:  # malformed endpoints are reported as other errors
+            raise MeshError(f"cannot open the Zenoh session: {err}") from None
+        self._publishers: dict[str, Any] = {}
+        self._subscribers: list[Any] = []
+
+    def close(self) -> None:
+        for s in self._subscribers:
+            s.undeclare()
+        self._subscribers.clear()
+        self._publishers.clear()
+        self.session.close()
+
+    def __enter__(self) -> Mesh:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def put(self, payload: bytes, *parts: object) -> None:
+        """Publish ``payload`` on ``fmon/<mission>/<parts...>``."""
+        k = key(self.mission_id, *parts)
+        pub = self._publishers.get(k)
+        if pub is None:
+            pub = self._publishers[k] = self.session.declare_publisher(k)
+        pub.put(payload)
+
+    def subscribe(self, pattern: str, deliver: Callable[[str, bytes], None]) -> None:
+        """Call ``deliver(key, payload)`` (on a Zenoh thread) for every sample on pattern."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            try:
+                deliver(str(sample.key_expr), sample.payload.to_bytes())
+            except Exception:  # never let a consumer's bug kill Zenoh's thread
+                log.exception("mesh: delivery of %s failed", sample.key_expr)
+
+        k = key(self.mission_id, pattern)
+        self._subscribers.append(self.session.declare_subscriber(k, on_sample))
+
+    def subscribe_to_loop(
+        self, pattern: str, loop: asyncio.AbstractEventLoop, queue: asyncio.Queue
+    ) -> None:
+        """Hand every ``(key, payload)`` on ``pattern`` to ``queue`` on ``loop``."""
+
+        def deliver(k: str, payload: bytes) -> None:
+            with contextlib.suppress(RuntimeError):  # a closed loop: the process is stopping
+                loop.call_soon_threadsafe(queue.put_nowait, (k, payload))
+
+        self.subscribe(pattern, deliver)
+
+    def serve(self, pattern: str, answer: Callable[[], bytes | None]) -> None:
+        """Answer queries on ``pattern`` with ``answer()`` (nothing when it returns None)."""
+        k = key(self.mission_id, pattern)
+
+        def on_query(query: zenoh.Query) -> None:
+            payload = answer()
+            if payload is not None:
+                query.reply(k, payload)
+
+        self._subscribers.append(self.session.declare_queryable(k, on_query))
+
+    def query(self, pattern: str, timeout_s: float) -> bytes | None:
+        """The first answer to a query on ``pattern`` within ``timeout_s`` (blocking)."""
+        for reply in self.session.get(key(self.mission_id, pattern), timeout=timeout_s):
+            if reply.ok is not None:
+                return reply.ok.payload.to_bytes()
+        return None
+
+
+def decode_mission(payload: bytes) -> tuple[messages.MissionAnnounce, Mission]:
+    """The announcement and its mission, validated (``MessageError`` otherwise)."""
+    announce = messages.decode(payload, messages.MissionAnnounce)
+    try:
+        m = msgspec.msgpack.decode(announce.mission, type=Mission)
+    except (msgspec.ValidationError, msgspec.DecodeError, ValueError) as err:
+        raise messages.MessageError(f"bad mission in announcement: {err}") from None
+    return announce, m
+
+
+def wait_for_mission(
+    mesh: Mesh, timeout_s: float, stop: Callable[[], bool] = lambda: False
+) -> tuple[messages.MissionAnnounce, Mission]:
+    """Ask the ground base for the mission until it answers (blocking; a late joiner gets it
+    too). ``MeshError`` naming the mission after ``timeout_s`` or when ``stop()``."""
+    deadline = time.monotonic() + timeout_s
+    while not stop():
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
+        payload = mesh.query("mission", min(1.0, left))
+        if payload is not None:
+            try:
+                return decode_mission(payload)
+            except messages.MessageError as err:
+                log.warning("mission announcement rejected: %s", err)
+                time.sleep(min(0.5, max(0.0, deadline - time.monotonic())))
+    raise MeshError(f"no ground base answered for mission {mesh.mission_id!r} "
+                    f"within {timeout_s:g} s")  # fmt: skip

@@ -1,0 +1,379 @@
+"""``fmon agent``: the asyncio process beside one aircraft (DESIGN.md, runtime rules).
+
+One ``asyncio.TaskGroup`` of named loops around the SAME ``Brain`` the offline engine runs:
+
+- ``telemetry``: MAVSDK position / velocity / flight mode -> the latest ``Pose``;
+- ``mesh``: Zenoh samples (handed over by ``call_soon_threadsafe``) -> decoded, validated
+  peer fire deltas, neighbour states and this UAV's camera frames; bad payloads are logged
+  rejections;
+- ``brain``: takeoff, then every control period: ``Brain.step`` -> ``offboard.set_attitude``
+  (roll, pitch, thrust), fire deltas on change, state at ``state_hz``, a map snapshot
+  every ``MAP_PERIOD_S``. If the autopilot drops out of offboard (setpoint loss, a pilot),
+  the loop logs it and asks for offboard again.
+
+Mission time is ``(unix time - start_unix_s) * time_scale`` from the ground base's
+announcement, so an agent flying a ``--speed K`` simplane runs its loops K times faster.
+The mission's end, Ctrl-C or SIGTERM: offboard stop, RTL, exit 0. Every wait on the network
+has a time-out that ends in one clear line (``AgentError``).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import os
+import resource
+import signal
+import time
+from dataclasses import dataclass, field
+
+import msgspec
+import numpy as np
+from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
+from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync, OffboardError
+from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
+
+from fmon import messages
+from fmon.agent.autopilot import AutopilotError, AutopilotLink, first
+from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
+from fmon.agent.mesh import Mesh, MeshError, wait_for_mission
+from fmon.geo import heading_deg_to_yaw, yaw_to_heading_deg
+from fmon.mission import Mission
+
+log = logging.getLogger("fmon.agent")
+
+MAP_PERIOD_S = 5.0  #: mission seconds between map snapshots
+TAKEOFF_ALT_M = 40.0  #: PX4's default; the brain climbs on to the mission altitude
+OFFBOARD_RETRY_S = 2.0
+
+
+class AgentError(RuntimeError):
+    """The agent cannot fly; one line for the user."""
+
+
+@dataclass(frozen=True, slots=True)
+class AgentOptions:
+    uav: int
+    mission_id: str
+    autopilot_url: str
+    zenoh_connect: tuple[str, ...] = ()
+    zenoh_listen: tuple[str, ...] = ()
+    mission_timeout_s: float = 30.0
+    autopilot_timeout_s: float = 20.0
+    stats_path: str | None = None
+
+
+async def fetch_mission(
+    mesh: Mesh, timeout_s: float, stop: asyncio.Event
+) -> tuple[messages.MissionAnnounce, Mission]:
+    """The ground base's announcement (``wait_for_mission`` off the event loop)."""
+    try:
+        return await asyncio.to_thread(wait_for_mission, mesh, timeout_s, stop.is_set)
+    except MeshError as err:
+        raise AgentError(str(err)) from None
+
+
+@dataclass(slots=True)
+class PeriodStats:
+    """Wall-clock periods of the control loop, for the report at exit."""
+
+    periods: list[float] = field(default_factory=list)
+    overruns: int = 0
+
+    def summary(self, nominal_s: float) -> dict[str, float]:
+        if not self.periods:
+            return {"nominal_ms": nominal_s * 1e3, "steps": 0}
+        p = np.array(self.periods) * 1e3
+        return {
+            "nominal_ms": round(nominal_s * 1e3, 3), "steps": int(p.size),
+            "p50_ms": round(float(np.percentile(p, 50)), 3),
+            "p99_ms": round(float(np.percentile(p, 99)), 3),
+            "max_ms": round(float(p.max()), 3), "overruns": self.overruns,
+        }  # fmt: skip
+
+
+class Agent:
+    """One aircraft's process state: brain, autopilot plugins, mesh, latest inputs."""
+
+    def __init__(
+        self, opts: AgentOptions, announce: messages.MissionAnnounce, m: Mission, mesh: Mesh,
+        link: AutopilotLink, stop: asyncio.Event,
+    ) -> None:  # fmt: skip
+        self.stop = stop
+        self.opts, self.announce, self.m, self.mesh = opts, announce, m, mesh
+        self.uav = opts.uav
+        self.tel = TelemetryAsync(link.system)
+        self.act = ActionAsync(link.system)
+        self.off = OffboardAsync(link.system)
+        self.cfg = BrainConfig.from_mission(m, announce.uavs)
+        self.fire0 = messages.unpack_map(announce.fire_bits, m.grid.shape)
+        self.brain: Brain | None = None
+        self.pose: Pose | None = None
+        self.mode: FlightMode | None = None
+        self.inbox: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue()
+        self.fire_deltas: list[messages.FireDelta] = []
+        self.states: list[messages.UavState] = []
+        self.sense: messages.Sense | None = None
+        self.heat_c = 20.0
+        self.stats = PeriodStats()
+        self.rejected = 0
+        self.armed = False  #: armed by this agent: land safely on the way out
+
+    def mission_time(self) -> float:
+        return (time.time() - self.announce.start_unix_s) * self.announce.time_scale
+
+    # -- loops ------------------------------------------------------------------------
+    async def telemetry_loop(self) -> None:
+        origin = self.m.origin
+        speed, course = 0.0, 0.0
+        heading: float | None = None
+
+        async def velocity() -> None:
+            nonlocal speed, course
+            async for v in self.tel.subscribe_velocity_ned():
+                speed = math.hypot(v.north_m_s, v.east_m_s)
+                if speed > 2.0:
+                    course = math.atan2(v.north_m_s, v.east_m_s)
+
+        async def attitude() -> None:
+            nonlocal heading
+            async for a in self.tel.subscribe_attitude_euler():
+                heading = heading_deg_to_yaw(a.yaw_deg)
+
+        async def mode() -> None:
+            async for fm in self.tel.subscribe_flight_mode():
+                self.mode = fm
+
+        async def position() -> None:
+            async for p in self.tel.subscribe_position():
+                east, north = origin.to_local(p.latitude_deg, p.longitude_deg)
+                yaw = course if speed > 2.0 or heading is None else heading
+                self.pose = Pose(east, north, p.relative_altitude_m, yaw, speed)
+
+        async with asyncio.TaskGroup() as tg:
+            for loop in (velocity, attitude, mode, position):
+                tg.create_task(loop(), name=f"telemetry-{loop.__name__}")
+
+    async def mesh_loop(self) -> None:
+        own_sense = f"/sense/{self.uav}"
+        while True:
+            k, payload = await self.inbox.get()
+            kind = k.split("/")[2] if k.count("/") >= 2 else ""
+            try:
+                if kind == "fire":
+                    delta = messages.decode(payload, messages.FireDelta)
+                    if delta.uav != self.uav:
+                        self.fire_deltas.append(delta)
+                elif kind == "state":
+                    state = messages.decode(payload, messages.UavState)
+                    if state.uav != self.uav:
+                        self.states.append(state)
+                elif kind == "sense" and k.endswith(own_sense):
+                    self.sense = messages.decode(payload, messages.Sense)
+                    self.heat_c = self.sense.heat_c
+            except messages.MessageError as err:
+                self.rejected += 1
+                if self.rejected <= 10 or self.rejected % 100 == 0:
+                    log.warning("uav %d: rejected %s (%d so far): %s", self.uav, k,
+                                self.rejected, err)  # fmt: skip
+
+    async def _wait(self, what: str, timeout_s: float, predicate) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            if self.stop.is_set():
+                raise asyncio.CancelledError
+            if time.monotonic() > deadline:
+                raise AgentError(f"uav {self.uav}: {what} not reached within {timeout_s:g} s")
+            await asyncio.sleep(0.05)
+
+    async def take_off(self) -> None:
+        scale = self.announce.time_scale
+        await self._wait("position", 30, lambda: self.pose is not None)
+        health = await first(self.tel.subscribe_health, 60, lambda h: h.is_armable)
+        if health is None:
+            raise AgentError(f"uav {self.uav}: autopilot not armable within 60 s")
+        takeoff_alt = min(TAKEOFF_ALT_M, self.m.uav.alt_m)
+        try:
+            await self.act.set_takeoff_altitude(takeoff_alt)
+            await self.act.arm()
+            self.armed = True
+            await self.act.takeoff()
+        except ActionError as err:
+            raise AgentError(f"uav {self.uav}: takeoff refused: {err.result.name}") from None
+        log.info("uav %d: taking off to %.0f m", self.uav, takeoff_alt)
+        await self._wait(
+            "takeoff altitude", 120 / scale,
+            lambda: self.pose is not None and self.pose.alt_m > takeoff_alt - 3,
+        )  # fmt: skip
+
+    async def start_offboard(self) -> None:
+        await self.off.set_attitude(Attitude(0.0, 0.0, 0.0, 0.7))
+        for attempt in range(5):
+            try:
+                await self.off.start()
+                log.info("uav %d: offboard", self.uav)
+                return
+            except OffboardError as err:
+                log.warning("uav %d: offboard refused (%s), retrying", self.uav, err.result.name)
+                await asyncio.sleep(0.5 * (attempt + 1))
+        raise AgentError(f"uav {self.uav}: the autopilot refuses offboard")
+
+    async def brain_loop(self) -> None:
+        m, g = self.m, self.m.guidance
+        scale = self.announce.time_scale
+        await self.take_off()
+        assert self.pose is not None
+        self.brain = Brain(self.uav, self.cfg, self.fire0, self.pose)
+        await self.start_offboard()
+        period = 1.0 / (g.control_hz * scale)
+        state_every = max(1, round(g.control_hz / g.state_hz))
+        next_map_t = self.mission_time() + MAP_PERIOD_S
+        loop = asyncio.get_running_loop()
+        wake = loop.time()
+        started: float | None = None
+        left_offboard_at: float | None = None
+        k = 0
+        while not self.stop.is_set():
+            now = loop.time()
+            if started is not None:
+                self.stats.periods.append(now - started)  # start to start: the real period
+            started = now
+            t = self.mission_time()
+            if t >= m.mission.duration_s:
+                log.info("uav %d: mission over (t = %.0f s)", self.uav, t)
+                break
+            await self._control_step(t, k, state_every)
+            if t >= next_map_t:
+                next_map_t = t + MAP_PERIOD_S
+                self._publish_map(t)
+            if self.mode is not None and self.mode != FlightMode.OFFBOARD:
+                now = time.monotonic()
+                left_offboard_at = left_offboard_at or now
+                if now - left_offboard_at > OFFBOARD_RETRY_S / scale:
+                    log.warning("uav %d: autopilot left offboard (%s), asking again",
+                                self.uav, self.mode.name)  # fmt: skip
+                    left_offboard_at = now
+                    with contextlib.suppress(OffboardError):
+                        await self.off.start()
+            else:
+                left_offboard_at = None
+            k += 1
+            wake += period
+            now = loop.time()
+            if wake < now:  # overran: start the next period from now
+                self.stats.overruns += 1
+                wake = now
+            await asyncio.sleep(wake - now)
+
+    async def _control_step(self, t: float, k: int, state_every: int) -> None:
+        assert self.brain is not None
+        assert self.pose is not None
+        pose = self.pose
+        obs = Observation(t=t, pose=pose, heat_c=self.heat_c)
+        obs.fire_deltas, self.fire_deltas = self.fire_deltas, []
+        obs.states, self.states = self.states, []
+        if self.sense is not None:
+            obs.seen_ids = np.asarray(self.sense.ids, dtype=np.int64)
+            obs.seen_on_fire = np.isin(obs.seen_ids, np.asarray(self.sense.fire, dtype=np.int64))
+            self.sense = None
+        out = self.brain.step(obs)
+        c = out.command
+        await self.off.set_attitude(Attitude(
+            math.degrees(c.roll_rad), math.degrees(c.pitch_rad),
+            yaw_to_heading_deg(c.yaw_rad), c.thrust,
+        ))  # fmt: skip
+        if out.fire_delta is not None:
+            self.mesh.put(messages.encode(out.fire_delta), "fire", self.uav)
+        if k % state_every == 0:
+            state = msgspec.structs.replace(
+                self.brain.state(t, pose), thrust=c.thrust, conflicts=list(out.conflicts),
+                mode="formation" if self.mode == FlightMode.OFFBOARD else "autopilot",
+            )  # fmt: skip
+            self.mesh.put(messages.encode(state), "state", self.uav)
+
+    def _publish_map(self, t: float) -> None:
+        assert self.brain is not None
+        fire = self.brain.maps.fire
+        snap = messages.MapSnapshot(
+            uav=self.uav, seq=int(t * 1000), t=t, bits=messages.pack_map(fire),
+            cells=int(self.brain.maps.fire_cells), digest=messages.map_digest(fire),
+        )  # fmt: skip
+        self.mesh.put(messages.encode(snap), "map", self.uav)
+
+    async def land_safely(self) -> None:
+        """Offboard stop, then RTL; never raises (the process is ending)."""
+        for step, call in (("offboard stop", self.off.stop), ("RTL", self.act.return_to_launch)):
+            try:
+                await asyncio.wait_for(call(), 5)
+            except (OffboardError, ActionError, TimeoutError) as err:
+                log.warning("uav %d: %s failed: %s", self.uav, step, err)
+        log.info("uav %d: returning to launch", self.uav)
+
+    def report(self) -> dict[str, object]:
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        nominal = 1.0 / (self.m.guidance.control_hz * self.announce.time_scale)
+        return {
+            "uav": self.uav, "control": self.stats.summary(nominal),
+            "cpu_s": round(usage.ru_utime + usage.ru_stime, 3), "rejected": self.rejected,
+        }  # fmt: skip
+
+
+def _agent_errors(group: BaseExceptionGroup) -> list[AgentError]:
+    found: list[AgentError] = []
+    for e in group.exceptions:
+        if isinstance(e, AgentError):
+            found.append(e)
+        elif isinstance(e, BaseExceptionGroup):
+            found += _agent_errors(e)
+    return found
+
+
+async def run(opts: AgentOptions) -> dict[str, object]:
+    """Fly one aircraft until the mission ends, Ctrl-C or SIGTERM; returns the run report."""
+    loop = asyncio.get_running_loop()
+    stop = asyncio.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    async with contextlib.AsyncExitStack() as stack:
+        try:
+            mesh = stack.enter_context(Mesh(opts.mission_id, opts.zenoh_connect, opts.zenoh_listen))
+        except MeshError as err:
+            raise AgentError(f"uav {opts.uav}: {err}") from None
+        announce, m = await fetch_mission(mesh, opts.mission_timeout_s, stop)
+        if not 0 <= opts.uav < announce.uavs:
+            raise AgentError(f"--uav {opts.uav}: mission {opts.mission_id!r} has "
+                             f"UAVs 0..{announce.uavs - 1}")  # fmt: skip
+        log.info("uav %d: mission %s (%s), %d UAVs, time x%g", opts.uav, opts.mission_id,
+                 m.name, announce.uavs, announce.time_scale)  # fmt: skip
+        try:
+            link = await stack.enter_async_context(
+                AutopilotLink(opts.autopilot_url, opts.autopilot_timeout_s)
+            )
+        except AutopilotError as err:
+            raise AgentError(f"uav {opts.uav}: {err}") from None
+        agent = Agent(opts, announce, m, mesh, link, stop)
+        for pattern in ("fire/*", "state/*", f"sense/{opts.uav}"):
+            mesh.subscribe_to_loop(pattern, loop, agent.inbox)
+        try:
+            async with asyncio.TaskGroup() as tg:
+                side = [tg.create_task(agent.telemetry_loop(), name="telemetry"),
+                        tg.create_task(agent.mesh_loop(), name="mesh")]  # fmt: skip
+                brain = tg.create_task(agent.brain_loop(), name="brain")
+                brain.add_done_callback(lambda _: [s.cancel() for s in side])
+        except BaseExceptionGroup as group:
+            errors = _agent_errors(group)
+            if errors:
+                raise errors[0] from None
+            raise
+        finally:
+            if agent.armed:
+                await agent.land_safely()
+        report = agent.report()
+        log.info("uav %d: report %s", opts.uav, report)
+        if opts.stats_path:
+            with open(opts.stats_path, "w", encoding="utf-8") as f:
+                f.write(msgspec.json.encode(report).decode() + os.linesep)
+        return report
+    raise AssertionError("unreachable")

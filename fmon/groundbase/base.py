@@ -1,0 +1,143 @@
+"""The ground base: issues the mission and the first fire map, watches, records.
+
+It opens a Zenoh peer that listens (the endpoint agents connect to), publishes the
+``MissionAnnounce`` on ``fmon/<id>/mission`` and answers queries for it there (an agent
+started late still gets it), and records every message under ``fmon/<id>/`` to the mission
+log (``groundbase/log.py``) that ``fmon replay`` turns into the offline engine's metrics and
+figures. ``Watch`` keeps the latest state of every UAV for the live table.
+
+The first fire map is the mission's fire grown with the mission seed (``fire_world.
+from_mission``): the same fire the world sim starts from, so the digest must match.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import msgspec
+import numpy as np
+
+from fmon import messages
+from fmon.agent.mesh import Mesh
+from fmon.groundbase.log import MissionLog
+from fmon.mission import Mission
+from fmon.simplane import fire_world
+
+
+def announcement(
+    m: Mission, mission_id: str, seed: int, uavs: int, time_scale: float,
+    start_unix_s: float | None = None,
+) -> messages.MissionAnnounce:  # fmt: skip
+    """The mission message: config, team size, clock and the first (true) fire map."""
+    world = fire_world.from_mission(m, np.random.default_rng(seed))
+    fire = world.on_fire
+    return messages.MissionAnnounce(
+        uav=messages.BASE, seq=1, t=0.0, mission_id=mission_id,
+        mission=msgspec.msgpack.encode(m), seed=seed, uavs=uavs,
+        start_unix_s=time.time() if start_unix_s is None else start_unix_s,
+        time_scale=time_scale, fire_bits=messages.pack_map(fire),
+        digest=messages.map_digest(fire),
+    )  # fmt: skip
+
+
+@dataclass(slots=True)
+class Watch:
+    """The latest of everything, for the live table (updated from Zenoh threads)."""
+
+    states: dict[int, tuple[float, messages.UavState]] = field(default_factory=dict)
+    truth: messages.Truth | None = None
+    messages: int = 0
+    rejected: int = 0
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def see(self, key: str, payload: bytes) -> None:
+        parts = key.split("/")
+        kind = parts[2] if len(parts) > 2 else ""
+        try:
+            if kind == "state":
+                s = messages.decode(payload, messages.UavState)
+                with self.lock:
+                    self.states[s.uav] = (time.monotonic(), s)
+            elif kind == "truth":
+                truth = messages.decode(payload, messages.Truth)
+                with self.lock:
+                    self.truth = truth
+        except messages.MessageError:
+            self.rejected += 1
+        self.messages += 1
+
+    def rows(self) -> list[tuple[str, ...]]:
+        """UAV, mode, position, VA, altitude, thrust, age of the last state (s)."""
+        now = time.monotonic()
+        with self.lock:
+            states = sorted(self.states.items())
+        return [
+            (str(uav), s.mode, f"{s.east_m:.0f} {s.north_m:.0f}",
+             f"{s.va_east_m:.0f} {s.va_north_m:.0f}", f"{s.alt_m:.0f}", f"{s.thrust:.2f}",
+             f"{now - seen:.1f}")
+            for uav, (seen, s) in states
+        ]  # fmt: skip
+
+    def fire_cells(self, m: Mission) -> int | None:
+        with self.lock:
+            truth = self.truth
+        if truth is None:
+            return None
+        return int(messages.unpack_map(truth.bits, m.grid.shape).sum())
+
+    def va_coverage(self, m: Mission) -> float | None:
+        """VA coverage against the latest truth, when a world sim publishes one."""
+        from fmon.agent.fire_map import FireMaps
+        from fmon.sim import metrics
+
+        with self.lock:
+            truth, states = self.truth, [s for _, s in self.states.values()]
+        if truth is None or not states:
+            return None
+        fire = messages.unpack_map(truth.bits, m.grid.shape)
+        area = metrics.LiveArea(m.grid, FireMaps(m.grid, m.map_radii, fire)).area
+        vas = np.array([[s.va_east_m, s.va_north_m] for s in states])
+        return float(area.share(area.within(vas, m.r_cov_m)))
+
+
+class GroundBase:
+    """A running ground base: ``with GroundBase(...) as base: ...``."""
+
+    def __init__(
+        self, m: Mission, mission_id: str, seed: int, uavs: int, listen: str, log_path: Path,
+        time_scale: float = 1.0,
+    ) -> None:  # fmt: skip
+        self.m = m
+        self.announce = announcement(m, mission_id, seed, uavs, time_scale)
+        self.payload = messages.encode(self.announce)
+        self.mesh = Mesh(mission_id, listen=[listen])
+        try:
+            self.log = MissionLog(log_path)
+        except OSError:
+            self.mesh.close()
+            raise
+        self.watch = Watch()
+
+        def record(key: str, payload: bytes) -> None:
+            self.log.write(time.time(), key, payload)
+            self.watch.see(key, payload)
+
+        self.mesh.subscribe("**", record)
+        self.mesh.serve("mission", lambda: self.payload)
+        self.mesh.put(self.payload, "mission")
+
+    def mission_time(self) -> float:
+        return (time.time() - self.announce.start_unix_s) * self.announce.time_scale
+
+    def close(self) -> None:
+        self.mesh.close()
+        self.log.close()
+
+    def __enter__(self) -> GroundBase:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,67 @@
+"""The operators' view: a live table of the team (ground base and ``fmon monitor``)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from rich.console import Console
+from rich.live import Live
+from rich.table import Table
+
+from fmon.agent import mesh as mesh_mod
+from fmon.groundbase.base import GroundBase, Watch
+from fmon.mission import Mission
+
+COLUMNS = ("UAV", "mode", "east north (m)", "VA east north (m)", "alt (m)", "thrust", "age (s)")
+
+
+def render(title: str, watch: Watch, m: Mission, t: float) -> Table:
+    fire = watch.fire_cells(m)
+    cov = watch.va_coverage(m)
+    caption = (f"t {t:.0f} s   fire {'?' if fire is None else fire} cells   "
+               f"VA coverage {'?' if cov is None else f'{cov:.3f}'}   "
+               f"{watch.messages} messages, {watch.rejected} rejected")  # fmt: skip
+    table = Table(*COLUMNS, title=title, caption=caption)
+    for row in watch.rows():
+        table.add_row(*row)
+    return table
+
+
+def live_table(base: GroundBase, stop: threading.Event, end_s: float, quiet: bool) -> None:
+    """Until ``stop`` or the mission's end: flush the log, refresh the table, once a second."""
+    title = f"fmon ground base: {base.announce.mission_id}"
+    console = Console(stderr=True)
+    view = _Null() if quiet else Live(console=console, auto_refresh=False)
+    with view as live:
+        while not stop.is_set() and base.mission_time() < end_s:
+            stop.wait(min(1.0, max(0.05, (end_s - base.mission_time()) / base.announce.time_scale)))
+            base.log.flush()
+            if live is not None:
+                live.update(render(title, base.watch, base.m, base.mission_time()), refresh=True)
+    base.log.flush()
+
+
+def monitor(mission_id: str, connect: list[str], stop: threading.Event) -> None:
+    """``fmon monitor``: join the mesh, fetch the mission, show the table until ``stop``."""
+    mesh = mesh_mod.Mesh(mission_id, connect, [])
+    try:
+        announce, m = mesh_mod.wait_for_mission(mesh, 30.0, stop.is_set)
+        watch = Watch()
+        mesh.subscribe("**", watch.see)
+        title = f"fmon monitor: {mission_id}"
+        with Live(console=Console(), auto_refresh=False) as live:
+            while not stop.is_set():
+                t = (time.time() - announce.start_unix_s) * announce.time_scale
+                live.update(render(title, watch, m, t), refresh=True)
+                stop.wait(1.0)
+    finally:
+        mesh.close()
+
+
+class _Null:
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(self, *exc: object) -> None:
+        return None

@@ -1,0 +1,170 @@
+"""``fmon sim --full``: the whole distributed stack on loopback, supervised.
+
+Starts, as child processes of this one: the ground base (Zenoh listener on a free loopback
+port, mission log), ``fmon simplane --world`` (N planes on free UDP ports + the true fire
+and cameras), and one ``fmon agent`` per plane. Their logs go to files in the output
+directory. It stops every child when the mission ends (the ground base exits at its
+duration), on Ctrl-C, and as soon as one child dies with a non-zero code (then
+``FullRunError`` says which, with the last line it logged). The metrics come from the
+mission log (``groundbase/replay.py``), so they are what the operators' recording says.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import secrets
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO
+
+from fmon.groundbase.replay import replay
+from fmon.mission import Mission
+from fmon.sim.engine import RunResult
+
+
+class FullRunError(RuntimeError):
+    """A child of the full stack failed; one line naming it."""
+
+
+@dataclass
+class Child:
+    name: str
+    proc: subprocess.Popen[bytes]
+    log_path: Path
+    log: IO[bytes]
+
+    def last_line(self) -> str:
+        self.log.flush()
+        lines = [x for x in self.log_path.read_text(errors="replace").splitlines() if x.strip()]
+        return lines[-1].strip() if lines else "(no output)"
+
+
+class Supervisor:
+    """Child processes that live and die together."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.children: list[Child] = []
+
+    def start(self, name: str, args: list[str]) -> Child:
+        path = self.log_dir / f"{name}.log"
+        log = open(path, "wb")  # noqa: SIM115 - closed in stop_all
+        proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL)  # fmt: skip
+        child = Child(name, proc, path, log)
+        self.children.append(child)
+        return child
+
+    def failed(self) -> Child | None:
+        """The first child that exited with a non-zero code, if any."""
+        for c in self.children:
+            if c.proc.poll() not in (None, 0):
+                return c
+        return None
+
+    def wait_for_line(self, child: Child, text: str, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while text not in child.log_path.read_text(errors="replace"):
+            bad = self.failed()
+            if bad is not None:
+                raise FullRunError(f"{bad.name} exited with code {bad.proc.returncode}: "
+                                   f"{bad.last_line()}")  # fmt: skip
+            if time.monotonic() > deadline:
+                raise FullRunError(f"{child.name} did not start within {timeout_s:g} s: "
+                                   f"{child.last_line()}")  # fmt: skip
+            time.sleep(0.05)
+
+    def stop_all(self, grace_s: float = 10.0) -> None:
+        """SIGINT (agents land safely), then SIGKILL whoever is still there."""
+        for c in self.children:
+            if c.proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError):
+                    c.proc.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + grace_s
+        for c in self.children:
+            try:
+                c.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                c.proc.kill()
+                c.proc.wait(timeout=5)
+            c.log.close()
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def free_udp_range(n: int) -> int:
+    """A base port with ``n`` consecutive free UDP ports on loopback."""
+    for _ in range(200):
+        base = 20000 + secrets.randbelow(40000 - n)
+        socks: list[socket.socket] = []
+        try:
+            for k in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", base + k))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise FullRunError("no free UDP port range on 127.0.0.1")
+
+
+def run_full(
+    mission_arg: str, m: Mission, uavs: int, seed: int, duration_s: float, speed: float,
+    out: Path,
+) -> RunResult:  # fmt: skip
+    """Fly ``m`` with the full stack; the metrics as the offline engine reports them."""
+    out.mkdir(parents=True, exist_ok=True)
+    mission_id = f"{m.name}-{os.getpid()}-{secrets.token_hex(3)}"
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    base_port = free_udp_range(uavs)
+    log_path = out / f"{m.name}_{uavs}uav_seed{seed}_full.fmonlog"
+    log_path.unlink(missing_ok=True)
+    fmon = [sys.executable, "-m", "fmon"]
+    sup = Supervisor(out)
+    wall0 = time.monotonic()
+    try:
+        base = sup.start("groundbase", [
+            *fmon, "groundbase", "start", "--mission", mission_arg, "--mission-id", mission_id,
+            "--listen", zenoh, "--uavs", str(uavs), "--seed", str(seed), "--speed", str(speed),
+            "--log", str(log_path), "--duration", str(duration_s), "--quiet",
+        ])  # fmt: skip
+        sup.wait_for_line(base, "ground base: mission", 30)
+        planes = sup.start("simplane", [
+            *fmon, "simplane", "--world", "--mission-id", mission_id, "--zenoh", zenoh,
+            "--base-port", str(base_port), "--host", "127.0.0.1", "--quiet",
+        ])  # fmt: skip
+        sup.wait_for_line(planes, "flying at", 30)
+        for k in range(uavs):
+            sup.start(f"agent-{k}", [
+                *fmon, "agent", "--uav", str(k), "--mission-id", mission_id,
+                "--autopilot", f"udpin://127.0.0.1:{base_port + k}", "--zenoh", zenoh,
+                "--listen", "tcp/127.0.0.1:0", "--stats", str(out / f"agent-{k}.json"),
+            ])  # fmt: skip
+        while base.proc.poll() is None:
+            bad = sup.failed()
+            if bad is not None:
+                raise FullRunError(f"{bad.name} exited with code {bad.proc.returncode}: "
+                                   f"{bad.last_line()}")  # fmt: skip
+            time.sleep(0.2)
+        if base.proc.returncode != 0:
+            raise FullRunError(f"groundbase exited with code {base.proc.returncode}: "
+                               f"{base.last_line()}")  # fmt: skip
+    finally:
+        sup.stop_all()
+    result = replay(log_path, duration_s)
+    result.wall_seconds = time.monotonic() - wall0
+    result.stats["log"] = str(log_path)  # type: ignore[assignment]
+    return result
