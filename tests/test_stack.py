@@ -1,0 +1,162 @@
+"""The distributed stack on loopback, no mocks: ground base, simplane + world, agents.
+
+Every process is a real child (``fmon.sim.full.Supervisor``), every port a free loopback
+port, and everything started is stopped in a ``finally``. Mission time runs 3x real time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import free_udp_base, run_fmon
+
+from fmon import mission
+from fmon.agent.mesh import Mesh
+from fmon.groundbase import log as mission_log
+from fmon.groundbase.base import GroundBase
+from fmon.groundbase.replay import replay
+from fmon.messages import UavState, decode
+from fmon.sim.engine import Engine
+from fmon.sim.full import FullRunError, Supervisor, free_tcp_port
+
+FMON = [sys.executable, "-m", "fmon"]
+SMALL = mission.load("small")
+
+
+def one_error_line(stderr: str) -> str:
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, stderr
+    return lines[0]
+
+
+def test_one_agent_flies_one_simplane_from_takeoff_to_a_loiter_over_its_va(tmp_path):
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    base_port = free_udp_base(1)
+    log_path = tmp_path / "one.fmonlog"
+    sup = Supervisor(tmp_path)
+    try:
+        base = sup.start("groundbase", [
+            *FMON, "groundbase", "start", "--mission", "small", "--mission-id", "one",
+            "--listen", zenoh, "--uavs", "1", "--speed", "3", "--log", str(log_path),
+            "--duration", "150", "--quiet",
+        ])  # fmt: skip
+        sup.wait_for_line(base, "ground base: mission", 30)
+        planes = sup.start("simplane", [
+            *FMON, "simplane", "--world", "--mission-id", "one", "--zenoh", zenoh,
+            "--base-port", str(base_port), "--quiet",
+        ])  # fmt: skip
+        sup.wait_for_line(planes, "flying at", 30)
+        agent = sup.start("agent", [
+            *FMON, "agent", "--uav", "0", "--mission-id", "one", "--zenoh", zenoh,
+            "--autopilot", f"udpin://127.0.0.1:{base_port}", "--stats", str(tmp_path / "a.json"),
+        ])  # fmt: skip
+        sup.wait_for_line(agent, "offboard", 60)
+        with Mesh("one", [zenoh]) as hostile:  # garbage on the agent's inputs while it flies
+            for _ in range(5):
+                hostile.put(b"\x93\xff not msgpack", "fire", 7)
+                hostile.put(b"\x81\xa3uav\xcd\x03\xe7", "state", 7)
+                time.sleep(0.2)
+        deadline = time.monotonic() + 90
+        while base.proc.poll() is None and time.monotonic() < deadline:
+            assert sup.failed() is None, sup.failed().last_line()
+            time.sleep(0.5)
+        assert base.proc.returncode == 0
+    finally:
+        sup.stop_all()
+    agent_log = (tmp_path / "agent.log").read_text()
+    assert "taking off" in agent_log
+    assert "rejected fmon/one/fire/7" in agent_log
+    assert json.loads((tmp_path / "a.json").read_text())["rejected"] >= 5
+    states = []
+    for _, k, payload in mission_log.read(log_path):
+        if k.endswith("/state/0"):  # the hostile state/7 payloads are recorded too
+            states.append(decode(payload, UavState))
+    late = [s for s in states if s.t > 110]
+    assert len(late) > 50
+    assert all(s.mode == "formation" for s in late)  # in offboard, flown by the brain
+    radius = np.array([math.hypot(s.east_m - s.va_east_m, s.north_m - s.va_north_m) for s in late])
+    assert abs(float(np.median(radius)) - SMALL.uav.loiter_radius_m) < 15.0
+    phase = np.unwrap([s.phase_rad for s in late])
+    assert phase[-1] - phase[0] > math.pi  # anticlockwise around the VA
+    assert min(s.alt_m for s in late) > SMALL.uav.alt_m - 20  # climbed to the mission altitude
+
+
+def test_full_stack_matches_the_offline_engine_on_the_small_mission(tmp_path):
+    r = run_fmon(["sim", "--full", "--uavs", "4", "--mission", "small", "--speed", "3",
+                  "--out", str(tmp_path), "--json"], timeout=170)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    full = json.loads(r.stdout)
+    assert full["engine"] == "full"
+    assert full["uavs"] == 4
+    offline = Engine(SMALL, uavs=4, seed=full["seed"]).run().final
+    assert abs(full["metrics"]["va_coverage"] - offline["va_coverage"]) <= 0.10
+    assert full["metrics"]["collisions"] == 0
+    assert 0.0 <= full["metrics"]["uav_coverage"] <= 1.0
+    for k in range(4):
+        report = json.loads((tmp_path / f"agent-{k}.json").read_text())
+        assert report["control"]["steps"] > 1000
+
+
+def test_an_agent_without_an_autopilot_ends_with_one_line(tmp_path):
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with GroundBase(SMALL, "noap", 1, 1, zenoh, tmp_path / "noap.fmonlog"):
+        r = run_fmon(["agent", "--uav", "0", "--mission-id", "noap", "--zenoh", zenoh,
+                      "--autopilot", f"udpin://127.0.0.1:{free_udp_base(1)}",
+                      "--autopilot-timeout", "2", "--quiet"], timeout=60)  # fmt: skip
+    assert r.returncode == 1
+    assert "no autopilot heard on" in one_error_line(r.stderr)
+
+
+def test_a_mission_nobody_serves_ends_with_one_line():
+    r = run_fmon(["agent", "--uav", "0", "--mission-id", "nobody", "--quiet",
+                  "--zenoh", f"tcp/127.0.0.1:{free_tcp_port()}", "--mission-timeout", "2"],
+                 timeout=60)  # fmt: skip
+    assert r.returncode == 1
+    assert "no ground base answered for mission 'nobody' within 2 s" in one_error_line(r.stderr)
+
+
+def test_a_ground_base_on_a_port_in_use_ends_with_one_line(tmp_path):
+    blocker = socket.socket()
+    blocker.bind(("127.0.0.1", 0))
+    blocker.listen()
+    port = blocker.getsockname()[1]
+    try:
+        r = run_fmon(["groundbase", "start", "--mission", "small", "--quiet",
+                      "--listen", f"tcp/127.0.0.1:{port}", "--log", str(tmp_path / "x.log")])  # fmt: skip
+    finally:
+        blocker.close()
+    assert r.returncode == 1
+    assert "address already in use" in one_error_line(r.stderr)
+    assert not (tmp_path / "x.log").exists()
+
+
+def test_the_supervisor_names_a_child_that_dies_and_stops_the_rest(tmp_path):
+    sup = Supervisor(tmp_path)
+    try:
+        sleeper = sup.start("sleeper", [sys.executable, "-c", "import time; time.sleep(60)"])
+        sup.start("agent-3", [sys.executable, "-c", "import sys; print('boom'); sys.exit(3)"])
+        with pytest.raises(FullRunError, match="agent-3 exited with code 3: boom"):
+            sup.wait_for_line(sleeper, "never printed", 30)
+    finally:
+        sup.stop_all(grace_s=2)
+    assert sleeper.proc.returncode is not None
+
+
+def test_a_cut_mission_log_still_replays(tmp_path):
+    log_path = tmp_path / "cut.fmonlog"
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with GroundBase(SMALL, "cut", 1, 4, zenoh, log_path) as base:
+        deadline = time.monotonic() + 10
+        while base.log.records == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+    data = log_path.read_bytes()
+    log_path.write_bytes(data + data[:7])  # a record cut short at the end
+    result = replay(log_path, duration_s=5)
+    assert len(result.series) == 6
+    assert result.uavs == 4
