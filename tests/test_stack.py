@@ -127,8 +127,9 @@ def test_a_ground_base_on_a_port_in_use_ends_with_one_line(tmp_path):
     blocker.listen()
     port = blocker.getsockname()[1]
     try:
+        listen = f"tcp/127.0.0.1:{port}"
         r = run_fmon(["groundbase", "start", "--mission", "small", "--quiet",
-                      "--listen", f"tcp/127.0.0.1:{port}", "--log", str(tmp_path / "x.log")])  # fmt: skip
+                      "--listen", listen, "--log", str(tmp_path / "x.log")])  # fmt: skip
     finally:
         blocker.close()
     assert r.returncode == 1
