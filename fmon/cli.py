@@ -579,6 +579,26 @@ def monitor(
         raise fail(str(err)) from None
 
 
+@app.command("replay")
+def replay_log(
+    log: Annotated[Path, typer.Argument(help="Mission log written by the ground base.")],
+    out: Annotated[Path, typer.Option(help="Directory for the CSV and figures.")] = Path("out"),
+    duration: Annotated[
+        float | None, typer.Option(min=1.0, help="Mission seconds to replay.")
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """A recorded mission -> the six metrics, the per-second CSV and the figures of fmon sim."""
+    from fmon.groundbase.replay import ReplayError, replay_mission
+
+    try:
+        m, result = replay_mission(log, duration)
+    except ReplayError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    stem = f"{log.stem}_replay"
+    _report(m, result.uavs, result.seed, "replay", stem, result, out, json_out)
+
+
 @app.command("missions")
 def list_missions() -> None:
     """List the bundled missions."""

@@ -21,7 +21,7 @@ from fmon.agent.mesh import Mesh
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import GroundBase
 from fmon.groundbase.replay import replay
-from fmon.messages import UavState, decode
+from fmon.messages import UavState, decode, encode
 from fmon.sim.engine import Engine
 from fmon.sim.full import FullRunError, Supervisor, free_tcp_port
 
@@ -161,3 +161,50 @@ def test_a_cut_mission_log_still_replays(tmp_path):
     result = replay(log_path, duration_s=5)
     assert len(result.series) == 6
     assert result.uavs == 4
+
+
+def test_fmon_replay_turns_a_log_into_the_engine_json_and_rejects_junk(tmp_path):
+    log_path = tmp_path / "rec.fmonlog"
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with GroundBase(SMALL, "rec", 1, 2, zenoh, log_path) as base:
+        deadline = time.monotonic() + 10
+        while base.log.records == 0 and time.monotonic() < deadline:
+            time.sleep(0.05)
+    r = run_fmon(["replay", str(log_path), "--duration", "3", "--out", str(tmp_path), "--json"])
+    assert r.returncode == 0, r.stderr
+    record = json.loads(r.stdout)
+    assert (record["engine"], record["uavs"], record["sim_seconds"]) == ("replay", 2, 3.0)
+    junk = tmp_path / "junk.fmonlog"
+    junk.write_bytes(b"\x05\x00\x00\x00hello")
+    r = run_fmon(["replay", str(junk)])
+    assert r.returncode == 2
+    assert "no mission announcement" in one_error_line(r.stderr)
+
+
+def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path):
+    import signal
+    import subprocess
+
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with GroundBase(SMALL, "mon", 1, 2, zenoh, tmp_path / "mon.fmonlog") as base:
+        state = UavState(uav=1, seq=1, t=0.0, east_m=10, north_m=20, alt_m=150, yaw_rad=0,
+                         speed_m_s=12, vel_east_m_s=12, vel_north_m_s=0, va_east_m=30,
+                         va_north_m=40, phase_rad=0, thrust=0.7)  # fmt: skip
+        proc = subprocess.Popen(
+            [*FMON, "monitor", "--mission-id", "mon", "--zenoh", zenoh],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        try:
+            for _ in range(20):  # let it join, then show it one UAV
+                base.mesh.put(encode(state), "state", 1)
+                time.sleep(0.2)
+            proc.send_signal(signal.SIGINT)
+            out, err = proc.communicate(timeout=15)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=5)
+    assert proc.returncode == 0, err
+    assert "fmon monitor: mon" in out
+    assert "formation" in out  # the UAV's row
+    assert "0.70" in out

@@ -26,6 +26,7 @@ import math
 import os
 import resource
 import signal
+import sys
 import time
 from dataclasses import dataclass, field
 
@@ -46,6 +47,11 @@ log = logging.getLogger("fmon.agent")
 
 MAP_PERIOD_S = 5.0  #: mission seconds between map snapshots
 TAKEOFF_ALT_M = 40.0  #: PX4's default; the brain climbs on to the mission altitude
+#: Offboard from here: safely airborne and still in the wings-level climb-out, BEFORE PX4's
+#: takeoff loiter. Planes launched side by side from one base would otherwise circle their
+#: own launch points with overlapping loiter circles and no avoidance (a collision at 3.7 m,
+#: mission t 14 s, was seen in fmon sim --full); in offboard the brain's avoidance has them.
+OFFBOARD_FROM_M = 10.0
 OFFBOARD_RETRY_S = 2.0
 
 
@@ -80,6 +86,8 @@ class PeriodStats:
     """Wall-clock periods of the control loop, for the report at exit."""
 
     periods: list[float] = field(default_factory=list)
+    late: list[float] = field(default_factory=list)  #: wake-up after the scheduled time
+    work: list[float] = field(default_factory=list)  #: time spent in a control step
     overruns: int = 0
 
     def summary(self, nominal_s: float) -> dict[str, float]:
@@ -91,6 +99,8 @@ class PeriodStats:
             "p50_ms": round(float(np.percentile(p, 50)), 3),
             "p99_ms": round(float(np.percentile(p, 99)), 3),
             "max_ms": round(float(p.max()), 3), "overruns": self.overruns,
+            "late_p99_ms": round(float(np.percentile(self.late, 99)) * 1e3, 3),
+            "work_p99_ms": round(float(np.percentile(self.work, 99)) * 1e3, 3),
         }  # fmt: skip
 
 
@@ -141,6 +151,8 @@ class Agent:
             nonlocal heading
             async for a in self.tel.subscribe_attitude_euler():
                 heading = heading_deg_to_yaw(a.yaw_deg)
+                if speed > 2.0:
+                    return  # flying: the course from the velocity is the yaw (no wind)
 
         async def mode() -> None:
             async for fm in self.tel.subscribe_flight_mode():
@@ -203,9 +215,10 @@ class Agent:
         except ActionError as err:
             raise AgentError(f"uav {self.uav}: takeoff refused: {err.result.name}") from None
         log.info("uav %d: taking off to %.0f m", self.uav, takeoff_alt)
+        climbed = min(OFFBOARD_FROM_M, takeoff_alt - 3)
         await self._wait(
-            "takeoff altitude", 120 / scale,
-            lambda: self.pose is not None and self.pose.alt_m > takeoff_alt - 3,
+            "climb-out", 120 / scale,
+            lambda: self.pose is not None and self.pose.alt_m > climbed,
         )  # fmt: skip
 
     async def start_offboard(self) -> None:
@@ -239,6 +252,7 @@ class Agent:
             now = loop.time()
             if started is not None:
                 self.stats.periods.append(now - started)  # start to start: the real period
+                self.stats.late.append(now - wake)
             started = now
             t = self.mission_time()
             if t >= m.mission.duration_s:
@@ -262,6 +276,7 @@ class Agent:
             k += 1
             wake += period
             now = loop.time()
+            self.stats.work.append(now - started)
             if wake < now:  # overran: start the next period from now
                 self.stats.overruns += 1
                 wake = now
@@ -333,6 +348,9 @@ def _agent_errors(group: BaseExceptionGroup) -> list[AgentError]:
 async def run(opts: AgentOptions) -> dict[str, object]:
     """Fly one aircraft until the mission ends, Ctrl-C or SIGTERM; returns the run report."""
     loop = asyncio.get_running_loop()
+    # MAVSDK and Zenoh call back on their own threads; a short GIL switch interval lets the
+    # control loop wake on time when they are busy (measured: benchmarks/stack_latency.py).
+    sys.setswitchinterval(0.001)
     stop = asyncio.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(sig, stop.set)

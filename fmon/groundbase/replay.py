@@ -24,6 +24,7 @@ from fmon import messages
 from fmon.agent.fire_map import FireMaps
 from fmon.agent.mesh import decode_mission
 from fmon.groundbase import log as mission_log
+from fmon.mission import Mission
 from fmon.sim import metrics
 from fmon.sim.engine import RunResult
 from fmon.simplane.fire_world import CellState
@@ -61,6 +62,11 @@ def _decoded(path: Path):
 
 def replay(path: str | Path, duration_s: float | None = None) -> RunResult:
     """Metrics of a recorded mission, as ``Engine.run`` reports them."""
+    return replay_mission(path, duration_s)[1]
+
+
+def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[Mission, RunResult]:
+    """The recorded mission and its metrics (``replay``)."""
     path = Path(path)
     try:
         announce, m, records = _decoded(path)
@@ -128,7 +134,7 @@ def replay(path: str | Path, duration_s: float | None = None) -> RunResult:
     def states(on: np.ndarray) -> np.ndarray:
         return np.where(on, CellState.BURNING, CellState.BURNABLE).astype(np.uint8)
 
-    return RunResult(
+    return m, RunResult(
         mission=m.name, uavs=n, seed=announce.seed, sim_seconds=float(int(end)),
         wall_seconds=0.0, series=series, tracks={k: np.array(v) for k, v in tracks.items()},
         fire_start=states(fire), fire_end=states(truth.fire),

@@ -1,0 +1,134 @@
+"""The whole stack in real time on this machine: 8 agents + simplane + world + ground base.
+
+Starts the stack on loopback (as ``fmon sim --full`` does) for ``--duration`` mission
+seconds at real time, and this process joins the mesh as one more peer. Reports:
+
+- each agent's control period (start to start, wall clock, from its report): p50/p99
+  against the nominal 1 / control_hz, and its CPU (user + system) per wall second;
+- fire-delta latency over Zenoh: from the moment the brain saw the cells (the delta's
+  mission time ``t``) to its arrival here, p50/p99 (same clock: one machine).
+
+The last line is one JSON object.
+
+    python benchmarks/stack_latency.py [--uavs 8] [--duration 300] [--mission exp2_1]
+
+(The UAVs reach the exp2_1 fire after about two minutes; fire deltas flow from then on.)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fmon import messages
+from fmon.agent.mesh import Mesh, wait_for_mission
+from fmon.sim.full import Supervisor, free_tcp_port, free_udp_range
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--uavs", type=int, default=8)
+    parser.add_argument("--duration", type=float, default=300.0)
+    parser.add_argument("--mission", default="exp2_1")
+    args = parser.parse_args()
+    out = Path(tempfile.mkdtemp(prefix="fmon-stack-"))
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    base_port = free_udp_range(args.uavs)
+    fmon = [sys.executable, "-m", "fmon"]
+    sup = Supervisor(out)
+    latencies: list[float] = []
+    state_latencies: list[float] = []
+    lock = threading.Lock()
+    wall0 = time.monotonic()
+    try:
+        base = sup.start("groundbase", [
+            *fmon, "groundbase", "start", "--mission", args.mission, "--mission-id", "bench",
+            "--listen", zenoh, "--uavs", str(args.uavs), "--log", str(out / "bench.fmonlog"),
+            "--duration", str(args.duration), "--quiet",
+        ])  # fmt: skip
+        sup.wait_for_line(base, "ground base: mission", 30)
+        peer = Mesh("bench", [zenoh])
+        announce, _ = wait_for_mission(peer, 10)
+
+        def on_fire(key: str, payload: bytes) -> None:
+            now = (time.time() - announce.start_unix_s) * announce.time_scale
+            try:
+                delta = messages.decode(payload, messages.FireDelta)
+            except messages.MessageError:
+                return
+            with lock:
+                latencies.append(now - delta.t)
+
+        def on_state(key: str, payload: bytes) -> None:
+            now = (time.time() - announce.start_unix_s) * announce.time_scale
+            try:
+                state = messages.decode(payload, messages.UavState)
+            except messages.MessageError:
+                return
+            with lock:
+                state_latencies.append(now - state.t)
+
+        peer.subscribe("fire/*", on_fire)
+        peer.subscribe("state/*", on_state)
+        planes = sup.start("simplane", [
+            *fmon, "simplane", "--world", "--mission-id", "bench", "--zenoh", zenoh,
+            "--base-port", str(base_port), "--quiet",
+        ])  # fmt: skip
+        sup.wait_for_line(planes, "flying at", 30)
+        for k in range(args.uavs):
+            sup.start(f"agent-{k}", [
+                *fmon, "agent", "--uav", str(k), "--mission-id", "bench", "--zenoh", zenoh,
+                "--autopilot", f"udpin://127.0.0.1:{base_port + k}", "--quiet",
+                "--stats", str(out / f"agent-{k}.json"),
+            ])  # fmt: skip
+        while base.proc.poll() is None:
+            bad = sup.failed()
+            if bad is not None:
+                sys.exit(f"{bad.name} died: {bad.last_line()}")
+            time.sleep(0.5)
+        peer.close()
+    finally:
+        sup.stop_all()
+    wall = time.monotonic() - wall0
+    reports = [json.loads((out / f"agent-{k}.json").read_text()) for k in range(args.uavs)]
+    nominal = reports[0]["control"]["nominal_ms"]
+    p99 = [r["control"]["p99_ms"] for r in reports]
+    p50 = [r["control"]["p50_ms"] for r in reports]
+    cpu = [r["cpu_s"] / wall * 100.0 for r in reports]
+    lat = np.array(latencies or [np.nan]) * 1e3
+    state_lat = np.array(state_latencies or [np.nan]) * 1e3
+    for r, c in zip(reports, cpu, strict=True):
+        ctl = r["control"]
+        print(f"agent {r['uav']}: {ctl['steps']} control steps, period p50 {ctl['p50_ms']:.1f} "
+              f"p99 {ctl['p99_ms']:.1f} max {ctl['max_ms']:.1f} ms (nominal {nominal:.0f}), "
+              f"CPU {c:.1f}% of a core")  # fmt: skip
+    print(f"fire deltas received: {len(latencies)}, latency p50 {np.percentile(lat, 50):.2f} ms, "
+          f"p99 {np.percentile(lat, 99):.2f} ms; states received: {len(state_latencies)}, "
+          f"latency p50 {np.percentile(state_lat, 50):.2f} ms, "
+          f"p99 {np.percentile(state_lat, 99):.2f} ms")  # fmt: skip
+    worst = max(p99)
+    print(json.dumps({
+        "uavs": args.uavs, "mission_seconds": args.duration, "nominal_period_ms": nominal,
+        "period_p50_ms": round(float(np.median(p50)), 2),
+        "period_p99_ms_worst_agent": round(worst, 2),
+        "period_p99_within_20pct": bool(worst <= 1.2 * nominal),
+        "cpu_percent_per_agent": round(float(np.mean(cpu)), 2),
+        "fire_delta_latency_p50_ms": round(float(np.percentile(lat, 50)), 3),
+        "fire_delta_latency_p99_ms": round(float(np.percentile(lat, 99)), 3),
+        "fire_deltas": len(latencies),
+        "state_latency_p50_ms": round(float(np.percentile(state_lat, 50)), 3),
+        "state_latency_p99_ms": round(float(np.percentile(state_lat, 99)), 3),
+        "late_wakeup_p99_ms_worst_agent": max(r["control"]["late_p99_ms"] for r in reports),
+        "work_p99_ms_worst_agent": max(r["control"]["work_p99_ms"] for r in reports),
+    }))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
