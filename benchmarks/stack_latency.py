@@ -80,14 +80,14 @@ def main() -> None:
         planes = sup.start("simplane", [
             *fmon, "simplane", "--world", "--mission-id", "bench", "--zenoh", zenoh,
             "--base-port", str(base_port), "--quiet",
-        ])  # fmt: skip
+        ], tier=1)  # fmt: skip
         sup.wait_for_line(planes, "flying at", 30)
         for k in range(args.uavs):
             sup.start(f"agent-{k}", [
                 *fmon, "agent", "--uav", str(k), "--mission-id", "bench", "--zenoh", zenoh,
                 "--autopilot", f"udpin://127.0.0.1:{base_port + k}", "--quiet",
                 "--stats", str(out / f"agent-{k}.json"),
-            ])  # fmt: skip
+            ], tier=2)  # fmt: skip
         while base.proc.poll() is None:
             bad = sup.failed()
             if bad is not None:
@@ -127,6 +127,7 @@ def main() -> None:
         "state_latency_p99_ms": round(float(np.percentile(state_lat, 99)), 3),
         "late_wakeup_p99_ms_worst_agent": max(r["control"]["late_p99_ms"] for r in reports),
         "work_p99_ms_worst_agent": max(r["control"]["work_p99_ms"] for r in reports),
+        "gc_max_ms_worst_agent": max(r["gc"]["max_ms"] for r in reports),
     }))  # fmt: skip
 
 

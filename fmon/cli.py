@@ -420,7 +420,10 @@ def _open_mesh(mission_id: str, connect: list[str], listen: list[str]):
 def _log_to_stderr(level: str) -> None:
     import logging
 
-    logging.basicConfig(level=level.upper(), format="%(name)s: %(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=level.upper(), stream=sys.stderr,
+        format="%(asctime)s.%(msecs)03d %(name)s: %(message)s", datefmt="%H:%M:%S",
+    )  # fmt: skip
 
 
 def _run_until_signal(body) -> None:

@@ -50,12 +50,12 @@ def test_one_agent_flies_one_simplane_from_takeoff_to_a_loiter_over_its_va(tmp_p
         planes = sup.start("simplane", [
             *FMON, "simplane", "--world", "--mission-id", "one", "--zenoh", zenoh,
             "--base-port", str(base_port), "--quiet",
-        ])  # fmt: skip
+        ], tier=1)  # fmt: skip
         sup.wait_for_line(planes, "flying at", 30)
         agent = sup.start("agent", [
             *FMON, "agent", "--uav", "0", "--mission-id", "one", "--zenoh", zenoh,
             "--autopilot", f"udpin://127.0.0.1:{base_port}", "--stats", str(tmp_path / "a.json"),
-        ])  # fmt: skip
+        ], tier=2)  # fmt: skip
         sup.wait_for_line(agent, "offboard", 60)
         with Mesh("one", [zenoh]) as hostile:  # garbage on the agent's inputs while it flies
             for _ in range(5):
@@ -208,3 +208,45 @@ def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path):
     assert "fmon monitor: mon" in out
     assert "formation" in out  # the UAV's row
     assert "0.70" in out
+
+
+def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_path):
+    import signal
+
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    base_port = free_udp_base(1)
+    sup = Supervisor(tmp_path)
+    try:
+        base = sup.start("groundbase", [
+            *FMON, "groundbase", "start", "--mission", "small", "--mission-id", "lost",
+            "--listen", zenoh, "--uavs", "1", "--speed", "3", "--log", str(tmp_path / "l.fmonlog"),
+            "--duration", "200", "--quiet",
+        ])  # fmt: skip
+        sup.wait_for_line(base, "ground base: mission", 30)
+        planes = sup.start("simplane", [
+            *FMON, "simplane", "--world", "--mission-id", "lost", "--zenoh", zenoh,
+            "--base-port", str(base_port), "--quiet",
+        ], tier=1)  # fmt: skip
+        sup.wait_for_line(planes, "flying at", 30)
+        agent = sup.start("agent", [
+            *FMON, "agent", "--uav", "0", "--mission-id", "lost", "--zenoh", zenoh,
+            "--autopilot", f"udpin://127.0.0.1:{base_port}",
+        ], tier=2)  # fmt: skip
+        sup.wait_for_line(agent, "offboard", 60)
+        time.sleep(3.0)
+        planes.proc.send_signal(signal.SIGSTOP)  # the radio link goes silent
+        try:
+            sup.wait_for_line(agent, "autopilot link lost", 15)
+            time.sleep(3.0)  # past MAVSDK's 3 s heartbeat time-out too
+        finally:
+            planes.proc.send_signal(signal.SIGCONT)
+        sup.wait_for_line(agent, "autopilot link back", 20)
+        sup.wait_for_line(agent, "asking again", 20)  # the autopilot held; offboard again
+        time.sleep(3.0)
+        assert sup.failed() is None
+        assert agent.proc.poll() is None  # still flying the mission
+    finally:
+        sup.stop_all()
+    log_text = (tmp_path / "agent.log").read_text()
+    assert "returning to launch" in log_text  # the Ctrl-C at the end: offboard stop, RTL
+    assert "RTL failed" not in log_text  # the planes were still there to take it

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import math
 import os
@@ -34,7 +35,7 @@ import msgspec
 import numpy as np
 from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync, OffboardError
-from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
+from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync, TelemetryError
 
 from fmon import messages
 from fmon.agent.autopilot import AutopilotError, AutopilotLink, first
@@ -53,6 +54,10 @@ TAKEOFF_ALT_M = 40.0  #: PX4's default; the brain climbs on to the mission altit
 #: mission t 14 s, was seen in fmon sim --full); in offboard the brain's avoidance has them.
 OFFBOARD_FROM_M = 10.0
 OFFBOARD_RETRY_S = 2.0
+#: No position from the autopilot for this long (wall s) or MAVSDK's heartbeat loss: the
+#: link is lost. The brain then pauses (no setpoints: PX4 falls back to Hold by itself) and
+#: the agent waits for the link; when it is back the offboard re-entry below resumes control.
+LINK_TIMEOUT_S = 1.5
 
 
 class AgentError(RuntimeError):
@@ -104,6 +109,39 @@ class PeriodStats:
         }  # fmt: skip
 
 
+class GcWatch:
+    """Times the interpreter's garbage collections (a gen-2 pass stops the control loop)."""
+
+    def __init__(self) -> None:
+        self.pauses: list[float] = []
+        self._t0 = 0.0
+        gc.callbacks.append(self._on_gc)
+
+    def _on_gc(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._t0 = time.perf_counter()
+        else:
+            self.pauses.append(time.perf_counter() - self._t0)
+
+    def close(self) -> None:
+        with contextlib.suppress(ValueError):
+            gc.callbacks.remove(self._on_gc)
+
+    def summary(self) -> dict[str, float]:
+        p = np.array(self.pauses or [0.0]) * 1e3
+        return {"collections": len(self.pauses), "max_ms": round(float(p.max()), 3),
+                "over_5ms": int((p > 5.0).sum())}  # fmt: skip
+
+
+def settle_memory() -> None:
+    """Collect once, then move every object alive now (modules, mission, brain maps...) out
+    of the collector's reach (``gc.freeze``): later collections only walk what the flight
+    allocates. Without it, gen-2 passes over the start-up objects paused agents for 30-100 ms
+    in benchmarks/stack_latency.py, the worst of their control-period jitter."""
+    gc.collect()
+    gc.freeze()
+
+
 class Agent:
     """One aircraft's process state: brain, autopilot plugins, mesh, latest inputs."""
 
@@ -114,6 +152,10 @@ class Agent:
         self.stop = stop
         self.opts, self.announce, self.m, self.mesh = opts, announce, m, mesh
         self.uav = opts.uav
+        self.link = link
+        self.connected = True
+        self.pose_at = -math.inf  #: monotonic time of the latest position
+        self.link_lost_at: float | None = None
         self.tel = TelemetryAsync(link.system)
         self.act = ActionAsync(link.system)
         self.off = OffboardAsync(link.system)
@@ -128,6 +170,7 @@ class Agent:
         self.sense: messages.Sense | None = None
         self.heat_c = 20.0
         self.stats = PeriodStats()
+        self.gc = GcWatch()
         self.rejected = 0
         self.armed = False  #: armed by this agent: land safely on the way out
 
@@ -163,9 +206,14 @@ class Agent:
                 east, north = origin.to_local(p.latitude_deg, p.longitude_deg)
                 yaw = course if speed > 2.0 or heading is None else heading
                 self.pose = Pose(east, north, p.relative_altitude_m, yaw, speed)
+                self.pose_at = time.monotonic()
+
+        async def connection() -> None:
+            async for connected in self.link.system.is_connected_state():
+                self.connected = connected
 
         async with asyncio.TaskGroup() as tg:
-            for loop in (velocity, attitude, mode, position):
+            for loop in (velocity, attitude, mode, position, connection):
                 tg.create_task(loop(), name=f"telemetry-{loop.__name__}")
 
     async def mesh_loop(self) -> None:
@@ -206,6 +254,7 @@ class Agent:
         health = await first(self.tel.subscribe_health, 60, lambda h: h.is_armable)
         if health is None:
             raise AgentError(f"uav {self.uav}: autopilot not armable within 60 s")
+        await self.trim_telemetry()
         takeoff_alt = min(TAKEOFF_ALT_M, self.m.uav.alt_m)
         try:
             await self.act.set_takeoff_altitude(takeoff_alt)
@@ -220,6 +269,16 @@ class Agent:
             "climb-out", 120 / scale,
             lambda: self.pose is not None and self.pose.alt_m > climbed,
         )  # fmt: skip
+
+    async def trim_telemetry(self) -> None:
+        """Ask the autopilot for less of what the agent does not read (radio bandwidth and
+        CPU on both ends): local NED position, attitude quaternion, VFR_HUD at 1 Hz. The
+        position (and velocity) from GLOBAL_POSITION_INT stays at the autopilot's rate."""
+        for name in ("position_velocity_ned", "attitude_quaternion", "fixedwing_metrics"):
+            try:
+                await asyncio.wait_for(getattr(self.tel, f"set_rate_{name}")(1.0), 5)
+            except (TelemetryError, TimeoutError) as err:  # PX4 may refuse; harmless
+                log.info("uav %d: %s rate unchanged: %s", self.uav, name, err)
 
     async def start_offboard(self) -> None:
         await self.off.set_attitude(Attitude(0.0, 0.0, 0.0, 0.7))
@@ -239,6 +298,7 @@ class Agent:
         await self.take_off()
         assert self.pose is not None
         self.brain = Brain(self.uav, self.cfg, self.fire0, self.pose)
+        settle_memory()
         await self.start_offboard()
         period = 1.0 / (g.control_hz * scale)
         state_every = max(1, round(g.control_hz / g.state_hz))
@@ -258,6 +318,10 @@ class Agent:
             if t >= m.mission.duration_s:
                 log.info("uav %d: mission over (t = %.0f s)", self.uav, t)
                 break
+            if not self._link_ok():
+                wake = loop.time() + period
+                await asyncio.sleep(period)
+                continue
             await self._control_step(t, k, state_every)
             if t >= next_map_t:
                 next_map_t = t + MAP_PERIOD_S
@@ -281,6 +345,20 @@ class Agent:
                 self.stats.overruns += 1
                 wake = now
             await asyncio.sleep(wake - now)
+
+    def _link_ok(self) -> bool:
+        """Whether the autopilot link is up; logs each loss and each return."""
+        now = time.monotonic()
+        ok = self.connected and now - self.pose_at < LINK_TIMEOUT_S
+        if not ok and self.link_lost_at is None:
+            self.link_lost_at = now
+            log.warning("uav %d: autopilot link lost: brain paused (PX4 holds by itself)",
+                        self.uav)  # fmt: skip
+        elif ok and self.link_lost_at is not None:
+            log.warning("uav %d: autopilot link back after %.1f s: resuming, offboard again",
+                        self.uav, now - self.link_lost_at)  # fmt: skip
+            self.link_lost_at = None
+        return ok
 
     async def _control_step(self, t: float, k: int, state_every: int) -> None:
         assert self.brain is not None
@@ -330,7 +408,7 @@ class Agent:
         usage = resource.getrusage(resource.RUSAGE_SELF)
         nominal = 1.0 / (self.m.guidance.control_hz * self.announce.time_scale)
         return {
-            "uav": self.uav, "control": self.stats.summary(nominal),
+            "uav": self.uav, "control": self.stats.summary(nominal), "gc": self.gc.summary(),
             "cpu_s": round(usage.ru_utime + usage.ru_stime, 3), "rejected": self.rejected,
         }  # fmt: skip
 
@@ -389,6 +467,7 @@ async def run(opts: AgentOptions) -> dict[str, object]:
             if agent.armed:
                 await agent.land_safely()
         report = agent.report()
+        agent.gc.close()
         log.info("uav %d: report %s", opts.uav, report)
         if opts.stats_path:
             with open(opts.stats_path, "w", encoding="utf-8") as f:

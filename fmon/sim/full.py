@@ -38,6 +38,7 @@ class Child:
     proc: subprocess.Popen[bytes]
     log_path: Path
     log: IO[bytes]
+    tier: int = 0  #: stopped after every child of a higher tier
 
     def last_line(self) -> str:
         self.log.flush()
@@ -52,12 +53,12 @@ class Supervisor:
         self.log_dir = log_dir
         self.children: list[Child] = []
 
-    def start(self, name: str, args: list[str]) -> Child:
+    def start(self, name: str, args: list[str], tier: int = 0) -> Child:
         path = self.log_dir / f"{name}.log"
         log = open(path, "wb")  # noqa: SIM115 - closed in stop_all
         proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
                                 stdin=subprocess.DEVNULL)  # fmt: skip
-        child = Child(name, proc, path, log)
+        child = Child(name, proc, path, log, tier)
         self.children.append(child)
         return child
 
@@ -80,19 +81,23 @@ class Supervisor:
                                    f"{child.last_line()}")  # fmt: skip
             time.sleep(0.05)
 
-    def stop_all(self, grace_s: float = 10.0) -> None:
-        """SIGINT (agents land safely), then SIGKILL whoever is still there."""
-        for c in self.children:
-            if c.proc.poll() is None:
-                with contextlib.suppress(ProcessLookupError):
-                    c.proc.send_signal(signal.SIGINT)
+    def stop_all(self, grace_s: float = 15.0) -> None:
+        """SIGINT tier by tier, highest first (agents land their planes while the planes
+        still fly), then SIGKILL whoever outlives ``grace_s``."""
         deadline = time.monotonic() + grace_s
+        for tier in sorted({c.tier for c in self.children}, reverse=True):
+            group = [c for c in self.children if c.tier == tier]
+            for c in group:
+                if c.proc.poll() is None:
+                    with contextlib.suppress(ProcessLookupError):
+                        c.proc.send_signal(signal.SIGINT)
+            for c in group:
+                try:
+                    c.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    c.proc.kill()
+                    c.proc.wait(timeout=5)
         for c in self.children:
-            try:
-                c.proc.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                c.proc.kill()
-                c.proc.wait(timeout=5)
             c.log.close()
 
 
@@ -145,14 +150,14 @@ def run_full(
         planes = sup.start("simplane", [
             *fmon, "simplane", "--world", "--mission-id", mission_id, "--zenoh", zenoh,
             "--base-port", str(base_port), "--host", "127.0.0.1", "--quiet",
-        ])  # fmt: skip
+        ], tier=1)  # fmt: skip
         sup.wait_for_line(planes, "flying at", 30)
         for k in range(uavs):
             sup.start(f"agent-{k}", [
                 *fmon, "agent", "--uav", str(k), "--mission-id", mission_id,
                 "--autopilot", f"udpin://127.0.0.1:{base_port + k}", "--zenoh", zenoh,
                 "--listen", "tcp/127.0.0.1:0", "--stats", str(out / f"agent-{k}.json"),
-            ])  # fmt: skip
+            ], tier=2)  # fmt: skip
         while base.proc.poll() is None:
             bad = sup.failed()
             if bad is not None:
