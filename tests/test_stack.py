@@ -245,8 +245,20 @@ def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_pa
         time.sleep(3.0)
         assert sup.failed() is None
         assert agent.proc.poll() is None  # still flying the mission
+        agent.proc.kill()  # the agent itself dies in flight; a new one takes over
+        agent.proc.wait(timeout=5)
+        sup.forget(agent)
+        again = sup.start("agent2", [
+            *FMON, "agent", "--uav", "0", "--mission-id", "lost", "--zenoh", zenoh,
+            "--autopilot", f"udpin://127.0.0.1:{base_port}",
+        ], tier=2)  # fmt: skip
+        sup.wait_for_line(again, "already in the air: taking over", 30)
+        sup.wait_for_line(again, "offboard", 30)
+        time.sleep(2.0)
+        assert again.proc.poll() is None
     finally:
         sup.stop_all()
-    log_text = (tmp_path / "agent.log").read_text()
+    assert "taking off" not in (tmp_path / "agent2.log").read_text()
+    log_text = (tmp_path / "agent2.log").read_text()
     assert "returning to launch" in log_text  # the Ctrl-C at the end: offboard stop, RTL
     assert "RTL failed" not in log_text  # the planes were still there to take it

@@ -251,6 +251,12 @@ class Agent:
     async def take_off(self) -> None:
         scale = self.announce.time_scale
         await self._wait("position", 30, lambda: self.pose is not None)
+        if await first(self.tel.subscribe_in_air, 5.0 / scale):
+            # an agent (re)started while its plane flies: take over, no arming or takeoff
+            log.warning("uav %d: the plane is already in the air: taking over", self.uav)
+            self.armed = True
+            await self.trim_telemetry()
+            return
         health = await first(self.tel.subscribe_health, 60, lambda h: h.is_armable)
         if health is None:
             raise AgentError(f"uav {self.uav}: autopilot not armable within 60 s")

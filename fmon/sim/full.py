@@ -62,6 +62,11 @@ class Supervisor:
         self.children.append(child)
         return child
 
+    def forget(self, child: Child) -> None:
+        """Stop watching a child that was ended on purpose (its exit is not a failure)."""
+        self.children.remove(child)
+        child.log.close()
+
     def failed(self) -> Child | None:
         """The first child that exited with a non-zero code, if any."""
         for c in self.children:
