@@ -19,7 +19,15 @@ import numpy.typing as npt
 
 from fmon.agent import avoidance, guidance, placement
 from fmon.agent.fire_map import FireMaps
-from fmon.messages import FireDelta, UavState
+from fmon.messages import (
+    FireDelta,
+    MapSnapshot,
+    MessageError,
+    UavState,
+    map_digest,
+    pack_map,
+    unpack_map,
+)
 from fmon.mission import Mission
 from fmon.simplane.kinematics import PlaneParams
 
@@ -46,6 +54,7 @@ class Observation:
     heat_c: float = 20.0  #: thermometer reading
     fire_deltas: list[FireDelta] = field(default_factory=list)  #: from peers
     states: list[UavState] = field(default_factory=list)  #: from neighbours
+    snapshots: list[MapSnapshot] = field(default_factory=list)  #: peers' whole maps
 
 
 @dataclass(frozen=True, slots=True)
@@ -77,6 +86,7 @@ class BrainConfig:
         )
 
 
+MAP_PERIOD_S = 5.0  #: seconds between a UAV's whole-map snapshots to its peers (repair)
 AVOID_HOLD_S = 3.0  #: keep an avoidance heading this long after the last conflict
 
 
@@ -101,6 +111,9 @@ class Brain:
         self._turn_rates: dict[int, float] = {}  #: neighbours' turn rates from their states
         self._avoid_until = -math.inf
         self._next_sweep_t = -math.inf
+        #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
+        self._seen_t = np.full(m.grid.rows * m.grid.cols, -np.inf, dtype=np.float64)
+        self.repaired = 0  #: cells added from peers' snapshots (deltas this UAV missed)
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -118,16 +131,46 @@ class Brain:
                 if old is not None and state.t > old.t:
                     dyaw = guidance.wrap(state.yaw_rad - old.yaw_rad)
                     self._turn_rates[state.uav] = dyaw / (state.t - old.t)
+        for snap in obs.snapshots:
+            self._repair(snap)
         if obs.t >= self._next_sweep_t:  # drop silent neighbours, once a second
             self._next_sweep_t = obs.t + 1.0
             timeout = self.cfg.mission.guidance.neighbour_timeout_s
             for uav in [u for u, s in self._neighbours.items() if obs.t - s.t > timeout]:
                 del self._neighbours[uav]
 
+    def _repair(self, snap: MapSnapshot) -> None:
+        """Close the gap of a lost fire delta (the paper's sec. 7) from a peer's whole map.
+
+        Fire only spreads (a cell burning or burned stays fire), so a cell on fire in the
+        peer's map and not in ours is a delta we missed -- unless our own camera saw that
+        cell after the snapshot was taken: then our eyes win. Our own corrections the peer
+        missed reach it the same way when it reads our snapshot.
+        """
+        if snap.uav == self.uav:
+            return
+        try:
+            peer = unpack_map(snap.bits, self.maps.fire.shape).reshape(-1)
+        except MessageError:
+            return  # a map for another grid: another mission's message
+        ids = np.flatnonzero(peer & ~self.maps.fire.reshape(-1))
+        ids = ids[self._seen_t[ids] < snap.t]
+        if ids.size:
+            self.repaired += int(self.maps.apply(ids, ())[0].size)
+
+    def snapshot(self, t: float) -> MapSnapshot:
+        """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
+        fire = self.maps.fire
+        return MapSnapshot(
+            uav=self.uav, seq=int(t * 1000), t=t, bits=pack_map(fire),
+            cells=int(self.maps.fire_cells), digest=map_digest(fire),
+        )  # fmt: skip
+
     def _sense(self, obs: Observation) -> FireDelta | None:
         """Compare the camera frame with the local map; apply and return what changed."""
         if obs.seen_ids is None or obs.seen_on_fire is None or obs.seen_ids.size == 0:
             return None
+        self._seen_t[obs.seen_ids] = obs.t
         known = self.maps.fire.reshape(-1)[obs.seen_ids]
         new_on = obs.seen_ids[obs.seen_on_fire & ~known]
         new_off = obs.seen_ids[~obs.seen_on_fire & known]

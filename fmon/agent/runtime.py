@@ -39,14 +39,13 @@ from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync, Telemet
 
 from fmon import messages
 from fmon.agent.autopilot import AutopilotError, AutopilotLink, first
-from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
+from fmon.agent.brain import MAP_PERIOD_S, Brain, BrainConfig, Observation, Pose
 from fmon.agent.mesh import Mesh, MeshError, wait_for_mission
 from fmon.geo import heading_deg_to_yaw, yaw_to_heading_deg
 from fmon.mission import Mission
 
 log = logging.getLogger("fmon.agent")
 
-MAP_PERIOD_S = 5.0  #: mission seconds between map snapshots
 TAKEOFF_ALT_M = 40.0  #: PX4's default; the brain climbs on to the mission altitude
 #: Offboard from here: safely airborne and still in the wings-level climb-out, BEFORE PX4's
 #: takeoff loiter. Planes launched side by side from one base would otherwise circle their
@@ -167,6 +166,7 @@ class Agent:
         self.inbox: asyncio.Queue[tuple[str, bytes]] = asyncio.Queue()
         self.fire_deltas: list[messages.FireDelta] = []
         self.states: list[messages.UavState] = []
+        self.snapshots: list[messages.MapSnapshot] = []
         self.sense: messages.Sense | None = None
         self.heat_c = 20.0
         self.stats = PeriodStats()
@@ -230,6 +230,10 @@ class Agent:
                     state = messages.decode(payload, messages.UavState)
                     if state.uav != self.uav:
                         self.states.append(state)
+                elif kind == "map":
+                    snap = messages.decode(payload, messages.MapSnapshot)
+                    if snap.uav != self.uav:
+                        self.snapshots.append(snap)
                 elif kind == "sense" and k.endswith(own_sense):
                     self.sense = messages.decode(payload, messages.Sense)
                     self.heat_c = self.sense.heat_c
@@ -373,6 +377,7 @@ class Agent:
         obs = Observation(t=t, pose=pose, heat_c=self.heat_c)
         obs.fire_deltas, self.fire_deltas = self.fire_deltas, []
         obs.states, self.states = self.states, []
+        obs.snapshots, self.snapshots = self.snapshots, []
         if self.sense is not None:
             obs.seen_ids = np.asarray(self.sense.ids, dtype=np.int64)
             obs.seen_on_fire = np.isin(obs.seen_ids, np.asarray(self.sense.fire, dtype=np.int64))
@@ -394,12 +399,7 @@ class Agent:
 
     def _publish_map(self, t: float) -> None:
         assert self.brain is not None
-        fire = self.brain.maps.fire
-        snap = messages.MapSnapshot(
-            uav=self.uav, seq=int(t * 1000), t=t, bits=messages.pack_map(fire),
-            cells=int(self.brain.maps.fire_cells), digest=messages.map_digest(fire),
-        )  # fmt: skip
-        self.mesh.put(messages.encode(snap), "map", self.uav)
+        self.mesh.put(messages.encode(self.brain.snapshot(t)), "map", self.uav)
 
     async def land_safely(self) -> None:
         """Offboard stop, then RTL; never raises (the process is ending)."""
@@ -456,7 +456,7 @@ async def run(opts: AgentOptions) -> dict[str, object]:
         except AutopilotError as err:
             raise AgentError(f"uav {opts.uav}: {err}") from None
         agent = Agent(opts, announce, m, mesh, link, stop)
-        for pattern in ("fire/*", "state/*", f"sense/{opts.uav}"):
+        for pattern in ("fire/*", "state/*", "map/*", f"sense/{opts.uav}"):
             mesh.subscribe_to_loop(pattern, loop, agent.inbox)
         try:
             async with asyncio.TaskGroup() as tg:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fmon.messages import FireDelta, UavState
+from fmon.messages import FireDelta, MapSnapshot, UavState
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,6 +25,15 @@ class Faults:
     jitter_s: float = 0.0  #: extra uniform latency in [0, jitter): reorders messages
 
 
+@dataclass(slots=True)
+class Inbox:
+    """What reached one UAV by a time."""
+
+    fire: list[FireDelta] = field(default_factory=list)
+    states: list[UavState] = field(default_factory=list)
+    maps: list[MapSnapshot] = field(default_factory=list)
+
+
 @dataclass
 class MemoryBus:
     n: int
@@ -33,10 +42,10 @@ class MemoryBus:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
 
     def __post_init__(self) -> None:
-        self._queue: list[tuple[float, int, int, FireDelta | UavState]] = []
+        self._queue: list[tuple[float, int, int, FireDelta | UavState | MapSnapshot]] = []
         self._order = itertools.count()
 
-    def _send(self, t: float, to: int, msg: FireDelta | UavState) -> None:
+    def _send(self, t: float, to: int, msg: FireDelta | UavState | MapSnapshot) -> None:
         f = self.faults
         copies = 0 if (f.drop and self.rng.random() < f.drop) else 1
         if copies and f.duplicate and self.rng.random() < f.duplicate:
@@ -50,6 +59,11 @@ class MemoryBus:
             if to != delta.uav:
                 self._send(t, to, delta)
 
+    def publish_map(self, t: float, snap: MapSnapshot) -> None:
+        for to in range(self.n):
+            if to != snap.uav:
+                self._send(t, to, snap)
+
     def publish_state(
         self, t: float, state: UavState, positions: list[tuple[float, float]]
     ) -> None:
@@ -59,13 +73,15 @@ class MemoryBus:
             if to != state.uav and near:
                 self._send(t, to, state)
 
-    def collect(self, t: float) -> list[tuple[list[FireDelta], list[UavState]]]:
-        """Everything due by ``t``, per receiver: (fire deltas, states)."""
-        inbox: list[tuple[list[FireDelta], list[UavState]]] = [([], []) for _ in range(self.n)]
+    def collect(self, t: float) -> list[Inbox]:
+        """Everything due by ``t``, per receiver."""
+        inbox = [Inbox() for _ in range(self.n)]
         while self._queue and self._queue[0][0] <= t:
             _, _, to, msg = heapq.heappop(self._queue)
             if isinstance(msg, FireDelta):
-                inbox[to][0].append(msg)
+                inbox[to].fire.append(msg)
+            elif isinstance(msg, UavState):
+                inbox[to].states.append(msg)
             else:
-                inbox[to][1].append(msg)
+                inbox[to].maps.append(msg)
         return inbox

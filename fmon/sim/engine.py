@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
+from fmon.agent.brain import MAP_PERIOD_S, Brain, BrainConfig, Observation, Pose
 from fmon.agent.fire_map import FireMaps
 from fmon.mission import Mission
 from fmon.sim import metrics
@@ -195,12 +195,15 @@ class Engine:
         )  # fmt: skip
 
     def _control_step(self, t: float, k: int, sense_every: int, state_every: int) -> None:
+        map_every = round(MAP_PERIOD_S * self.m.guidance.control_hz)
         inbox = self.bus.collect(t)
         roll, pitch, thrust = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
         conflict_pairs: list[tuple[int, int]] = []
         for i, brain in enumerate(self.brains):
             pose = self._pose(i)
-            obs = Observation(t=t, pose=pose, fire_deltas=inbox[i][0], states=inbox[i][1])
+            box = inbox[i]
+            obs = Observation(t=t, pose=pose, fire_deltas=box.fire, states=box.states,
+                              snapshots=box.maps)  # fmt: skip
             if k % sense_every == 0:
                 obs.seen_ids, obs.seen_on_fire = self._sense(t, i, pose)
             obs.heat_c = self.heat[i]
@@ -213,6 +216,9 @@ class Engine:
                 out.command.pitch_rad,
                 out.command.thrust,
             )
+        if k % map_every == 0:
+            for brain in self.brains:
+                self.bus.publish_map(t, brain.snapshot(t))
         if k % state_every == 0:
             pos = list(zip(self.planes.east_m.tolist(), self.planes.north_m.tolist(), strict=True))
             for i, brain in enumerate(self.brains):

@@ -1,0 +1,66 @@
+"""Lost fire deltas are repaired from peers' map snapshots (DESIGN.md; the paper's sec. 7)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fmon import mission
+from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
+from fmon.sim.bus import Faults
+from fmon.sim.engine import Engine
+
+SMALL = mission.load("small")
+
+
+def two_brains() -> tuple[Brain, Brain, np.ndarray]:
+    cfg = BrainConfig.from_mission(SMALL, 2)
+    fire = np.zeros(SMALL.grid.shape, dtype=bool)
+    fire[50:55, 50:55] = True
+    pose = Pose(100.0, 100.0, SMALL.uav.alt_m, 0.0, 12.0)
+    return Brain(0, cfg, fire, pose), Brain(1, cfg, fire, pose), fire
+
+
+def frame(brain: Brain, t: float, ids: np.ndarray, on: np.ndarray) -> None:
+    brain.step(Observation(t=t, pose=Pose(500.0, 500.0, SMALL.uav.alt_m, 0.0, 12.0),
+                           seen_ids=ids, seen_on_fire=on))  # fmt: skip
+
+
+def test_a_lost_delta_is_repaired_from_the_peers_snapshot():
+    a, b, _ = two_brains()
+    new = np.ravel_multi_index(([56, 56, 57], [50, 51, 52]), SMALL.grid.shape)
+    frame(a, 10.0, new, np.ones(3, dtype=bool))  # A sees new fire; its delta to B is lost
+    assert not b.maps.fire.reshape(-1)[new].any()
+    b.step(Observation(t=12.0, pose=Pose(100.0, 100.0, 150.0, 0.0, 12.0),
+                       snapshots=[a.snapshot(11.0)]))  # fmt: skip
+    assert b.maps.fire.reshape(-1)[new].all()
+    assert b.repaired == 3
+    assert np.array_equal(a.maps.fire, b.maps.fire)
+
+
+def test_own_newer_observation_beats_a_peers_older_snapshot():
+    a, b, _ = two_brains()
+    cell = np.ravel_multi_index(([56], [50]), SMALL.grid.shape)
+    frame(a, 10.0, cell, np.ones(1, dtype=bool))
+    snap = a.snapshot(10.0)
+    frame(b, 20.0, cell, np.zeros(1, dtype=bool))  # B looked at it later: not on fire
+    b.step(Observation(t=21.0, pose=Pose(100.0, 100.0, 150.0, 0.0, 12.0), snapshots=[snap]))
+    assert not b.maps.fire.reshape(-1)[cell].any()
+    assert b.repaired == 0
+
+
+def test_a_snapshot_for_another_grid_is_ignored():
+    a, b, _ = two_brains()
+    snap = a.snapshot(5.0)
+    bad = type(snap)(uav=0, seq=1, t=5.0, bits=snap.bits[:-1], cells=0, digest="x")
+    before = b.maps.fire.copy()
+    b.step(Observation(t=6.0, pose=Pose(100.0, 100.0, 150.0, 0.0, 12.0), snapshots=[bad]))
+    assert np.array_equal(before, b.maps.fire)
+
+
+def test_on_a_lossy_mesh_snapshots_keep_the_maps_near_the_truth():
+    clean = Engine(SMALL, seed=1).run()
+    lossy_engine = Engine(SMALL, seed=1, faults=Faults(drop=0.6))
+    lossy = lossy_engine.run()
+    assert sum(b.repaired for b in lossy_engine.brains) > 0
+    # measured: clean 6.0 cells, 60% drop 8.5 with repair, 20.25 without it
+    assert lossy.final["fire_inaccuracy"] <= clean.final["fire_inaccuracy"] + 5.0
