@@ -6,7 +6,11 @@ seconds at real time, and this process joins the mesh as one more peer. Reports:
 - each agent's control period (start to start, wall clock, from its report): p50/p99
   against the nominal 1 / control_hz, and its CPU (user + system) per wall second;
 - fire-delta latency over Zenoh: from the moment the brain saw the cells (the delta's
-  mission time ``t``) to its arrival here, p50/p99 (same clock: one machine).
+  mission time ``t``) to its arrival here, p50/p99 (same clock: one machine);
+- side by side, the machine's own scheduling jitter: two bare asyncio processes that only
+  sleep to a 10 Hz schedule (no MAVSDK, no Zenoh, no brain) report their late wake-ups
+  over the same minutes. If they are as late as the agents, the jitter is the shared
+  machine's, not the agent's.
 
 The last line is one JSON object.
 
@@ -30,6 +34,22 @@ import numpy as np
 from fmon import messages
 from fmon.agent.mesh import Mesh, wait_for_mission
 from fmon.sim.full import Supervisor, free_tcp_port, free_udp_range
+
+PROBE = """
+import asyncio, json, sys, time
+async def main(duration, out):
+    loop = asyncio.get_running_loop()
+    wake = loop.time()
+    end, late = wake + duration, []
+    while loop.time() < end:
+        late.append(loop.time() - wake)
+        wake += 0.1
+        await asyncio.sleep(max(0.0, wake - loop.time()))
+    late.sort()
+    with open(out, "w") as f:
+        json.dump({"late_p99_ms": late[int(0.99 * (len(late) - 1))] * 1e3}, f)
+asyncio.run(main(float(sys.argv[1]), sys.argv[2]))
+"""
 
 
 def main() -> None:
@@ -88,6 +108,10 @@ def main() -> None:
                 "--autopilot", f"udpin://127.0.0.1:{base_port + k}", "--quiet",
                 "--stats", str(out / f"agent-{k}.json"),
             ], tier=2)  # fmt: skip
+        probe_s = max(10.0, args.duration - 40.0)  # while the agents fly offboard
+        for k in range(2):
+            sup.start(f"probe-{k}", [sys.executable, "-c", PROBE, str(probe_s),
+                                     str(out / f"probe-{k}.json")], tier=3)  # fmt: skip
         while base.proc.poll() is None:
             bad = sup.failed()
             if bad is not None:
@@ -113,6 +137,9 @@ def main() -> None:
           f"p99 {np.percentile(lat, 99):.2f} ms; states received: {len(state_latencies)}, "
           f"latency p50 {np.percentile(state_lat, 50):.2f} ms, "
           f"p99 {np.percentile(state_lat, 99):.2f} ms")  # fmt: skip
+    probes = [json.loads((out / f"probe-{k}.json").read_text())["late_p99_ms"] for k in range(2)]
+    print(f"bare asyncio probes beside them: late wake-up p99 "
+          f"{', '.join(f'{p:.1f}' for p in probes)} ms")  # fmt: skip
     worst = max(p99)
     print(json.dumps({
         "uavs": args.uavs, "mission_seconds": args.duration, "nominal_period_ms": nominal,
@@ -128,6 +155,7 @@ def main() -> None:
         "late_wakeup_p99_ms_worst_agent": max(r["control"]["late_p99_ms"] for r in reports),
         "work_p99_ms_worst_agent": max(r["control"]["work_p99_ms"] for r in reports),
         "gc_max_ms_worst_agent": max(r["gc"]["max_ms"] for r in reports),
+        "bare_probe_late_p99_ms": [round(p, 2) for p in probes],
     }))  # fmt: skip
 
 

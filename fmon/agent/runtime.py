@@ -309,6 +309,7 @@ class Agent:
         assert self.pose is not None
         self.brain = Brain(self.uav, self.cfg, self.fire0, self.pose)
         settle_memory()
+        self.gc.pauses.clear()  # report the collections of the flight, not of start-up
         await self.start_offboard()
         period = 1.0 / (g.control_hz * scale)
         state_every = max(1, round(g.control_hz / g.state_hz))
