@@ -21,27 +21,23 @@ import subprocess
 import sys
 import time
 
+from fmon.sim.full import free_udp_range
 
-def free_base(n: int) -> tuple[int, list[socket.socket]]:
-    """Bind n consecutive UDP ports on loopback; return the base and the bound sockets."""
-    for base in range(31000, 60000, 97):
-        socks = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + k))
-            for s in socks:
-                s.setblocking(False)
-            return base, socks
-        except OSError:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free port range")
+
+def listen(n: int) -> tuple[int, list[socket.socket]]:
+    """Bind n consecutive free UDP ports on loopback; return the base and the sockets."""
+    base = free_udp_range(n)
+    socks = []
+    for k in range(n):
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.bind(("127.0.0.1", base + k))
+        s.setblocking(False)
+        socks.append(s)
+    return base, socks
 
 
 def measure(n: int, duration: float) -> dict[str, float]:
-    base, socks = free_base(n)
+    base, socks = listen(n)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     wall = time.monotonic()
     proc = subprocess.Popen(

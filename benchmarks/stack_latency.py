@@ -33,7 +33,7 @@ import numpy as np
 
 from fmon import messages
 from fmon.agent.mesh import Mesh, wait_for_mission
-from fmon.sim.full import Supervisor, free_tcp_port, free_udp_range
+from fmon.sim.full import FullRunError, Supervisor, start_stack
 
 PROBE = """
 import asyncio, json, sys, time
@@ -59,64 +59,41 @@ def main() -> None:
     parser.add_argument("--mission", default="exp2_1")
     args = parser.parse_args()
     out = Path(tempfile.mkdtemp(prefix="fmon-stack-"))
-    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
-    base_port = free_udp_range(args.uavs)
-    fmon = [sys.executable, "-m", "fmon"]
     sup = Supervisor(out)
-    latencies: list[float] = []
-    state_latencies: list[float] = []
+    latencies: dict[str, list[float]] = {"fire": [], "state": []}
     lock = threading.Lock()
     wall0 = time.monotonic()
     try:
-        base = sup.start("groundbase", [
-            *fmon, "groundbase", "start", "--mission", args.mission, "--mission-id", "bench",
-            "--listen", zenoh, "--uavs", str(args.uavs), "--log", str(out / "bench.fmonlog"),
-            "--duration", str(args.duration), "--quiet",
-        ])  # fmt: skip
-        sup.wait_for_line(base, "ground base: mission", 30)
-        peer = Mesh("bench", [zenoh])
+        base, _, stack = start_stack(sup, args.mission, "bench", args.uavs, out / "bench.fmonlog",
+                                  args.duration)  # fmt: skip
+        peer = Mesh("bench", [stack.zenoh])
         announce, _ = wait_for_mission(peer, 10)
 
-        def on_fire(key: str, payload: bytes) -> None:
-            now = (time.time() - announce.start_unix_s) * announce.time_scale
-            try:
-                delta = messages.decode(payload, messages.FireDelta)
-            except messages.MessageError:
-                return
-            with lock:
-                latencies.append(now - delta.t)
+        def recorder(kind: str, message: type[messages.FireDelta | messages.UavState]):
+            def on_sample(key: str, payload: bytes) -> None:
+                now = (time.time() - announce.start_unix_s) * announce.time_scale
+                try:
+                    sent = messages.decode(payload, message).t
+                except messages.MessageError:
+                    return
+                with lock:
+                    latencies[kind].append(now - sent)
 
-        def on_state(key: str, payload: bytes) -> None:
-            now = (time.time() - announce.start_unix_s) * announce.time_scale
-            try:
-                state = messages.decode(payload, messages.UavState)
-            except messages.MessageError:
-                return
-            with lock:
-                state_latencies.append(now - state.t)
+            return on_sample
 
-        peer.subscribe("fire/*", on_fire)
-        peer.subscribe("state/*", on_state)
-        planes = sup.start("simplane", [
-            *fmon, "simplane", "--world", "--mission-id", "bench", "--zenoh", zenoh,
-            "--base-port", str(base_port), "--quiet",
-        ], tier=1)  # fmt: skip
-        sup.wait_for_line(planes, "flying at", 30)
+        peer.subscribe("fire/*", recorder("fire", messages.FireDelta))
+        peer.subscribe("state/*", recorder("state", messages.UavState))
         for k in range(args.uavs):
-            sup.start(f"agent-{k}", [
-                *fmon, "agent", "--uav", str(k), "--mission-id", "bench", "--zenoh", zenoh,
-                "--autopilot", f"udpin://127.0.0.1:{base_port + k}", "--quiet",
-                "--stats", str(out / f"agent-{k}.json"),
-            ], tier=2)  # fmt: skip
+            sup.start(f"agent-{k}", stack.agent_args(
+                k, "--quiet", "--stats", str(out / f"agent-{k}.json")), tier=2)  # fmt: skip
         probe_s = max(10.0, args.duration - 40.0)  # while the agents fly offboard
         for k in range(2):
             sup.start(f"probe-{k}", [sys.executable, "-c", PROBE, str(probe_s),
                                      str(out / f"probe-{k}.json")], tier=3)  # fmt: skip
-        while base.proc.poll() is None:
-            bad = sup.failed()
-            if bad is not None:
-                sys.exit(f"{bad.name} died: {bad.last_line()}")
-            time.sleep(0.5)
+        try:
+            sup.wait_for_exit(base)
+        except FullRunError as err:
+            sys.exit(str(err))
         peer.close()
     finally:
         sup.stop_all()
@@ -126,15 +103,16 @@ def main() -> None:
     p99 = [r["control"]["p99_ms"] for r in reports]
     p50 = [r["control"]["p50_ms"] for r in reports]
     cpu = [r["cpu_s"] / wall * 100.0 for r in reports]
-    lat = np.array(latencies or [np.nan]) * 1e3
-    state_lat = np.array(state_latencies or [np.nan]) * 1e3
+    lat = np.array(latencies["fire"] or [np.nan]) * 1e3
+    state_lat = np.array(latencies["state"] or [np.nan]) * 1e3
     for r, c in zip(reports, cpu, strict=True):
         ctl = r["control"]
         print(f"agent {r['uav']}: {ctl['steps']} control steps, period p50 {ctl['p50_ms']:.1f} "
               f"p99 {ctl['p99_ms']:.1f} max {ctl['max_ms']:.1f} ms (nominal {nominal:.0f}), "
               f"CPU {c:.1f}% of a core")  # fmt: skip
-    print(f"fire deltas received: {len(latencies)}, latency p50 {np.percentile(lat, 50):.2f} ms, "
-          f"p99 {np.percentile(lat, 99):.2f} ms; states received: {len(state_latencies)}, "
+    print(f"fire deltas received: {len(latencies['fire'])}, "
+          f"latency p50 {np.percentile(lat, 50):.2f} ms, "
+          f"p99 {np.percentile(lat, 99):.2f} ms; states received: {len(latencies['state'])}, "
           f"latency p50 {np.percentile(state_lat, 50):.2f} ms, "
           f"p99 {np.percentile(state_lat, 99):.2f} ms")  # fmt: skip
     probes = [json.loads((out / f"probe-{k}.json").read_text())["late_p99_ms"] for k in range(2)]
@@ -149,7 +127,7 @@ def main() -> None:
         "cpu_percent_per_agent": round(float(np.mean(cpu)), 2),
         "fire_delta_latency_p50_ms": round(float(np.percentile(lat, 50)), 3),
         "fire_delta_latency_p99_ms": round(float(np.percentile(lat, 99)), 3),
-        "fire_deltas": len(latencies),
+        "fire_deltas": len(latencies["fire"]),
         "state_latency_p50_ms": round(float(np.percentile(state_lat, 50)), 3),
         "state_latency_p99_ms": round(float(np.percentile(state_lat, 99)), 3),
         "late_wakeup_p99_ms_worst_agent": max(r["control"]["late_p99_ms"] for r in reports),

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -11,7 +10,17 @@ from typing import Annotated
 import numpy as np
 import typer
 
+from fmon import cli_flight
 from fmon import mission as mission_mod
+from fmon.cli_common import (
+    EXIT_BAD_INPUT,
+    JsonOpt,
+    MissionOpt,
+    SeedOpt,
+    fail,
+    load_mission,
+    report,
+)  # fmt: skip
 
 app = typer.Typer(
     name="fmon",
@@ -22,31 +31,6 @@ app = typer.Typer(
 )
 fire_app = typer.Typer(help="The true fire world (cellular automaton, paper sec. 3.3).")
 app.add_typer(fire_app, name="fire")
-
-EXIT_BAD_INPUT = 2
-
-MissionOpt = Annotated[
-    str, typer.Option("--mission", "-m", help="Bundled mission name or path to a .toml file.")
-]
-SeedOpt = Annotated[int | None, typer.Option(help="Random seed (default: the mission's).")]
-JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
-ZenohOpt = Annotated[
-    list[str] | None,
-    typer.Option(help="Zenoh endpoint to connect to (repeatable; default tcp/127.0.0.1:7447)."),
-]
-
-
-def fail(message: str, code: int = 1) -> typer.Exit:
-    """Print one error line on stderr; return the Exit to raise."""
-    typer.echo(f"fmon: error: {message}", err=True)
-    return typer.Exit(code)
-
-
-def load_mission(name: str) -> mission_mod.Mission:
-    try:
-        return mission_mod.load(name)
-    except mission_mod.MissionError as err:
-        raise fail(str(err), EXIT_BAD_INPUT) from None
 
 
 @fire_app.command("preview")
@@ -97,16 +81,6 @@ def fire_preview(
         )
 
 
-def _write_series(path: Path, series: list[dict[str, float]]) -> None:
-    import csv
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(series[0]))
-        writer.writeheader()
-        writer.writerows(series)
-
-
 def _run_with_progress(engine, label: str):
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
@@ -116,20 +90,6 @@ def _run_with_progress(engine, label: str):
     ) as bar:  # fmt: skip
         task = bar.add_task("sim", total=engine.duration_s)
         return engine.run(lambda t: bar.update(task, completed=t))
-
-
-def _summary(name: str, n: int, result, series: Path, figures: list[Path]) -> str:
-    f = result.final
-    return (
-        f"{name}: {n} UAVs, {result.sim_seconds:.0f} s simulated in "
-        f"{result.wall_seconds:.1f} s ({result.sim_seconds / result.wall_seconds:.0f}x real time)\n"
-        f"  VA coverage {f['va_coverage']:.3f}  UAV coverage {f['uav_coverage']:.3f}  "
-        f"efficiency {f['uav_coverage_efficiency']:.3f}\n"
-        f"  conflicts {f['conflicts']:.0f}  collisions {f['collisions']:.0f}  "
-        f"fire inaccuracy {f['fire_inaccuracy']:.1f} cells "
-        f"(of {result.series[-1]['fire_cells']:.0f})\n"
-        f"  series {series}\n  figures {' '.join(str(p) for p in figures)}"
-    )
 
 
 @app.command("sim")
@@ -177,33 +137,7 @@ def sim(
         n, seed = engine.n, engine.seed
         engine_name, stem = "offline", f"{m.name}_{n}uav_seed{seed}"
         result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {n} UAVs")
-    _report(m, n, seed, engine_name, stem, result, out, json_out)
-
-
-def _report(m, n: int, seed: int, engine_name: str, stem: str, result, out: Path,
-            json_out: bool) -> None:  # fmt: skip
-    """Series CSV, figures, and the JSON object or the human summary of a run."""
-    from fmon import plots
-
-    try:
-        series = out / f"{stem}.csv"
-        _write_series(series, result.series)
-        title = f"{m.name}: {n} UAVs, seed {seed} ({engine_name})"
-        figures = [
-            plots.run_tracks(m.grid, result, out / f"{stem}_tracks.png", title),
-            plots.metric_curves({stem: result.series}, out / f"{stem}_metrics.png", m.name),
-        ]
-    except OSError as err:
-        raise fail(f"cannot write to {out}: {err}") from None
-    if json_out:
-        record = {
-            "mission": m.name, "uavs": n, "seed": seed, "engine": engine_name,
-            "sim_seconds": result.sim_seconds, "wall_seconds": round(result.wall_seconds, 3),
-            "metrics": result.final, "series": str(series),
-        }  # fmt: skip
-        typer.echo(json.dumps(record))
-    else:
-        typer.echo(_summary(m.name, n, result, series, figures))
+    report(m, n, seed, engine_name, stem, result, out, json_out)
 
 
 @app.command("experiments")
@@ -327,287 +261,15 @@ def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):
         return tuning.tune(run, ckpt, workers, tick)
 
 
-@app.command("simplane")
-def simplane(
-    uavs: Annotated[
-        int | None, typer.Option(min=1, max=256, help="Planes (default: the mission's team).")
-    ] = None,
-    mission: MissionOpt = "exp2_1",
-    base_port: Annotated[
-        int, typer.Option(min=1, max=65535, help="Plane k sends to UDP base-port + k.")
-    ] = 14540,
-    host: Annotated[str, typer.Option(help="Host the agents listen on.")] = "127.0.0.1",
-    speed: Annotated[
-        float, typer.Option(min=0.01, max=100.0, help="Plane time per wall second.")
-    ] = 1.0,
-    duration: Annotated[
-        float | None, typer.Option(min=0.1, help="Stop after this much plane time (s).")
-    ] = None,
-    gps_fix_after: Annotated[
-        float, typer.Option(min=0.0, help="Seconds from boot before GPS fix (not armable).")
-    ] = 2.0,
-    battery_mah: Annotated[float, typer.Option(min=1.0, help="Battery capacity.")] = 16000.0,
-    world: Annotated[
-        bool, typer.Option(help="Also run the world sim (true fire, cameras) on Zenoh.")
-    ] = False,
-    mission_id: Annotated[
-        str | None, typer.Option(help="With --world: the ground base's mission id.")
-    ] = None,
-    zenoh: ZenohOpt = None,
-    quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
-) -> None:
-    """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it).
-
-    With --world the mission, team size and clock come from the ground base (--mission-id).
-    """
-    from fmon.agent import mesh as mesh_mod
-    from fmon.simplane import server
-    from fmon.simplane.world import World
-
-    _log_to_stderr("warning" if quiet else "info")
-    mesh = announce = None
-    if world:
-        mesh = _open_mesh(mission_id or mission, zenoh or [mesh_mod.DEFAULT_ENDPOINT], [])
-        try:
-            announce, m = mesh_mod.wait_for_mission(mesh, 30.0)
-        except mesh_mod.MeshError as err:
-            mesh.close()
-            raise fail(str(err)) from None
-        n, speed = announce.uavs, announce.time_scale
-    else:
-        m = load_mission(mission)
-        n = m.team.uavs if uavs is None else uavs
-    if base_port + n - 1 > 65535:
-        raise fail(f"--base-port {base_port} + {n} planes runs past port 65535", EXIT_BAD_INPUT)
-    try:
-        planes = server.Simplane(
-            m, n, host=host, base_port=base_port, speed=speed,
-            gps_fix_after_s=gps_fix_after, battery_mah=battery_mah,
-        )  # fmt: skip
-    except OSError as err:
-        if mesh is not None:
-            mesh.close()
-        raise fail(f"cannot open UDP sockets for {host}: {err}") from None
-    if mesh is not None and announce is not None:
-        try:
-            planes.world = World(announce, m, mesh)
-        except ValueError as err:
-            planes.close()
-            mesh.close()
-            raise fail(str(err)) from None
-    with planes:
-        for k, (h, port) in enumerate(planes.dests):
-            lat, lon = m.origin.to_geo(*planes.planes[k].home_m)
-            typer.echo(f"plane {k + 1}: sysid {k + 1} -> udp {h}:{port}, home {lat:.6f} {lon:.6f}")
-        typer.echo(f"{n} planes of mission {m.name} flying at {speed:g}x real time; Ctrl-C stops")
-        sys.stdout.flush()
-        try:
-            _run_until_signal(lambda stop: planes.run(stop, duration))
-        finally:
-            if mesh is not None:
-                mesh.close()
-
-
-def _open_mesh(mission_id: str, connect: list[str], listen: list[str]):
-    from fmon.agent import mesh as mesh_mod
-
-    try:
-        return mesh_mod.Mesh(mission_id, connect, listen)
-    except mesh_mod.MeshError as err:
-        raise fail(str(err)) from None
-
-
-def _log_to_stderr(level: str) -> None:
-    import logging
-
-    logging.basicConfig(
-        level=level.upper(), stream=sys.stderr,
-        format="%(asctime)s.%(msecs)03d %(name)s: %(message)s", datefmt="%H:%M:%S",
-    )  # fmt: skip
-
-
-def _run_until_signal(body) -> None:
-    """Run ``body(stop_event)``; SIGINT and SIGTERM set the event (a clean stop, exit 0)."""
-    import signal
-    import threading
-
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    body(stop)
-
-
-autopilot_app = typer.Typer(help="The autopilot link (MAVSDK): pre-flight checks.")
-app.add_typer(autopilot_app, name="autopilot")
-
-
-@autopilot_app.command("check")
-def autopilot_check(
-    url: Annotated[
-        str, typer.Option(help="MAVSDK connection URL of the autopilot.")
-    ] = "udpin://0.0.0.0:14540",
-    timeout: Annotated[
-        float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for the autopilot.")
-    ] = 10.0,
-    json_out: JsonOpt = False,
-) -> None:
-    """Connect to an autopilot (PX4, PX4 SITL, fmon simplane) and report whether it can fly.
-
-    Exit 0 when it is ready (fixed wing, position, health and battery fine), 1 otherwise.
-    """
-    import asyncio
-
-    from fmon.agent import autopilot
-
-    autopilot.route_mavsdk_logs()
-    try:
-        snap = asyncio.run(autopilot.check(url, timeout, read_timeout_s=min(timeout, 3.0)))
-    except autopilot.BadUrlError as err:
-        raise fail(str(err), EXIT_BAD_INPUT) from None
-    except autopilot.AutopilotError as err:
-        raise fail(str(err)) from None
-    typer.echo(json.dumps(snap.as_dict()) if json_out else autopilot.describe(snap))
-    raise typer.Exit(0 if not snap.problems() else 1)
-
-
-@app.command("agent")
-def agent(
-    uav: Annotated[int, typer.Option(min=0, max=255, help="This aircraft's UAV index (0-based).")],
-    mission_id: Annotated[str, typer.Option(help="Mission id the ground base serves.")],
-    autopilot: Annotated[
-        str | None, typer.Option(help="MAVSDK URL (default udpin://0.0.0.0:<14540 + uav>).")
-    ] = None,
-    zenoh: ZenohOpt = None,
-    listen: Annotated[
-        list[str] | None, typer.Option(help="Zenoh endpoint to listen on (repeatable).")
-    ] = None,
-    mission_timeout: Annotated[
-        float, typer.Option(min=0.1, help="Seconds to wait for the ground base.")
-    ] = 30.0,
-    autopilot_timeout: Annotated[
-        float, typer.Option(min=0.1, help="Seconds to wait for the autopilot.")
-    ] = 20.0,
-    stats: Annotated[
-        Path | None, typer.Option(help="Write the run report (JSON) here at exit.")
-    ] = None,
-    quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
-) -> None:
-    """Fly one aircraft in the formation: MAVSDK to its autopilot, Zenoh to the team."""
-    import asyncio
-
-    from fmon.agent import autopilot as autopilot_mod
-    from fmon.agent import mesh as mesh_mod
-    from fmon.agent import runtime
-
-    _log_to_stderr("warning" if quiet else "info")
-    autopilot_mod.route_mavsdk_logs()
-    opts = runtime.AgentOptions(
-        uav=uav, mission_id=mission_id,
-        autopilot_url=autopilot or f"udpin://0.0.0.0:{14540 + uav}",
-        zenoh_connect=tuple(zenoh or [mesh_mod.DEFAULT_ENDPOINT]), zenoh_listen=tuple(listen or []),
-        mission_timeout_s=mission_timeout, autopilot_timeout_s=autopilot_timeout,
-        stats_path=str(stats) if stats else None,
-    )  # fmt: skip
-    try:
-        asyncio.run(runtime.run(opts))
-    except (runtime.AgentError, mesh_mod.MeshError) as err:
-        raise fail(str(err)) from None
-
-
-groundbase_app = typer.Typer(help="The ground base: issues the mission, watches, records.")
-app.add_typer(groundbase_app, name="groundbase")
-
-
-@groundbase_app.command("start")
-def groundbase_start(
-    mission: MissionOpt = "exp2_1",
-    mission_id: Annotated[
-        str | None, typer.Option(help="Id agents ask for (default: the mission's name).")
-    ] = None,
-    listen: Annotated[str, typer.Option(help="Zenoh endpoint agents connect to.")] = (
-        "tcp/127.0.0.1:7447"
-    ),
-    uavs: Annotated[int | None, typer.Option(min=1, max=256, help="Team size.")] = None,
-    seed: SeedOpt = None,
-    speed: Annotated[
-        float, typer.Option(min=0.01, max=100.0, help="Mission time per wall second.")
-    ] = 1.0,
-    log: Annotated[Path | None, typer.Option(help="Mission log file.")] = None,
-    duration: Annotated[
-        float | None, typer.Option(min=0.1, help="Stop after this much mission time.")
-    ] = None,
-    quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
-) -> None:
-    """Issue the mission and the first fire map over Zenoh; show a live table; record all."""
-    from fmon.agent import mesh as mesh_mod
-    from fmon.groundbase.base import GroundBase
-    from fmon.groundbase.monitor import live_table
-
-    m = load_mission(mission)
-    mid = mission_id or m.name
-    if not re.fullmatch(r"[\w.-]{1,64}", mid):
-        raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
-    log_path = log or Path(f"{mid}.fmonlog")
-    try:
-        base = GroundBase(
-            m, mid, m.mission.seed if seed is None else seed, uavs or m.team.uavs, listen,
-            log_path, speed,
-        )  # fmt: skip
-    except mesh_mod.MeshError as err:
-        raise fail(str(err)) from None
-    except OSError as err:
-        raise fail(f"cannot write the mission log {log_path}: {err}") from None
-    end = m.mission.duration_s if duration is None else duration
-    typer.echo(f"ground base: mission {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
-               f"log {log_path}", err=True)  # fmt: skip
-    with base:
-        _run_until_signal(lambda stop: live_table(base, stop, end, quiet))
-    typer.echo(f"ground base: {base.log.records} messages recorded in {log_path}", err=True)
-
-
-@app.command("monitor")
-def monitor(
-    mission_id: Annotated[str, typer.Option(help="Mission id to watch.")],
-    zenoh: ZenohOpt = None,
-) -> None:
-    """A live terminal view of a running mission (any machine on the mesh)."""
-    from fmon.agent import mesh as mesh_mod
-    from fmon.groundbase import monitor as monitor_mod
-
-    try:
-        _run_until_signal(
-            lambda stop: monitor_mod.monitor(mission_id, zenoh or [mesh_mod.DEFAULT_ENDPOINT], stop)
-        )
-    except mesh_mod.MeshError as err:
-        raise fail(str(err)) from None
-
-
-@app.command("replay")
-def replay_log(
-    log: Annotated[Path, typer.Argument(help="Mission log written by the ground base.")],
-    out: Annotated[Path, typer.Option(help="Directory for the CSV and figures.")] = Path("out"),
-    duration: Annotated[
-        float | None, typer.Option(min=1.0, help="Mission seconds to replay.")
-    ] = None,
-    json_out: JsonOpt = False,
-) -> None:
-    """A recorded mission -> the six metrics, the per-second CSV and the figures of fmon sim."""
-    from fmon.groundbase.replay import ReplayError, replay_mission
-
-    try:
-        m, result = replay_mission(log, duration)
-    except ReplayError as err:
-        raise fail(str(err), EXIT_BAD_INPUT) from None
-    stem = f"{log.stem}_replay"
-    _report(m, result.uavs, result.seed, "replay", stem, result, out, json_out)
-
-
 @app.command("missions")
 def list_missions() -> None:
     """List the bundled missions."""
     for name in mission_mod.bundled_names():
         m = mission_mod.load(name)
         typer.echo(f"{name:8s} {m.mission.description}")
+
+
+cli_flight.register(app)
 
 
 def main() -> None:

@@ -11,6 +11,7 @@ from typing import IO
 import pytest
 
 from fmon import mission
+from fmon.sim.full import free_udp_range
 
 
 @pytest.fixture(scope="session")
@@ -34,27 +35,7 @@ def run_fmon(args: Sequence[str], timeout: float = 120.0) -> subprocess.Complete
     )
 
 
-def free_udp_base(n: int, low: int = 20000, high: int = 60000) -> int:
-    """A base port such that base .. base + n - 1 are all free UDP ports on 127.0.0.1."""
-    import random
-    import socket
-
-    rng = random.Random()
-    for _ in range(200):
-        base = rng.randrange(low, high - n)
-        socks = []
-        try:
-            for k in range(n):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("127.0.0.1", base + k))
-            return base
-        except OSError:
-            continue
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port range on 127.0.0.1")
+free_udp_base = free_udp_range  #: the stack's own helper (fmon/sim/full.py)
 
 
 class SimplaneProcess:

@@ -23,10 +23,16 @@ from fmon.groundbase.base import GroundBase
 from fmon.groundbase.replay import replay
 from fmon.messages import UavState, decode, encode
 from fmon.sim.engine import Engine
-from fmon.sim.full import FullRunError, Supervisor, free_tcp_port
+from fmon.sim.full import FMON, FullRunError, Supervisor, free_tcp_port, start_stack
 
-FMON = [sys.executable, "-m", "fmon"]
 SMALL = mission.load("small")
+
+
+def wait_for_records(base: GroundBase, timeout_s: float = 10.0) -> None:
+    """Until the ground base has recorded something (its own announcement at least)."""
+    deadline = time.monotonic() + timeout_s
+    while base.log.records == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
 
 
 def one_error_line(stderr: str) -> str:
@@ -36,36 +42,19 @@ def one_error_line(stderr: str) -> str:
 
 
 def test_one_agent_flies_one_simplane_from_takeoff_to_a_loiter_over_its_va(tmp_path):
-    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
-    base_port = free_udp_base(1)
     log_path = tmp_path / "one.fmonlog"
     sup = Supervisor(tmp_path)
     try:
-        base = sup.start("groundbase", [
-            *FMON, "groundbase", "start", "--mission", "small", "--mission-id", "one",
-            "--listen", zenoh, "--uavs", "1", "--speed", "3", "--log", str(log_path),
-            "--duration", "150", "--quiet",
-        ])  # fmt: skip
-        sup.wait_for_line(base, "ground base: mission", 30)
-        planes = sup.start("simplane", [
-            *FMON, "simplane", "--world", "--mission-id", "one", "--zenoh", zenoh,
-            "--base-port", str(base_port), "--quiet",
-        ], tier=1)  # fmt: skip
-        sup.wait_for_line(planes, "flying at", 30)
-        agent = sup.start("agent", [
-            *FMON, "agent", "--uav", "0", "--mission-id", "one", "--zenoh", zenoh,
-            "--autopilot", f"udpin://127.0.0.1:{base_port}", "--stats", str(tmp_path / "a.json"),
-        ], tier=2)  # fmt: skip
+        base, _, stack = start_stack(sup, "small", "one", 1, log_path, 150, "--speed", "3")
+        agent = sup.start("agent", stack.agent_args(0, "--stats", str(tmp_path / "a.json")),
+                          tier=2)  # fmt: skip
         sup.wait_for_line(agent, "offboard", 60)
-        with Mesh("one", [zenoh]) as hostile:  # garbage on the agent's inputs while it flies
+        with Mesh("one", [stack.zenoh]) as hostile:  # garbage on the agent's inputs while it flies
             for _ in range(5):
                 hostile.put(b"\x93\xff not msgpack", "fire", 7)
                 hostile.put(b"\x81\xa3uav\xcd\x03\xe7", "state", 7)
                 time.sleep(0.2)
-        deadline = time.monotonic() + 90
-        while base.proc.poll() is None and time.monotonic() < deadline:
-            assert sup.failed() is None, sup.failed().last_line()
-            time.sleep(0.5)
+        sup.wait_for_exit(base, 90)  # FullRunError if any child fails
         assert base.proc.returncode == 0
     finally:
         sup.stop_all()
@@ -153,9 +142,7 @@ def test_a_cut_mission_log_still_replays(tmp_path):
     log_path = tmp_path / "cut.fmonlog"
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
     with GroundBase(SMALL, "cut", 1, 4, zenoh, log_path) as base:
-        deadline = time.monotonic() + 10
-        while base.log.records == 0 and time.monotonic() < deadline:
-            time.sleep(0.05)
+        wait_for_records(base)
     data = log_path.read_bytes()
     log_path.write_bytes(data + data[:7])  # a record cut short at the end
     result = replay(log_path, duration_s=5)
@@ -167,9 +154,7 @@ def test_fmon_replay_turns_a_log_into_the_engine_json_and_rejects_junk(tmp_path)
     log_path = tmp_path / "rec.fmonlog"
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
     with GroundBase(SMALL, "rec", 1, 2, zenoh, log_path) as base:
-        deadline = time.monotonic() + 10
-        while base.log.records == 0 and time.monotonic() < deadline:
-            time.sleep(0.05)
+        wait_for_records(base)
     r = run_fmon(["replay", str(log_path), "--duration", "3", "--out", str(tmp_path), "--json"])
     assert r.returncode == 0, r.stderr
     record = json.loads(r.stdout)
@@ -213,25 +198,11 @@ def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path):
 def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_path):
     import signal
 
-    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
-    base_port = free_udp_base(1)
     sup = Supervisor(tmp_path)
     try:
-        base = sup.start("groundbase", [
-            *FMON, "groundbase", "start", "--mission", "small", "--mission-id", "lost",
-            "--listen", zenoh, "--uavs", "1", "--speed", "3", "--log", str(tmp_path / "l.fmonlog"),
-            "--duration", "200", "--quiet",
-        ])  # fmt: skip
-        sup.wait_for_line(base, "ground base: mission", 30)
-        planes = sup.start("simplane", [
-            *FMON, "simplane", "--world", "--mission-id", "lost", "--zenoh", zenoh,
-            "--base-port", str(base_port), "--quiet",
-        ], tier=1)  # fmt: skip
-        sup.wait_for_line(planes, "flying at", 30)
-        agent = sup.start("agent", [
-            *FMON, "agent", "--uav", "0", "--mission-id", "lost", "--zenoh", zenoh,
-            "--autopilot", f"udpin://127.0.0.1:{base_port}",
-        ], tier=2)  # fmt: skip
+        _, planes, stack = start_stack(sup, "small", "lost", 1, tmp_path / "l.fmonlog", 200,
+                                       "--speed", "3")  # fmt: skip
+        agent = sup.start("agent", stack.agent_args(0), tier=2)
         sup.wait_for_line(agent, "offboard", 60)
         time.sleep(3.0)
         planes.proc.send_signal(signal.SIGSTOP)  # the radio link goes silent
@@ -248,10 +219,7 @@ def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_pa
         agent.proc.kill()  # the agent itself dies in flight; a new one takes over
         agent.proc.wait(timeout=5)
         sup.forget(agent)
-        again = sup.start("agent2", [
-            *FMON, "agent", "--uav", "0", "--mission-id", "lost", "--zenoh", zenoh,
-            "--autopilot", f"udpin://127.0.0.1:{base_port}",
-        ], tier=2)  # fmt: skip
+        again = sup.start("agent2", stack.agent_args(0), tier=2)
         sup.wait_for_line(again, "already in the air: taking over", 30)
         sup.wait_for_line(again, "offboard", 30)
         time.sleep(2.0)

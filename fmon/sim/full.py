@@ -12,6 +12,7 @@ mission log (``groundbase/replay.py``), so they are what the operators' recordin
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import secrets
 import signal
@@ -74,17 +75,31 @@ class Supervisor:
                 return c
         return None
 
+    def check(self) -> None:
+        """``FullRunError`` naming the first child that exited with a non-zero code."""
+        bad = self.failed()
+        if bad is not None:
+            raise FullRunError(f"{bad.name} exited with code {bad.proc.returncode}: "
+                               f"{bad.last_line()}")  # fmt: skip
+
     def wait_for_line(self, child: Child, text: str, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
         while text not in child.log_path.read_text(errors="replace"):
-            bad = self.failed()
-            if bad is not None:
-                raise FullRunError(f"{bad.name} exited with code {bad.proc.returncode}: "
-                                   f"{bad.last_line()}")  # fmt: skip
+            self.check()
             if time.monotonic() > deadline:
                 raise FullRunError(f"{child.name} did not start within {timeout_s:g} s: "
                                    f"{child.last_line()}")  # fmt: skip
             time.sleep(0.05)
+
+    def wait_for_exit(self, child: Child, timeout_s: float = math.inf) -> None:
+        """Until ``child`` exits (0, else ``FullRunError``); fail fast if any other dies."""
+        deadline = time.monotonic() + timeout_s
+        while child.proc.poll() is None:
+            self.check()
+            if time.monotonic() > deadline:
+                raise FullRunError(f"{child.name} still running after {timeout_s:g} s")
+            time.sleep(0.2)
+        self.check()
 
     def stop_all(self, grace_s: float = 15.0) -> None:
         """SIGINT tier by tier, highest first (agents land their planes while the planes
@@ -131,6 +146,44 @@ def free_udp_range(n: int) -> int:
     raise FullRunError("no free UDP port range on 127.0.0.1")
 
 
+FMON = [sys.executable, "-m", "fmon"]
+
+
+@dataclass(frozen=True, slots=True)
+class Stack:
+    """Where one loopback stack listens: the ground base's Zenoh endpoint, the planes' ports."""
+
+    mission_id: str
+    zenoh: str
+    base_port: int
+
+    def agent_args(self, k: int, *extra: str) -> list[str]:
+        return [*FMON, "agent", "--uav", str(k), "--mission-id", self.mission_id,
+                "--zenoh", self.zenoh, "--autopilot", f"udpin://127.0.0.1:{self.base_port + k}",
+                *extra]  # fmt: skip
+
+
+def start_stack(
+    sup: Supervisor, mission_arg: str, mission_id: str, uavs: int, log_path: Path,
+    duration_s: float, *ground_base_args: str,
+) -> tuple[Child, Child, Stack]:  # fmt: skip
+    """Ground base (tier 0) then simplane + world (tier 1) on free loopback ports, each
+    waited for; the agents (tier 2, ``Stack.agent_args``) are the caller's."""
+    stack = Stack(mission_id, f"tcp/127.0.0.1:{free_tcp_port()}", free_udp_range(uavs))
+    base = sup.start("groundbase", [
+        *FMON, "groundbase", "start", "--mission", mission_arg, "--mission-id", mission_id,
+        "--listen", stack.zenoh, "--uavs", str(uavs), "--log", str(log_path),
+        "--duration", str(duration_s), "--quiet", *ground_base_args,
+    ])  # fmt: skip
+    sup.wait_for_line(base, "ground base: mission", 30)
+    planes = sup.start("simplane", [
+        *FMON, "simplane", "--world", "--mission-id", mission_id, "--zenoh", stack.zenoh,
+        "--base-port", str(stack.base_port), "--host", "127.0.0.1", "--quiet",
+    ], tier=1)  # fmt: skip
+    sup.wait_for_line(planes, "flying at", 30)
+    return base, planes, stack
+
+
 def run_full(
     mission_arg: str, m: Mission, uavs: int, seed: int, duration_s: float, speed: float,
     out: Path,
@@ -138,40 +191,17 @@ def run_full(
     """Fly ``m`` with the full stack; the metrics as the offline engine reports them."""
     out.mkdir(parents=True, exist_ok=True)
     mission_id = f"{m.name}-{os.getpid()}-{secrets.token_hex(3)}"
-    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
-    base_port = free_udp_range(uavs)
     log_path = out / f"{m.name}_{uavs}uav_seed{seed}_full.fmonlog"
     log_path.unlink(missing_ok=True)
-    fmon = [sys.executable, "-m", "fmon"]
     sup = Supervisor(out)
     wall0 = time.monotonic()
     try:
-        base = sup.start("groundbase", [
-            *fmon, "groundbase", "start", "--mission", mission_arg, "--mission-id", mission_id,
-            "--listen", zenoh, "--uavs", str(uavs), "--seed", str(seed), "--speed", str(speed),
-            "--log", str(log_path), "--duration", str(duration_s), "--quiet",
-        ])  # fmt: skip
-        sup.wait_for_line(base, "ground base: mission", 30)
-        planes = sup.start("simplane", [
-            *fmon, "simplane", "--world", "--mission-id", mission_id, "--zenoh", zenoh,
-            "--base-port", str(base_port), "--host", "127.0.0.1", "--quiet",
-        ], tier=1)  # fmt: skip
-        sup.wait_for_line(planes, "flying at", 30)
+        base, _, stack = start_stack(sup, mission_arg, mission_id, uavs, log_path, duration_s,
+                                  "--seed", str(seed), "--speed", str(speed))  # fmt: skip
         for k in range(uavs):
-            sup.start(f"agent-{k}", [
-                *fmon, "agent", "--uav", str(k), "--mission-id", mission_id,
-                "--autopilot", f"udpin://127.0.0.1:{base_port + k}", "--zenoh", zenoh,
-                "--listen", "tcp/127.0.0.1:0", "--stats", str(out / f"agent-{k}.json"),
-            ], tier=2)  # fmt: skip
-        while base.proc.poll() is None:
-            bad = sup.failed()
-            if bad is not None:
-                raise FullRunError(f"{bad.name} exited with code {bad.proc.returncode}: "
-                                   f"{bad.last_line()}")  # fmt: skip
-            time.sleep(0.2)
-        if base.proc.returncode != 0:
-            raise FullRunError(f"groundbase exited with code {base.proc.returncode}: "
-                               f"{base.last_line()}")  # fmt: skip
+            sup.start(f"agent-{k}", stack.agent_args(k, "--stats", str(out / f"agent-{k}.json")),
+                      tier=2)  # fmt: skip
+        sup.wait_for_exit(base)
     finally:
         sup.stop_all()
     result = replay(log_path, duration_s)

@@ -1,0 +1,107 @@
+"""Shared pieces of the ``fmon`` command line: options, one-line errors, run reports."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from fmon import mission as mission_mod
+
+EXIT_BAD_INPUT = 2
+
+MissionOpt = Annotated[
+    str, typer.Option("--mission", "-m", help="Bundled mission name or path to a .toml file.")
+]
+SeedOpt = Annotated[int | None, typer.Option(help="Random seed (default: the mission's).")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+ZenohOpt = Annotated[
+    list[str] | None,
+    typer.Option(help="Zenoh endpoint to connect to (repeatable; default tcp/127.0.0.1:7447)."),
+]
+
+
+def fail(message: str, code: int = 1) -> typer.Exit:
+    """Print one error line on stderr; return the Exit to raise."""
+    typer.echo(f"fmon: error: {message}", err=True)
+    return typer.Exit(code)
+
+
+def load_mission(name: str) -> mission_mod.Mission:
+    try:
+        return mission_mod.load(name)
+    except mission_mod.MissionError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+
+
+def write_series(path: Path, series: list[dict[str, float]]) -> None:
+    import csv
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(series[0]))
+        writer.writeheader()
+        writer.writerows(series)
+
+
+def summary(name: str, n: int, result, series: Path, figures: list[Path]) -> str:
+    f = result.final
+    return (
+        f"{name}: {n} UAVs, {result.sim_seconds:.0f} s simulated in "
+        f"{result.wall_seconds:.1f} s ({result.sim_seconds / result.wall_seconds:.0f}x real time)\n"
+        f"  VA coverage {f['va_coverage']:.3f}  UAV coverage {f['uav_coverage']:.3f}  "
+        f"efficiency {f['uav_coverage_efficiency']:.3f}\n"
+        f"  conflicts {f['conflicts']:.0f}  collisions {f['collisions']:.0f}  "
+        f"fire inaccuracy {f['fire_inaccuracy']:.1f} cells "
+        f"(of {result.series[-1]['fire_cells']:.0f})\n"
+        f"  series {series}\n  figures {' '.join(str(p) for p in figures)}"
+    )
+
+
+def report(m, n: int, seed: int, engine_name: str, stem: str, result, out: Path,
+            json_out: bool) -> None:  # fmt: skip
+    """Series CSV, figures, and the JSON object or the human summary of a run."""
+    from fmon import plots
+
+    try:
+        series = out / f"{stem}.csv"
+        write_series(series, result.series)
+        title = f"{m.name}: {n} UAVs, seed {seed} ({engine_name})"
+        figures = [
+            plots.run_tracks(m.grid, result, out / f"{stem}_tracks.png", title),
+            plots.metric_curves({stem: result.series}, out / f"{stem}_metrics.png", m.name),
+        ]
+    except OSError as err:
+        raise fail(f"cannot write to {out}: {err}") from None
+    if json_out:
+        record = {
+            "mission": m.name, "uavs": n, "seed": seed, "engine": engine_name,
+            "sim_seconds": result.sim_seconds, "wall_seconds": round(result.wall_seconds, 3),
+            "metrics": result.final, "series": str(series),
+        }  # fmt: skip
+        typer.echo(json.dumps(record))
+    else:
+        typer.echo(summary(m.name, n, result, series, figures))
+
+
+def log_to_stderr(level: str) -> None:
+    import logging
+
+    logging.basicConfig(
+        level=level.upper(), stream=sys.stderr,
+        format="%(asctime)s.%(msecs)03d %(name)s: %(message)s", datefmt="%H:%M:%S",
+    )  # fmt: skip
+
+
+def run_until_signal(body) -> None:
+    """Run ``body(stop_event)``; SIGINT and SIGTERM set the event (a clean stop, exit 0)."""
+    import signal
+    import threading
+
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    body(stop)

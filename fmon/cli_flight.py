@@ -1,0 +1,290 @@
+"""``fmon`` commands of the flying stack: simplane, autopilot check, agent, ground base,
+monitor, replay. ``register(app)`` adds them to the main app (``fmon/cli.py``)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from fmon.cli_common import (
+    EXIT_BAD_INPUT,
+    JsonOpt,
+    MissionOpt,
+    SeedOpt,
+    ZenohOpt,
+    fail,
+    load_mission,
+    log_to_stderr,
+    report,
+    run_until_signal,
+)  # fmt: skip
+
+_COMMANDS: list[tuple[str, Callable]] = []
+
+
+def command(name: str) -> Callable[[Callable], Callable]:
+    """Mark a function as the top-level command ``name`` (added by ``register``)."""
+
+    def mark(fn: Callable) -> Callable:
+        _COMMANDS.append((name, fn))
+        return fn
+
+    return mark
+
+
+@command("simplane")
+def simplane(
+    uavs: Annotated[
+        int | None, typer.Option(min=1, max=256, help="Planes (default: the mission's team).")
+    ] = None,
+    mission: MissionOpt = "exp2_1",
+    base_port: Annotated[
+        int, typer.Option(min=1, max=65535, help="Plane k sends to UDP base-port + k.")
+    ] = 14540,
+    host: Annotated[str, typer.Option(help="Host the agents listen on.")] = "127.0.0.1",
+    speed: Annotated[
+        float, typer.Option(min=0.01, max=100.0, help="Plane time per wall second.")
+    ] = 1.0,
+    duration: Annotated[
+        float | None, typer.Option(min=0.1, help="Stop after this much plane time (s).")
+    ] = None,
+    gps_fix_after: Annotated[
+        float, typer.Option(min=0.0, help="Seconds from boot before GPS fix (not armable).")
+    ] = 2.0,
+    battery_mah: Annotated[float, typer.Option(min=1.0, help="Battery capacity.")] = 16000.0,
+    world: Annotated[
+        bool, typer.Option(help="Also run the world sim (true fire, cameras) on Zenoh.")
+    ] = False,
+    mission_id: Annotated[
+        str | None, typer.Option(help="With --world: the ground base's mission id.")
+    ] = None,
+    zenoh: ZenohOpt = None,
+    quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
+) -> None:
+    """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it).
+
+    With --world the mission, team size and clock come from the ground base (--mission-id).
+    """
+    from fmon.simplane import server
+    from fmon.simplane.world import World
+
+    log_to_stderr("warning" if quiet else "info")
+    with contextlib.ExitStack() as stack:
+        mesh = announce = None
+        if world:
+            mesh, announce, m = _ground_base_mission(stack, mission_id or mission, zenoh)
+            n, speed = announce.uavs, announce.time_scale
+        else:
+            m = load_mission(mission)
+            n = m.team.uavs if uavs is None else uavs
+        if base_port + n - 1 > 65535:
+            raise fail(f"--base-port {base_port} + {n} planes runs past port 65535", EXIT_BAD_INPUT)
+        try:
+            planes = stack.enter_context(server.Simplane(
+                m, n, host=host, base_port=base_port, speed=speed,
+                gps_fix_after_s=gps_fix_after, battery_mah=battery_mah,
+            ))  # fmt: skip
+        except OSError as err:
+            raise fail(f"cannot open UDP sockets for {host}: {err}") from None
+        if announce is not None:
+            try:
+                planes.world = World(announce, m, mesh)
+            except ValueError as err:
+                raise fail(str(err)) from None
+        for k, (h, port) in enumerate(planes.dests):
+            lat, lon = m.origin.to_geo(*planes.planes[k].home_m)
+            typer.echo(f"plane {k + 1}: sysid {k + 1} -> udp {h}:{port}, home {lat:.6f} {lon:.6f}")
+        typer.echo(f"{n} planes of mission {m.name} flying at {speed:g}x real time; Ctrl-C stops")
+        sys.stdout.flush()
+        run_until_signal(lambda stop: planes.run(stop, duration))
+
+
+def _ground_base_mission(stack: contextlib.ExitStack, mission_id: str, zenoh: list[str] | None):
+    """Join the mesh (closed with ``stack``) and take the mission the ground base serves."""
+    from fmon.agent import mesh as mesh_mod
+
+    try:
+        mesh = stack.enter_context(
+            mesh_mod.Mesh(mission_id, zenoh or [mesh_mod.DEFAULT_ENDPOINT], [])
+        )
+        announce, m = mesh_mod.wait_for_mission(mesh, 30.0)
+    except mesh_mod.MeshError as err:
+        raise fail(str(err)) from None
+    return mesh, announce, m
+
+
+autopilot_app = typer.Typer(help="The autopilot link (MAVSDK): pre-flight checks.")
+
+
+@autopilot_app.command("check")
+def autopilot_check(
+    url: Annotated[
+        str, typer.Option(help="MAVSDK connection URL of the autopilot.")
+    ] = "udpin://0.0.0.0:14540",
+    timeout: Annotated[
+        float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for the autopilot.")
+    ] = 10.0,
+    json_out: JsonOpt = False,
+) -> None:
+    """Connect to an autopilot (PX4, PX4 SITL, fmon simplane) and report whether it can fly.
+
+    Exit 0 when it is ready (fixed wing, position, health and battery fine), 1 otherwise.
+    """
+    import asyncio
+
+    from fmon.agent import autopilot
+
+    autopilot.route_mavsdk_logs()
+    try:
+        snap = asyncio.run(autopilot.check(url, timeout, read_timeout_s=min(timeout, 3.0)))
+    except autopilot.BadUrlError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    except autopilot.AutopilotError as err:
+        raise fail(str(err)) from None
+    typer.echo(json.dumps(snap.as_dict()) if json_out else autopilot.describe(snap))
+    raise typer.Exit(0 if not snap.problems() else 1)
+
+
+@command("agent")
+def agent(
+    uav: Annotated[int, typer.Option(min=0, max=255, help="This aircraft's UAV index (0-based).")],
+    mission_id: Annotated[str, typer.Option(help="Mission id the ground base serves.")],
+    autopilot: Annotated[
+        str | None, typer.Option(help="MAVSDK URL (default udpin://0.0.0.0:<14540 + uav>).")
+    ] = None,
+    zenoh: ZenohOpt = None,
+    listen: Annotated[
+        list[str] | None, typer.Option(help="Zenoh endpoint to listen on (repeatable).")
+    ] = None,
+    mission_timeout: Annotated[
+        float, typer.Option(min=0.1, help="Seconds to wait for the ground base.")
+    ] = 30.0,
+    autopilot_timeout: Annotated[
+        float, typer.Option(min=0.1, help="Seconds to wait for the autopilot.")
+    ] = 20.0,
+    stats: Annotated[
+        Path | None, typer.Option(help="Write the run report (JSON) here at exit.")
+    ] = None,
+    quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
+) -> None:
+    """Fly one aircraft in the formation: MAVSDK to its autopilot, Zenoh to the team."""
+    import asyncio
+
+    from fmon.agent import autopilot as autopilot_mod
+    from fmon.agent import mesh as mesh_mod
+    from fmon.agent import runtime
+
+    log_to_stderr("warning" if quiet else "info")
+    autopilot_mod.route_mavsdk_logs()
+    opts = runtime.AgentOptions(
+        uav=uav, mission_id=mission_id,
+        autopilot_url=autopilot or f"udpin://0.0.0.0:{14540 + uav}",
+        zenoh_connect=tuple(zenoh or [mesh_mod.DEFAULT_ENDPOINT]), zenoh_listen=tuple(listen or []),
+        mission_timeout_s=mission_timeout, autopilot_timeout_s=autopilot_timeout,
+        stats_path=str(stats) if stats else None,
+    )  # fmt: skip
+    try:
+        asyncio.run(runtime.run(opts))
+    except (runtime.AgentError, mesh_mod.MeshError) as err:
+        raise fail(str(err)) from None
+
+
+groundbase_app = typer.Typer(help="The ground base: issues the mission, watches, records.")
+
+
+@groundbase_app.command("start")
+def groundbase_start(
+    mission: MissionOpt = "exp2_1",
+    mission_id: Annotated[
+        str | None, typer.Option(help="Id agents ask for (default: the mission's name).")
+    ] = None,
+    listen: Annotated[str, typer.Option(help="Zenoh endpoint agents connect to.")] = (
+        "tcp/127.0.0.1:7447"
+    ),
+    uavs: Annotated[int | None, typer.Option(min=1, max=256, help="Team size.")] = None,
+    seed: SeedOpt = None,
+    speed: Annotated[
+        float, typer.Option(min=0.01, max=100.0, help="Mission time per wall second.")
+    ] = 1.0,
+    log: Annotated[Path | None, typer.Option(help="Mission log file.")] = None,
+    duration: Annotated[
+        float | None, typer.Option(min=0.1, help="Stop after this much mission time.")
+    ] = None,
+    quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
+) -> None:
+    """Issue the mission and the first fire map over Zenoh; show a live table; record all."""
+    from fmon.agent import mesh as mesh_mod
+    from fmon.groundbase.base import GroundBase
+    from fmon.groundbase.monitor import live_table
+
+    m = load_mission(mission)
+    mid = mission_id or m.name
+    if not re.fullmatch(r"[\w.-]{1,64}", mid):
+        raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
+    log_path = log or Path(f"{mid}.fmonlog")
+    try:
+        base = GroundBase(
+            m, mid, m.mission.seed if seed is None else seed, uavs or m.team.uavs, listen,
+            log_path, speed,
+        )  # fmt: skip
+    except mesh_mod.MeshError as err:
+        raise fail(str(err)) from None
+    except OSError as err:
+        raise fail(f"cannot write the mission log {log_path}: {err}") from None
+    end = m.mission.duration_s if duration is None else duration
+    typer.echo(f"ground base: mission {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
+               f"log {log_path}", err=True)  # fmt: skip
+    with base:
+        run_until_signal(lambda stop: live_table(base, stop, end, quiet))
+    typer.echo(f"ground base: {base.log.records} messages recorded in {log_path}", err=True)
+
+
+@command("monitor")
+def monitor(
+    mission_id: Annotated[str, typer.Option(help="Mission id to watch.")],
+    zenoh: ZenohOpt = None,
+) -> None:
+    """A live terminal view of a running mission (any machine on the mesh)."""
+    from fmon.agent import mesh as mesh_mod
+    from fmon.groundbase import monitor as monitor_mod
+
+    try:
+        run_until_signal(
+            lambda stop: monitor_mod.monitor(mission_id, zenoh or [mesh_mod.DEFAULT_ENDPOINT], stop)
+        )
+    except mesh_mod.MeshError as err:
+        raise fail(str(err)) from None
+
+
+@command("replay")
+def replay_log(
+    log: Annotated[Path, typer.Argument(help="Mission log written by the ground base.")],
+    out: Annotated[Path, typer.Option(help="Directory for the CSV and figures.")] = Path("out"),
+    duration: Annotated[
+        float | None, typer.Option(min=1.0, help="Mission seconds to replay.")
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """A recorded mission -> the six metrics, the per-second CSV and the figures of fmon sim."""
+    from fmon.groundbase.replay import ReplayError, replay_mission
+
+    try:
+        m, result = replay_mission(log, duration)
+    except ReplayError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    stem = f"{log.stem}_replay"
+    report(m, result.uavs, result.seed, "replay", stem, result, out, json_out)
+
+
+def register(app: typer.Typer) -> None:
+    for name, fn in _COMMANDS:
+        app.command(name)(fn)
+    app.add_typer(autopilot_app, name="autopilot")
+    app.add_typer(groundbase_app, name="groundbase")
