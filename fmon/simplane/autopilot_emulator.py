@@ -30,33 +30,20 @@ from __future__ import annotations
 import enum
 import logging
 import math
-import struct
-import time
-from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fmon.geo import GeoOrigin, yaw_to_heading_deg
-from fmon.simplane import navigator
+from fmon.geo import GeoOrigin
+from fmon.simplane import navigator, px4_params, px4_telemetry
+from fmon.simplane.battery import Battery
 from fmon.simplane.kinematics import PlaneParams, PlaneStates
+from fmon.simplane.throttled_log import ThrottledLog
 
 log = logging.getLogger("fmon.simplane")
 
 M = mavlink
 FORCE_MAGIC = 21196  #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces it
 SETPOINT_FRESH_S = 0.5  #: OFFBOARD needs a setpoint this recent
-SENSORS = (
-    M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
-    | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-    | M.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | M.MAV_SYS_STATUS_SENSOR_GPS
-    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-    | M.MAV_SYS_STATUS_SENSOR_BATTERY
-)  # fmt: skip
-PREARM = M.MAV_SYS_STATUS_PREARM_CHECK
-CAPABILITIES = (
-    M.MAV_PROTOCOL_CAPABILITY_MAVLINK2 | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-)  # fmt: skip
 
 
 class Mode(enum.Enum):
@@ -81,77 +68,6 @@ class Mode(enum.Enum):
         return None
 
 
-#: Telemetry streamed by default: message id -> rate (Hz, plane time), as the doc's table.
-DEFAULT_RATES_HZ = {
-    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
-    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
-    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 20.0,
-    M.MAVLINK_MSG_ID_ATTITUDE: 20.0,
-    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 20.0,
-    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 2.0,
-    M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
-    M.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
-    M.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,
-    M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
-    M.MAVLINK_MSG_ID_VFR_HUD: 5.0,
-}
-
-
-@dataclass(slots=True)
-class Battery:
-    """A 4S LiPo: current from avionics plus thrust, voltage from the charge left."""
-
-    capacity_mah: float = 16000.0
-    used_mah: float = 0.0
-    current_a: float = 0.5
-    IDLE_A = 0.5  #: avionics, camera, radio
-    FULL_THRUST_A = 40.0  #: motor at thrust 1
-
-    def drain(self, dt_s: float, thrust: float, motor_on: bool) -> None:
-        self.current_a = self.IDLE_A + (self.FULL_THRUST_A * thrust**1.5 if motor_on else 0.0)
-        self.used_mah += self.current_a * dt_s / 3.6
-
-    @property
-    def remaining(self) -> float:
-        """0..1."""
-        return max(0.0, 1.0 - self.used_mah / self.capacity_mah)
-
-    @property
-    def cell_mv(self) -> int:
-        return int(3300 + 900 * self.remaining)
-
-
-class _Throttled:
-    """Log a recurring warning at most once per second per kind, counting the rest."""
-
-    def __init__(self, prefix: str) -> None:
-        self.prefix = prefix
-        self._last: dict[str, float] = {}
-        self._skipped: dict[str, int] = {}
-
-    def warning(self, kind: str, text: str) -> None:
-        now = time.monotonic()
-        if now - self._last.get(kind, -math.inf) < 1.0:
-            self._skipped[kind] = self._skipped.get(kind, 0) + 1
-            return
-        more = self._skipped.pop(kind, 0)
-        self._last[kind] = now
-        log.warning("%s %s%s", self.prefix, text, f" (+{more} more)" if more else "")
-
-
-def _quaternion(roll: float, pitch: float, yaw: float) -> list[float]:
-    """(w, x, y, z) of a ZYX (yaw, pitch, roll) rotation."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return [
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ]
-
-
 def roll_pitch(q: list[float]) -> tuple[float, float] | None:
     """Roll and pitch of a (w, x, y, z) quaternion; None unless it is a unit quaternion."""
     w, x, y, z = q
@@ -169,23 +85,6 @@ def _finite(value: float) -> float:
     return value if math.isfinite(value) else 0.0
 
 
-def _int_bits(value: int) -> float:
-    """PX4's byte-wise encoding of an INT32 parameter in PARAM_VALUE's float field."""
-    return struct.unpack("<f", struct.pack("<i", value))[0]
-
-
-def _bits_int(value: float) -> int:
-    return struct.unpack("<i", struct.pack("<f", value))[0]
-
-
-@dataclass(slots=True)
-class Param:
-    value: float | int
-    kind: int  #: MAV_PARAM_TYPE_REAL32 or MAV_PARAM_TYPE_INT32
-    low: float = -math.inf
-    high: float = math.inf
-
-
 class EmulatedPx4:
     """The PX4 side of one plane; ``states[index]`` is its kinematic state."""
 
@@ -199,7 +98,7 @@ class EmulatedPx4:
         self.gps_fix_after_s = gps_fix_after_s
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=1)
         self.mav.robust_parsing = True
-        self.log = _Throttled(f"plane {sysid}:")
+        self.log = ThrottledLog(f"plane {sysid}:")
         self.t = 0.0
         self.armed = False
         self.in_air = False
@@ -212,27 +111,9 @@ class EmulatedPx4:
         self.climb_m_s = 0.0
         self.landed_t = 0.0
         self.battery = Battery(capacity_mah=battery_mah)
-        trim = float(plane.thrust_for_speed(0.5 * (plane.v_min_m_s + plane.v_max_m_s)))
-        real, i32 = M.MAV_PARAM_TYPE_REAL32, M.MAV_PARAM_TYPE_INT32
-        self.params: dict[str, Param] = {
-            "MIS_TAKEOFF_ALT": Param(40.0, real, 5.0, 2000.0),
-            "NAV_LOITER_RAD": Param(float(loiter_radius_m), real, 25.0, 5000.0),
-            "RTL_RETURN_ALT": Param(60.0, real, 0.0, 2000.0),
-            "COM_OF_LOSS_T": Param(1.0, real, 0.1, 60.0),
-            "COM_DISARM_LAND": Param(2.0, real, -1.0, 20.0),
-            "FW_AIRSPD_MIN": Param(plane.v_min_m_s, real),
-            "FW_AIRSPD_MAX": Param(plane.v_max_m_s, real),
-            "FW_AIRSPD_TRIM": Param(0.5 * (plane.v_min_m_s + plane.v_max_m_s), real),
-            "FW_THR_ASPD_MIN": Param(plane.thrust_at_v_min, real),
-            "FW_THR_ASPD_MAX": Param(1.0, real),
-            "FW_THR_TRIM": Param(trim, real),
-            "FW_R_LIM": Param(math.degrees(plane.max_bank_rad), real),
-            "FW_P_LIM_MAX": Param(math.degrees(plane.max_pitch_rad), real),
-            "FW_T_CLMB_MAX": Param(plane.max_climb_m_s, real),
-            "MAV_SYS_ID": Param(sysid, i32),
-        }
-        self.trim_thrust = trim
-        self.intervals = {k: 1.0 / hz for k, hz in DEFAULT_RATES_HZ.items()}
+        self.params = px4_params.defaults(sysid, plane, loiter_radius_m)
+        self.trim_thrust = float(self.params["FW_THR_TRIM"].value)
+        self.intervals = {k: 1.0 / hz for k, hz in px4_telemetry.DEFAULT_RATES_HZ.items()}
         # stagger the streams of different planes so they do not all send at once
         self.next_due = {k: (sysid * 0.013) % v for k, v in self.intervals.items()}
 
@@ -390,7 +271,7 @@ class EmulatedPx4:
                 if cmd != M.MAV_CMD_REQUEST_MESSAGE
                 else int(p[0])
             )
-            reply = self._telemetry_message(wanted)
+            reply = px4_telemetry.message(self, wanted)
             if reply is None:
                 return [self._ack(msg, M.MAV_RESULT_UNSUPPORTED)]
             return [self._ack(msg, M.MAV_RESULT_ACCEPTED), reply]
@@ -435,12 +316,12 @@ class EmulatedPx4:
         return [self._ack(msg, M.MAV_RESULT_ACCEPTED), *self._set_mode(mode, "commanded")]
 
     def _set_interval(self, msg, msg_id: int, interval_us: float) -> list[bytes]:
-        if msg_id not in self.intervals and self._telemetry_message(msg_id) is None:
+        if msg_id not in self.intervals and not px4_telemetry.produces(msg_id):
             return [self._ack(msg, M.MAV_RESULT_UNSUPPORTED)]
         if interval_us < 0:
             self.intervals.pop(msg_id, None)
         elif interval_us == 0:
-            self.intervals[msg_id] = 1.0 / DEFAULT_RATES_HZ.get(msg_id, 1.0)
+            self.intervals[msg_id] = 1.0 / px4_telemetry.DEFAULT_RATES_HZ.get(msg_id, 1.0)
         else:
             self.intervals[msg_id] = max(interval_us * 1e-6, 0.001)
         self.next_due[msg_id] = self.t
@@ -463,7 +344,9 @@ class EmulatedPx4:
             self.log.warning("param", f"PARAM_SET of unknown {name!r} ignored")
             return []
         value = (
-            _bits_int(msg.param_value) if param.kind == M.MAV_PARAM_TYPE_INT32 else msg.param_value
+            px4_params.bits_int(msg.param_value)
+            if param.kind == M.MAV_PARAM_TYPE_INT32
+            else msg.param_value
         )
         if msg.param_type != param.kind or not (param.low <= value <= param.high):
             self.log.warning("param", f"PARAM_SET {name} = {value} rejected")
@@ -488,11 +371,7 @@ class EmulatedPx4:
                                      msg.get_srcComponent()).pack(self.mav)]  # fmt: skip
 
     def _param_value(self, name: str) -> bytes:
-        p, names = self.params[name], list(self.params)
-        value = _int_bits(int(p.value)) if p.kind == M.MAV_PARAM_TYPE_INT32 else float(p.value)
-        return self.mav.param_value_encode(
-            name.encode(), value, p.kind, len(names), names.index(name)
-        ).pack(self.mav)
+        return px4_params.value_message(self.mav, self.params, name)
 
     # -- telemetry --------------------------------------------------------------------
     def telemetry(self) -> list[bytes]:
@@ -501,7 +380,7 @@ class EmulatedPx4:
         for msg_id, interval in self.intervals.items():
             if self.t >= self.next_due[msg_id]:
                 self.next_due[msg_id] = max(self.next_due[msg_id] + interval, self.t)
-                packed = self._telemetry_message(msg_id)
+                packed = px4_telemetry.message(self, msg_id)
                 if packed is not None:
                     out.append(packed)
         return out
@@ -514,79 +393,6 @@ class EmulatedPx4:
         return self.mav.heartbeat_encode(
             M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_PX4, base, self.mode.custom_mode, status
         ).pack(self.mav)
-
-    def _telemetry_message(self, msg_id: int) -> bytes | None:
-        mav, t_ms = self.mav, int(self.t * 1000) & 0xFFFFFFFF
-        east, north, alt, yaw, speed = self._pose()
-        lat, lon = self.geo.to_geo(east, north)
-        home_lat, home_lon = self.geo.to_geo(*self.home_m)
-        amsl = self.geo.alt_amsl_m
-        heading = yaw_to_heading_deg(yaw)
-        ned_yaw = math.remainder(math.radians(heading), 2 * math.pi)
-        vn, ve = speed * math.sin(yaw), speed * math.cos(yaw)
-        roll = float(self.states.roll_rad[self.index])
-        pitch = float(self.states.pitch_rad[self.index])
-        yaw_rate = 9.81 * math.tan(roll) / speed if speed > 1.0 else 0.0
-        fix = 3 if self.gps_ok else 1
-        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
-            return self._heartbeat()
-        if msg_id == M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT:
-            return mav.global_position_int_encode(
-                t_ms, int(lat * 1e7), int(lon * 1e7), int((amsl + alt) * 1000), int(alt * 1000),
-                int(vn * 100), int(ve * 100), int(-self.climb_m_s * 100),
-                int(heading * 100) % 36000,
-            ).pack(mav)  # fmt: skip
-        if msg_id == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
-            return mav.local_position_ned_encode(
-                t_ms, north - self.home_m[1], east - self.home_m[0], -alt, vn, ve, -self.climb_m_s
-            ).pack(mav)
-        if msg_id == M.MAVLINK_MSG_ID_ATTITUDE:
-            return mav.attitude_encode(t_ms, roll, pitch, ned_yaw, 0.0, 0.0, yaw_rate).pack(mav)
-        if msg_id == M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION:
-            w, x, y, z = _quaternion(roll, pitch, ned_yaw)
-            return mav.attitude_quaternion_encode(t_ms, w, x, y, z, 0.0, 0.0, yaw_rate).pack(mav)
-        if msg_id == M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-            return mav.extended_sys_state_encode(
-                M.MAV_VTOL_STATE_UNDEFINED, self.landed_state
-            ).pack(mav)
-        if msg_id == M.MAVLINK_MSG_ID_SYS_STATUS:
-            health = SENSORS & ~(0 if self.gps_ok else M.MAV_SYS_STATUS_SENSOR_GPS)
-            if self.not_armable_because() is None:
-                health |= PREARM
-            b = self.battery
-            return mav.sys_status_encode(
-                SENSORS | PREARM, SENSORS | PREARM, health, 200, 4 * b.cell_mv,
-                int(b.current_a * 100), int(b.remaining * 100), 0, 0, 0, 0, 0, 0,
-            ).pack(mav)  # fmt: skip
-        if msg_id == M.MAVLINK_MSG_ID_BATTERY_STATUS:
-            b = self.battery
-            cells = [b.cell_mv] * 4 + [65535] * 6
-            return mav.battery_status_encode(
-                0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 32767, cells,
-                int(b.current_a * 100), int(b.used_mah), -1, int(b.remaining * 100),
-            ).pack(mav)  # fmt: skip
-        if msg_id == M.MAVLINK_MSG_ID_GPS_RAW_INT:
-            return mav.gps_raw_int_encode(
-                int(self.t * 1e6), fix, int(lat * 1e7), int(lon * 1e7), int((amsl + alt) * 1000),
-                80, 120, int(speed * 100), int(heading * 100) % 36000, 12 if self.gps_ok else 0,
-            ).pack(mav)  # fmt: skip
-        if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION:
-            if not self.gps_ok:
-                return None
-            return mav.home_position_encode(
-                int(home_lat * 1e7), int(home_lon * 1e7), int(amsl * 1000), 0.0, 0.0, 0.0,
-                [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
-            ).pack(mav)  # fmt: skip
-        if msg_id == M.MAVLINK_MSG_ID_VFR_HUD:
-            return mav.vfr_hud_encode(
-                speed, speed, int(heading) % 360, int(self.thrust * 100), amsl + alt, self.climb_m_s
-            ).pack(mav)
-        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            caps = CAPABILITIES
-            return mav.autopilot_version_encode(
-                caps, 0x010F0000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid
-            ).pack(mav)
-        return None
 
 
 def _on_command_int(plane: EmulatedPx4, msg) -> list[bytes]:

@@ -27,7 +27,8 @@ import numpy as np
 
 from fmon.mission import Mission
 from fmon.simplane import kinematics
-from fmon.simplane.autopilot_emulator import EmulatedPx4, _Throttled
+from fmon.simplane.autopilot_emulator import EmulatedPx4
+from fmon.simplane.throttled_log import ThrottledLog
 from fmon.simplane.world import World
 
 log = logging.getLogger("fmon.simplane")
@@ -69,7 +70,7 @@ class Simplane:
             raise
         self._by_fd = {s.fileno(): k for k, s in enumerate(self.sockets)}
         self.world: World | None = None  #: the world sim, ticked after every physics step
-        self._send_log = _Throttled("simplane:")
+        self._send_log = ThrottledLog("simplane:")
 
     def close(self) -> None:
         for s in self.sockets:
@@ -121,7 +122,7 @@ class Simplane:
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         """Fly until ``stop`` is set (or ``duration_s`` of plane time has passed)."""
         wall0 = time.monotonic() - self.t / self.speed
-        behind = _Throttled("simplane:")
+        behind = ThrottledLog("simplane:")
         while not stop.is_set():
             target = (time.monotonic() - wall0) * self.speed
             steps = 0
