@@ -27,7 +27,9 @@ from mavsdk.asyncio import (
     MavsdkConnectionError,
     Vehicle,
 )
-from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
+from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync, OffboardError
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, TelemetryError
 
 log = logging.getLogger("fmon.autopilot")
 _mavsdk_log = logging.getLogger("mavsdk")
@@ -111,41 +113,19 @@ class Snapshot:
                 for k, v in record.items()}  # fmt: skip
 
 
-async def _settled_health(tel: TelemetryAsync, timeout_s: float) -> Any | None:
-    """The health report once it settles: the first all-good one, else the last one seen.
-
-    MAVSDK's health merges several messages (SYS_STATUS at 1 Hz, HOME_POSITION...), so
-    its first report may predate the first SYS_STATUS; listen for ``timeout_s``.
-    """
-    last = None
-    gen = tel.subscribe_health()
-
-    async def listen() -> None:
-        nonlocal last
-        async for health in gen:
-            last = health
-            if all(vars(health).values()):
-                return
-
-    try:
-        await asyncio.wait_for(listen(), timeout_s)
-    except TimeoutError:
-        pass
-    finally:
-        await gen.aclose()  # type: ignore[attr-defined]
-    return last
-
-
 async def first(
     subscribe: Callable[[], AsyncIterator[Any]], timeout_s: float,
-    predicate: Callable[[Any], bool] = lambda _: True,
+    predicate: Callable[[Any], bool] = lambda _: True, or_last: bool = False,
 ) -> Any | None:  # fmt: skip
-    """The first value a telemetry subscription yields that satisfies ``predicate``, or None
-    after ``timeout_s``; the subscription is closed either way."""
+    """The first value a telemetry subscription yields that satisfies ``predicate``; after
+    ``timeout_s`` None, or with ``or_last`` the last value seen. Closed either way."""
     gen = subscribe()
+    last = None
 
     async def scan() -> Any:
+        nonlocal last
         async for value in gen:
+            last = value
             if predicate(value):
                 return value
         return None
@@ -153,7 +133,7 @@ async def first(
     try:
         return await asyncio.wait_for(scan(), timeout_s)
     except TimeoutError:
-        return None
+        return last if or_last else None
     finally:
         await gen.aclose()  # type: ignore[attr-defined]
 
@@ -165,6 +145,9 @@ class AutopilotLink:
         self.url, self.connect_timeout_s = url, connect_timeout_s
         self._mavsdk: Mavsdk | None = None
         self.system: Any = None
+        self.telemetry: Any = None  #: the plugins, once connected
+        self.action: Any = None
+        self.offboard: Any = None
 
     async def __aenter__(self) -> AutopilotLink:
         cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
@@ -187,6 +170,9 @@ class AutopilotLink:
             raise AutopilotError(
                 f"no autopilot heard on {self.url} within {self.connect_timeout_s:g} s"
             )
+        self.telemetry = TelemetryAsync(self.system)
+        self.action = ActionAsync(self.system)
+        self.offboard = OffboardAsync(self.system)
         return self
 
     async def __aexit__(self, *exc: object) -> None:
@@ -194,14 +180,51 @@ class AutopilotLink:
             self._mavsdk.destroy()
             self._mavsdk = None
 
+    # -- flight procedures (the agent's) -----------------------------------------------
+    async def trim_telemetry(self) -> None:
+        """Ask for less of what the agent does not read (radio bandwidth and CPU on both
+        ends): local NED position, attitude quaternion, VFR_HUD at 1 Hz. The position (and
+        velocity) from GLOBAL_POSITION_INT stays at the autopilot's rate."""
+        for name in ("position_velocity_ned", "attitude_quaternion", "fixedwing_metrics"):
+            try:
+                await asyncio.wait_for(getattr(self.telemetry, f"set_rate_{name}")(1.0), 5)
+            except (TelemetryError, TimeoutError) as err:  # PX4 may refuse; harmless
+                log.info("%s: %s rate unchanged: %s", self.url, name, err)
+
+    async def start_offboard(self) -> None:
+        """Offboard with a level setpoint; a few tries with growing waits, then AutopilotError."""
+        await self.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.7))
+        for attempt in range(5):
+            try:
+                await self.offboard.start()
+                log.info("%s: offboard", self.url)
+                return
+            except OffboardError as err:
+                log.warning("%s: offboard refused (%s), retrying", self.url, err.result.name)
+                await asyncio.sleep(0.5 * (attempt + 1))
+        raise AutopilotError("the autopilot refuses offboard")
+
+    async def land_safely(self) -> None:
+        """Offboard stop, then RTL; never raises (the process is ending)."""
+        for step, call in (("offboard stop", self.offboard.stop),
+                           ("RTL", self.action.return_to_launch)):  # fmt: skip
+            try:
+                await asyncio.wait_for(call(), 5)
+            except (OffboardError, ActionError, TimeoutError) as err:
+                log.warning("%s: %s failed: %s", self.url, step, err)
+        log.info("%s: returning to launch", self.url)
+
     async def snapshot(self, timeout_s: float = 3.0) -> Snapshot:
         """Read type, mode, arming, position, health and battery (each waits ``timeout_s``)."""
         system = self.system
-        tel = TelemetryAsync(system)
+        tel = self.telemetry
         mode, armed, in_air, pos, health, battery, fw = await asyncio.gather(
             first(tel.subscribe_flight_mode, timeout_s), first(tel.subscribe_armed, timeout_s),
             first(tel.subscribe_in_air, timeout_s), first(tel.subscribe_position, timeout_s),
-            _settled_health(tel, timeout_s), first(tel.subscribe_battery, timeout_s),
+            # MAVSDK's health merges SYS_STATUS (1 Hz), HOME_POSITION...: its first report
+            # may predate the first SYS_STATUS, so wait for an all-good one or take the last
+            first(tel.subscribe_health, timeout_s, lambda h: all(vars(h).values()), or_last=True),
+            first(tel.subscribe_battery, timeout_s),
             first(tel.subscribe_fixedwing_metrics, timeout_s),
         )  # fmt: skip
         nan = math.nan

@@ -41,6 +41,12 @@ def key(mission_id: str, *parts: object) -> str:
     return "/".join(["fmon", mission_id, *(str(p) for p in parts)])
 
 
+def kind_of(k: str) -> str:
+    """The message kind of a key: ``fmon/<mission>/<kind>[/<uav>]`` -> ``kind``."""
+    parts = k.split("/", 3)
+    return parts[2] if len(parts) > 2 else ""
+
+
 def config(connect: Sequence[str] = (), listen: Sequence[str] = ()) -> zenoh.Config:
     """A peer configuration: connect to ``connect``, listen on ``listen``, no multicast."""
     c = zenoh.Config()

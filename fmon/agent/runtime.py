@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import gc
 import logging
 import math
 import os
@@ -29,18 +28,19 @@ import resource
 import signal
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import msgspec
 import numpy as np
-from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
-from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync, OffboardError
-from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync, TelemetryError
+from mavsdk.asyncio.plugins.action import ActionError
+from mavsdk.asyncio.plugins.offboard import Attitude, OffboardError
+from mavsdk.asyncio.plugins.telemetry import FlightMode
 
 from fmon import messages
 from fmon.agent.autopilot import AutopilotError, AutopilotLink, first
 from fmon.agent.brain import MAP_PERIOD_S, Brain, BrainConfig, Observation, Pose
-from fmon.agent.mesh import Mesh, MeshError, wait_for_mission
+from fmon.agent.loop_stats import GcWatch, PeriodStats, settle_memory
+from fmon.agent.mesh import Mesh, MeshError, kind_of, wait_for_mission
 from fmon.geo import heading_deg_to_yaw, yaw_to_heading_deg
 from fmon.mission import Mission
 
@@ -85,62 +85,6 @@ async def fetch_mission(
         raise AgentError(str(err)) from None
 
 
-@dataclass(slots=True)
-class PeriodStats:
-    """Wall-clock periods of the control loop, for the report at exit."""
-
-    periods: list[float] = field(default_factory=list)
-    late: list[float] = field(default_factory=list)  #: wake-up after the scheduled time
-    work: list[float] = field(default_factory=list)  #: time spent in a control step
-    overruns: int = 0
-
-    def summary(self, nominal_s: float) -> dict[str, float]:
-        if not self.periods:
-            return {"nominal_ms": nominal_s * 1e3, "steps": 0}
-        p = np.array(self.periods) * 1e3
-        return {
-            "nominal_ms": round(nominal_s * 1e3, 3), "steps": int(p.size),
-            "p50_ms": round(float(np.percentile(p, 50)), 3),
-            "p99_ms": round(float(np.percentile(p, 99)), 3),
-            "max_ms": round(float(p.max()), 3), "overruns": self.overruns,
-            "late_p99_ms": round(float(np.percentile(self.late, 99)) * 1e3, 3),
-            "work_p99_ms": round(float(np.percentile(self.work, 99)) * 1e3, 3),
-        }  # fmt: skip
-
-
-class GcWatch:
-    """Times the interpreter's garbage collections (a gen-2 pass stops the control loop)."""
-
-    def __init__(self) -> None:
-        self.pauses: list[float] = []
-        self._t0 = 0.0
-        gc.callbacks.append(self._on_gc)
-
-    def _on_gc(self, phase: str, info: dict) -> None:
-        if phase == "start":
-            self._t0 = time.perf_counter()
-        else:
-            self.pauses.append(time.perf_counter() - self._t0)
-
-    def close(self) -> None:
-        with contextlib.suppress(ValueError):
-            gc.callbacks.remove(self._on_gc)
-
-    def summary(self) -> dict[str, float]:
-        p = np.array(self.pauses or [0.0]) * 1e3
-        return {"collections": len(self.pauses), "max_ms": round(float(p.max()), 3),
-                "over_5ms": int((p > 5.0).sum())}  # fmt: skip
-
-
-def settle_memory() -> None:
-    """Collect once, then move every object alive now (modules, mission, brain maps...) out
-    of the collector's reach (``gc.freeze``): later collections only walk what the flight
-    allocates. Without it, gen-2 passes over the start-up objects paused agents for 30-100 ms
-    in benchmarks/stack_latency.py, the worst of their control-period jitter."""
-    gc.collect()
-    gc.freeze()
-
-
 class Agent:
     """One aircraft's process state: brain, autopilot plugins, mesh, latest inputs."""
 
@@ -155,9 +99,7 @@ class Agent:
         self.connected = True
         self.pose_at = -math.inf  #: monotonic time of the latest position
         self.link_lost_at: float | None = None
-        self.tel = TelemetryAsync(link.system)
-        self.act = ActionAsync(link.system)
-        self.off = OffboardAsync(link.system)
+        self.tel, self.act, self.off = link.telemetry, link.action, link.offboard
         self.cfg = BrainConfig.from_mission(m, announce.uavs)
         self.fire0 = messages.unpack_map(announce.fire_bits, m.grid.shape)
         self.brain: Brain | None = None
@@ -220,7 +162,7 @@ class Agent:
         own_sense = f"/sense/{self.uav}"
         while True:
             k, payload = await self.inbox.get()
-            kind = k.split("/")[2] if k.count("/") >= 2 else ""
+            kind = kind_of(k)
             try:
                 if kind == "fire":
                     delta = messages.decode(payload, messages.FireDelta)
@@ -259,12 +201,12 @@ class Agent:
             # an agent (re)started while its plane flies: take over, no arming or takeoff
             log.warning("uav %d: the plane is already in the air: taking over", self.uav)
             self.armed = True
-            await self.trim_telemetry()
+            await self.link.trim_telemetry()
             return
         health = await first(self.tel.subscribe_health, 60, lambda h: h.is_armable)
         if health is None:
             raise AgentError(f"uav {self.uav}: autopilot not armable within 60 s")
-        await self.trim_telemetry()
+        await self.link.trim_telemetry()
         takeoff_alt = min(TAKEOFF_ALT_M, self.m.uav.alt_m)
         try:
             await self.act.set_takeoff_altitude(takeoff_alt)
@@ -280,28 +222,6 @@ class Agent:
             lambda: self.pose is not None and self.pose.alt_m > climbed,
         )  # fmt: skip
 
-    async def trim_telemetry(self) -> None:
-        """Ask the autopilot for less of what the agent does not read (radio bandwidth and
-        CPU on both ends): local NED position, attitude quaternion, VFR_HUD at 1 Hz. The
-        position (and velocity) from GLOBAL_POSITION_INT stays at the autopilot's rate."""
-        for name in ("position_velocity_ned", "attitude_quaternion", "fixedwing_metrics"):
-            try:
-                await asyncio.wait_for(getattr(self.tel, f"set_rate_{name}")(1.0), 5)
-            except (TelemetryError, TimeoutError) as err:  # PX4 may refuse; harmless
-                log.info("uav %d: %s rate unchanged: %s", self.uav, name, err)
-
-    async def start_offboard(self) -> None:
-        await self.off.set_attitude(Attitude(0.0, 0.0, 0.0, 0.7))
-        for attempt in range(5):
-            try:
-                await self.off.start()
-                log.info("uav %d: offboard", self.uav)
-                return
-            except OffboardError as err:
-                log.warning("uav %d: offboard refused (%s), retrying", self.uav, err.result.name)
-                await asyncio.sleep(0.5 * (attempt + 1))
-        raise AgentError(f"uav {self.uav}: the autopilot refuses offboard")
-
     async def brain_loop(self) -> None:
         m, g = self.m, self.m.guidance
         scale = self.announce.time_scale
@@ -310,7 +230,7 @@ class Agent:
         self.brain = Brain(self.uav, self.cfg, self.fire0, self.pose)
         settle_memory()
         self.gc.pauses.clear()  # report the collections of the flight, not of start-up
-        await self.start_offboard()
+        await self.link.start_offboard()
         period = 1.0 / (g.control_hz * scale)
         state_every = max(1, round(g.control_hz / g.state_hz))
         next_map_t = self.mission_time() + MAP_PERIOD_S
@@ -402,15 +322,6 @@ class Agent:
         assert self.brain is not None
         self.mesh.put(messages.encode(self.brain.snapshot(t)), "map", self.uav)
 
-    async def land_safely(self) -> None:
-        """Offboard stop, then RTL; never raises (the process is ending)."""
-        for step, call in (("offboard stop", self.off.stop), ("RTL", self.act.return_to_launch)):
-            try:
-                await asyncio.wait_for(call(), 5)
-            except (OffboardError, ActionError, TimeoutError) as err:
-                log.warning("uav %d: %s failed: %s", self.uav, step, err)
-        log.info("uav %d: returning to launch", self.uav)
-
     def report(self) -> dict[str, object]:
         usage = resource.getrusage(resource.RUSAGE_SELF)
         nominal = 1.0 / (self.m.guidance.control_hz * self.announce.time_scale)
@@ -420,14 +331,15 @@ class Agent:
         }  # fmt: skip
 
 
-def _agent_errors(group: BaseExceptionGroup) -> list[AgentError]:
-    found: list[AgentError] = []
-    for e in group.exceptions:
-        if isinstance(e, AgentError):
-            found.append(e)
-        elif isinstance(e, BaseExceptionGroup):
-            found += _agent_errors(e)
-    return found
+def _first_error(group: BaseExceptionGroup, uav: int) -> AgentError | None:
+    """The first AgentError (or AutopilotError, as one) among a TaskGroup's failures."""
+    found = group.subgroup((AgentError, AutopilotError))
+    if found is None:
+        return None
+    err: BaseException = found
+    while isinstance(err, BaseExceptionGroup):
+        err = err.exceptions[0]
+    return err if isinstance(err, AgentError) else AgentError(f"uav {uav}: {err}")
 
 
 async def run(opts: AgentOptions) -> dict[str, object]:
@@ -466,13 +378,13 @@ async def run(opts: AgentOptions) -> dict[str, object]:
                 brain = tg.create_task(agent.brain_loop(), name="brain")
                 brain.add_done_callback(lambda _: [s.cancel() for s in side])
         except BaseExceptionGroup as group:
-            errors = _agent_errors(group)
-            if errors:
-                raise errors[0] from None
+            error = _first_error(group, opts.uav)
+            if error is not None:
+                raise error from None
             raise
         finally:
             if agent.armed:
-                await agent.land_safely()
+                await agent.link.land_safely()
         report = agent.report()
         agent.gc.close()
         log.info("uav %d: report %s", opts.uav, report)

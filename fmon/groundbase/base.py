@@ -21,7 +21,7 @@ import msgspec
 import numpy as np
 
 from fmon import messages
-from fmon.agent.mesh import Mesh
+from fmon.agent.mesh import Mesh, kind_of
 from fmon.groundbase.log import MissionLog
 from fmon.mission import Mission
 from fmon.simplane import fire_world
@@ -54,8 +54,7 @@ class Watch:
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     def see(self, key: str, payload: bytes) -> None:
-        parts = key.split("/")
-        kind = parts[2] if len(parts) > 2 else ""
+        kind = kind_of(key)
         try:
             if kind == "state":
                 s = messages.decode(payload, messages.UavState)

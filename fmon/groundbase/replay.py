@@ -22,7 +22,7 @@ import numpy as np
 
 from fmon import messages
 from fmon.agent.fire_map import FireMaps
-from fmon.agent.mesh import decode_mission
+from fmon.agent.mesh import decode_mission, kind_of
 from fmon.groundbase import log as mission_log
 from fmon.mission import Mission
 from fmon.sim import metrics
@@ -39,8 +39,7 @@ def _decoded(path: Path):
     announce = m = None
     out = []
     for _, k, payload in mission_log.read(path):
-        parts = k.split("/")
-        kind = parts[2] if len(parts) > 2 else ""
+        kind = kind_of(k)
         try:
             if kind == "mission" and announce is None:
                 announce, m = decode_mission(payload)
