@@ -146,4 +146,9 @@ def unpack_map(bits: bytes, shape: tuple[int, int]) -> npt.NDArray[np.bool_]:
 
 def map_digest(fire: npt.NDArray[np.bool_]) -> str:
     """A short digest of a fire map, to compare maps without sending them."""
-    return hashlib.blake2b(pack_map(fire), digest_size=16).hexdigest()
+    return bits_digest(pack_map(fire))
+
+
+def bits_digest(bits: bytes) -> str:
+    """``map_digest`` of a map already packed with ``pack_map``."""
+    return hashlib.blake2b(bits, digest_size=16).hexdigest()

@@ -24,7 +24,7 @@ from fmon.messages import (
     MapSnapshot,
     MessageError,
     UavState,
-    map_digest,
+    bits_digest,
     pack_map,
     unpack_map,
 )
@@ -160,10 +160,10 @@ class Brain:
 
     def snapshot(self, t: float) -> MapSnapshot:
         """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
-        fire = self.maps.fire
+        bits = pack_map(self.maps.fire)
         return MapSnapshot(
-            uav=self.uav, seq=int(t * 1000), t=t, bits=pack_map(fire),
-            cells=int(self.maps.fire_cells), digest=map_digest(fire),
+            uav=self.uav, seq=int(t * 1000), t=t, bits=bits,
+            cells=int(self.maps.fire_cells), digest=bits_digest(bits),
         )  # fmt: skip
 
     def _sense(self, obs: Observation) -> FireDelta | None:

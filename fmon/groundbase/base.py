@@ -21,9 +21,11 @@ import msgspec
 import numpy as np
 
 from fmon import messages
+from fmon.agent.fire_map import FireMaps
 from fmon.agent.mesh import Mesh, kind_of
 from fmon.groundbase.log import MissionLog
 from fmon.mission import Mission
+from fmon.sim import metrics
 from fmon.simplane import fire_world
 
 
@@ -33,13 +35,12 @@ def announcement(
 ) -> messages.MissionAnnounce:  # fmt: skip
     """The mission message: config, team size, clock and the first (true) fire map."""
     world = fire_world.from_mission(m, np.random.default_rng(seed))
-    fire = world.on_fire
+    bits = messages.pack_map(world.on_fire)
     return messages.MissionAnnounce(
         uav=messages.BASE, seq=1, t=0.0, mission_id=mission_id,
         mission=msgspec.msgpack.encode(m), seed=seed, uavs=uavs,
         start_unix_s=time.time() if start_unix_s is None else start_unix_s,
-        time_scale=time_scale, fire_bits=messages.pack_map(fire),
-        digest=messages.map_digest(fire),
+        time_scale=time_scale, fire_bits=bits, digest=messages.bits_digest(bits),
     )  # fmt: skip
 
 
@@ -52,6 +53,7 @@ class Watch:
     messages: int = 0
     rejected: int = 0
     lock: threading.Lock = field(default_factory=threading.Lock)
+    _area: tuple[int, int, metrics.MonitoringArea] | None = None  #: (fire_updates, cells, area)
 
     def see(self, key: str, payload: bytes) -> None:
         kind = kind_of(key)
@@ -80,24 +82,31 @@ class Watch:
             for uav, (seen, s) in states
         ]  # fmt: skip
 
-    def fire_cells(self, m: Mission) -> int | None:
+    def _truth_area(self, m: Mission) -> tuple[int, metrics.MonitoringArea] | None:
+        """Fire cells and monitoring area of the latest truth, rebuilt only when the fire
+        changed (the world republishes the same fire every second between its updates)."""
         with self.lock:
             truth = self.truth
         if truth is None:
             return None
-        return int(messages.unpack_map(truth.bits, m.grid.shape).sum())
+        if self._area is None or self._area[0] != truth.fire_updates:
+            fire = messages.unpack_map(truth.bits, m.grid.shape)
+            live = metrics.LiveArea(m.grid, FireMaps(m.grid, m.map_radii, fire))
+            self._area = (truth.fire_updates, int(fire.sum()), live.area)
+        return self._area[1], self._area[2]
+
+    def fire_cells(self, m: Mission) -> int | None:
+        seen = self._truth_area(m)
+        return None if seen is None else seen[0]
 
     def va_coverage(self, m: Mission) -> float | None:
         """VA coverage against the latest truth, when a world sim publishes one."""
-        from fmon.agent.fire_map import FireMaps
-        from fmon.sim import metrics
-
+        seen = self._truth_area(m)
         with self.lock:
-            truth, states = self.truth, [s for _, s in self.states.values()]
-        if truth is None or not states:
+            states = [s for _, s in self.states.values()]
+        if seen is None or not states:
             return None
-        fire = messages.unpack_map(truth.bits, m.grid.shape)
-        area = metrics.LiveArea(m.grid, FireMaps(m.grid, m.map_radii, fire)).area
+        area = seen[1]
         vas = np.array([[s.va_east_m, s.va_north_m] for s in states])
         return float(area.share(area.within(vas, m.r_cov_m)))
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 
@@ -32,7 +33,7 @@ def live_table(base: GroundBase, stop: threading.Event, end_s: float, quiet: boo
     """Until ``stop`` or the mission's end: flush the log, refresh the table, once a second."""
     title = f"fmon ground base: {base.announce.mission_id}"
     console = Console(stderr=True)
-    view = _Null() if quiet else Live(console=console, auto_refresh=False)
+    view = contextlib.nullcontext() if quiet else Live(console=console, auto_refresh=False)
     with view as live:
         while not stop.is_set() and base.mission_time() < end_s:
             stop.wait(min(1.0, max(0.05, (end_s - base.mission_time()) / base.announce.time_scale)))
@@ -57,11 +58,3 @@ def monitor(mission_id: str, connect: list[str], stop: threading.Event) -> None:
                 stop.wait(1.0)
     finally:
         mesh.close()
-
-
-class _Null:
-    def __enter__(self) -> None:
-        return None
-
-    def __exit__(self, *exc: object) -> None:
-        return None

@@ -64,6 +64,67 @@ def replay(path: str | Path, duration_s: float | None = None) -> RunResult:
     return replay_mission(path, duration_s)[1]
 
 
+class _Picture:
+    """What the ground base knew at a moment of the replay: the latest of every message."""
+
+    def __init__(self, m: Mission, n: int, fire: np.ndarray) -> None:
+        grid = m.grid
+        self.m, self.n = m, n
+        self.truth = FireMaps(grid, m.map_radii, fire)
+        self.area = metrics.LiveArea(grid, self.truth)
+        self.seen = metrics.SeenWindow(grid, m.monitoring.uav_coverage_window_s)
+        self.conflicts = metrics.PairEpisodes()
+        self.va = np.full((n, 2), np.nan)
+        self.pos = np.full((n, 2), np.nan)
+        self.alt = np.full(n, np.nan)
+        self.footprints: list[np.ndarray] = [np.empty(0, np.int64)] * n
+        self.maps: dict[int, np.ndarray] = {}
+        self.collisions = 0
+        self.pairs: set[tuple[int, int]] = set()  #: conflicts reported in this second
+
+    def take(self, kind: str, msg) -> None:
+        if kind == "truth":
+            new = messages.unpack_map(msg.bits, self.m.grid.shape)
+            changed = new != self.truth.fire
+            self.truth.apply(np.flatnonzero(changed & new), np.flatnonzero(changed & ~new))
+            self.collisions = msg.collisions
+        elif msg.uav >= self.n:
+            return
+        elif kind == "state":
+            self.va[msg.uav] = (msg.va_east_m, msg.va_north_m)
+            self.pos[msg.uav] = (msg.east_m, msg.north_m)
+            self.alt[msg.uav] = msg.alt_m
+            self.pairs.update((msg.uav, j) for j in msg.conflicts)
+        elif kind == "sense":
+            ids = np.asarray(msg.ids, dtype=np.int64)
+            self.footprints[msg.uav] = ids
+            self.seen.saw(msg.t, ids)
+        elif kind == "map":
+            self.maps[msg.uav] = messages.unpack_map(msg.bits, self.m.grid.shape)
+
+    def sample(self, t: float) -> dict[str, float]:
+        """The six metrics now (the engine's per-second row); closes the second's conflicts."""
+        self.conflicts.update(self.pairs)
+        self.pairs = set()
+        truth, live = self.truth, self.area.area
+        vas = self.va[~np.isnan(self.va).any(axis=1)]
+        return {
+            "t": t,
+            "va_coverage": live.share(live.within(vas, self.m.r_cov_m)) if len(vas) else 0.0,
+            "uav_coverage": self.seen.coverage_of(t, live),
+            "uav_coverage_efficiency": metrics.coverage_efficiency(truth.priority, self.footprints),
+            "conflicts": float(self.conflicts.count),
+            "collisions": float(self.collisions),
+            "fire_inaccuracy": metrics.inaccuracy(truth.fire, list(self.maps.values()))
+            if self.maps else float(truth.fire_cells),
+            "fire_cells": float(truth.fire_cells),
+        }  # fmt: skip
+
+
+def _cell_states(on: np.ndarray) -> np.ndarray:
+    return np.where(on, CellState.BURNING, CellState.BURNABLE).astype(np.uint8)
+
+
 def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[Mission, RunResult]:
     """The recorded mission and its metrics (``replay``)."""
     path = Path(path)
@@ -71,71 +132,23 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
         announce, m, records = _decoded(path)
     except OSError as err:
         raise ReplayError(f"{path}: cannot read: {err}") from None
-    n, grid = announce.uavs, m.grid
-    fire = messages.unpack_map(announce.fire_bits, grid.shape)
-    truth = FireMaps(grid, m.map_radii, fire)
-    area = metrics.LiveArea(grid, truth)
-    seen = metrics.SeenWindow(grid, m.monitoring.uav_coverage_window_s)
-    conflicts = metrics.PairEpisodes()
-    nan2 = np.full(2, np.nan)
-    va = [nan2] * n
-    pos = [nan2] * n
-    alt = [np.nan] * n
-    footprints: list[np.ndarray] = [np.empty(0, np.int64)] * n
-    maps: dict[int, np.ndarray] = {}
-    collisions = 0
-    end = m.mission.duration_s if duration_s is None else duration_s
+    fire = messages.unpack_map(announce.fire_bits, m.grid.shape)
+    now = _Picture(m, announce.uavs, fire)
+    end = int(m.mission.duration_s if duration_s is None else duration_s)
     series: list[dict[str, float]] = []
     tracks: dict[str, list] = {"t": [], "uav": [], "va": [], "alt": []}
     at = 0
-    for second in range(int(end) + 1):
-        pairs: set[tuple[int, int]] = set()
+    for second in range(end + 1):
         while at < len(records) and records[at][1].t <= second:
-            kind, msg = records[at]
+            now.take(*records[at])
             at += 1
-            if kind == "truth":
-                new = messages.unpack_map(msg.bits, grid.shape)
-                changed = new != truth.fire
-                truth.apply(np.flatnonzero(changed & new), np.flatnonzero(changed & ~new))
-                collisions = msg.collisions
-            elif msg.uav >= n:
-                continue
-            elif kind == "state":
-                va[msg.uav] = np.array([msg.va_east_m, msg.va_north_m])
-                pos[msg.uav] = np.array([msg.east_m, msg.north_m])
-                alt[msg.uav] = msg.alt_m
-                pairs.update((msg.uav, j) for j in msg.conflicts)
-            elif kind == "sense":
-                ids = np.asarray(msg.ids, dtype=np.int64)
-                footprints[msg.uav] = ids
-                seen.saw(msg.t, ids)
-            elif kind == "map":
-                maps[msg.uav] = messages.unpack_map(msg.bits, grid.shape)
-        conflicts.update(pairs)
-        vas = np.array([v for v in va if not np.isnan(v).any()]).reshape(-1, 2)
-        live = area.area
-        series.append({
-            "t": float(second),
-            "va_coverage": live.share(live.within(vas, m.r_cov_m)) if len(vas) else 0.0,
-            "uav_coverage": seen.coverage_of(float(second), live),
-            "uav_coverage_efficiency": metrics.coverage_efficiency(truth.priority, footprints),
-            "conflicts": float(conflicts.count),
-            "collisions": float(collisions),
-            "fire_inaccuracy": metrics.inaccuracy(truth.fire, list(maps.values()))
-            if maps else float(truth.fire_cells),
-            "fire_cells": float(truth.fire_cells),
-        })  # fmt: skip
-        tracks["t"].append(float(second))
-        tracks["uav"].append(np.array(pos))
-        tracks["va"].append(np.array(va))
-        tracks["alt"].append(np.array(alt))
-
-    def states(on: np.ndarray) -> np.ndarray:
-        return np.where(on, CellState.BURNING, CellState.BURNABLE).astype(np.uint8)
-
+        series.append(now.sample(float(second)))
+        for name, value in (("t", float(second)), ("uav", now.pos), ("va", now.va),
+                            ("alt", now.alt)):  # fmt: skip
+            tracks[name].append(np.copy(value))
     return m, RunResult(
-        mission=m.name, uavs=n, seed=announce.seed, sim_seconds=float(int(end)),
+        mission=m.name, uavs=announce.uavs, seed=announce.seed, sim_seconds=float(end),
         wall_seconds=0.0, series=series, tracks={k: np.array(v) for k, v in tracks.items()},
-        fire_start=states(fire), fire_end=states(truth.fire),
-        stats={"collisions": float(collisions)},
+        fire_start=_cell_states(fire), fire_end=_cell_states(now.truth.fire),
+        stats={"collisions": float(now.collisions)},
     )  # fmt: skip

@@ -153,6 +153,7 @@ class Engine:
         fire_every = m.mission.duration_s / max(1, m.mission.fire_updates)
         sense_every = max(1, round(m.guidance.control_hz / m.guidance.sense_hz))
         state_every = max(1, round(m.guidance.control_hz / m.guidance.state_hz))
+        map_every = round(MAP_PERIOD_S * m.guidance.control_hz)
         sample_every = max(1, round(m.guidance.control_hz))
         next_fire = fire_every
         start_state = self.world.state.copy()
@@ -165,7 +166,7 @@ class Engine:
                 self.truth.apply(self.world.step())
                 next_fire += fire_every
             self._t = t
-            self._control_step(t, k, sense_every, state_every)
+            self._control_step(t, k, sense_every, state_every, map_every)
             kinematics.step(self.planes, *self._commands, self.plane, dt)
             self._safety()
             if k % sample_every == 0:
@@ -194,8 +195,9 @@ class Engine:
                    "va_reinits": float(sum(b.reinits for b in self.brains))},
         )  # fmt: skip
 
-    def _control_step(self, t: float, k: int, sense_every: int, state_every: int) -> None:
-        map_every = round(MAP_PERIOD_S * self.m.guidance.control_hz)
+    def _control_step(
+        self, t: float, k: int, sense_every: int, state_every: int, map_every: int
+    ) -> None:
         inbox = self.bus.collect(t)
         roll, pitch, thrust = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
         conflict_pairs: list[tuple[int, int]] = []
