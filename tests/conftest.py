@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import IO
 
 import pytest
@@ -33,6 +34,21 @@ def run_fmon(args: Sequence[str], timeout: float = 120.0) -> subprocess.Complete
         timeout=timeout,
         check=False,
     )
+
+
+@contextlib.contextmanager
+def fmon_child(*args: str) -> Iterator[subprocess.Popen[str]]:
+    """``python -m fmon ARGS`` with piped output; killed on the way out if still running."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "fmon", *args],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
 
 
 free_udp_base = free_udp_range  #: the stack's own helper (fmon/sim/full.py)

@@ -5,10 +5,8 @@ from __future__ import annotations
 import json
 import signal
 import socket
-import subprocess
-import sys
 
-from conftest import free_udp_base, run_fmon
+from conftest import fmon_child, free_udp_base, run_fmon
 
 
 def one_error_line(stderr: str) -> str:
@@ -75,20 +73,12 @@ def test_simplane_rejects_ports_past_65535_and_bad_missions():
 
 def test_simplane_stops_cleanly_on_ctrl_c():
     base = free_udp_base(2)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fmon", "simplane", "--uavs", "2", "--mission", "small",
-         "--base-port", str(base), "--quiet"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
+    args = ["simplane", "--uavs", "2", "--mission", "small", "--base-port", str(base), "--quiet"]
+    with fmon_child(*args) as proc:
         assert proc.stdout is not None
         banner = [proc.stdout.readline() for _ in range(3)]
         assert f"udp 127.0.0.1:{base + 1}" in banner[1]
         proc.send_signal(signal.SIGINT)
         _out, err = proc.communicate(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=5)
     assert proc.returncode == 0
     assert "Traceback" not in err

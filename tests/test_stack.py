@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import free_udp_base, run_fmon
+from conftest import fmon_child, free_udp_base, run_fmon
 
 from fmon import mission
 from fmon.agent.mesh import Mesh
@@ -23,7 +23,7 @@ from fmon.groundbase.base import GroundBase
 from fmon.groundbase.replay import replay
 from fmon.messages import UavState, decode, encode
 from fmon.sim.engine import Engine
-from fmon.sim.full import FMON, FullRunError, Supervisor, free_tcp_port, start_stack
+from fmon.sim.full import FullRunError, Supervisor, free_tcp_port, start_stack
 
 SMALL = mission.load("small")
 
@@ -168,27 +168,18 @@ def test_fmon_replay_turns_a_log_into_the_engine_json_and_rejects_junk(tmp_path)
 
 def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path):
     import signal
-    import subprocess
 
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
     with GroundBase(SMALL, "mon", 1, 2, zenoh, tmp_path / "mon.fmonlog") as base:
         state = UavState(uav=1, seq=1, t=0.0, east_m=10, north_m=20, alt_m=150, yaw_rad=0,
                          speed_m_s=12, vel_east_m_s=12, vel_north_m_s=0, va_east_m=30,
                          va_north_m=40, phase_rad=0, thrust=0.7)  # fmt: skip
-        proc = subprocess.Popen(
-            [*FMON, "monitor", "--mission-id", "mon", "--zenoh", zenoh],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        )  # fmt: skip
-        try:
+        with fmon_child("monitor", "--mission-id", "mon", "--zenoh", zenoh) as proc:
             for _ in range(20):  # let it join, then show it one UAV
                 base.mesh.put(encode(state), "state", 1)
                 time.sleep(0.2)
             proc.send_signal(signal.SIGINT)
             out, err = proc.communicate(timeout=15)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait(timeout=5)
     assert proc.returncode == 0, err
     assert "fmon monitor: mon" in out
     assert "formation" in out  # the UAV's row

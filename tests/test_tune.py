@@ -12,7 +12,7 @@ from fmon import mission
 from fmon.agent import placement
 from fmon.agent.fire_map import FireMaps
 from fmon.sim import ga, tune
-from tests.conftest import run_fmon
+from tests.conftest import fmon_child, run_fmon
 
 
 def test_elites_survive_and_genes_stay_in_bounds() -> None:
@@ -133,19 +133,13 @@ def test_a_bad_checkpoint_is_one_line(tmp_path: Path) -> None:
 
 def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_result(tmp_path: Path) -> None:
     import signal
-    import subprocess
-    import sys
     import time
 
     args = ["tune", "--population", "6", "--generations", "30", "--scenarios", "2",
             "--held-out", "0", "--workers", "1", "--seed", "7", "--json"]  # fmt: skip
     out_a, out_b = tmp_path / "a" / "c.toml", tmp_path / "b" / "c.toml"
     ckpt = out_b.with_suffix(".ckpt.json")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "fmon", *args, "--out", str(out_b)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
+    with fmon_child(*args, "--out", str(out_b)) as proc:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
             if ckpt.exists() and json.loads(ckpt.read_text() or "{}").get("generation", 0) >= 2:
@@ -153,10 +147,6 @@ def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_result(tmp_path: Pa
             time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=10)
     assert proc.returncode == 130
     assert "--resume" in err
     stopped_at = json.loads(ckpt.read_text())["generation"]
