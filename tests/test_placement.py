@@ -55,6 +55,9 @@ def test_resultant_invariant_to_order_and_shift(q, centre, shift, perm_seed) -> 
     gaps = np.linalg.norm(q[:, None] - q[None], axis=-1) + np.eye(6) * 1e9
     assume(gaps.min() > 1e-3)
     c = np.broadcast_to(np.array(centre), q.shape)
+    # Likewise a VA (almost) on the fire centre: its direction to the centre is ill-conditioned
+    # (hypothesis found q = (0, 1e-9): shifted by 128 m, float rounding turns it by 8e-5 rad).
+    assume(np.linalg.norm(q - c, axis=1).min() > 1e-3)
     in_area = np.linalg.norm(q - c, axis=1) < 800
     in_aug = np.linalg.norm(q - c, axis=1) < 200
     linked = np.ones((6, 6), bool)
