@@ -7,10 +7,12 @@ seconds at real time, and this process joins the mesh as one more peer. Reports:
   against the nominal 1 / control_hz, and its CPU (user + system) per wall second;
 - fire-delta latency over Zenoh: from the moment the brain saw the cells (the delta's
   mission time ``t``) to its arrival here, p50/p99 (same clock: one machine);
-- side by side, the machine's own scheduling jitter: two bare asyncio processes that only
-  sleep to a 10 Hz schedule (no MAVSDK, no Zenoh, no brain) report their late wake-ups
-  over the same minutes. If they are as late as the agents, the jitter is the shared
-  machine's, not the agent's.
+- the floor under any process's timing on this machine, measured in the same run
+  (``benchmarks/jitter_probe.py``): first, on the idle machine, as many bare 10 Hz asyncio
+  sleepers as agents (no MAVSDK, no Zenoh, no brain) side by side, timed exactly as the
+  agents' loops, and a spinning process counting the stalls it suffers though it never
+  sleeps (a virtual machine's vCPUs held off by the host); then two bare sleepers beside
+  the running stack. An agent cannot keep better time than a process that does nothing.
 
 The last line is one JSON object.
 
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
 import sys
 import tempfile
 import threading
@@ -35,21 +38,42 @@ from fmon import messages
 from fmon.agent.mesh import Mesh, wait_for_mission
 from fmon.sim.full import FullRunError, Supervisor, start_stack
 
-PROBE = """
-import asyncio, json, sys, time
-async def main(duration, out):
-    loop = asyncio.get_running_loop()
-    wake = loop.time()
-    end, late = wake + duration, []
-    while loop.time() < end:
-        late.append(loop.time() - wake)
-        wake += 0.1
-        await asyncio.sleep(max(0.0, wake - loop.time()))
-    late.sort()
-    with open(out, "w") as f:
-        json.dump({"late_p99_ms": late[int(0.99 * (len(late) - 1))] * 1e3}, f)
-asyncio.run(main(float(sys.argv[1]), sys.argv[2]))
-"""
+PROBE = str(Path(__file__).with_name("jitter_probe.py"))
+
+
+def machine_floor(n: int, seconds: float, out: Path) -> dict[str, object]:
+    """Before the stack: ``n`` bare 10 Hz sleepers side by side on the idle machine (the
+    same statistic as the agents', worst of ``n`` as for the agents), then the spin probe."""
+    paths = [out / f"idle-sleeper-{k}.json" for k in range(n)]
+    procs = [subprocess.Popen([sys.executable, PROBE, "sleep", "--duration", str(seconds),
+                               "--out", str(path)], stdout=subprocess.DEVNULL)
+             for path in paths]  # fmt: skip
+    try:
+        for proc in procs:
+            proc.wait(timeout=seconds + 30)
+        spin = json.loads(subprocess.run(
+            [sys.executable, PROBE, "spin", "--duration", "10"], capture_output=True,
+            check=True, timeout=60).stdout)  # fmt: skip
+    finally:
+        for proc in procs:
+            proc.kill()
+    p99 = sorted(json.loads(path.read_text())["p99_ms"] for path in paths)
+    return {"idle_sleepers": n, "idle_sleeper_period_p99_ms": p99, "spin": spin}
+
+
+def coincidence(
+    worst: list[list[tuple[float, float]]], probes: list[list[tuple[float, float]]], long_ms: float
+) -> dict[str, int]:
+    """How many of the agents' long periods end within 50 ms of another agent's long period
+    (a common cause: the machine, or a burst of messages to all), and how many within 50 ms
+    of a bare sleeper's (the machine: the sleepers have no messages, no work)."""
+    events = [(t, k) for k, w in enumerate(worst) for t, ms in w if ms > long_ms]
+    bare = [t for w in probes for t, ms in w if ms > long_ms]
+    return {
+        "long": len(events),
+        "shared": sum(any(abs(t - u) < 0.05 and j != k for u, j in events) for t, k in events),
+        "with_sleeper": sum(any(abs(t - u) < 0.05 for u in bare) for t, _ in events),
+    }
 
 
 def main() -> None:
@@ -57,11 +81,18 @@ def main() -> None:
     parser.add_argument("--uavs", type=int, default=8)
     parser.add_argument("--duration", type=float, default=300.0)
     parser.add_argument("--mission", default="exp2_1")
+    parser.add_argument(
+        "--floor-seconds",
+        type=float,
+        default=60.0,
+        help="how long the idle-machine sleepers run before the stack",
+    )
     args = parser.parse_args()
     out = Path(tempfile.mkdtemp(prefix="fmon-stack-"))
     sup = Supervisor(out)
     latencies: dict[str, list[float]] = {"fire": [], "state": []}
     lock = threading.Lock()
+    floor = machine_floor(args.uavs, args.floor_seconds, out)
     wall0 = time.monotonic()
     try:
         base, _, stack = start_stack(sup, args.mission, "bench", args.uavs, out / "bench.fmonlog",
@@ -88,8 +119,8 @@ def main() -> None:
                 k, "--quiet", "--stats", str(out / f"agent-{k}.json")), tier=2)  # fmt: skip
         probe_s = max(10.0, args.duration - 40.0)  # while the agents fly offboard
         for k in range(2):
-            sup.start(f"probe-{k}", [sys.executable, "-c", PROBE, str(probe_s),
-                                     str(out / f"probe-{k}.json")], tier=3)  # fmt: skip
+            sup.start(f"probe-{k}", [sys.executable, PROBE, "sleep", "--duration", str(probe_s),
+                                     "--out", str(out / f"probe-{k}.json")], tier=3)  # fmt: skip
         try:
             sup.wait_for_exit(base)
         except FullRunError as err:
@@ -115,10 +146,24 @@ def main() -> None:
           f"p99 {np.percentile(lat, 99):.2f} ms; states received: {len(latencies['state'])}, "
           f"latency p50 {np.percentile(state_lat, 50):.2f} ms, "
           f"p99 {np.percentile(state_lat, 99):.2f} ms")  # fmt: skip
-    probes = [json.loads((out / f"probe-{k}.json").read_text())["late_p99_ms"] for k in range(2)]
-    print(f"bare asyncio probes beside them: late wake-up p99 "
-          f"{', '.join(f'{p:.1f}' for p in probes)} ms")  # fmt: skip
+    probes = [json.loads((out / f"probe-{k}.json").read_text()) for k in range(2)]
+    print("bare 10 Hz sleepers beside them: period p99 "
+          f"{', '.join(str(p['p99_ms']) for p in probes)} ms, late wake-up p99 "
+          f"{', '.join(str(p['late_p99_ms']) for p in probes)} ms")  # fmt: skip
+    print(
+        f"idle machine before the stack: {floor['idle_sleepers']} bare sleepers, period p99 "
+        f"{floor['idle_sleeper_period_p99_ms']} ms; spinning process: {floor['spin']}"
+    )
+    shared = coincidence(
+        [r["control"]["worst"] for r in reports], [p["worst"] for p in probes], 1.2 * nominal
+    )
+    print(
+        f"long periods (> 1.2 x nominal) among the agents' 20 worst: {shared['long']}; "
+        f"ending within 50 ms of another agent's long period: {shared['shared']}, "
+        f"of a bare sleeper's: {shared['with_sleeper']}"
+    )
     worst = max(p99)
+    floor_worst = max(floor["idle_sleeper_period_p99_ms"])
     print(json.dumps({
         "uavs": args.uavs, "mission_seconds": args.duration, "nominal_period_ms": nominal,
         "period_p50_ms": round(float(np.median(p50)), 2),
@@ -133,7 +178,16 @@ def main() -> None:
         "late_wakeup_p99_ms_worst_agent": max(r["control"]["late_p99_ms"] for r in reports),
         "work_p99_ms_worst_agent": max(r["control"]["work_p99_ms"] for r in reports),
         "gc_max_ms_worst_agent": max(r["gc"]["max_ms"] for r in reports),
-        "bare_probe_late_p99_ms": [round(p, 2) for p in probes],
+        "bare_probe_period_p99_ms": [p["p99_ms"] for p in probes],
+        "bare_probe_late_p99_ms": [p["late_p99_ms"] for p in probes],
+        "idle_machine_sleeper_period_p99_ms_worst": floor_worst,
+        "idle_machine_sleepers_within_20pct": sum(
+            p <= 1.2 * nominal for p in floor["idle_sleeper_period_p99_ms"]),
+        "agents_within_20pct": sum(p <= 1.2 * nominal for p in p99),
+        "idle_machine_stalls_over_20ms_per_s": floor["spin"]["stalls_over_20ms_per_s"],
+        "idle_machine_stall_max_ms": floor["spin"]["stall_max_ms"],
+        "long_periods_shared_with_another_agent": f"{shared['shared']}/{shared['long']}",
+        "long_periods_shared_with_a_bare_sleeper": f"{shared['with_sleeper']}/{shared['long']}",
     }))  # fmt: skip
 
 

@@ -17,7 +17,18 @@ class PeriodStats:
     periods: list[float] = field(default_factory=list)
     late: list[float] = field(default_factory=list)  #: wake-up after the scheduled time
     work: list[float] = field(default_factory=list)  #: time spent in a control step
+    ends: list[float] = field(default_factory=list)  #: unix time at the end of each period
     overruns: int = 0
+    _started: float | None = None
+
+    def tick(self, now: float, scheduled: float) -> None:
+        """A step starts at loop time ``now``, scheduled for ``scheduled``: one more period
+        (start to start: the real period) and its late wake-up."""
+        if self._started is not None:
+            self.periods.append(now - self._started)
+            self.late.append(now - scheduled)
+            self.ends.append(time.time())
+        self._started = now
 
     def summary(self, nominal_s: float) -> dict[str, float]:
         if not self.periods:
@@ -29,8 +40,15 @@ class PeriodStats:
             "p99_ms": round(float(np.percentile(p, 99)), 3),
             "max_ms": round(float(p.max()), 3), "overruns": self.overruns,
             "late_p99_ms": round(float(np.percentile(self.late, 99)) * 1e3, 3),
-            "work_p99_ms": round(float(np.percentile(self.work, 99)) * 1e3, 3),
+            "work_p99_ms": round(float(np.percentile(self.work or [0.0], 99)) * 1e3, 3),
+            "worst": self.worst(),
         }  # fmt: skip
+
+    def worst(self, n: int = 20) -> list[tuple[float, float]]:
+        """The ``n`` longest periods as (unix time at their end, ms), to line up in time
+        with other processes' (benchmarks/stack_latency.py)."""
+        order = np.argsort(self.periods)[::-1][:n]
+        return [(round(self.ends[i], 3), round(self.periods[i] * 1e3, 1)) for i in order]
 
 
 class GcWatch:

@@ -236,15 +236,11 @@ class Agent:
         next_map_t = self.mission_time() + MAP_PERIOD_S
         loop = asyncio.get_running_loop()
         wake = loop.time()
-        started: float | None = None
         left_offboard_at: float | None = None
         k = 0
         while not self.stop.is_set():
-            now = loop.time()
-            if started is not None:
-                self.stats.periods.append(now - started)  # start to start: the real period
-                self.stats.late.append(now - wake)
-            started = now
+            started = loop.time()
+            self.stats.tick(started, wake)
             t = self.mission_time()
             if t >= m.mission.duration_s:
                 log.info("uav %d: mission over (t = %.0f s)", self.uav, t)
