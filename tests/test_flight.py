@@ -7,6 +7,8 @@ import math
 import msgspec
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from fmon import mission
 from fmon.agent import guidance
@@ -189,3 +191,25 @@ def test_fire_safe_turn_keeps_a_clear_arc_and_turns_away_from_fire() -> None:
     assert abs(omega) > 0.5 * omega_max
     for t in (2.0, 4.0, 6.0, 8.0):
         assert 490.0 + 20.0 / omega * math.sin(omega * t) < 600.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    east=st.floats(0.0, 400.0), north=st.floats(0.0, 400.0), yaw=st.floats(-4.0, 4.0),
+    speed=st.floats(0.0, 25.0), omega=st.one_of(st.just(0.0), st.floats(-0.6, 0.6)),
+)  # fmt: skip
+def test_scalar_arc_check_matches_the_vector_arcs(east, north, yaw, speed, omega) -> None:
+    """The per-step complex-plane walk (``_arc_clear``) sees the same cells as eq. 1."""
+    from fmon.agent.avoidance import FIRE_LOOKAHEAD_S, _arc_clear, _arcs
+
+    rng = np.random.default_rng(int(east * 7 + north * 13) % 1000)
+    fire = rng.random((40, 40)) < 0.03
+    e, n = _arcs(*(np.array([x]) for x in (east, north, yaw, speed, omega)), FIRE_LOOKAHEAD_S)
+    r, c = np.floor(n[0] / 10.0).astype(int), np.floor(e[0] / 10.0).astype(int)
+    inside = (r >= 0) & (r < 40) & (c >= 0) & (c < 40)
+    near_edge = (np.abs(n[0] / 10.0 - np.round(n[0] / 10.0)) < 1e-6) | (
+        np.abs(e[0] / 10.0 - np.round(e[0] / 10.0)) < 1e-6
+    )
+    assume(not near_edge.any())  # a point on a cell border may round either way
+    expected = not fire[r[inside], c[inside]].any()
+    assert _arc_clear(east, north, yaw, speed, omega, fire, 10.0) == expected

@@ -143,23 +143,39 @@ def resolve_turn(
     return TurnChoice(float(cand[best]), float(closest[best]))
 
 
-#: Look-ahead times (s) at which a UAV's predicted arc is checked against its fire map.
-FIRE_LOOKAHEAD_S = np.arange(0.5, 8.01, 0.5)  # every ~10 m along the arc
+#: Look-ahead times (s) at which a UAV's predicted arc is checked against its fire map:
+#: every FIRE_LOOKAHEAD_STEP_S (~10 m along the arc) up to 8 s.
+FIRE_LOOKAHEAD_STEP_S = 0.5
+FIRE_LOOKAHEAD_S = np.arange(1, 17) * FIRE_LOOKAHEAD_STEP_S
 
 
 def _arc_clear(
     east: float, north: float, yaw: float, speed: float, omega: float,
     fire: npt.NDArray[np.bool_], cell_m: float,
 ) -> bool:  # fmt: skip
-    """Scalar check that the arc of ``omega`` stays off ``fire`` at the look-ahead times."""
+    """Scalar check that the arc of ``omega`` stays off ``fire`` at the look-ahead times.
+
+    The same arc as ``_arcs`` (eq. 1 at constant turn rate), walked in the complex plane:
+    position p(t) = p0 - i v/omega (z(t) - z0), z(t) = exp(i (yaw + omega t)), so each
+    look-ahead point costs one complex product instead of four trig calls (this check runs
+    every control step of every UAV).
+    """
     rows, cols = fire.shape
-    for t in FIRE_LOOKAHEAD_S.tolist():
-        if abs(omega) < 1e-6:
-            e, n = east + speed * math.cos(yaw) * t, north + speed * math.sin(yaw) * t
+    p0 = complex(east, north)
+    z0 = complex(math.cos(yaw), math.sin(yaw))
+    if abs(omega) < 1e-6:
+        step, w, k = z0 * (speed * FIRE_LOOKAHEAD_STEP_S), 1.0, 0.0
+    else:
+        turn = omega * FIRE_LOOKAHEAD_STEP_S
+        step, w, k = 0.0, complex(math.cos(turn), math.sin(turn)), -1j * speed / omega
+    z, p = z0, p0
+    for _ in range(FIRE_LOOKAHEAD_S.size):
+        if step:
+            p += step
         else:
-            e = east + speed / omega * (math.sin(yaw + omega * t) - math.sin(yaw))
-            n = north - speed / omega * (math.cos(yaw + omega * t) - math.cos(yaw))
-        r, c = math.floor(n / cell_m), math.floor(e / cell_m)
+            z *= w
+            p = p0 + k * (z - z0)
+        r, c = math.floor(p.imag / cell_m), math.floor(p.real / cell_m)
         if 0 <= r < rows and 0 <= c < cols and fire[r, c]:
             return False
     return True

@@ -114,6 +114,8 @@ class Brain:
         #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
         self._seen_t = np.full(m.grid.rows * m.grid.cols, -np.inf, dtype=np.float64)
         self.repaired = 0  #: cells added from peers' snapshots (deltas this UAV missed)
+        self._packed_bits = b""
+        self._packed_version = -1
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -149,6 +151,8 @@ class Brain:
         """
         if snap.uav == self.uav:
             return
+        if snap.bits == self._packed():
+            return  # the usual case: the same map (compared exactly, not by digest)
         try:
             peer = unpack_map(snap.bits, self.maps.fire.shape).reshape(-1)
         except MessageError:
@@ -158,9 +162,16 @@ class Brain:
         if ids.size:
             self.repaired += int(self.maps.apply(ids, ())[0].size)
 
+    def _packed(self) -> bytes:
+        """This UAV's fire map as ``pack_map`` bits, packed once per map version."""
+        if self._packed_version != self.maps.version:
+            self._packed_bits = pack_map(self.maps.fire)
+            self._packed_version = self.maps.version
+        return self._packed_bits
+
     def snapshot(self, t: float) -> MapSnapshot:
         """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
-        bits = pack_map(self.maps.fire)
+        bits = self._packed()
         return MapSnapshot(
             uav=self.uav, seq=int(t * 1000), t=t, bits=bits,
             cells=int(self.maps.fire_cells), digest=bits_digest(bits),

@@ -42,7 +42,9 @@ class MonitoringArea:
         allowed) over the total: a float, or one per batch row."""
         if self.total <= 0:
             return 0.0 if covered.ndim == 1 else np.zeros(covered.shape[:-1])
-        out = covered @ self.weight / self.total
+        # einsum, not ``@``: a matrix product wakes BLAS's thread pool, whose threads then
+        # spin on the other core (measured: the offline engine used 2.1 cores, 11% slower)
+        out = np.einsum("...c,c->...", covered, self.weight) / self.total
         return float(out) if covered.ndim == 1 else out
 
     def within(self, points: npt.NDArray[np.float64], radius_m: float) -> npt.NDArray[np.bool_]:
