@@ -1,0 +1,99 @@
+"""How much VA coverage each experiment allows at all: the bar the formation is held to.
+
+For each experiment and seed, on the final TRUE fire the offline engine grows (same seed,
+same fire world):
+
+- ``reachable``: the priority share of the monitoring area within r_cov of ANY point a VA
+  may occupy (outside the augmentation map). No team of any size can beat it: an upper
+  bound. Unburned pockets inside a large fire keep it below 1.
+- ``placed``: the share covered by N discs placed greedily, then improved one disc at a
+  time until no move helps, over candidate points outside the augmentation map (every 7th
+  cell of the VA-area map). Achievable by N VAs, so the optimum lies between the two.
+
+The formation's figure to compare with is the engine's final VA coverage
+(``fmon experiments``). The last line is one JSON object.
+
+    python benchmarks/coverage_bound.py [--experiments exp1 exp2_1 ...] [--seeds 0 1 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import cv2
+import numpy as np
+
+from fmon import mission
+from fmon.agent.fire_map import FireMaps, disc_kernel
+from fmon.sim import metrics
+from fmon.simplane import fire_world
+
+
+def final_truth(m: mission.Mission, seed: int) -> FireMaps:
+    """The true maps at the mission's end, grown as ``Engine`` grows them for ``seed``."""
+    world = fire_world.from_mission(m, np.random.default_rng(seed))
+    for _ in range(m.mission.fire_updates):
+        world.step()
+    return FireMaps(m.grid, m.map_radii, world.on_fire)
+
+
+def reachable(m: mission.Mission, truth: FireMaps, area: metrics.MonitoringArea) -> float:
+    free = (~truth.augmentation).astype(np.uint8)
+    kernel = disc_kernel(m.r_cov_m / m.area.cell_m)
+    reach = cv2.dilate(free, kernel).astype(bool).reshape(-1)
+    return float(area.share(reach[area.ids]))
+
+
+def placed(m: mission.Mission, truth: FireMaps, area: metrics.MonitoringArea, n: int) -> float:
+    ids = np.flatnonzero((truth.va_area & ~truth.augmentation).reshape(-1))[::7]
+    east, north = m.grid.cell_centre_m(*m.grid.rowcol(ids))
+    r2 = m.r_cov_m**2
+    cover = np.array([(area.east - e) ** 2 + (area.north - nn) ** 2 <= r2
+                      for e, nn in zip(east, north, strict=True)])  # fmt: skip
+    weight = area.weight / area.total
+    chosen: list[int] = []
+    covered = np.zeros(area.ids.size, dtype=bool)
+    for _ in range(n):
+        k = int(np.argmax(np.einsum("kc,c->k", cover & ~covered, weight)))
+        chosen.append(k)
+        covered |= cover[k]
+    best = float(np.einsum("c,c->", covered, weight))
+    improved = True
+    while improved:
+        improved = False
+        for i in range(n):
+            others = np.zeros(area.ids.size, dtype=bool)
+            for j, k in enumerate(chosen):
+                if j != i:
+                    others |= cover[k]
+            values = np.einsum("kc,c->k", cover | others, weight)
+            k = int(np.argmax(values))
+            if values[k] > best + 1e-9:
+                chosen[i], best, improved = k, float(values[k]), True
+    return best
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--experiments", nargs="*",
+                        default=["exp1", "exp2", "exp3", "exp2_1", "exp3_1"])  # fmt: skip
+    parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
+    args = parser.parse_args()
+    out: dict[str, dict[str, float]] = {}
+    for name in args.experiments:
+        m = mission.load(name)
+        rows = []
+        for seed in args.seeds:
+            truth = final_truth(m, seed)
+            area = metrics.MonitoringArea(m.grid, truth.priority)
+            rows.append((reachable(m, truth, area), placed(m, truth, area, m.team.uavs)))
+            print(f"{name} seed {seed}: {m.team.uavs} UAVs, fire {truth.fire_cells} cells, "
+                  f"reachable {rows[-1][0]:.3f}, placed {rows[-1][1]:.3f}", flush=True)  # fmt: skip
+        up, lo = np.mean(rows, axis=0)
+        out[name] = {"reachable": round(float(up), 4), "placed": round(float(lo), 4)}
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
