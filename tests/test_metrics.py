@@ -83,3 +83,18 @@ def test_monitoring_area_agrees_with_the_full_grid_metrics() -> None:
     seen = metrics.SeenWindow(GRID, 60.0)
     seen.saw(10.0, rng.choice(GRID.size, 400, replace=False))
     assert seen.coverage_of(30.0, area) == pytest.approx(seen.coverage(30.0, priority))
+
+
+def test_one_set_of_discs_matches_the_batched_all_pairs_test() -> None:
+    """``within`` draws each disc in its bounding box for one set of points and compares all
+    pairs for a batch; both must mark the same cells, discs off the grid's edge included."""
+    rng = np.random.default_rng(7)
+    priority = np.where(rng.random(GRID.shape) < 0.5, 1.0, 0.0).astype(np.float32)
+    area = metrics.MonitoringArea(GRID, priority)
+    for _ in range(20):
+        vas = rng.uniform(-100, 600, (int(rng.integers(1, 9)), 2))
+        radius = float(rng.uniform(5.0, 150.0))
+        one = area.within(vas, radius)
+        batched = area.within(vas[None], radius)[0]
+        assert one.shape == batched.shape == area.ids.shape
+        assert np.array_equal(one, batched)

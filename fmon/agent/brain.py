@@ -11,6 +11,7 @@ same ``Brain``; neither the wall clock nor any I/O is touched here.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 
@@ -93,11 +94,18 @@ AVOID_HOLD_S = 3.0  #: keep an avoidance heading this long after the last confli
 class Brain:
     """The decision-making of one UAV."""
 
-    def __init__(self, uav: int, cfg: BrainConfig, fire: npt.NDArray[np.bool_], pose: Pose) -> None:
+    def __init__(
+        self, uav: int, cfg: BrainConfig, fire: npt.NDArray[np.bool_] | FireMaps, pose: Pose
+    ) -> None:
+        """``fire``: the mission's first fire map, or maps built from it with the mission's
+        ``brain_radii`` (copied: a team's brains then share one build of the kernels)."""
         self.uav = uav
         self.cfg = cfg
         m = cfg.mission
-        self.maps = FireMaps(m.grid, m.brain_radii, fire)
+        if isinstance(fire, FireMaps):
+            self.maps = copy.deepcopy(fire)
+        else:
+            self.maps = FireMaps(m.grid, m.brain_radii, fire)
         self.va = placement.init_va(
             np.array([[pose.east_m, pose.north_m]]), [pose.yaw_rad], m.uav.loiter_radius_m
         )[0]

@@ -163,6 +163,7 @@ class FireMaps:
         self._n = int(rows.size)
         self._sum_rc = np.array([rows.sum(), cols.sum()], dtype=np.int64)
         self.version = 0  #: bumped whenever the map changes
+        self._aug_cells = (-1, 0)  #: (version, count) of augmentation_cells
 
     # Read-only views: the maps belong to this object.
     @property
@@ -187,7 +188,10 @@ class FireMaps:
 
     @property
     def augmentation_cells(self) -> int:
-        return int(np.count_nonzero(self._aug))
+        """Cells in the augmentation map (counted once per map version)."""
+        if self._aug_cells[0] != self.version:
+            self._aug_cells = (self.version, int(np.count_nonzero(self._aug)))
+        return self._aug_cells[1]
 
     def centre_m(self) -> tuple[float, float] | None:
         """(east_m, north_m) of the fire's centre of gravity (sec. 5.2.1), None if no fire."""

@@ -80,7 +80,8 @@ class Engine:
         self.plane = cfg.plane
         speed = float(cfg.plane.steady_speed(0.7))
         poses = start_poses(m, self.n, speed)
-        self.brains = [Brain(i, cfg, self.world.on_fire, p) for i, p in enumerate(poses)]
+        first = FireMaps(m.grid, m.brain_radii, self.world.on_fire)
+        self.brains = [Brain(i, cfg, first, p) for i, p in enumerate(poses)]
         self.planes = kinematics.PlaneStates(
             east_m=np.array([p.east_m for p in poses]),
             north_m=np.array([p.north_m for p in poses]),

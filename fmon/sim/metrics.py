@@ -31,6 +31,7 @@ class MonitoringArea:
     """The cells of positive priority, with their centres: what coverage is measured on."""
 
     def __init__(self, grid: Grid, priority: npt.NDArray[np.float32]) -> None:
+        self.grid = grid
         self.ids = np.flatnonzero(priority.reshape(-1) > 0)
         rows, cols = grid.rowcol(self.ids)
         self.east, self.north = grid.cell_centre_m(rows, cols)
@@ -48,7 +49,14 @@ class MonitoringArea:
         return float(out) if covered.ndim == 1 else out
 
     def within(self, points: npt.NDArray[np.float64], radius_m: float) -> npt.NDArray[np.bool_]:
-        """Which cells lie within ``radius_m`` of any of the (..., N, 2) points: (..., cells)."""
+        """Which cells lie within ``radius_m`` of any of the (..., N, 2) points: (..., cells).
+
+        One set of points: each disc is drawn on the grid inside its own bounding box
+        (``disc_cells``, the same distances): the cost grows with the discs, not with the
+        area (64 VAs over a million-cell area: all pairs took 57 ms per sample).
+        """
+        if points.ndim == 2:
+            return disc_cells(self.grid, points, radius_m).reshape(-1)[self.ids]
         d2 = (self.east - points[..., 0:1]) ** 2 + (self.north - points[..., 1:2]) ** 2
         return (d2 <= radius_m * radius_m).any(axis=-2)
 
