@@ -9,6 +9,10 @@ same fire world):
 - ``placed``: the share covered by N discs placed greedily, then improved one disc at a
   time until no move helps, over candidate points outside the augmentation map (every 7th
   cell of the VA-area map). Achievable by N VAs, so the optimum lies between the two.
+- ``unseeable_cells``: cells that caught fire where no camera loitering over any admissible
+  VA could see them at that moment (nor later: the augmentation map only grows). A UAV's
+  fire map can only learn them in transit, so they bound the fire-representation
+  inaccuracy from below for a formed team.
 
 The formation's figure to compare with is the engine's final VA coverage
 (``fmon experiments``). The last line is one JSON object.
@@ -30,18 +34,28 @@ from fmon.sim import metrics
 from fmon.simplane import fire_world
 
 
-def final_truth(m: mission.Mission, seed: int) -> FireMaps:
-    """The true maps at the mission's end, grown as ``Engine`` grows them for ``seed``."""
+def grow(m: mission.Mission, seed: int) -> tuple[FireMaps, int]:
+    """The true maps at the mission's end, grown as ``Engine`` grows them for ``seed``, and
+    how many cells caught fire out of reach of every loitering camera (``unseeable``)."""
     world = fire_world.from_mission(m, np.random.default_rng(seed))
+    truth = FireMaps(m.grid, m.map_radii, world.on_fire)
+    kernel = disc_kernel(m.r_cov_m / m.area.cell_m)
+    unseeable = 0
     for _ in range(m.mission.fire_updates):
-        world.step()
-    return FireMaps(m.grid, m.map_radii, world.on_fire)
+        new = world.step()
+        truth.apply(new)
+        unseeable += int((~reach_mask(truth, kernel).reshape(-1)[new]).sum())
+    return truth, unseeable
+
+
+def reach_mask(truth: FireMaps, kernel: np.ndarray) -> np.ndarray:
+    """Cells within r_cov (``kernel``) of a point a VA may occupy (outside the augmentation
+    map): all a camera loitering over a VA can see."""
+    return cv2.dilate((~truth.augmentation).astype(np.uint8), kernel).astype(bool)
 
 
 def reachable(m: mission.Mission, truth: FireMaps, area: metrics.MonitoringArea) -> float:
-    free = (~truth.augmentation).astype(np.uint8)
-    kernel = disc_kernel(m.r_cov_m / m.area.cell_m)
-    reach = cv2.dilate(free, kernel).astype(bool).reshape(-1)
+    reach = reach_mask(truth, disc_kernel(m.r_cov_m / m.area.cell_m)).reshape(-1)
     return float(area.share(reach[area.ids]))
 
 
@@ -85,13 +99,16 @@ def main() -> None:
         m = mission.load(name)
         rows = []
         for seed in args.seeds:
-            truth = final_truth(m, seed)
+            truth, unseeable = grow(m, seed)
             area = metrics.MonitoringArea(m.grid, truth.priority)
-            rows.append((reachable(m, truth, area), placed(m, truth, area, m.team.uavs)))
+            rows.append((reachable(m, truth, area), placed(m, truth, area, m.team.uavs),
+                         unseeable))  # fmt: skip
             print(f"{name} seed {seed}: {m.team.uavs} UAVs, fire {truth.fire_cells} cells, "
-                  f"reachable {rows[-1][0]:.3f}, placed {rows[-1][1]:.3f}", flush=True)  # fmt: skip
-        up, lo = np.mean(rows, axis=0)
-        out[name] = {"reachable": round(float(up), 4), "placed": round(float(lo), 4)}
+                  f"reachable {rows[-1][0]:.3f}, placed {rows[-1][1]:.3f}, "
+                  f"caught fire out of every camera's reach {unseeable}", flush=True)  # fmt: skip
+        up, lo, unseen = np.mean(rows, axis=0)
+        out[name] = {"reachable": round(float(up), 4), "placed": round(float(lo), 4),
+                     "unseeable_cells": round(float(unseen), 1)}  # fmt: skip
     print(json.dumps(out))
 
 
