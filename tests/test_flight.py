@@ -213,3 +213,26 @@ def test_scalar_arc_check_matches_the_vector_arcs(east, north, yaw, speed, omega
     assume(not near_edge.any())  # a point on a cell border may round either way
     expected = not fire[r[inside], c[inside]].any()
     assert _arc_clear(east, north, yaw, speed, omega, fire, 10.0) == expected
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    east=st.floats(0.0, 600.0), north=st.floats(0.0, 600.0), yaw=st.floats(-4.0, 4.0),
+    speed=st.floats(0.0, 25.0), omega=st.floats(-0.3, 0.3), seed=st.integers(0, 50),
+)  # fmt: skip
+def test_augmentation_shortcut_gives_the_arcs_answer(east, north, yaw, speed, omega, seed) -> None:
+    """Skipping the arcs outside the augmentation map never changes the turn chosen."""
+    from fmon.agent.avoidance import fire_safe_turn
+    from fmon.agent.fire_map import FireMaps, MapRadii
+    from fmon.grid import Grid
+
+    grid = Grid(60, 60, 10.0)
+    rng = np.random.default_rng(seed)
+    fire = np.zeros(grid.shape, dtype=bool)
+    r, c = rng.integers(10, 50, 2)
+    fire[r - 5 : r + 5, c - 5 : c + 5] = rng.random((10, 10)) < 0.6
+    radii = MapRadii.from_metres(grid.cell_m, 150.0, 100.0, 300.0, 20.0)
+    maps = FireMaps(grid, radii, fire)
+    args = (east, north, yaw, speed, omega, 0.5, maps.fire, grid.cell_m)
+    with_shortcut = fire_safe_turn(*args, maps.augmentation, radii.augmentation)
+    assert with_shortcut == fire_safe_turn(*args)
