@@ -20,6 +20,7 @@ import numpy.typing as npt
 
 from fmon.agent import avoidance, guidance, placement
 from fmon.agent.fire_map import FireMaps
+from fmon.agent.placement_one import place_one
 from fmon.messages import (
     FireDelta,
     MapSnapshot,
@@ -219,21 +220,18 @@ class Brain:
             for s in self._neighbours.values()
             if math.hypot(s.east_m - pose.east_m, s.north_m - pose.north_m) < m.uav.comm_radius_m
         ]
-        q = self.va[None, :]
-        sources = np.array(others, dtype=np.float64).reshape(-1, 2)
-        c = np.array([centre])
         d = self.cfg.lattice_d_m
         if m.formation.adaptive_spacing:
             d = placement.adaptive_lattice_distance(
                 d, self.maps.augmentation_cells, m.area.cell_m, self.cfg.team
             )
-        moved, vel, _ = placement.place(
-            q, c, self.maps.within_va_reach(q), np.ones((1, len(sources)), dtype=bool), d,
-            self.cfg.constants, m.uav.vel_max_m_s, dt, self.maps,
-            m.formation.minimum_test == "realised", self.va_vel[None, :], m.formation.va_tau_s,
-            sources,
+        q = (float(self.va[0]), float(self.va[1]))
+        moved, vel, _ = place_one(
+            q, centre, self.maps.va_reach_at(*q), others, d, self.cfg.constants,
+            m.uav.vel_max_m_s, dt, self.maps, m.formation.minimum_test == "realised",
+            (float(self.va_vel[0]), float(self.va_vel[1])), m.formation.va_tau_s,
         )  # fmt: skip
-        self.va, self.va_vel = moved[0], vel[0]
+        self.va, self.va_vel = np.array(moved), np.array(vel)
 
     # -- control --------------------------------------------------------------------------
     def _extrapolated(self, s: UavState, t: float) -> avoidance.Neighbour:

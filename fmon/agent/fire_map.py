@@ -26,6 +26,7 @@ Pure: numpy and OpenCV arithmetic only.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -230,6 +231,36 @@ class FireMaps:
         g = np.stack([g_east, g_north], axis=-1) * inside[..., None]
         norm = np.linalg.norm(g, axis=-1, keepdims=True)
         return np.where(norm > 0, g / np.maximum(norm, 1e-12), 0.0)
+
+    # Point queries for one VA (``placement_one``): the same cells and arithmetic as above.
+    def _cell(self, east_m: float, north_m: float) -> tuple[int, int] | None:
+        r, c = math.floor(north_m / self.grid.cell_m), math.floor(east_m / self.grid.cell_m)
+        return (r, c) if 0 <= r < self.grid.rows and 0 <= c < self.grid.cols else None
+
+    def augmented_at(self, east_m: float, north_m: float) -> bool:
+        """``in_augmentation`` of one point."""
+        cell = self._cell(east_m, north_m)
+        return cell is not None and bool(self._aug[cell])
+
+    def va_reach_at(self, east_m: float, north_m: float) -> bool:
+        """``within_va_reach`` of one point."""
+        cell = self._cell(east_m, north_m)
+        return cell is not None and bool(self._counts["va_area"][cell] > 0)
+
+    def toward_fire_at(self, east_m: float, north_m: float) -> tuple[float, float]:
+        """``toward_fire`` of one point."""
+        cell = self._cell(east_m, north_m)
+        if cell is None:
+            return 0.0, 0.0
+        counts = self._counts["va_area"]
+        r = min(max(cell[0], 1), self.grid.rows - 2)
+        c = min(max(cell[1], 1), self.grid.cols - 2)
+        g_east = float(counts[r, c + 1] - counts[r, c - 1])
+        g_north = float(counts[r + 1, c] - counts[r - 1, c])
+        norm = math.sqrt(g_east * g_east + g_north * g_north)
+        if norm > 0:
+            return g_east / max(norm, 1e-12), g_north / max(norm, 1e-12)
+        return 0.0, 0.0
 
     def apply(
         self, on_ids: npt.ArrayLike = (), off_ids: npt.ArrayLike = ()
