@@ -161,3 +161,19 @@ def test_speed_factor_runs_plane_time_faster_than_the_wall_clock():
         wall = time.monotonic() - wall
     assert planes.t == pytest.approx(10.0, abs=0.05)
     assert 0.8 < wall < 1.6  # 10 s of plane time at 10x
+
+
+def test_catching_up_after_a_stall_stops_at_the_duration(monkeypatch):
+    """A stalled machine makes the loop catch up many physics steps at once; plane time
+    still ends exactly at ``duration_s``, not up to MAX_CATCH_UP steps past it."""
+    clock = [1000.0]
+    monkeypatch.setattr(server.time, "monotonic", lambda: clock[0])
+
+    with server.Simplane(SMALL, 1, base_port=9, speed=10.0) as planes:  # discard port
+
+        def receive(timeout_s: float) -> None:
+            clock[0] += 0.5  # every wait lasts half a wall second: 5 s of plane time
+
+        monkeypatch.setattr(planes, "_receive", receive)
+        planes.run(threading.Event(), duration_s=1.37)
+    assert planes.t == pytest.approx(1.36, abs=1e-6)  # the last whole physics step

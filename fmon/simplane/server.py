@@ -125,14 +125,16 @@ class Simplane:
         behind = ThrottledLog("simplane:")
         while not stop.is_set():
             target = (time.monotonic() - wall0) * self.speed
+            # catching up after a stall never runs past the duration
+            limit = target if duration_s is None else min(target, duration_s)
             steps = 0
-            while self.t + PHYSICS_DT_S <= target and steps < MAX_CATCH_UP:
+            while self.t + PHYSICS_DT_S <= limit + 1e-9 and steps < MAX_CATCH_UP:
                 self.step()
                 steps += 1
             if steps == MAX_CATCH_UP:
                 behind.warning("lag", f"behind the clock by {target - self.t:.2f} s plane time")
-            if duration_s is not None and self.t >= duration_s:
-                return
+            if duration_s is not None and self.t + PHYSICS_DT_S > duration_s + 1e-9:
+                return  # no whole physics step left before the duration
             wake = wall0 + (self.t + PHYSICS_DT_S) / self.speed
             self._receive(wake - time.monotonic())
 
