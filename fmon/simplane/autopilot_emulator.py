@@ -337,41 +337,11 @@ class EmulatedPx4:
         self.setpoint_t = self.t
         return []
 
-    def _on_param_set(self, msg) -> list[bytes]:
-        name = msg.param_id.rstrip("\x00")
-        param = self.params.get(name)
-        if param is None:
-            self.log.warning("param", f"PARAM_SET of unknown {name!r} ignored")
-            return []
-        value = (
-            px4_params.bits_int(msg.param_value)
-            if param.kind == M.MAV_PARAM_TYPE_INT32
-            else msg.param_value
-        )
-        if msg.param_type != param.kind or not (param.low <= value <= param.high):
-            self.log.warning("param", f"PARAM_SET {name} = {value} rejected")
-        else:
-            param.value = value
-        return [self._param_value(name)]
-
-    def _on_param_read(self, msg) -> list[bytes]:
-        names = list(self.params)
-        name = msg.param_id.rstrip("\x00")
-        if msg.param_index >= 0:
-            name = names[msg.param_index] if msg.param_index < len(names) else ""
-        return [self._param_value(name)] if name in self.params else []
-
-    def _on_param_list(self, msg) -> list[bytes]:
-        return [self._param_value(name) for name in self.params]
-
     def _on_ping(self, msg) -> list[bytes]:
         if msg.target_system != 0:
             return []  # a reply to our own ping
         return [self.mav.ping_encode(msg.time_usec, msg.seq, msg.get_srcSystem(),
                                      msg.get_srcComponent()).pack(self.mav)]  # fmt: skip
-
-    def _param_value(self, name: str) -> bytes:
-        return px4_params.value_message(self.mav, self.params, name)
 
     # -- telemetry --------------------------------------------------------------------
     def telemetry(self) -> list[bytes]:
@@ -404,8 +374,8 @@ _HANDLERS = {
     "COMMAND_LONG": EmulatedPx4._on_command,
     "COMMAND_INT": _on_command_int,
     "SET_ATTITUDE_TARGET": EmulatedPx4._on_attitude_target,
-    "PARAM_SET": EmulatedPx4._on_param_set,
-    "PARAM_REQUEST_READ": EmulatedPx4._on_param_read,
-    "PARAM_REQUEST_LIST": EmulatedPx4._on_param_list,
+    "PARAM_SET": lambda p, msg: px4_params.on_set(p.mav, p.params, msg, p.log.warning),
+    "PARAM_REQUEST_READ": lambda p, msg: px4_params.on_read(p.mav, p.params, msg),
+    "PARAM_REQUEST_LIST": lambda p, msg: px4_params.on_list(p.mav, p.params),
     "PING": EmulatedPx4._on_ping,
 }

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as M
@@ -63,3 +64,35 @@ def value_message(mav: M.MAVLink, params: dict[str, Param], name: str) -> bytes:
     return mav.param_value_encode(name.encode(), value, p.kind, len(names), names.index(name)).pack(
         mav
     )
+
+
+def on_set(
+    mav: M.MAVLink, params: dict[str, Param], msg, warn: Callable[[str, str], None]
+) -> list[bytes]:
+    """PARAM_SET: the new value when it is known, of its type and in range; PARAM_VALUE
+    (the value now held) either way, as PX4 answers."""
+    name = msg.param_id.rstrip("\x00")
+    param = params.get(name)
+    if param is None:
+        warn("param", f"PARAM_SET of unknown {name!r} ignored")
+        return []
+    value = bits_int(msg.param_value) if param.kind == M.MAV_PARAM_TYPE_INT32 else msg.param_value
+    if msg.param_type != param.kind or not (param.low <= value <= param.high):
+        warn("param", f"PARAM_SET {name} = {value} rejected")
+    else:
+        param.value = value
+    return [value_message(mav, params, name)]
+
+
+def on_read(mav: M.MAVLink, params: dict[str, Param], msg) -> list[bytes]:
+    """PARAM_REQUEST_READ by name, or by index when the index is not -1."""
+    names = list(params)
+    name = msg.param_id.rstrip("\x00")
+    if msg.param_index >= 0:
+        name = names[msg.param_index] if msg.param_index < len(names) else ""
+    return [value_message(mav, params, name)] if name in params else []
+
+
+def on_list(mav: M.MAVLink, params: dict[str, Param]) -> list[bytes]:
+    """PARAM_REQUEST_LIST: every parameter."""
+    return [value_message(mav, params, name) for name in params]
