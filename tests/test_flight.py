@@ -234,5 +234,5 @@ def test_augmentation_shortcut_gives_the_arcs_answer(east, north, yaw, speed, om
     radii = MapRadii.from_metres(grid.cell_m, 150.0, 100.0, 300.0, 20.0)
     maps = FireMaps(grid, radii, fire)
     args = (east, north, yaw, speed, omega, 0.5, maps.fire, grid.cell_m)
-    with_shortcut = fire_safe_turn(*args, maps.augmentation, radii.augmentation)
+    with_shortcut = fire_safe_turn(*args, maps.clear_of_fire_m(east, north))
     assert with_shortcut == fire_safe_turn(*args)

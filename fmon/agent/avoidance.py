@@ -183,8 +183,7 @@ def _arc_clear(
 
 def fire_safe_turn(
     east: float, north: float, yaw: float, speed: float, omega_des: float, omega_max: float,
-    fire: npt.NDArray[np.bool_], cell_m: float,
-    augmentation: npt.NDArray[np.bool_] | None = None, augmentation_cells: float = 0.0,
+    fire: npt.NDArray[np.bool_], cell_m: float, clear_m: float = 0.0,
 ) -> float:  # fmt: skip
     """The turn rate nearest ``omega_des`` whose arc stays off the fire for a few seconds.
 
@@ -194,17 +193,12 @@ def fire_safe_turn(
     against the ``fire`` map (cells of ``cell_m``); with every candidate over fire, the one
     over it least.
 
-    With the ``augmentation`` map of ``fire`` (every cell within ``augmentation_cells``
-    cells of a fire cell) a UAV outside it whose whole look-ahead reach (speed x the
-    longest look-ahead, plus 1.5 cells for the cells the points fall in) is shorter than
-    that radius cannot meet fire: ``omega_des`` at once, the same answer as the arcs give.
+    ``clear_m``: a known lower bound on the distance from the UAV's cell centre to every
+    fire cell centre (``FireMaps.clear_of_fire_m``). When the whole look-ahead reach (speed
+    x the longest look-ahead, plus 1.5 cells for the cells the points fall in) is shorter,
+    no arc can meet fire: ``omega_des`` at once, the same answer as the arcs give.
     """
-    rows, cols = fire.shape
-    r, c = math.floor(north / cell_m), math.floor(east / cell_m)
-    if (
-        augmentation is not None and 0 <= r < rows and 0 <= c < cols and not augmentation[r, c]
-        and speed * FIRE_LOOKAHEAD_S[-1] + 1.5 * cell_m < augmentation_cells * cell_m
-    ):  # fmt: skip
+    if speed * FIRE_LOOKAHEAD_S[-1] + 1.5 * cell_m < clear_m:
         return omega_des
     if _arc_clear(east, north, yaw, speed, omega_des, fire, cell_m):
         return omega_des  # the common case, without numpy

@@ -123,8 +123,7 @@ class Brain:
         #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
         self._seen_t = np.full(m.grid.rows * m.grid.cols, -np.inf, dtype=np.float64)
         self.repaired = 0  #: cells added from peers' snapshots (deltas this UAV missed)
-        self._packed_bits = b""
-        self._aug_radius_cells = m.brain_radii.augmentation
+        self._packed_bits = b""  #: ``pack_map`` of the fire map at ``_packed_version``
         self._packed_version = -1
 
     # -- inputs ---------------------------------------------------------------------------
@@ -267,7 +266,7 @@ class Brain:
         omega = guidance.turn_rate(demand, pose.yaw_rad, m.guidance.heading_gain, omega_max)
         omega = avoidance.fire_safe_turn(
             pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max,
-            self.maps.fire, m.area.cell_m, self.maps.augmentation, self._aug_radius_cells,
+            self.maps.fire, m.area.cell_m, self.maps.clear_of_fire_m(pose.east_m, pose.north_m),
         )  # fmt: skip
         yaw_des = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
         neighbours = [self._extrapolated(s, obs.t) for s in near]
