@@ -9,7 +9,7 @@ import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -25,6 +25,10 @@ from fmon.cli_common import (
     report,
     run_until_signal,
 )  # fmt: skip
+
+if TYPE_CHECKING:
+    from fmon.mission import Mission
+    from fmon.simplane.server import Simplane
 
 _COMMANDS: list[tuple[str, Callable]] = []
 
@@ -72,9 +76,6 @@ def simplane(
 
     With --world the mission, team size and clock come from the ground base (--mission-id).
     """
-    from fmon.simplane import server
-    from fmon.simplane.world import World
-
     log_to_stderr("warning" if quiet else "info")
     with contextlib.ExitStack() as stack:
         mesh = announce = None
@@ -84,26 +85,46 @@ def simplane(
         else:
             m = load_mission(mission)
             n = m.team.uavs if uavs is None else uavs
-        if base_port + n - 1 > 65535:
-            raise fail(f"--base-port {base_port} + {n} planes runs past port 65535", EXIT_BAD_INPUT)
-        try:
-            planes = stack.enter_context(server.Simplane(
-                m, n, host=host, base_port=base_port, speed=speed,
-                gps_fix_after_s=gps_fix_after, battery_mah=battery_mah,
-            ))  # fmt: skip
-        except OSError as err:
-            raise fail(f"cannot open UDP sockets for {host}: {err}") from None
+        planes = stack.enter_context(_open_planes(
+            m, n, host=host, base_port=base_port, speed=speed,
+            gps_fix_after_s=gps_fix_after, battery_mah=battery_mah,
+        ))  # fmt: skip
         if announce is not None:
-            try:
-                planes.world = World(announce, m, mesh)
-            except ValueError as err:
-                raise fail(str(err)) from None
-        for k, (h, port) in enumerate(planes.dests):
-            lat, lon = m.origin.to_geo(*planes.planes[k].home_m)
-            typer.echo(f"plane {k + 1}: sysid {k + 1} -> udp {h}:{port}, home {lat:.6f} {lon:.6f}")
-        typer.echo(f"{n} planes of mission {m.name} flying at {speed:g}x real time; Ctrl-C stops")
-        sys.stdout.flush()
+            _attach_world(planes, announce, m, mesh)
+        _print_planes(planes, m, speed)
         run_until_signal(lambda stop: planes.run(stop, duration))
+
+
+def _open_planes(m: Mission, n: int, *, host: str, base_port: int, **options) -> Simplane:
+    """``Simplane`` on its sockets, or one clear line: ports past 65535, sockets refused."""
+    from fmon.simplane.server import Simplane
+
+    if base_port + n - 1 > 65535:
+        raise fail(f"--base-port {base_port} + {n} planes runs past port 65535", EXIT_BAD_INPUT)
+    try:
+        return Simplane(m, n, host=host, base_port=base_port, **options)
+    except OSError as err:
+        raise fail(f"cannot open UDP sockets for {host}: {err}") from None
+
+
+def _attach_world(planes: Simplane, announce, m: Mission, mesh) -> None:
+    """The world sim (true fire, cameras, truth) on the planes' clock, or one clear line."""
+    from fmon.simplane.world import World
+
+    try:
+        planes.world = World(announce, m, mesh)
+    except ValueError as err:
+        raise fail(str(err)) from None
+
+
+def _print_planes(planes: Simplane, m: Mission, speed: float) -> None:
+    """Where each plane sends and where it starts: what a user wires the agents to."""
+    for k, (h, port) in enumerate(planes.dests):
+        lat, lon = m.origin.to_geo(*planes.planes[k].home_m)
+        typer.echo(f"plane {k + 1}: sysid {k + 1} -> udp {h}:{port}, home {lat:.6f} {lon:.6f}")
+    typer.echo(f"{len(planes.dests)} planes of mission {m.name} flying at {speed:g}x real time; "
+               "Ctrl-C stops")  # fmt: skip
+    sys.stdout.flush()
 
 
 def _ground_base_mission(stack: contextlib.ExitStack, mission_id: str, zenoh: list[str] | None):
