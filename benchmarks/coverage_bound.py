@@ -39,23 +39,24 @@ def grow(m: mission.Mission, seed: int) -> tuple[FireMaps, int]:
     how many cells caught fire out of reach of every loitering camera (``unseeable``)."""
     world = fire_world.from_mission(m, np.random.default_rng(seed))
     truth = FireMaps(m.grid, m.map_radii, world.on_fire)
-    kernel = disc_kernel(m.r_cov_m / m.area.cell_m)
     unseeable = 0
     for _ in range(m.mission.fire_updates):
         new = world.step()
         truth.apply(new)
-        unseeable += int((~reach_mask(truth, kernel).reshape(-1)[new]).sum())
+        if new.size:
+            unseeable += int((~reach_mask(m, truth).reshape(-1)[new]).sum())
     return truth, unseeable
 
 
-def reach_mask(truth: FireMaps, kernel: np.ndarray) -> np.ndarray:
-    """Cells within r_cov (``kernel``) of a point a VA may occupy (outside the augmentation
-    map): all a camera loitering over a VA can see."""
+def reach_mask(m: mission.Mission, truth: FireMaps) -> np.ndarray:
+    """Cells within r_cov of a point a VA may occupy (outside the augmentation map): all a
+    camera loitering over a VA can see."""
+    kernel = disc_kernel(m.r_cov_m / m.area.cell_m)
     return cv2.dilate((~truth.augmentation).astype(np.uint8), kernel).astype(bool)
 
 
 def reachable(m: mission.Mission, truth: FireMaps, area: metrics.MonitoringArea) -> float:
-    reach = reach_mask(truth, disc_kernel(m.r_cov_m / m.area.cell_m)).reshape(-1)
+    reach = reach_mask(m, truth).reshape(-1)
     return float(area.share(reach[area.ids]))
 
 
