@@ -215,14 +215,37 @@ def test_scalar_arc_check_matches_the_vector_arcs(east, north, yaw, speed, omega
     assert _arc_clear(east, north, yaw, speed, omega, fire, 10.0) == expected
 
 
-@settings(max_examples=200, deadline=None)
+def test_augmentation_shortcut_at_the_edge_of_its_reach() -> None:
+    """Flying at a fire wall from just outside the augmentation map, at every speed: the arc
+    meets fire just past the look-ups the shortcut skips, or just short of them."""
+    from fmon.agent.avoidance import _arc_clear
+    from fmon.agent.fire_map import FireMaps, MapRadii
+    from fmon.grid import Grid
+
+    grid = Grid(60, 60, 10.0)
+    fire = np.zeros(grid.shape, dtype=bool)
+    fire[:, 45:] = True  # a wall east of 450 m; the augmentation map starts at 270 m
+    maps = FireMaps(grid, MapRadii.from_metres(grid.cell_m, 150.0, 100.0, 300.0, 20.0), fire)
+    answers = set()
+    for east in np.arange(240.0, 270.0, 0.7):
+        for speed in np.arange(15.0, 26.5, 0.25):
+            for yaw, omega in ((0.0, 0.0), (0.02, -0.01)):
+                arc = (east, 300.0, yaw, speed, omega, maps.fire, grid.cell_m)
+                clear = _arc_clear(*arc)
+                assert _arc_clear(*arc, *maps.fire_clearance()) == clear, (east, speed)
+                answers.add(clear)
+    assert answers == {True, False}  # both sides of the edge were flown
+
+
+@settings(max_examples=400, deadline=None)
 @given(
-    east=st.floats(0.0, 600.0), north=st.floats(0.0, 600.0), yaw=st.floats(-4.0, 4.0),
-    speed=st.floats(0.0, 25.0), omega=st.floats(-0.3, 0.3), seed=st.integers(0, 50),
+    east=st.floats(-50.0, 650.0), north=st.floats(-50.0, 650.0), yaw=st.floats(-4.0, 4.0),
+    speed=st.floats(0.0, 26.0), omega=st.one_of(st.just(0.0), st.floats(-0.3, 0.3)),
+    seed=st.integers(0, 50),
 )  # fmt: skip
 def test_augmentation_shortcut_gives_the_arcs_answer(east, north, yaw, speed, omega, seed) -> None:
-    """Skipping the arcs outside the augmentation map never changes the turn chosen."""
-    from fmon.agent.avoidance import fire_safe_turn
+    """Skipping look-ups the augmentation map vouches for never changes the answer."""
+    from fmon.agent.avoidance import _arc_clear, fire_safe_turn
     from fmon.agent.fire_map import FireMaps, MapRadii
     from fmon.grid import Grid
 
@@ -234,5 +257,6 @@ def test_augmentation_shortcut_gives_the_arcs_answer(east, north, yaw, speed, om
     radii = MapRadii.from_metres(grid.cell_m, 150.0, 100.0, 300.0, 20.0)
     maps = FireMaps(grid, radii, fire)
     args = (east, north, yaw, speed, omega, 0.5, maps.fire, grid.cell_m)
-    with_shortcut = fire_safe_turn(*args, maps.clear_of_fire_m(east, north))
-    assert with_shortcut == fire_safe_turn(*args)
+    assert fire_safe_turn(*args, *maps.fire_clearance()) == fire_safe_turn(*args)
+    arc = (east, north, yaw, speed, omega, maps.fire, grid.cell_m)
+    assert _arc_clear(*arc, *maps.fire_clearance()) == _arc_clear(*arc)

@@ -152,6 +152,7 @@ FIRE_LOOKAHEAD_S = np.arange(1, 17) * FIRE_LOOKAHEAD_STEP_S
 def _arc_clear(
     east: float, north: float, yaw: float, speed: float, omega: float,
     fire: npt.NDArray[np.bool_], cell_m: float,
+    aug: npt.NDArray[np.bool_] | None = None, aug_clear_m: float = 0.0,
 ) -> bool:  # fmt: skip
     """Scalar check that the arc of ``omega`` stays off ``fire`` at the look-ahead times.
 
@@ -159,8 +160,24 @@ def _arc_clear(
     position p(t) = p0 - i v/omega (z(t) - z0), z(t) = exp(i (yaw + omega t)), so each
     look-ahead point costs one complex product instead of four trig calls (this check runs
     every control step of every UAV).
+
+    ``aug``, ``aug_clear_m``: a map whose False cells have no fire cell centre within
+    ``aug_clear_m`` of their own centre (the augmentation map, ``FireMaps.fire_clearance``).
+    A UAV on such a cell is clear of fire at every look-ahead point within that distance
+    less 1.5 cells (the arc is no longer than speed x time, and a point and its cell centre
+    are within 0.71 cells): those are not looked up. Same answer, fewer look-ups.
     """
     rows, cols = fire.shape
+    n_points = FIRE_LOOKAHEAD_S.size
+    safe_until = 0  # look-ahead points 1..safe_until are known to be off fire
+    if aug is not None and aug_clear_m > 1.5 * cell_m:
+        r, c = math.floor(north / cell_m), math.floor(east / cell_m)
+        if 0 <= r < rows and 0 <= c < cols and not aug[r, c]:
+            reach = aug_clear_m - 1.5 * cell_m
+            hop = speed * FIRE_LOOKAHEAD_STEP_S  # arc length between look-ahead points
+            if hop * n_points <= reach:
+                return True
+            safe_until = int(reach / hop)
     p0 = complex(east, north)
     z0 = complex(math.cos(yaw), math.sin(yaw))
     if abs(omega) < 1e-6:
@@ -169,11 +186,14 @@ def _arc_clear(
         turn = omega * FIRE_LOOKAHEAD_STEP_S
         step, w, k = 0.0, complex(math.cos(turn), math.sin(turn)), -1j * speed / omega
     z, p = z0, p0
-    for _ in range(FIRE_LOOKAHEAD_S.size):
+    for i in range(1, n_points + 1):
         if step:
             p += step
         else:
             z *= w
+        if i <= safe_until:
+            continue
+        if not step:
             p = p0 + k * (z - z0)
         r, c = math.floor(p.imag / cell_m), math.floor(p.real / cell_m)
         if 0 <= r < rows and 0 <= c < cols and fire[r, c]:
@@ -183,7 +203,8 @@ def _arc_clear(
 
 def fire_safe_turn(
     east: float, north: float, yaw: float, speed: float, omega_des: float, omega_max: float,
-    fire: npt.NDArray[np.bool_], cell_m: float, clear_m: float = 0.0,
+    fire: npt.NDArray[np.bool_], cell_m: float,
+    aug: npt.NDArray[np.bool_] | None = None, aug_clear_m: float = 0.0,
 ) -> float:  # fmt: skip
     """The turn rate nearest ``omega_des`` whose arc stays off the fire for a few seconds.
 
@@ -193,14 +214,11 @@ def fire_safe_turn(
     against the ``fire`` map (cells of ``cell_m``); with every candidate over fire, the one
     over it least.
 
-    ``clear_m``: a known lower bound on the distance from the UAV's cell centre to every
-    fire cell centre (``FireMaps.clear_of_fire_m``). When the whole look-ahead reach (speed
-    x the longest look-ahead, plus 1.5 cells for the cells the points fall in) is shorter,
-    no arc can meet fire: ``omega_des`` at once, the same answer as the arcs give.
+    ``aug``, ``aug_clear_m`` (``FireMaps.fire_clearance``): the augmentation map and how far
+    its False cells are from any fire; they let the check of the desired arc skip the
+    look-ups that cannot meet fire (``_arc_clear``). The same answer as without them.
     """
-    if speed * FIRE_LOOKAHEAD_S[-1] + 1.5 * cell_m < clear_m:
-        return omega_des
-    if _arc_clear(east, north, yaw, speed, omega_des, fire, cell_m):
+    if _arc_clear(east, north, yaw, speed, omega_des, fire, cell_m, aug, aug_clear_m):
         return omega_des  # the common case, without numpy
     cand = np.linspace(-1.0, 1.0, 21) * omega_max
     e, n = _arcs(np.full(cand.shape, east), np.full(cand.shape, north),

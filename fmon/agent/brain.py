@@ -266,7 +266,7 @@ class Brain:
         omega = guidance.turn_rate(demand, pose.yaw_rad, m.guidance.heading_gain, omega_max)
         omega = avoidance.fire_safe_turn(
             pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max,
-            self.maps.fire, m.area.cell_m, self.maps.clear_of_fire_m(pose.east_m, pose.north_m),
+            self.maps.fire, m.area.cell_m, *self.maps.fire_clearance(),
         )  # fmt: skip
         yaw_des = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
         neighbours = [self._extrapolated(s, obs.t) for s in near]

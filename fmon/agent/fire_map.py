@@ -242,14 +242,11 @@ class FireMaps:
         cell = self._cell(east_m, north_m)
         return cell is not None and bool(self._aug[cell])
 
-    def clear_of_fire_m(self, east_m: float, north_m: float) -> float:
-        """A lower bound on the distance from the point's cell centre to every fire cell
-        centre: the augmentation radius where the point lies in the grid outside the
-        augmentation map (its kernel holds every cell that near), else 0."""
-        cell = self._cell(east_m, north_m)
-        if cell is None or self._aug[cell]:
-            return 0.0
-        return self.kernels.radii.augmentation * self.grid.cell_m
+    def fire_clearance(self) -> tuple[BoolMap, float]:
+        """The augmentation map and how far its False cells are from fire: no fire cell
+        centre lies within that distance of their centre (the kernel holds every offset up
+        to ``R + 0.5`` cells, ``disc_kernel``). For ``avoidance.fire_safe_turn``."""
+        return self.augmentation, (self.kernels.radii.augmentation + 0.5) * self.grid.cell_m
 
     def va_reach_at(self, east_m: float, north_m: float) -> bool:
         """``within_va_reach`` of one point."""
