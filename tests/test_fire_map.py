@@ -11,6 +11,7 @@ from fmon import mission
 from fmon.agent.fire_map import (
     NEAR_PRIORITY,
     RING_PRIORITY,
+    UAV_LAYERS,
     FireMaps,
     MapRadii,
     disc_kernel,
@@ -41,7 +42,11 @@ def _assert_matches_scratch(maps: FireMaps) -> None:
     ref = recompute(maps.fire, maps.kernels)
     assert np.array_equal(maps.augmentation, ref.augmentation)
     assert np.array_equal(maps.va_area, ref.va_area)
-    assert np.array_equal(maps.priority, ref.priority)
+    if "priority" in maps.layers:
+        assert np.array_equal(maps.priority, ref.priority)
+    else:
+        with pytest.raises(LookupError, match="without the priority map"):
+            maps.priority  # noqa: B018
     rows, cols = np.nonzero(maps.fire)
     assert maps.fire_cells == rows.size
     if rows.size:
@@ -59,11 +64,13 @@ deltas = st.lists(
 
 
 @settings(max_examples=150, deadline=None)
-@given(deltas=deltas, start=st.lists(cells, max_size=40))
-def test_any_delta_sequence_equals_recompute(deltas, start) -> None:
+@given(deltas=deltas, start=st.lists(cells, max_size=40), uav=st.booleans())
+def test_any_delta_sequence_equals_recompute(deltas, start, uav) -> None:
+    """Each derived map, updated in its own window, equals a from-scratch convolution --
+    with every layer, and with a UAV's (no priority map)."""
     initial = np.zeros(GRID.shape, dtype=bool)
     initial.reshape(-1)[start] = True
-    maps = FireMaps(GRID, RADII, initial)
+    maps = FireMaps(GRID, RADII, initial, UAV_LAYERS) if uav else FireMaps(GRID, RADII, initial)
     _assert_matches_scratch(maps)
     for on, off in deltas:
         maps.apply(on, off)

@@ -17,9 +17,10 @@ This reproduces the example for R = 2.
 
 Incremental update. Instead of booleans we keep, per kernel, the COUNT of fire cells under
 the kernel at every cell. A delta of k cells adds or subtracts the kernel around each of them
-and the derived maps are re-thresholded only in the window the delta can affect, so any
-sequence of deltas (including corrections back to not-on-fire) leaves exactly what a
-from-scratch convolution gives (``recompute``).
+and each derived map is re-thresholded only in the window its kernels let the delta reach,
+so any sequence of deltas (including corrections back to not-on-fire) leaves exactly what a
+from-scratch convolution gives (``recompute``). A UAV's own maps keep ``UAV_LAYERS``: it
+flies by the augmentation and VA-area maps; the priority map scores the true fire.
 
 Pure: numpy and OpenCV arithmetic only.
 """
@@ -101,11 +102,6 @@ class Kernels:
             "monitoring": self.monitoring,
         }
 
-    @property
-    def reach(self) -> int:
-        """Half-size of the largest kernel: how far one cell's change can reach."""
-        return max(k.shape[0] // 2 for k in self.all().values())
-
 
 def convolve_count(fire: BoolMap, kernel: npt.NDArray[np.uint8]) -> CountMap:
     """Number of fire cells under ``kernel`` centred on every cell (the paper's convolution).
@@ -119,47 +115,87 @@ def convolve_count(fire: BoolMap, kernel: npt.NDArray[np.uint8]) -> CountMap:
     return np.rint(out).astype(np.int32)
 
 
+def _augmentation(fire: BoolMap, counts: dict[str, CountMap]) -> BoolMap:
+    return counts["augmentation"] > 0
+
+
+def _va_area(fire: BoolMap, counts: dict[str, CountMap]) -> BoolMap:
+    return ~fire & (counts["va_area"] > 0)
+
+
+def _priority(fire: BoolMap, counts: dict[str, CountMap]) -> npt.NDArray[np.float32]:
+    not_fire = ~fire
+    ring = not_fire & (counts["adjacent"] > 0)
+    near = not_fire & (counts["monitoring"] > 0)
+    return np.where(ring, RING_PRIORITY, np.where(near, NEAR_PRIORITY, 0.0)).astype(np.float32)
+
+
+#: Each derived map: how it thresholds the fire map and kernel counts, and which kernels.
+LAYERS = {
+    "augmentation": (_augmentation, ("augmentation",)),
+    "va_area": (_va_area, ("va_area",)),
+    "priority": (_priority, ("adjacent", "monitoring")),
+}
+ALL_LAYERS = tuple(LAYERS)
+#: What a UAV flies by (sec. 5.1); the priority map only scores the true fire (sec. 6.2).
+UAV_LAYERS = ("augmentation", "va_area")
+
+
 @dataclass(frozen=True)
 class DerivedMaps:
     """The maps a from-scratch recompute gives for one fire map (the reference)."""
 
     augmentation: BoolMap
     va_area: BoolMap
-    priority: npt.NDArray[np.float32]
+    priority: npt.NDArray[np.float32] | None  #: None when not asked for
 
 
-def derive(fire: BoolMap, counts: dict[str, CountMap]) -> DerivedMaps:
+def _kernel_names(layers: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple(dict.fromkeys(k for layer in layers for k in LAYERS[layer][1]))
+
+
+def derive(
+    fire: BoolMap, counts: dict[str, CountMap], layers: tuple[str, ...] = ALL_LAYERS
+) -> DerivedMaps:
     """Threshold the kernel counts into the augmentation, VA area and priority maps."""
-    not_fire = ~fire
-    ring = not_fire & (counts["adjacent"] > 0)
-    near = not_fire & (counts["monitoring"] > 0)
-    priority = np.where(ring, RING_PRIORITY, np.where(near, NEAR_PRIORITY, 0.0))
-    return DerivedMaps(
-        augmentation=counts["augmentation"] > 0,
-        va_area=not_fire & (counts["va_area"] > 0),
-        priority=priority.astype(np.float32),
-    )
+    out = {layer: LAYERS[layer][0](fire, counts) for layer in layers}
+    return DerivedMaps(out["augmentation"], out["va_area"], out.get("priority"))
 
 
-def recompute(fire: BoolMap, kernels: Kernels) -> DerivedMaps:
+def recompute(fire: BoolMap, kernels: Kernels, layers: tuple[str, ...] = ALL_LAYERS) -> DerivedMaps:
     """All derived maps from scratch, the paper's way: each kernel convolved over the map."""
-    counts = {name: convolve_count(fire, k) for name, k in kernels.all().items()}
-    return derive(fire, counts)
+    every = kernels.all()
+    counts = {name: convolve_count(fire, every[name]) for name in _kernel_names(layers)}
+    return derive(fire, counts, layers)
 
 
 class FireMaps:
     """One UAV's fire map and its derived maps, updated incrementally from deltas."""
 
-    def __init__(self, grid: Grid, radii: MapRadii, fire: BoolMap | None = None) -> None:
+    def __init__(
+        self, grid: Grid, radii: MapRadii, fire: BoolMap | None = None,
+        layers: tuple[str, ...] = ALL_LAYERS,
+    ) -> None:  # fmt: skip
+        """``layers``: the derived maps to keep (``UAV_LAYERS`` for a UAV's own maps: the
+        priority map and its two kernels cost half the work of every update)."""
+        if "augmentation" not in layers or "va_area" not in layers:
+            raise ValueError("the augmentation and VA-area maps are always kept")
         self.grid = grid
         self.kernels = Kernels(radii)
+        self.layers = tuple(layer for layer in ALL_LAYERS if layer in layers)
         self._fire = np.zeros(grid.shape, dtype=bool) if fire is None else fire.astype(bool)
         if self._fire.shape != grid.shape:
             raise ValueError(f"fire map shape {self._fire.shape} != grid {grid.shape}")
-        self._stamps = {n: k.astype(np.int32) for n, k in self.kernels.all().items()}
-        self._counts = {n: convolve_count(self._fire, k) for n, k in self.kernels.all().items()}
-        d = derive(self._fire, self._counts)
-        self._aug, self._va, self._priority = d.augmentation, d.va_area, d.priority
+        every = self.kernels.all()
+        names = _kernel_names(self.layers)
+        self._stamps = {n: every[n].astype(np.int32) for n in names}
+        self._counts = {n: convolve_count(self._fire, every[n]) for n in names}
+        #: per layer, how far (cells) a changed fire cell can change it
+        self._reach = {
+            layer: max(every[k].shape[0] // 2 for k in LAYERS[layer][1]) for layer in self.layers
+        }
+        self._derived = {layer: LAYERS[layer][0](self._fire, self._counts) for layer in self.layers}
+        self._aug, self._va = self._derived["augmentation"], self._derived["va_area"]
         rows, cols = np.nonzero(self._fire)
         self._n = int(rows.size)
         self._sum_rc = np.array([rows.sum(), cols.sum()], dtype=np.int64)
@@ -181,7 +217,9 @@ class FireMaps:
 
     @property
     def priority(self) -> npt.NDArray[np.float32]:
-        return _readonly(self._priority)
+        if "priority" not in self._derived:
+            raise LookupError("these maps were built without the priority map (UAV_LAYERS)")
+        return _readonly(self._derived["priority"])
 
     @property
     def fire_cells(self) -> int:
@@ -310,15 +348,15 @@ class FireMaps:
             _stamp(self._counts[name], kernel, rows, cols, sign)
 
     def _rederive(self, ids: npt.NDArray[np.int64]) -> None:
+        """Re-threshold each derived map in the window its kernels let the change reach."""
         rows, cols = self.grid.rowcol(ids)
-        reach = self.kernels.reach
-        r0, r1 = max(0, int(rows.min()) - reach), min(self.grid.rows, int(rows.max()) + reach + 1)
-        c0, c1 = max(0, int(cols.min()) - reach), min(self.grid.cols, int(cols.max()) + reach + 1)
-        win = (slice(r0, r1), slice(c0, c1))
-        d = derive(self._fire[win], {n: c[win] for n, c in self._counts.items()})
-        self._aug[win] = d.augmentation
-        self._va[win] = d.va_area
-        self._priority[win] = d.priority
+        lo_r, hi_r, lo_c, hi_c = int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max())
+        for layer, reach in self._reach.items():
+            r0, r1 = max(0, lo_r - reach), min(self.grid.rows, hi_r + reach + 1)
+            c0, c1 = max(0, lo_c - reach), min(self.grid.cols, hi_c + reach + 1)
+            win = (slice(r0, r1), slice(c0, c1))
+            counts = {k: self._counts[k][win] for k in LAYERS[layer][1]}
+            self._derived[layer][win] = LAYERS[layer][0](self._fire[win], counts)
 
 
 def _stamp(

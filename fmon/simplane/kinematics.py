@@ -25,6 +25,11 @@ G = 9.81
 Vec = npt.NDArray[np.float64]
 
 
+def _clip(a: npt.ArrayLike, lo: float, hi: float) -> Vec:
+    """``np.clip`` without its Python wrapper (a few microseconds a call on 8 planes)."""
+    return np.minimum(np.maximum(a, lo), hi)
+
+
 @dataclass(frozen=True, slots=True)
 class PlaneParams:
     """Plane constants in SI units (from the mission's [plane])."""
@@ -56,7 +61,7 @@ class PlaneParams:
     def steady_speed(self, thrust: npt.ArrayLike) -> Vec:
         """Speed the plane settles at for a thrust (0..1), clipped to [v_min, v_max]."""
         span = 1.0 - self.thrust_at_v_min
-        frac = np.clip((np.asarray(thrust, dtype=np.float64) - self.thrust_at_v_min) / span, 0, 1)
+        frac = _clip((np.asarray(thrust, dtype=np.float64) - self.thrust_at_v_min) / span, 0.0, 1.0)
         return self.v_min_m_s + frac * (self.v_max_m_s - self.v_min_m_s)
 
     def steady_speed_scalar(self, thrust: float) -> float:
@@ -104,20 +109,20 @@ class PlaneStates:
 def _track(value: Vec, target: Vec, tau: float, rate: float, dt: float) -> Vec:
     """First-order lag toward ``target`` with a rate limit."""
     change = (target - value) * min(1.0, dt / tau)
-    return value + np.clip(change, -rate * dt, rate * dt)
+    return value + _clip(change, -rate * dt, rate * dt)
 
 
 def step(
     s: PlaneStates, roll_cmd: Vec, pitch_cmd: Vec, thrust: Vec, p: PlaneParams, dt: float
 ) -> None:
     """Advance all planes by ``dt`` seconds in place (eq. 1)."""
-    roll_cmd = np.clip(roll_cmd, -p.max_bank_rad, p.max_bank_rad)
-    pitch_cmd = np.clip(pitch_cmd, -p.max_pitch_rad, p.max_pitch_rad)
+    roll_cmd = _clip(roll_cmd, -p.max_bank_rad, p.max_bank_rad)
+    pitch_cmd = _clip(pitch_cmd, -p.max_pitch_rad, p.max_pitch_rad)
     s.roll_rad = _track(s.roll_rad, roll_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
     s.pitch_rad = _track(s.pitch_rad, pitch_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
     v_target = p.steady_speed(thrust)
     s.speed_m_s = s.speed_m_s + (v_target - s.speed_m_s) * min(1.0, dt / p.speed_tau_s)
-    s.speed_m_s = np.clip(s.speed_m_s, p.v_min_m_s, p.v_max_m_s)
+    s.speed_m_s = _clip(s.speed_m_s, p.v_min_m_s, p.v_max_m_s)
     # Aircraft roll is positive right wing down: a right (clockwise) turn, so the paper's
     # anticlockwise yaw DEcreases.
     omega = -G * np.tan(s.roll_rad) / s.speed_m_s
@@ -137,5 +142,5 @@ def step(
     s.east_m = s.east_m + de
     s.north_m = s.north_m + dn
     s.yaw_rad = np.arctan2(np.sin(yaw1), np.cos(yaw1))
-    climb = np.clip(s.speed_m_s * np.sin(s.pitch_rad), -p.max_climb_m_s, p.max_climb_m_s)
+    climb = _clip(s.speed_m_s * np.sin(s.pitch_rad), -p.max_climb_m_s, p.max_climb_m_s)
     s.alt_m = s.alt_m + climb * dt
