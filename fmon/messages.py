@@ -144,6 +144,23 @@ def unpack_map(bits: bytes, shape: tuple[int, int]) -> npt.NDArray[np.bool_]:
     return np.unpackbits(np.frombuffer(bits, dtype=np.uint8), count=n).astype(bool).reshape(shape)
 
 
+def cells_only_in(bits: bytes, other: bytes, n: int) -> npt.NDArray[np.int64]:
+    """Ids (ascending) of the cells set in ``bits`` and not in ``other``, both ``pack_map``
+    of ``n`` cells; ``MessageError`` when ``bits`` does not hold ``n`` cells.
+
+    Byte-wise on the packed maps: only the bytes that differ are unpacked (a peer's map
+    differs from ours in a few cells; unpacking a million-cell map costs a millisecond).
+    Padding bits past ``n`` are ignored, whatever a sender put there.
+    """
+    if len(bits) != (n + 7) // 8 or len(other) != len(bits):
+        raise MessageError(f"map of {len(bits)} bytes does not hold {n} cells")
+    new = np.frombuffer(bits, dtype=np.uint8) & ~np.frombuffer(other, dtype=np.uint8)
+    at = np.flatnonzero(new)
+    byte, bit = np.nonzero(np.unpackbits(new[at]).reshape(-1, 8))  # bit 0 is the first cell
+    ids = at[byte] * 8 + bit
+    return ids[ids < n]
+
+
 def map_digest(fire: npt.NDArray[np.bool_]) -> str:
     """A short digest of a fire map, to compare maps without sending them."""
     return bits_digest(pack_map(fire))

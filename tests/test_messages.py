@@ -45,3 +45,26 @@ def test_bad_payloads_are_rejected_with_one_line(payload: bytes) -> None:
     with pytest.raises(MessageError) as info:
         decode(payload, FireDelta)
     assert "\n" not in str(info.value)
+
+
+@given(
+    n=st.integers(1, 300), seed=st.integers(0, 10_000), density=st.floats(0.0, 1.0),
+    padding=st.integers(0, 255),
+)  # fmt: skip
+def test_cells_only_in_matches_unpacking_whole_maps(n, seed, density, padding) -> None:
+    """The byte-wise difference of two packed maps is the set difference of the unpacked
+    maps, whatever a hostile sender put in the padding bits."""
+    import numpy as np
+
+    from fmon.messages import cells_only_in, pack_map, unpack_map
+
+    rng = np.random.default_rng(seed)
+    peer, ours = rng.random((2, n)) < density
+    bits = bytearray(pack_map(peer))
+    if n % 8:
+        bits[-1] |= padding & ((1 << (8 - n % 8)) - 1)  # the bits past cell n
+    expected = np.flatnonzero(unpack_map(bytes(bits), (1, n))[0] & ~ours)
+    got = cells_only_in(bytes(bits), pack_map(ours), n)
+    assert got.tolist() == expected.tolist()
+    with pytest.raises(MessageError, match="does not hold"):
+        cells_only_in(bytes(bits) + b"\0", pack_map(ours), n)

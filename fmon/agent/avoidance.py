@@ -30,14 +30,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 
-@dataclass(frozen=True, slots=True)
-class Neighbour:
-    """What a UAV knows of another from its last state message."""
+class Neighbour(NamedTuple):
+    """What a UAV knows of another from its last state message (a NamedTuple: a few are
+    made every control step, three times faster than a frozen dataclass)."""
 
     uav: int
     east_m: float

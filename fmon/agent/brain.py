@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -27,15 +28,14 @@ from fmon.messages import (
     MessageError,
     UavState,
     bits_digest,
+    cells_only_in,
     pack_map,
-    unpack_map,
 )
 from fmon.mission import Mission
 from fmon.simplane.kinematics import PlaneParams
 
 
-@dataclass(frozen=True, slots=True)
-class Pose:
+class Pose(NamedTuple):
     """Where the UAV is, from its autopilot (paper frame)."""
 
     east_m: float
@@ -59,8 +59,7 @@ class Observation:
     snapshots: list[MapSnapshot] = field(default_factory=list)  #: peers' whole maps
 
 
-@dataclass(frozen=True, slots=True)
-class StepOutput:
+class StepOutput(NamedTuple):
     command: guidance.AttitudeCommand
     fire_delta: FireDelta | None  #: to publish to every UAV, if the camera saw a change
     conflicts: tuple[int, ...]  #: neighbours whose RVO holds the desired velocity
@@ -161,13 +160,13 @@ class Brain:
         """
         if snap.uav == self.uav:
             return
-        if snap.bits == self._packed():
+        ours = self._packed()
+        if snap.bits == ours:
             return  # the usual case: the same map (compared exactly, not by digest)
         try:
-            peer = unpack_map(snap.bits, self.maps.fire.shape).reshape(-1)
+            ids = cells_only_in(snap.bits, ours, self.maps.grid.size)
         except MessageError:
             return  # a map for another grid: another mission's message
-        ids = np.flatnonzero(peer & ~self.maps.fire.reshape(-1))
         ids = ids[self._seen_t[ids] < snap.t]
         if ids.size:
             self.repaired += int(self.maps.apply(ids, ())[0].size)
@@ -234,13 +233,17 @@ class Brain:
         self.va, self.va_vel = np.array(moved), np.array(vel)
 
     # -- control --------------------------------------------------------------------------
-    def _extrapolated(self, s: UavState, t: float) -> avoidance.Neighbour:
-        """A neighbour where its last state says it is now (dead reckoning over its age)."""
-        age = min(max(t - s.t, 0.0), 5.0)
-        return avoidance.Neighbour(
-            s.uav, s.east_m + s.vel_east_m_s * age, s.north_m + s.vel_north_m_s * age,
-            s.vel_east_m_s, s.vel_north_m_s, self._turn_rates.get(s.uav, 0.0),
-        )  # fmt: skip
+    def _extrapolated(self, near: list[UavState], t: float) -> list[avoidance.Neighbour]:
+        """Neighbours where their last states say they are now (dead reckoning over the
+        state's age, at most 5 s)."""
+        rates, out = self._turn_rates, []
+        for s in near:
+            age = min(max(t - s.t, 0.0), 5.0)
+            out.append(avoidance.Neighbour(
+                s.uav, s.east_m + s.vel_east_m_s * age, s.north_m + s.vel_north_m_s * age,
+                s.vel_east_m_s, s.vel_north_m_s, rates.get(s.uav, 0.0),
+            ))  # fmt: skip
+        return out
 
     def _neighbours_within(self, pose: Pose, radius: float) -> list[UavState]:
         return [
@@ -270,7 +273,7 @@ class Brain:
             self.maps.fire, m.area.cell_m, *self.maps.fire_clearance(),
         )  # fmt: skip
         yaw_des = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
-        neighbours = [self._extrapolated(s, obs.t) for s in near]
+        neighbours = self._extrapolated(near, obs.t)
         conflicts = avoidance.rvo_conflicts(
             pose.east_m, pose.north_m,
             pose.speed_m_s * math.cos(pose.yaw_rad), pose.speed_m_s * math.sin(pose.yaw_rad),

@@ -1,6 +1,7 @@
 """UAV control (paper sec. 5.3.1-5.3.2): VA following, phase synchronisation, command.
 
-Scalar ``math`` on purpose: this runs at the control rate for every UAV.
+Scalar ``math`` on purpose, and NamedTuples for the records (three times cheaper to make
+than frozen dataclasses): this runs at the control rate for every UAV.
 
 VA following (eq. 14-15). The UAV keeps its VA on its left (anticlockwise loiter). While the
 VA is on the right or dead ahead (eq. 14 <= 0) it turns right at its maximum rate (the
@@ -32,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 G = 9.81
 THRUST_MAX = 1.0
@@ -54,8 +55,7 @@ def polar_angle(x: float, y: float, va_x: float, va_y: float) -> float:
     return math.atan2(y - va_y, x - va_x)
 
 
-@dataclass(frozen=True, slots=True)
-class TurnDemand:
+class TurnDemand(NamedTuple):
     """What VA following asks for."""
 
     yaw_d: float  #: desired heading, rad (paper frame)
@@ -112,8 +112,7 @@ def sync_thrust(own_phase: float, neighbour_phases: Iterable[float]) -> float:
     return max(0.4 * THRUST_MAX, min(THRUST_MAX, thrust))
 
 
-@dataclass(frozen=True, slots=True)
-class AttitudeCommand:
+class AttitudeCommand(NamedTuple):
     """PX4 fixed-wing offboard setpoint (SET_ATTITUDE_TARGET), paper frame angles."""
 
     roll_rad: float  #: positive = right wing down = turning right (clockwise)

@@ -80,19 +80,28 @@ class LiveArea:
 def disc_cells(
     grid: Grid, points: npt.NDArray[np.float64], radius_m: float
 ) -> npt.NDArray[np.bool_]:
-    """Mask of cells whose centres lie within ``radius_m`` of any of the (N, 2) points."""
+    """Mask of cells whose centres lie within ``radius_m`` of any of the (N, 2) points.
+
+    The distance test for every disc at once, each on its bounding box of cells (the same
+    size for all); then each box, clipped to the grid, is OR-ed into the mask.
+    """
     out = np.zeros(grid.shape, dtype=bool)
-    for east, north in points:
-        r_lo, c_lo = grid.cell_of(east - radius_m, north - radius_m)
-        r_hi, c_hi = grid.cell_of(east + radius_m, north + radius_m)
-        r_lo, c_lo = max(0, int(r_lo)), max(0, int(c_lo))
-        r_hi, c_hi = min(grid.rows - 1, int(r_hi)), min(grid.cols - 1, int(c_hi))
-        if r_lo > r_hi or c_lo > c_hi:
-            continue
-        e, n = grid.cell_centre_m(
-            np.arange(r_lo, r_hi + 1)[:, None], np.arange(c_lo, c_hi + 1)[None, :]
-        )
-        out[r_lo : r_hi + 1, c_lo : c_hi + 1] |= (e - east) ** 2 + (n - north) ** 2 <= radius_m**2
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if points.shape[0] == 0:
+        return out
+    r_lo, c_lo = grid.cell_of(points[:, 0] - radius_m, points[:, 1] - radius_m)
+    r_hi, c_hi = grid.cell_of(points[:, 0] + radius_m, points[:, 1] + radius_m)
+    span = np.arange(int(max((r_hi - r_lo).max(), (c_hi - c_lo).max())) + 1)
+    rows, cols = r_lo[:, None] + span, c_lo[:, None] + span  # (N, S) each
+    east, north = grid.cell_centre_m(rows, cols)
+    d2 = ((north - points[:, 1:2]) ** 2)[:, :, None] + ((east - points[:, 0:1]) ** 2)[:, None, :]
+    hit = d2 <= radius_m**2  # (N, S, S)
+    s = span.size
+    for box, r0, c0 in zip(hit, r_lo.tolist(), c_lo.tolist(), strict=True):
+        i0, j0 = max(0, -r0), max(0, -c0)  # box rows/cols before the grid's first
+        i1, j1 = min(s, grid.rows - r0), min(s, grid.cols - c0)  # ... and past its last
+        if i0 < i1 and j0 < j1:
+            out[r0 + i0 : r0 + i1, c0 + j0 : c0 + j1] |= box[i0:i1, j0:j1]
     return out
 
 
@@ -117,10 +126,12 @@ def coverage_efficiency(
     individual = sum(float(flat[ids].sum(dtype=np.float64)) for ids in footprints)
     if individual <= 0.0:
         return 1.0
-    seen = np.zeros(flat.shape, dtype=bool)
-    for ids in footprints:
-        seen[ids] = True
-    return float(flat[seen].sum(dtype=np.float64)) / individual
+    # the union as a mask over the span of ids the footprints touch (a few rows of the grid)
+    ids = np.concatenate(list(footprints))
+    lo, hi = int(ids.min()), int(ids.max())
+    seen = np.zeros(hi - lo + 1, dtype=bool)
+    seen[ids - lo] = True
+    return float(flat[lo : hi + 1][seen].sum(dtype=np.float64)) / individual
 
 
 def inaccuracy(
