@@ -7,6 +7,7 @@ A cell's position is its centre. Flat cell ids are ``row * cols + col`` (int32 o
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,6 +59,10 @@ class Grid:
         col = np.floor(np.asarray(east_m, dtype=np.float64) / self.cell_m).astype(np.int64)
         row = np.floor(np.asarray(north_m, dtype=np.float64) / self.cell_m).astype(np.int64)
         return row, col
+
+    def cell_of_point(self, east_m: float, north_m: float) -> tuple[int, int]:
+        """``cell_of`` for one point, in plain ints (no numpy call: the per-frame path)."""
+        return math.floor(north_m / self.cell_m), math.floor(east_m / self.cell_m)
 
     def inside(self, rows: npt.ArrayLike, cols: npt.ArrayLike) -> npt.NDArray[np.bool_]:
         r, c = np.asarray(rows), np.asarray(cols)

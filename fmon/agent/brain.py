@@ -246,54 +246,52 @@ class Brain:
         return out
 
     def _neighbours_within(self, pose: Pose, radius: float) -> list[UavState]:
+        east, north = pose.east_m, pose.north_m
         return [
             s for s in self._neighbours.values()
-            if math.hypot(s.east_m - pose.east_m, s.north_m - pose.north_m) < radius
+            if math.hypot(s.east_m - east, s.north_m - north) < radius
         ]  # fmt: skip
 
     def _control(self, obs: Observation) -> tuple[guidance.AttitudeCommand, tuple[int, ...], float]:
-        m, cfg, pose = self.cfg.mission, self.cfg, obs.pose
+        m, plane, pose = self.cfg.mission, self.cfg.plane, obs.pose
+        g = m.guidance
+        east, north, alt, yaw, speed = pose
+        va_e, va_n = self.va.tolist()
         near = self._neighbours_within(pose, m.uav.neighbour_radius_m)
-        omega_max = guidance.max_turn_rate(pose.speed_m_s, cfg.plane.max_bank_rad)
+        omega_max = guidance.max_turn_rate(speed, plane.max_bank_rad)
         demand = guidance.follow_va(
-            pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s,
-            float(self.va[0]), float(self.va[1]), float(self.va_vel[0]), float(self.va_vel[1]),
-            m.uav.loiter_radius_m, pose.speed_m_s / omega_max,
+            east, north, yaw, speed, va_e, va_n, *self.va_vel.tolist(),
+            m.uav.loiter_radius_m, speed / omega_max,
         )  # fmt: skip
-        phase = guidance.polar_angle(
-            pose.east_m, pose.north_m, float(self.va[0]), float(self.va[1])
-        )
         if m.modules.synchronisation:
+            phase = guidance.polar_angle(east, north, va_e, va_n)
             thrust = guidance.sync_thrust(phase, [s.phase_rad for s in near])
         else:
             thrust = guidance.THRUST_NOMINAL
-        omega = guidance.turn_rate(demand, pose.yaw_rad, m.guidance.heading_gain, omega_max)
+        omega = guidance.turn_rate(demand, yaw, g.heading_gain, omega_max)
         omega = avoidance.fire_safe_turn(
-            pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max,
-            self.maps.fire, m.area.cell_m, *self.maps.fire_clearance(),
+            east, north, yaw, speed, omega, omega_max, self.maps.fire, m.area.cell_m,
+            *self.maps.fire_clearance(),
         )  # fmt: skip
-        yaw_des = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
+        yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
         neighbours = self._extrapolated(near, obs.t)
         conflicts = avoidance.rvo_conflicts(
-            pose.east_m, pose.north_m,
-            pose.speed_m_s * math.cos(pose.yaw_rad), pose.speed_m_s * math.sin(pose.yaw_rad),
-            yaw_des, cfg.plane.steady_speed_scalar(thrust), neighbours,
-            m.uav.safety_radius_m, m.guidance.rvo_horizon_s,
+            east, north, speed * math.cos(yaw), speed * math.sin(yaw),
+            yaw_des, plane.steady_speed_scalar(thrust), neighbours,
+            m.uav.safety_radius_m, g.rvo_horizon_s,
         )  # fmt: skip
         yaw_cmd = yaw_des
         if m.modules.collision_avoidance:
             avoided = self._resolve(obs.t, pose, omega, omega_max, conflicts, neighbours)
             if avoided != omega:
                 omega = avoided
-                yaw_cmd = guidance.wrap(pose.yaw_rad + omega / m.guidance.heading_gain)
+                yaw_cmd = guidance.wrap(yaw + omega / g.heading_gain)
         self.alt_target_m = avoidance.heat_altitude(
-            obs.heat_c, m.guidance.heat_limit_c, pose.alt_m, m.uav.alt_m, m.guidance.heat_climb_m,
-            self.alt_target_m,
-        )  # fmt: skip
+            obs.heat_c, g.heat_limit_c, alt, m.uav.alt_m, g.heat_climb_m, self.alt_target_m
+        )
         command = guidance.attitude_command(
-            omega, pose.speed_m_s, pose.alt_m, self.alt_target_m, yaw_cmd, thrust,
-            cfg.plane.max_bank_rad, cfg.plane.max_pitch_rad, cfg.plane.max_climb_m_s,
-            m.guidance.altitude_gain,
+            omega, speed, alt, self.alt_target_m, yaw_cmd, thrust,
+            plane.max_bank_rad, plane.max_pitch_rad, plane.max_climb_m_s, g.altitude_gain,
         )  # fmt: skip
         return command, conflicts, yaw_des
 

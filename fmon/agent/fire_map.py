@@ -272,7 +272,7 @@ class FireMaps:
 
     # Point queries for one VA (``placement_one``): the same cells and arithmetic as above.
     def _cell(self, east_m: float, north_m: float) -> tuple[int, int] | None:
-        r, c = math.floor(north_m / self.grid.cell_m), math.floor(east_m / self.grid.cell_m)
+        r, c = self.grid.cell_of_point(east_m, north_m)
         return (r, c) if 0 <= r < self.grid.rows and 0 <= c < self.grid.cols else None
 
     def augmented_at(self, east_m: float, north_m: float) -> bool:

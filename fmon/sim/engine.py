@@ -105,15 +105,11 @@ class Engine:
         self.va_in_augmentation_s = 0.0  #: seconds with any VA inside the TRUE augmentation map
         self.uav_over_fire_s = 0.0  #: seconds with any UAV above a truly on-fire cell
 
-    def _pose(self, i: int) -> Pose:
+    def _poses(self) -> list[Pose]:
+        """Every plane's pose now (plain floats: one ``tolist`` per array, not per UAV)."""
         s = self.planes
-        return Pose(
-            float(s.east_m[i]),
-            float(s.north_m[i]),
-            float(s.alt_m[i]),
-            float(s.yaw_rad[i]),
-            float(s.speed_m_s[i]),
-        )
+        arrays = (s.east_m, s.north_m, s.alt_m, s.yaw_rad, s.speed_m_s)
+        return [Pose(*p) for p in zip(*(a.tolist() for a in arrays), strict=True)]
 
     def _sense(
         self, t: float, i: int, pose: Pose
@@ -202,8 +198,9 @@ class Engine:
         inbox = self.bus.collect(t)
         roll, pitch, thrust = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
         conflict_pairs: list[tuple[int, int]] = []
+        poses = self._poses()
         for i, brain in enumerate(self.brains):
-            pose = self._pose(i)
+            pose = poses[i]
             box = inbox[i]
             obs = Observation(t=t, pose=pose, fire_deltas=box.fire, states=box.states,
                               snapshots=box.maps)  # fmt: skip
@@ -223,9 +220,9 @@ class Engine:
             for brain in self.brains:
                 self.bus.publish_map(t, brain.snapshot(t))
         if k % state_every == 0:
-            pos = list(zip(self.planes.east_m.tolist(), self.planes.north_m.tolist(), strict=True))
+            pos = [(p.east_m, p.north_m) for p in poses]
             for i, brain in enumerate(self.brains):
-                self.bus.publish_state(t, brain.state(t, self._pose(i)), pos)
+                self.bus.publish_state(t, brain.state(t, poses[i]), pos)
         self.conflicts.update(conflict_pairs)
         self._commands = (roll, pitch, thrust)
 

@@ -43,10 +43,10 @@ def footprint_cells(
     """
     half = width_m / 2.0
     reach = half * math.sqrt(2.0)
-    r_lo, c_lo = grid.cell_of(east_m - reach, north_m - reach)
-    r_hi, c_hi = grid.cell_of(east_m + reach, north_m + reach)
-    r_lo, c_lo = max(0, int(r_lo)), max(0, int(c_lo))
-    r_hi, c_hi = min(grid.rows - 1, int(r_hi)), min(grid.cols - 1, int(c_hi))
+    r_lo, c_lo = grid.cell_of_point(east_m - reach, north_m - reach)
+    r_hi, c_hi = grid.cell_of_point(east_m + reach, north_m + reach)
+    r_lo, c_lo = max(0, r_lo), max(0, c_lo)
+    r_hi, c_hi = min(grid.rows - 1, r_hi), min(grid.cols - 1, c_hi)
     if r_lo > r_hi or c_lo > c_hi:
         return np.empty(0, dtype=np.int64)
     rows = np.arange(r_lo, r_hi + 1)
@@ -83,7 +83,7 @@ def thermometer(
     about 180 C at 300 m over a fully burning patch, ambient away from burning cells.
     """
     r = math.ceil(PLUME_RADIUS_M / grid.cell_m)
-    row, col = (int(v) for v in grid.cell_of(east_m, north_m))
+    row, col = grid.cell_of_point(east_m, north_m)
     r0, r1 = max(0, row - r), min(grid.rows, row + r + 1)
     c0, c1 = max(0, col - r), min(grid.cols, col + r + 1)
     if r0 >= r1 or c0 >= c1:
