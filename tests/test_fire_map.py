@@ -41,6 +41,7 @@ def test_mission_radii_follow_sec_5_1(exp1: mission.Mission) -> None:
 def _assert_matches_scratch(maps: FireMaps) -> None:
     ref = recompute(maps.fire, maps.kernels)
     assert np.array_equal(maps.augmentation, ref.augmentation)
+    assert maps.augmentation_cells == np.count_nonzero(ref.augmentation)
     assert np.array_equal(maps.va_area, ref.va_area)
     if "priority" in maps.layers:
         assert np.array_equal(maps.priority, ref.priority)

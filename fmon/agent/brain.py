@@ -216,19 +216,18 @@ class Brain:
             return
         others = [
             (s.va_east_m, s.va_north_m)
-            for s in self._neighbours.values()
-            if math.hypot(s.east_m - pose.east_m, s.north_m - pose.north_m) < m.uav.comm_radius_m
-        ]
+            for s in self._neighbours_within(pose, m.uav.comm_radius_m)
+        ]  # fmt: skip
         d = self.cfg.lattice_d_m
         if m.formation.adaptive_spacing:
             d = placement.adaptive_lattice_distance(
                 d, self.maps.augmentation_cells, m.area.cell_m, self.cfg.team
             )
-        q = (float(self.va[0]), float(self.va[1]))
+        q = tuple(self.va.tolist())
         moved, vel, _ = place_one(
             q, centre, self.maps.va_reach_at(*q), others, d, self.cfg.constants,
             m.uav.vel_max_m_s, dt, self.maps, m.formation.minimum_test == "realised",
-            (float(self.va_vel[0]), float(self.va_vel[1])), m.formation.va_tau_s,
+            tuple(self.va_vel.tolist()), m.formation.va_tau_s,
         )  # fmt: skip
         self.va, self.va_vel = np.array(moved), np.array(vel)
 

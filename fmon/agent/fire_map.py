@@ -198,9 +198,9 @@ class FireMaps:
         self._aug, self._va = self._derived["augmentation"], self._derived["va_area"]
         rows, cols = np.nonzero(self._fire)
         self._n = int(rows.size)
-        self._sum_rc = np.array([rows.sum(), cols.sum()], dtype=np.int64)
+        self._sum_r, self._sum_c = int(rows.sum()), int(cols.sum())  # exact: Python ints
         self.version = 0  #: bumped whenever the map changes
-        self._aug_cells = (-1, 0)  #: (version, count) of augmentation_cells
+        self._aug_cells = int(np.count_nonzero(self._aug))  #: kept by ``_rederive``
 
     # Read-only views: the maps belong to this object.
     @property
@@ -227,16 +227,14 @@ class FireMaps:
 
     @property
     def augmentation_cells(self) -> int:
-        """Cells in the augmentation map (counted once per map version)."""
-        if self._aug_cells[0] != self.version:
-            self._aug_cells = (self.version, int(np.count_nonzero(self._aug)))
-        return self._aug_cells[1]
+        """Cells in the augmentation map (kept up to date window by window)."""
+        return self._aug_cells
 
     def centre_m(self) -> tuple[float, float] | None:
         """(east_m, north_m) of the fire's centre of gravity (sec. 5.2.1), None if no fire."""
         if self._n == 0:
             return None
-        r, c = self._sum_rc / self._n
+        r, c = self._sum_r / self._n, self._sum_c / self._n
         return ((c + 0.5) * self.grid.cell_m, (r + 0.5) * self.grid.cell_m)
 
     def _sample(self, layer: npt.NDArray, points: npt.NDArray[np.float64]) -> npt.NDArray:
@@ -343,7 +341,8 @@ class FireMaps:
             return
         rows, cols = self.grid.rowcol(ids)
         self._n += sign * int(ids.size)
-        self._sum_rc += sign * np.array([rows.sum(), cols.sum()], dtype=np.int64)
+        self._sum_r += sign * int(rows.sum())
+        self._sum_c += sign * int(cols.sum())
         for name, kernel in self._stamps.items():
             _stamp(self._counts[name], kernel, rows, cols, sign)
 
@@ -356,7 +355,11 @@ class FireMaps:
             c0, c1 = max(0, lo_c - reach), min(self.grid.cols, hi_c + reach + 1)
             win = (slice(r0, r1), slice(c0, c1))
             counts = {k: self._counts[k][win] for k in LAYERS[layer][1]}
-            self._derived[layer][win] = LAYERS[layer][0](self._fire[win], counts)
+            new = LAYERS[layer][0](self._fire[win], counts)
+            if layer == "augmentation":
+                before = int(np.count_nonzero(self._aug[win]))
+                self._aug_cells += int(np.count_nonzero(new)) - before
+            self._derived[layer][win] = new
 
 
 def _stamp(
