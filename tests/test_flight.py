@@ -260,3 +260,61 @@ def test_augmentation_shortcut_gives_the_arcs_answer(east, north, yaw, speed, om
     assert fire_safe_turn(*args, *maps.fire_clearance()) == fire_safe_turn(*args)
     arc = (east, north, yaw, speed, omega, maps.fire, grid.cell_m)
     assert _arc_clear(*arc, *maps.fire_clearance()) == _arc_clear(*arc)
+
+
+def _closest_by_brute_force(east, north, yaw, speed, omega, neighbours, horizon) -> float:
+    from fmon.agent.avoidance import _arcs
+
+    t = np.linspace(0.5, horizon, max(2, int(2 * horizon)))
+    e, n = _arcs(*(np.array([x]) for x in (east, north, yaw, speed, omega)), t)
+    gaps = []
+    for nb in neighbours:
+        nb_yaw = math.atan2(nb.vel_north_m_s, nb.vel_east_m_s)
+        nb_v = math.hypot(nb.vel_east_m_s, nb.vel_north_m_s)
+        ne, nn = _arcs(*(np.array([x]) for x in (nb.east_m, nb.north_m, nb_yaw, nb_v,
+                                                  nb.turn_rate_rad_s)), t)  # fmt: skip
+        gaps.append(float(np.hypot(e - ne, n - nn).min()))
+    return min(gaps)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    yaw=st.floats(-math.pi, math.pi), omega_des=st.floats(-0.4, 0.4),
+    hold=st.one_of(st.none(), st.floats(-0.4, 0.4)), seed=st.integers(0, 10_000),
+    count=st.integers(1, 9),
+)  # fmt: skip
+def test_turn_resolution_keeps_the_nearest_safe_turn_rate(yaw, omega_des, hold, seed, count):
+    """``resolve_turn`` against its definition, candidate by candidate: the desired turn
+    rate if safe, else the held one if safe, else the safe sampled rate nearest the desired
+    one (ties to the right), else the candidate with the largest clearance."""
+    from fmon.agent.avoidance import Neighbour, resolve_turn
+
+    rng = np.random.default_rng(seed)
+    neighbours = [
+        Neighbour(j, *rng.uniform(-400.0, 400.0, 2), *rng.uniform(-25.0, 25.0, 2),
+                  float(rng.uniform(-0.3, 0.3)))
+        for j in range(count)
+    ]  # fmt: skip
+    args = (0.0, 0.0, yaw, 20.0)
+    omega_max, clearance, horizon = 0.4, 66.0, 12.0
+    choice = resolve_turn(*args, omega_des, omega_max, neighbours, clearance, horizon, hold)
+
+    def gap(w: float) -> float:
+        return _closest_by_brute_force(*args, w, neighbours, horizon)
+
+    assert choice.clearance_m == pytest.approx(gap(choice.omega), abs=1e-9)
+    if gap(omega_des) >= clearance:
+        assert choice.omega == omega_des
+        return
+    if hold is not None and gap(hold) >= clearance:
+        assert choice.omega == hold
+        return
+    steps = [float(w) for w in np.linspace(-1.0, 1.0, 21) * omega_max]
+    safe = [w for w in steps if gap(w) >= clearance]
+    if safe:
+        best = min(abs(w - omega_des) for w in safe)
+        assert choice.omega in safe
+        assert abs(choice.omega - omega_des) <= best + 1e-9
+    else:
+        tried = [omega_des, *([] if hold is None else [hold]), *steps]
+        assert choice.clearance_m == pytest.approx(max(gap(w) for w in tried), abs=1e-9)

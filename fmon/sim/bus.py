@@ -2,7 +2,8 @@
 
 Fire deltas go to every other UAV, state messages to the UAVs within range of the sender.
 For tests it can drop, delay, duplicate and (with a delay spread) reorder messages, driven
-by a seeded ``numpy.random.Generator``.
+by a seeded ``numpy.random.Generator``. Without faults a message is due when it is sent and
+goes straight into its receiver's list (no queue: the engine sends ~30 000 a minute).
 """
 
 from __future__ import annotations
@@ -44,8 +45,19 @@ class MemoryBus:
     def __post_init__(self) -> None:
         self._queue: list[tuple[float, int, int, FireDelta | UavState | MapSnapshot]] = []
         self._order = itertools.count()
+        self._direct = self.faults == Faults()
+        self._sent: list[list[tuple[float, FireDelta | UavState | MapSnapshot]]] = [
+            [] for _ in range(self.n)
+        ]  #: without faults: per receiver, (sent at, message) in sending order
+        self._newest = -math.inf  #: latest sending time in ``_sent``
+        self._in_order = True  #: ``_sent`` lists are in time order (the engine's way)
 
     def _send(self, t: float, to: int, msg: FireDelta | UavState | MapSnapshot) -> None:
+        if self._direct:
+            self._sent[to].append((t, msg))
+            self._in_order = self._in_order and t >= self._newest
+            self._newest = max(self._newest, t)
+            return
         f = self.faults
         copies = 0 if (f.drop and self.rng.random() < f.drop) else 1
         if copies and f.duplicate and self.rng.random() < f.duplicate:
@@ -74,14 +86,34 @@ class MemoryBus:
                 self._send(t, to, state)
 
     def collect(self, t: float) -> list[Inbox]:
-        """Everything due by ``t``, per receiver."""
+        """Everything due by ``t``, per receiver, in the order it fell due."""
         inbox = [Inbox() for _ in range(self.n)]
+        if self._direct:
+            self._collect_direct(t, inbox)
         while self._queue and self._queue[0][0] <= t:
             _, _, to, msg = heapq.heappop(self._queue)
-            if isinstance(msg, FireDelta):
-                inbox[to].fire.append(msg)
-            elif isinstance(msg, UavState):
-                inbox[to].states.append(msg)
-            else:
-                inbox[to].maps.append(msg)
+            _file(inbox[to], msg)
         return inbox
+
+    def _collect_direct(self, t: float, inbox: list[Inbox]) -> None:
+        """The queue's order without the queue: sent in time order and all due (the
+        engine's way), each list is delivered as it stands; else sorted (stably) by time."""
+        for box, sent in zip(inbox, self._sent, strict=True):
+            if self._in_order and self._newest <= t:
+                due, sent[:] = sent[:], []
+            else:
+                due = sorted((m for m in sent if m[0] <= t), key=lambda m: m[0])
+                sent[:] = [m for m in sent if m[0] > t]
+            for _, msg in due:
+                _file(box, msg)
+        if not any(self._sent):
+            self._newest, self._in_order = -math.inf, True
+
+
+def _file(box: Inbox, msg: FireDelta | UavState | MapSnapshot) -> None:
+    if isinstance(msg, FireDelta):
+        box.fire.append(msg)
+    elif isinstance(msg, UavState):
+        box.states.append(msg)
+    else:
+        box.maps.append(msg)
