@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from fmon import mission
+from fmon.sim import metrics
 from fmon.sim.bus import Faults
 from fmon.sim.engine import METRIC_NAMES, Engine
 from tests.conftest import run_fmon
@@ -52,11 +53,25 @@ def test_same_seed_same_run_other_seed_other_run() -> None:
 
 
 def test_lossy_mesh_still_converges() -> None:
-    """Fire deltas lost, duplicated and reordered: maps stay close to the truth."""
+    """Fire deltas lost, duplicated and reordered: maps stay close to the truth. The
+    inaccuracy the engine keeps from the changes equals a recount at every sample."""
     m = mission.load("small")
-    r = Engine(m, seed=2, faults=Faults(drop=0.2, duplicate=0.2, jitter_s=1.0)).run()
+    engine = Engine(m, seed=2, faults=Faults(drop=0.2, duplicate=0.2, jitter_s=1.0))
+    recounts, sample = [], engine._sample
+
+    def checked(t: float) -> dict[str, float]:
+        row = sample(t)
+        maps = [b.maps.fire for b in engine.brains]
+        recounts.append((row["fire_inaccuracy"], metrics.inaccuracy(engine.world.on_fire, maps)))
+        return row
+
+    engine._sample = checked  # type: ignore[method-assign]
+    r = engine.run()
     assert r.final["va_coverage"] >= 0.8
     assert r.final["collisions"] == 0
+    assert len(recounts) == len(r.series)
+    assert all(kept == recount for kept, recount in recounts)
+    assert max(kept for kept, _ in recounts) > 0  # the maps did disagree at times
 
 
 @pytest.mark.parametrize("name", mission.bundled_names())

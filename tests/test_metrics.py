@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fmon.grid import Grid
 from fmon.sim import metrics
@@ -98,3 +100,25 @@ def test_one_set_of_discs_matches_the_batched_all_pairs_test() -> None:
         batched = area.within(vas[None], radius)[0]
         assert one.shape == batched.shape == area.ids.shape
         assert np.array_equal(one, batched)
+
+
+@settings(max_examples=100, deadline=None)
+@given(seed=st.integers(0, 10_000), changes=st.integers(1, 30))
+def test_disagreement_kept_from_changes_equals_a_recount(seed, changes) -> None:
+    """Random sets and clears of the truth and of three maps, in any order."""
+    from fmon.agent.fire_map import FireMaps, MapRadii
+
+    rng = np.random.default_rng(seed)
+    radii = MapRadii(1.0, 2.0, 1.0)
+    start = rng.random(GRID.shape) < 0.1
+    truth = FireMaps(GRID, radii, start)
+    maps = [FireMaps(GRID, radii, start | (rng.random(GRID.shape) < 0.02)) for _ in range(3)]
+    kept = metrics.Disagreement(truth.fire, [m.fire for m in maps])
+    truth.observer = kept.truth_changed
+    for i, m in enumerate(maps):
+        m.observer = lambda on, off, i=i: kept.map_changed(i, on, off)
+    for _ in range(changes):
+        target = [truth, *maps][int(rng.integers(0, 4))]
+        on, off = rng.integers(0, GRID.size, (2, int(rng.integers(0, 12))))
+        target.apply(on, off)
+        assert kept.mean() == metrics.inaccuracy(truth.fire, [m.fire for m in maps])

@@ -28,6 +28,7 @@ Pure: numpy and OpenCV arithmetic only.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -39,6 +40,7 @@ from fmon.grid import Grid
 
 BoolMap = npt.NDArray[np.bool_]
 CountMap = npt.NDArray[np.int32]
+ChangeObserver = Callable[[npt.NDArray[np.int64], npt.NDArray[np.int64]], None]
 
 RING_PRIORITY = 1.0
 NEAR_PRIORITY = 0.2
@@ -200,6 +202,8 @@ class FireMaps:
         self._n = int(rows.size)
         self._sum_r, self._sum_c = int(rows.sum()), int(cols.sum())  # exact: Python ints
         self.version = 0  #: bumped whenever the map changes
+        #: told the cells every change set and cleared (the offline engine's metrics)
+        self.observer: ChangeObserver | None = None
         self._aug_cells = int(np.count_nonzero(self._aug))  #: kept by ``_rederive``
 
     # Read-only views: the maps belong to this object.
@@ -315,7 +319,8 @@ class FireMaps:
         on = self._valid(on_ids)
         off = self._valid(off_ids)
         flat = self._fire.reshape(-1)
-        on = np.setdiff1d(on, off)
+        if off.size:
+            on = np.setdiff1d(on, off)
         on = on[~flat[on]]
         off = off[flat[off]]
         if on.size == 0 and off.size == 0:
@@ -326,6 +331,8 @@ class FireMaps:
         self._update_counts(on, +1)
         self._update_counts(off, -1)
         self._rederive(np.concatenate([on, off]))
+        if self.observer is not None:
+            self.observer(on, off)
         return on, off
 
     def _valid(self, ids: npt.ArrayLike) -> npt.NDArray[np.int64]:

@@ -10,6 +10,7 @@ sampled every simulated second. Deterministic for a seed.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -82,6 +83,13 @@ class Engine:
         poses = start_poses(m, self.n, speed)
         first = FireMaps(m.grid, m.brain_radii, self.world.on_fire, UAV_LAYERS)
         self.brains = [Brain(i, cfg, first, p) for i, p in enumerate(poses)]
+        #: fire-representation inaccuracy, fed every change to the truth and to each map
+        self.disagreement = metrics.Disagreement(
+            self.truth.fire, [b.maps.fire for b in self.brains]
+        )
+        self.truth.observer = self.disagreement.truth_changed
+        for i, brain in enumerate(self.brains):
+            brain.maps.observer = functools.partial(self.disagreement.map_changed, i)
         self.planes = kinematics.PlaneStates(
             east_m=np.array([p.east_m for p in poses]),
             north_m=np.array([p.north_m for p in poses]),
@@ -136,10 +144,7 @@ class Engine:
             ),
             "conflicts": float(self.conflicts.count),
             "collisions": float(self.collisions.count),
-            "fire_inaccuracy": metrics.inaccuracy(
-                self.world.on_fire, [b.maps.fire for b in self.brains],
-                [b.maps.fire_cells for b in self.brains],
-            ),
+            "fire_inaccuracy": self.disagreement.mean(),
             "fire_cells": float(self.world.fire_cells),
         }  # fmt: skip
 

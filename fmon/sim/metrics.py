@@ -159,6 +159,38 @@ def inaccuracy(
     return float(np.mean(counts)) if counts else 0.0
 
 
+class Disagreement:
+    """``inaccuracy`` kept up to date from the changes instead of recounted every sample.
+
+    ``|map_i xor truth|`` changes only at cells where map i or the truth changes: a cell set
+    in map i adds 1 where the truth is not on fire and takes 1 where it is (a clear, the
+    reverse); a cell the truth sets adds 1 for every map without it and takes 1 for every
+    map with it. Fed every change in the order they happen (``FireMaps.observer`` for the
+    maps, the truth's ``apply`` for the truth), it equals ``inaccuracy`` at every moment.
+    At 64 UAVs on a million-cell grid the recount cost 11 ms a sample.
+    """
+
+    def __init__(self, truth: npt.NDArray[np.bool_], maps: Sequence[npt.NDArray[np.bool_]]):
+        self._truth = truth.reshape(-1)
+        self._maps = [m.reshape(-1) for m in maps]  # views: they follow the live maps
+        self.counts = [int(np.count_nonzero(m != self._truth)) for m in self._maps]
+
+    def map_changed(self, i: int, on: npt.NDArray[np.int64], off: npt.NDArray[np.int64]) -> None:
+        """Map ``i`` has just set ``on`` and cleared ``off``."""
+        hot_on = int(np.count_nonzero(self._truth[on]))
+        hot_off = int(np.count_nonzero(self._truth[off]))
+        self.counts[i] += (on.size - 2 * hot_on) + (2 * hot_off - off.size)
+
+    def truth_changed(self, on: npt.NDArray[np.int64], off: npt.NDArray[np.int64]) -> None:
+        """The truth has just set ``on`` and cleared ``off``."""
+        for i, m in enumerate(self._maps):
+            have_on, have_off = int(np.count_nonzero(m[on])), int(np.count_nonzero(m[off]))
+            self.counts[i] += (on.size - 2 * have_on) + (2 * have_off - off.size)
+
+    def mean(self) -> float:
+        return float(np.mean(self.counts)) if self.counts else 0.0
+
+
 class SeenWindow:
     """When each cell was last seen by any camera, for the UAV coverage window."""
 
