@@ -6,23 +6,28 @@
    its monitoring area. Target >= 20 at 64 UAVs. These run ``--duration`` simulated
    seconds (default 300) from the start line, so they include the transit.
 
-One core (the engine is single-threaded). The last line is one JSON object.
+One core (the engine is single-threaded). Each run is repeated (``--repeat``, default 3)
+and the fastest wall time counts: the runs are deterministic, so they differ only by what
+the host took from them (this VM's stalls add 10-25% to a run at random; all walls are
+printed). The last line is one JSON object.
 
-    python benchmarks/sim_speed.py [--duration 300] [--sizes 16 32 64]
+    python benchmarks/sim_speed.py [--duration 300] [--sizes 16 32 64] [--repeat 3]
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import math
+from collections.abc import Callable
 
 import msgspec
 import numpy as np
 
 from fmon import mission
 from fmon.agent.placement import lattice_distance
-from fmon.sim.engine import Engine
+from fmon.sim.engine import Engine, RunResult
 from fmon.simplane import fire_world
 
 
@@ -54,27 +59,39 @@ def big_fire_mission(n: int) -> tuple[mission.Mission, fire_world.FireWorld]:
     return m, world
 
 
+def fastest(make: Callable[[], Engine], repeat: int) -> tuple[RunResult, list[float]]:
+    """The fastest of ``repeat`` runs of fresh engines, and every run's wall seconds."""
+    runs = [make().run() for _ in range(max(1, repeat))]
+    return min(runs, key=lambda r: r.wall_seconds), [round(r.wall_seconds, 1) for r in runs]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=300.0)
     parser.add_argument("--sizes", type=int, nargs="*", default=[16, 32, 64])
+    parser.add_argument("--repeat", type=int, default=3, help="runs per size; the fastest counts")
     args = parser.parse_args()
 
     m = mission.load("exp2_1")
-    r = Engine(m, seed=0).run()
+    r, walls = fastest(lambda: Engine(m, seed=0), args.repeat)
     ratio_8 = r.sim_seconds / r.wall_seconds
     per_step = {8: r.wall_seconds / (r.sim_seconds * m.guidance.control_hz) * 1e3}
-    print(f"exp2_1, 8 UAVs, 500x500, {r.sim_seconds:.0f} s: wall {r.wall_seconds:.1f} s, "
-          f"ratio {ratio_8:.0f} (target 200), {per_step[8]:.2f} ms per control step")  # fmt: skip
+    print(f"exp2_1, 8 UAVs, 500x500, {r.sim_seconds:.0f} s: wall {r.wall_seconds:.1f} s "
+          f"(runs {walls}), ratio {ratio_8:.0f} (target 200), "
+          f"{per_step[8]:.2f} ms per control step")  # fmt: skip
     figures: dict[str, float] = {"ratio_exp2_1_8": round(ratio_8, 1)}
     for n in args.sizes:
         mm, world = big_fire_mission(n)
-        r = Engine(mm, seed=0, duration_s=args.duration, world=world).run()
+        r, walls = fastest(
+            lambda: Engine(mm, seed=0, duration_s=args.duration, world=copy.deepcopy(world)),  # noqa: B023
+            args.repeat,
+        )
         ratio = r.sim_seconds / r.wall_seconds
         per_step[n] = r.wall_seconds / (r.sim_seconds * mm.guidance.control_hz) * 1e3
         figures[f"ratio_{n}"] = round(ratio, 1)
-        print(f"{n:3d} UAVs, {mm.area.rows}x{mm.area.cols}, fire {world.fire_cells} cells, "
-              f"{r.sim_seconds:.0f} s: wall {r.wall_seconds:.1f} s, ratio {ratio:.1f}, "
+        print(f"{n:3d} UAVs, {mm.area.rows}x{mm.area.cols}, fire {world.fire_cells} cells "
+              f"at the start, {r.sim_seconds:.0f} s: wall {r.wall_seconds:.1f} s (runs {walls}), "
+              f"ratio {ratio:.1f}, "
               f"{per_step[n]:.2f} ms per control step ({per_step[n] / n * 1e3:.0f} us per UAV), "
               f"VA coverage {r.final['va_coverage']:.2f}")  # fmt: skip
     sizes = sorted(per_step)

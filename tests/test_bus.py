@@ -42,7 +42,7 @@ def test_direct_delivery_equals_the_queue(actions, monotone) -> None:
                 bus.publish_map(t, MapSnapshot(uav=uav, seq=seq, t=t, bits=b"\\0", cells=0,
                                                digest=""))  # fmt: skip
             elif kind == "state":
-                bus.publish_state(t, _state(uav, seq, t, east), positions)
+                bus.publish_states(t, [_state(uav, seq, t, east)], positions)
         if kind == "collect":
             assert direct.collect(t) == queued.collect(t)
     assert direct.collect(1e9) == queued.collect(1e9)

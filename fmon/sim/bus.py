@@ -76,14 +76,20 @@ class MemoryBus:
             if to != snap.uav:
                 self._send(t, to, snap)
 
-    def publish_state(
-        self, t: float, state: UavState, positions: list[tuple[float, float]]
+    def publish_states(
+        self, t: float, states: list[UavState], positions: list[tuple[float, float]]
     ) -> None:
-        """Send to every other UAV within ``state_range_m`` of the sender."""
-        for to, (east, north) in enumerate(positions):
-            near = math.hypot(east - state.east_m, north - state.north_m) < self.state_range_m
-            if to != state.uav and near:
-                self._send(t, to, state)
+        """Send each state to every other UAV within ``state_range_m`` of its sender;
+        ``positions`` are the receivers' (one per UAV). One distance matrix for them all."""
+        if not states:
+            return
+        sender = np.array([(s.east_m, s.north_m) for s in states])
+        to = np.asarray(positions, dtype=np.float64)
+        near = np.hypot(to[None, :, 0] - sender[:, None, 0], to[None, :, 1] - sender[:, None, 1])
+        for state, row in zip(states, (near < self.state_range_m).tolist(), strict=True):
+            for receiver, ok in enumerate(row):
+                if ok and receiver != state.uav:
+                    self._send(t, receiver, state)
 
     def collect(self, t: float) -> list[Inbox]:
         """Everything due by ``t``, per receiver, in the order it fell due."""

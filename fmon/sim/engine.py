@@ -225,9 +225,8 @@ class Engine:
             for brain in self.brains:
                 self.bus.publish_map(t, brain.snapshot(t))
         if k % state_every == 0:
-            pos = [(p.east_m, p.north_m) for p in poses]
-            for i, brain in enumerate(self.brains):
-                self.bus.publish_state(t, brain.state(t, poses[i]), pos)
+            states = [brain.state(t, poses[i]) for i, brain in enumerate(self.brains)]
+            self.bus.publish_states(t, states, [(p.east_m, p.north_m) for p in poses])
         self.conflicts.update(conflict_pairs)
         self._commands = (roll, pitch, thrust)
 

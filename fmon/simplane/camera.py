@@ -57,8 +57,7 @@ def footprint_cells(
     along = dx * cos_y + dy * sin_y
     across = -dx * sin_y + dy * cos_y
     seen = (np.abs(along) <= half) & (np.abs(across) <= half)
-    rr, cc = np.nonzero(seen)
-    return grid.ids(rr + r_lo, cc + c_lo)
+    return grid.ids(rows[:, None], cols[None, :])[seen]  # row-major, as np.nonzero orders
 
 
 def detect(
