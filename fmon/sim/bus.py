@@ -11,6 +11,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,29 +53,31 @@ class MemoryBus:
         self._newest = -math.inf  #: latest sending time in ``_sent``
         self._in_order = True  #: ``_sent`` lists are in time order (the engine's way)
 
-    def _send(self, t: float, to: int, msg: FireDelta | UavState | MapSnapshot) -> None:
+    def _send(
+        self, t: float, receivers: Iterable[int], msg: FireDelta | UavState | MapSnapshot
+    ) -> None:
+        """``msg``, sent at ``t``, to each of ``receivers`` in turn."""
         if self._direct:
-            self._sent[to].append((t, msg))
+            item = (t, msg)
+            for to in receivers:
+                self._sent[to].append(item)
             self._in_order = self._in_order and t >= self._newest
             self._newest = max(self._newest, t)
             return
         f = self.faults
-        copies = 0 if (f.drop and self.rng.random() < f.drop) else 1
-        if copies and f.duplicate and self.rng.random() < f.duplicate:
-            copies = 2
-        for _ in range(copies):
-            due = t + f.delay_s + (self.rng.random() * f.jitter_s if f.jitter_s else 0.0)
-            heapq.heappush(self._queue, (due, next(self._order), to, msg))
+        for to in receivers:
+            copies = 0 if (f.drop and self.rng.random() < f.drop) else 1
+            if copies and f.duplicate and self.rng.random() < f.duplicate:
+                copies = 2
+            for _ in range(copies):
+                due = t + f.delay_s + (self.rng.random() * f.jitter_s if f.jitter_s else 0.0)
+                heapq.heappush(self._queue, (due, next(self._order), to, msg))
 
     def publish_fire(self, t: float, delta: FireDelta) -> None:
-        for to in range(self.n):
-            if to != delta.uav:
-                self._send(t, to, delta)
+        self._send(t, (to for to in range(self.n) if to != delta.uav), delta)
 
     def publish_map(self, t: float, snap: MapSnapshot) -> None:
-        for to in range(self.n):
-            if to != snap.uav:
-                self._send(t, to, snap)
+        self._send(t, (to for to in range(self.n) if to != snap.uav), snap)
 
     def publish_states(
         self, t: float, states: list[UavState], positions: list[tuple[float, float]]
@@ -87,9 +90,7 @@ class MemoryBus:
         to = np.asarray(positions, dtype=np.float64)
         near = np.hypot(to[None, :, 0] - sender[:, None, 0], to[None, :, 1] - sender[:, None, 1])
         for state, row in zip(states, (near < self.state_range_m).tolist(), strict=True):
-            for receiver, ok in enumerate(row):
-                if ok and receiver != state.uav:
-                    self._send(t, receiver, state)
+            self._send(t, (to for to, ok in enumerate(row) if ok and to != state.uav), state)
 
     def collect(self, t: float) -> list[Inbox]:
         """Everything due by ``t``, per receiver, in the order it fell due."""

@@ -131,16 +131,15 @@ def step(
     yaw1 = yaw0 + omega * dt
     straight = np.abs(omega) < 1e-9
     safe_omega = np.where(straight, 1.0, omega)
+    cos0, sin0, cos1, sin1 = np.cos(yaw0), np.sin(yaw0), np.cos(yaw1), np.sin(yaw1)
     de = np.where(
-        straight, s.speed_m_s * np.cos(yaw0) * dt,
-        s.speed_m_s / safe_omega * (np.sin(yaw1) - np.sin(yaw0)),
+        straight, s.speed_m_s * cos0 * dt, s.speed_m_s / safe_omega * (sin1 - sin0)
     )  # fmt: skip
     dn = np.where(
-        straight, s.speed_m_s * np.sin(yaw0) * dt,
-        -s.speed_m_s / safe_omega * (np.cos(yaw1) - np.cos(yaw0)),
+        straight, s.speed_m_s * sin0 * dt, -s.speed_m_s / safe_omega * (cos1 - cos0)
     )  # fmt: skip
     s.east_m = s.east_m + de
     s.north_m = s.north_m + dn
-    s.yaw_rad = np.arctan2(np.sin(yaw1), np.cos(yaw1))
+    s.yaw_rad = np.arctan2(sin1, cos1)
     climb = _clip(s.speed_m_s * np.sin(s.pitch_rad), -p.max_climb_m_s, p.max_climb_m_s)
     s.alt_m = s.alt_m + climb * dt
