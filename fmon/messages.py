@@ -5,11 +5,19 @@ sender), ``seq`` (per sender, monotonic) and ``t`` (sender time, s). ``decode`` 
 types and bounds and raises ``MessageError`` with one line; it never lets a malformed or
 hostile payload through. Fire deltas are idempotent, so a delta received twice, late or out
 of order leaves a map as it should be.
+
+The messages that carry a whole map (``MapSnapshot``, ``Truth``, ``MissionAnnounce``) are
+sent zlib-compressed, as DESIGN.md's ``map/<uav>`` asks: a 500 x 500 map snapshot is 31 KB
+of bits and 0.8 KB compressed, and every UAV sends one to every peer every few seconds
+(64 UAVs on a 1300 x 1300 grid would otherwise receive 2.7 MB/s each). A compressed payload
+starts with ``Z`` (never the first byte of a msgpack map); ``decode`` takes both forms and
+refuses one that would expand past ``MAX_EXPANDED`` bytes.
 """
 
 from __future__ import annotations
 
 import hashlib
+import zlib
 from typing import Annotated, Literal, TypeVar
 
 import msgspec
@@ -114,10 +122,29 @@ class MissionAnnounce(_Message, frozen=True, kw_only=True):
 T = TypeVar("T", bound=msgspec.Struct)
 _encoder = msgspec.msgpack.Encoder()
 _decoders: dict[type, msgspec.msgpack.Decoder] = {}
+_COMPRESSED = (MapSnapshot, Truth, MissionAnnounce)  #: whole-map messages, sent compressed
+_ZLIB = b"Z"  #: first byte of a compressed payload
+MAX_EXPANDED = MAX_CELLS // 8 + (1 << 20)  #: largest payload a compressed one may expand to
 
 
 def encode(message: msgspec.Struct) -> bytes:
-    return _encoder.encode(message)
+    raw = _encoder.encode(message)
+    if isinstance(message, _COMPRESSED):
+        return _ZLIB + zlib.compress(raw, 1)
+    return raw
+
+
+def _expand(payload: bytes) -> bytes:
+    inflate = zlib.decompressobj()
+    try:
+        raw = inflate.decompress(payload[1:], MAX_EXPANDED)
+    except zlib.error as err:
+        raise MessageError(f"bad compressed payload: {err}") from None
+    if inflate.unconsumed_tail:
+        raise MessageError(f"compressed payload expands past {MAX_EXPANDED} bytes")
+    if not inflate.eof:
+        raise MessageError("truncated compressed payload")
+    return raw
 
 
 def decode(payload: bytes, kind: type[T]) -> T:
@@ -125,6 +152,8 @@ def decode(payload: bytes, kind: type[T]) -> T:
     decoder = _decoders.get(kind)
     if decoder is None:
         decoder = _decoders[kind] = msgspec.msgpack.Decoder(kind)
+    if payload[:1] == _ZLIB:
+        payload = _expand(payload)
     try:
         return decoder.decode(payload)
     except (msgspec.ValidationError, msgspec.DecodeError) as err:

@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
+import zlib
+
 import msgspec
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fmon.messages import FireDelta, MessageError, UavState, decode, encode
+from fmon.messages import (
+    MAX_EXPANDED,
+    FireDelta,
+    MapSnapshot,
+    MessageError,
+    UavState,
+    decode,
+    encode,
+)
 
 
 @given(
@@ -68,3 +78,43 @@ def test_cells_only_in_matches_unpacking_whole_maps(n, seed, density, padding) -
     assert got.tolist() == expected.tolist()
     with pytest.raises(MessageError, match="does not hold"):
         cells_only_in(bytes(bits) + b"\0", pack_map(ours), n)
+
+
+def _snapshot(bits: bytes) -> MapSnapshot:
+    from fmon.messages import bits_digest
+
+    return MapSnapshot(uav=3, seq=7, t=12.5, bits=bits, cells=5, digest=bits_digest(bits))
+
+
+def test_whole_map_messages_travel_compressed_and_decode_either_way() -> None:
+    """A 500 x 500 snapshot: 31 KB of bits, a small fraction of that on the wire."""
+    import numpy as np
+
+    from fmon.messages import pack_map
+
+    fire = np.zeros((500, 500), dtype=bool)
+    fire[200:260, 180:300] = True
+    snap = _snapshot(pack_map(fire))
+    wire = encode(snap)
+    assert wire[:1] == b"Z"
+    assert len(wire) < len(snap.bits) / 10
+    assert decode(wire, MapSnapshot) == snap
+    assert decode(msgspec.msgpack.encode(snap), MapSnapshot) == snap  # uncompressed: old logs
+    delta = FireDelta(uav=1, seq=1, t=0.0, on=[1, 2], off=[])
+    assert encode(delta)[:1] != b"Z"  # small messages stay plain
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"Z" + zlib.compress(b"\0" * (MAX_EXPANDED + 1), 9),  # a bomb: tiny, expands past limit
+        b"Z" + b"not zlib at all",
+        b"Z" + zlib.compress(b"x" * 1000)[:-6],  # truncated
+        b"Z" + zlib.compress(b"\x81\xa3uav\x01"),  # inflates to a bad message
+    ],
+    ids=["bomb", "not-zlib", "truncated", "bad-inside"],
+)
+def test_hostile_compressed_payloads_are_rejected_with_one_line(payload: bytes) -> None:
+    with pytest.raises(MessageError) as info:
+        decode(payload, MapSnapshot)
+    assert "\n" not in str(info.value)
