@@ -318,3 +318,23 @@ def test_turn_resolution_keeps_the_nearest_safe_turn_rate(yaw, omega_des, hold, 
     else:
         tried = [omega_des, *([] if hold is None else [hold]), *steps]
         assert choice.clearance_m == pytest.approx(max(gap(w) for w in tried), abs=1e-9)
+
+
+def test_holding_a_manoeuvre_after_the_neighbour_has_gone_flies_on() -> None:
+    """A conflict starts the hold; the neighbour then leaves d_n (or falls silent) while the
+    hold lasts: the step must fly the desired turn, not fail on an empty neighbourhood."""
+    from fmon.agent.avoidance import resolve_turn
+    from fmon.messages import UavState
+
+    assert resolve_turn(0.0, 0.0, 0.0, 20.0, 0.1, 0.4, [], 66.0, 12.0, 0.2).omega == 0.1
+    brain = Brain(0, CFG, NO_FIRE, Pose(2000.0, 2000.0, 300.0, 0.0, 20.0))
+    head_on = UavState(uav=1, seq=1, t=0.0, east_m=2100.0, north_m=2000.0, alt_m=300.0,
+                       yaw_rad=3.14159, speed_m_s=20.0, vel_east_m_s=-20.0, vel_north_m_s=0.0,
+                       va_east_m=2100.0, va_north_m=2150.0, phase_rad=0.0)  # fmt: skip
+    out = brain.step(Observation(t=0.0, pose=Pose(2000.0, 2000.0, 300.0, 0.0, 20.0),
+                                 states=[head_on]))  # fmt: skip
+    assert out.conflicts == (1,)
+    far = Pose(9000.0, 9000.0, 300.0, 0.0, 20.0)  # the neighbour is now beyond d_n
+    out = brain.step(Observation(t=0.5, pose=far))
+    assert out.conflicts == ()
+    assert math.isfinite(out.command.roll_rad)

@@ -123,6 +123,8 @@ def resolve_turn(
     fail (94% of calls in the 64-UAV benchmark stop there; each candidate's clearance is
     the same whichever batch computes it).
     """
+    if not neighbours:  # e.g. holding a manoeuvre after the neighbour has left d_n
+        return TurnChoice(omega_des, math.inf)
     t = np.linspace(0.5, horizon_s, max(2, int(2 * horizon_s)))
     first = [omega_des] if hold_omega is None else [omega_des, hold_omega]
     # one _arcs call for the first candidates and the neighbours: (east, north, yaw, v, omega)
