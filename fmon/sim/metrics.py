@@ -123,11 +123,13 @@ def coverage_efficiency(
     priority: npt.NDArray[np.float32], footprints: Sequence[npt.NDArray[np.int64]]
 ) -> float:
     flat = priority.reshape(-1)
-    individual = sum(float(flat[ids].sum(dtype=np.float64)) for ids in footprints)
+    ids = np.concatenate(list(footprints)) if footprints else np.empty(0, np.int64)
+    # one sum over every footprint: priorities are 1.0 and float32 0.2, whose float64 sums
+    # are exact in any order (multiples of 2**-26 far below 2**53 of them)
+    individual = float(flat[ids].sum(dtype=np.float64))
     if individual <= 0.0:
         return 1.0
     # the union as a mask over the span of ids the footprints touch (a few rows of the grid)
-    ids = np.concatenate(list(footprints))
     lo, hi = int(ids.min()), int(ids.max())
     seen = np.zeros(hi - lo + 1, dtype=bool)
     seen[ids - lo] = True
