@@ -20,7 +20,8 @@ the kernel at every cell. A delta of k cells adds or subtracts the kernel around
 and each derived map is re-thresholded only in the window its kernels let the delta reach,
 so any sequence of deltas (including corrections back to not-on-fire) leaves exactly what a
 from-scratch convolution gives (``recompute``). A UAV's own maps keep ``UAV_LAYERS``: it
-flies by the augmentation and VA-area maps; the priority map scores the true fire.
+flies by the augmentation map and by the VA-area counts at its VA; the priority map scores
+the true fire. The whole VA-area map is derived from its counts when asked for.
 
 Pure: numpy and OpenCV arithmetic only.
 """
@@ -132,15 +133,17 @@ def _priority(fire: BoolMap, counts: dict[str, CountMap]) -> npt.NDArray[np.floa
     return np.where(ring, RING_PRIORITY, np.where(near, NEAR_PRIORITY, 0.0)).astype(np.float32)
 
 
-#: Each derived map: how it thresholds the fire map and kernel counts, and which kernels.
+#: The derived maps kept up to date: how each thresholds the fire map and kernel counts, and
+#: which kernels. The VA-area map is not among them: what flies by it (placement) asks the
+#: VA-area kernel's counts at points, which are always kept; the whole map is derived from
+#: them when asked for (``FireMaps.va_area``).
 LAYERS = {
     "augmentation": (_augmentation, ("augmentation",)),
-    "va_area": (_va_area, ("va_area",)),
     "priority": (_priority, ("adjacent", "monitoring")),
 }
 ALL_LAYERS = tuple(LAYERS)
 #: What a UAV flies by (sec. 5.1); the priority map only scores the true fire (sec. 6.2).
-UAV_LAYERS = ("augmentation", "va_area")
+UAV_LAYERS = ("augmentation",)
 
 
 @dataclass(frozen=True)
@@ -153,7 +156,8 @@ class DerivedMaps:
 
 
 def _kernel_names(layers: tuple[str, ...]) -> tuple[str, ...]:
-    return tuple(dict.fromkeys(k for layer in layers for k in LAYERS[layer][1]))
+    """The kernels whose counts maps with ``layers`` keep: theirs, and the VA area's."""
+    return tuple(dict.fromkeys(["va_area", *(k for layer in layers for k in LAYERS[layer][1])]))
 
 
 def derive(
@@ -161,7 +165,7 @@ def derive(
 ) -> DerivedMaps:
     """Threshold the kernel counts into the augmentation, VA area and priority maps."""
     out = {layer: LAYERS[layer][0](fire, counts) for layer in layers}
-    return DerivedMaps(out["augmentation"], out["va_area"], out.get("priority"))
+    return DerivedMaps(out["augmentation"], _va_area(fire, counts), out.get("priority"))
 
 
 def recompute(fire: BoolMap, kernels: Kernels, layers: tuple[str, ...] = ALL_LAYERS) -> DerivedMaps:
@@ -180,8 +184,8 @@ class FireMaps:
     ) -> None:  # fmt: skip
         """``layers``: the derived maps to keep (``UAV_LAYERS`` for a UAV's own maps: the
         priority map and its two kernels cost half the work of every update)."""
-        if "augmentation" not in layers or "va_area" not in layers:
-            raise ValueError("the augmentation and VA-area maps are always kept")
+        if "augmentation" not in layers:
+            raise ValueError("the augmentation map is always kept")
         self.grid = grid
         self.kernels = Kernels(radii)
         self.layers = tuple(layer for layer in ALL_LAYERS if layer in layers)
@@ -197,7 +201,7 @@ class FireMaps:
             layer: max(every[k].shape[0] // 2 for k in LAYERS[layer][1]) for layer in self.layers
         }
         self._derived = {layer: LAYERS[layer][0](self._fire, self._counts) for layer in self.layers}
-        self._aug, self._va = self._derived["augmentation"], self._derived["va_area"]
+        self._aug = self._derived["augmentation"]
         rows, cols = np.nonzero(self._fire)
         self._n = int(rows.size)
         self._sum_r, self._sum_c = int(rows.sum()), int(cols.sum())  # exact: Python ints
@@ -217,7 +221,9 @@ class FireMaps:
 
     @property
     def va_area(self) -> BoolMap:
-        return _readonly(self._va)
+        """Derived from the VA-area counts on each access (a whole-grid pass: not for a
+        control loop; placement asks ``va_reach_at`` / ``within_va_reach``)."""
+        return _readonly(_va_area(self._fire, self._counts))
 
     @property
     def priority(self) -> npt.NDArray[np.float32]:
