@@ -156,3 +156,17 @@ def test_brain_maps_widen_only_the_augmentation(exp1: mission.Mission) -> None:
         paper.augmentation + exp1.formation.fire_margin_m / exp1.area.cell_m
     )
     assert (own.va_area, own.monitoring) == (paper.va_area, paper.monitoring)
+
+
+def test_a_copy_of_observed_maps_is_not_observed() -> None:
+    """The engine observes each brain's maps; a copy of them must not report to it."""
+    import copy
+
+    seen: list[list[int]] = []
+    maps = FireMaps(GRID, RADII)
+    maps.observer = lambda on, off: seen.append(on.tolist())
+    twin = copy.deepcopy(maps)
+    twin.apply([3])
+    maps.apply([4])
+    assert seen == [[4]]
+    assert twin.observer is None

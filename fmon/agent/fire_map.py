@@ -210,6 +210,12 @@ class FireMaps:
         self.observer: ChangeObserver | None = None
         self._aug_cells = int(np.count_nonzero(self._aug))  #: kept by ``_rederive``
 
+    def __getstate__(self) -> dict[str, object]:
+        """A copy (``copy.deepcopy``, pickling) is not observed: the observer stays behind."""
+        state = self.__dict__.copy()
+        state["observer"] = None
+        return state
+
     # Read-only views: the maps belong to this object.
     @property
     def fire(self) -> BoolMap:
