@@ -11,7 +11,6 @@ from fmon import mission
 from fmon.agent.fire_map import (
     NEAR_PRIORITY,
     RING_PRIORITY,
-    UAV_LAYERS,
     FireMaps,
     MapRadii,
     disc_kernel,
@@ -43,7 +42,7 @@ def _assert_matches_scratch(maps: FireMaps) -> None:
     assert np.array_equal(maps.augmentation, ref.augmentation)
     assert maps.augmentation_cells == np.count_nonzero(ref.augmentation)
     assert np.array_equal(maps.va_area, ref.va_area)
-    if "priority" in maps.layers:
+    if maps.has_priority:
         assert np.array_equal(maps.priority, ref.priority)
     else:
         with pytest.raises(LookupError, match="without the priority map"):
@@ -71,7 +70,7 @@ def test_any_delta_sequence_equals_recompute(deltas, start, uav) -> None:
     with every layer, and with a UAV's (no priority map)."""
     initial = np.zeros(GRID.shape, dtype=bool)
     initial.reshape(-1)[start] = True
-    maps = FireMaps(GRID, RADII, initial, UAV_LAYERS) if uav else FireMaps(GRID, RADII, initial)
+    maps = FireMaps(GRID, RADII, initial, priority=not uav)
     _assert_matches_scratch(maps)
     for on, off in deltas:
         maps.apply(on, off)

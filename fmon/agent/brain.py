@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fmon.agent import avoidance, guidance, placement
-from fmon.agent.fire_map import UAV_LAYERS, FireMaps
+from fmon.agent.fire_map import FireMaps
 from fmon.agent.placement_one import place_one
 from fmon.messages import (
     FireDelta,
@@ -98,7 +98,7 @@ class Brain:
         self, uav: int, cfg: BrainConfig, fire: npt.NDArray[np.bool_] | FireMaps, pose: Pose
     ) -> None:
         """``fire``: the mission's first fire map, or maps built from it with the mission's
-        ``brain_radii`` and ``UAV_LAYERS`` (copied: a team's brains then share one build of
+        ``brain_radii`` and no priority map (copied: a team's brains then share one build of
         the kernels)."""
         self.uav = uav
         self.cfg = cfg
@@ -106,7 +106,7 @@ class Brain:
         if isinstance(fire, FireMaps):
             self.maps = copy.deepcopy(fire)
         else:
-            self.maps = FireMaps(m.grid, m.brain_radii, fire, UAV_LAYERS)
+            self.maps = FireMaps(m.grid, m.brain_radii, fire, priority=False)
         self.va = placement.init_va(
             np.array([[pose.east_m, pose.north_m]]), [pose.yaw_rad], m.uav.loiter_radius_m
         )[0]

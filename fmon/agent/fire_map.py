@@ -19,9 +19,9 @@ Incremental update. Instead of booleans we keep, per kernel, the COUNT of fire c
 the kernel at every cell. A delta of k cells adds or subtracts the kernel around each of them
 and each derived map is re-thresholded only in the window its kernels let the delta reach,
 so any sequence of deltas (including corrections back to not-on-fire) leaves exactly what a
-from-scratch convolution gives (``recompute``). A UAV's own maps keep ``UAV_LAYERS``: it
-flies by the augmentation map and by the VA-area counts at its VA; the priority map scores
-the true fire. The whole VA-area map is derived from its counts when asked for.
+from-scratch convolution gives (``recompute``). A UAV flies by the augmentation map and the
+VA-area counts at its VA, so its own maps keep no priority map (``priority=False``: that
+scores the true fire). The whole VA-area map is derived from its counts when asked for.
 
 Pure: numpy and OpenCV arithmetic only.
 """
@@ -118,10 +118,6 @@ def convolve_count(fire: BoolMap, kernel: npt.NDArray[np.uint8]) -> CountMap:
     return np.rint(out).astype(np.int32)
 
 
-def _augmentation(fire: BoolMap, counts: dict[str, CountMap]) -> BoolMap:
-    return counts["augmentation"] > 0
-
-
 def _va_area(fire: BoolMap, counts: dict[str, CountMap]) -> BoolMap:
     return ~fire & (counts["va_area"] > 0)
 
@@ -133,17 +129,8 @@ def _priority(fire: BoolMap, counts: dict[str, CountMap]) -> npt.NDArray[np.floa
     return np.where(ring, RING_PRIORITY, np.where(near, NEAR_PRIORITY, 0.0)).astype(np.float32)
 
 
-#: The derived maps kept up to date: how each thresholds the fire map and kernel counts, and
-#: which kernels. The VA-area map is not among them: what flies by it (placement) asks the
-#: VA-area kernel's counts at points, which are always kept; the whole map is derived from
-#: them when asked for (``FireMaps.va_area``).
-LAYERS = {
-    "augmentation": (_augmentation, ("augmentation",)),
-    "priority": (_priority, ("adjacent", "monitoring")),
-}
-ALL_LAYERS = tuple(LAYERS)
-#: What a UAV flies by (sec. 5.1); the priority map only scores the true fire (sec. 6.2).
-UAV_LAYERS = ("augmentation",)
+#: The kernels only the priority map needs (a UAV's own maps do without them).
+PRIORITY_KERNELS = ("adjacent", "monitoring")
 
 
 @dataclass(frozen=True)
@@ -152,56 +139,39 @@ class DerivedMaps:
 
     augmentation: BoolMap
     va_area: BoolMap
-    priority: npt.NDArray[np.float32] | None  #: None when not asked for
+    priority: npt.NDArray[np.float32]
 
 
-def _kernel_names(layers: tuple[str, ...]) -> tuple[str, ...]:
-    """The kernels whose counts maps with ``layers`` keep: theirs, and the VA area's."""
-    return tuple(dict.fromkeys(["va_area", *(k for layer in layers for k in LAYERS[layer][1])]))
-
-
-def derive(
-    fire: BoolMap, counts: dict[str, CountMap], layers: tuple[str, ...] = ALL_LAYERS
-) -> DerivedMaps:
+def derive(fire: BoolMap, counts: dict[str, CountMap]) -> DerivedMaps:
     """Threshold the kernel counts into the augmentation, VA area and priority maps."""
-    out = {layer: LAYERS[layer][0](fire, counts) for layer in layers}
-    return DerivedMaps(out["augmentation"], _va_area(fire, counts), out.get("priority"))
+    return DerivedMaps(counts["augmentation"] > 0, _va_area(fire, counts), _priority(fire, counts))
 
 
-def recompute(fire: BoolMap, kernels: Kernels, layers: tuple[str, ...] = ALL_LAYERS) -> DerivedMaps:
+def recompute(fire: BoolMap, kernels: Kernels) -> DerivedMaps:
     """All derived maps from scratch, the paper's way: each kernel convolved over the map."""
-    every = kernels.all()
-    counts = {name: convolve_count(fire, every[name]) for name in _kernel_names(layers)}
-    return derive(fire, counts, layers)
+    return derive(fire, {name: convolve_count(fire, k) for name, k in kernels.all().items()})
 
 
 class FireMaps:
     """One UAV's fire map and its derived maps, updated incrementally from deltas."""
 
     def __init__(
-        self, grid: Grid, radii: MapRadii, fire: BoolMap | None = None,
-        layers: tuple[str, ...] = ALL_LAYERS,
-    ) -> None:  # fmt: skip
-        """``layers``: the derived maps to keep (``UAV_LAYERS`` for a UAV's own maps: the
-        priority map and its two kernels cost half the work of every update)."""
-        if "augmentation" not in layers:
-            raise ValueError("the augmentation map is always kept")
+        self, grid: Grid, radii: MapRadii, fire: BoolMap | None = None, priority: bool = True
+    ) -> None:
+        """``priority=False`` for a UAV's own maps: the priority map (and its two kernels)
+        only scores the true fire, and costs half the work of every update."""
         self.grid = grid
         self.kernels = Kernels(radii)
-        self.layers = tuple(layer for layer in ALL_LAYERS if layer in layers)
         self._fire = np.zeros(grid.shape, dtype=bool) if fire is None else fire.astype(bool)
         if self._fire.shape != grid.shape:
             raise ValueError(f"fire map shape {self._fire.shape} != grid {grid.shape}")
-        every = self.kernels.all()
-        names = _kernel_names(self.layers)
-        self._stamps = {n: every[n].astype(np.int32) for n in names}
-        self._counts = {n: convolve_count(self._fire, every[n]) for n in names}
-        #: per layer, how far (cells) a changed fire cell can change it
-        self._reach = {
-            layer: max(every[k].shape[0] // 2 for k in LAYERS[layer][1]) for layer in self.layers
+        kernels = {
+            n: k for n, k in self.kernels.all().items() if priority or n not in PRIORITY_KERNELS
         }
-        self._derived = {layer: LAYERS[layer][0](self._fire, self._counts) for layer in self.layers}
-        self._aug = self._derived["augmentation"]
+        self._stamps = {n: k.astype(np.int32) for n, k in kernels.items()}
+        self._counts = {n: convolve_count(self._fire, k) for n, k in kernels.items()}
+        self._aug = self._counts["augmentation"] > 0
+        self._priority = _priority(self._fire, self._counts) if priority else None
         rows, cols = np.nonzero(self._fire)
         self._n = int(rows.size)
         self._sum_r, self._sum_c = int(rows.sum()), int(cols.sum())  # exact: Python ints
@@ -232,10 +202,14 @@ class FireMaps:
         return _readonly(_va_area(self._fire, self._counts))
 
     @property
+    def has_priority(self) -> bool:
+        return self._priority is not None
+
+    @property
     def priority(self) -> npt.NDArray[np.float32]:
-        if "priority" not in self._derived:
-            raise LookupError("these maps were built without the priority map (UAV_LAYERS)")
-        return _readonly(self._derived["priority"])
+        if self._priority is None:
+            raise LookupError("these maps were built without the priority map (priority=False)")
+        return _readonly(self._priority)
 
     @property
     def fire_cells(self) -> int:
@@ -366,19 +340,26 @@ class FireMaps:
             _stamp(self._counts[name], kernel, rows, cols, sign)
 
     def _rederive(self, ids: npt.NDArray[np.int64]) -> None:
-        """Re-threshold each derived map in the window its kernels let the change reach."""
+        """Re-threshold each kept map in the window its kernel lets the change reach."""
         rows, cols = self.grid.rowcol(ids)
-        lo_r, hi_r, lo_c, hi_c = int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max())
-        for layer, reach in self._reach.items():
-            r0, r1 = max(0, lo_r - reach), min(self.grid.rows, hi_r + reach + 1)
-            c0, c1 = max(0, lo_c - reach), min(self.grid.cols, hi_c + reach + 1)
-            win = (slice(r0, r1), slice(c0, c1))
-            counts = {k: self._counts[k][win] for k in LAYERS[layer][1]}
-            new = LAYERS[layer][0](self._fire[win], counts)
-            if layer == "augmentation":
-                before = int(np.count_nonzero(self._aug[win]))
-                self._aug_cells += int(np.count_nonzero(new)) - before
-            self._derived[layer][win] = new
+        box = (int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max()))
+        win = self._window(box, ("augmentation",))
+        new = self._counts["augmentation"][win] > 0
+        self._aug_cells += int(np.count_nonzero(new)) - int(np.count_nonzero(self._aug[win]))
+        self._aug[win] = new
+        if self._priority is not None:
+            win = self._window(box, PRIORITY_KERNELS)
+            counts = {k: self._counts[k][win] for k in PRIORITY_KERNELS}
+            self._priority[win] = _priority(self._fire[win], counts)
+
+    def _window(
+        self, box: tuple[int, int, int, int], kernels: tuple[str, ...]
+    ) -> tuple[slice, slice]:
+        """The cells ``kernels`` reach from the (row_lo, row_hi, col_lo, col_hi) box."""
+        h = max(self._stamps[k].shape[0] for k in kernels) // 2
+        r0, r1 = max(0, box[0] - h), min(self.grid.rows, box[1] + h + 1)
+        c0, c1 = max(0, box[2] - h), min(self.grid.cols, box[3] + h + 1)
+        return slice(r0, r1), slice(c0, c1)
 
 
 def _stamp(

@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fmon.agent import placement
-from fmon.agent.fire_map import UAV_LAYERS, FireMaps
+from fmon.agent.fire_map import FireMaps
 from fmon.mission import Mission
 from fmon.sim import metrics
 from fmon.sim.engine import start_poses
@@ -30,7 +30,7 @@ def run(
     adaptive = m.formation.adaptive_spacing if adaptive is None else adaptive
     world = fire_world.from_mission(m, np.random.default_rng(seed))
     truth = FireMaps(m.grid, m.map_radii, world.on_fire)
-    known = FireMaps(m.grid, m.brain_radii, world.on_fire, UAV_LAYERS)
+    known = FireMaps(m.grid, m.brain_radii, world.on_fire, priority=False)
     poses = start_poses(m, n, 20.0)
     q = placement.init_va(
         np.array([[p.east_m, p.north_m] for p in poses]), [p.yaw_rad for p in poses],

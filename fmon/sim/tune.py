@@ -38,7 +38,7 @@ import numpy.typing as npt
 
 from fmon import mission as mission_mod
 from fmon.agent import placement
-from fmon.agent.fire_map import UAV_LAYERS, FireMaps, MapRadii
+from fmon.agent.fire_map import FireMaps, MapRadii
 from fmon.grid import Grid
 from fmon.sim import ga, metrics
 from fmon.simplane import fire_world
@@ -134,7 +134,7 @@ def constants_of(population: ga.Population) -> placement.FormationConstants:
 def score(population: ga.Population, seed: int, kind: str) -> npt.NDArray[np.float64]:
     """Fitness of every chromosome on one scenario, shape (P,)."""
     s = make_scenario(seed, kind)
-    known = FireMaps(s.grid, s.own, s.fire, UAV_LAYERS)
+    known = FireMaps(s.grid, s.own, s.fire, priority=False)
     truth = FireMaps(s.grid, s.paper, s.fire)
     area = metrics.LiveArea(s.grid, truth)
     k = constants_of(population)
