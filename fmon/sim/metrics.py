@@ -179,18 +179,24 @@ class Disagreement:
 
     def map_changed(self, i: int, on: npt.NDArray[np.int64], off: npt.NDArray[np.int64]) -> None:
         """Map ``i`` has just set ``on`` and cleared ``off``."""
-        hot_on = int(np.count_nonzero(self._truth[on]))
-        hot_off = int(np.count_nonzero(self._truth[off]))
-        self.counts[i] += (on.size - 2 * hot_on) + (2 * hot_off - off.size)
+        self.counts[i] += _xor_change(self._truth, on, off)
 
     def truth_changed(self, on: npt.NDArray[np.int64], off: npt.NDArray[np.int64]) -> None:
         """The truth has just set ``on`` and cleared ``off``."""
         for i, m in enumerate(self._maps):
-            have_on, have_off = int(np.count_nonzero(m[on])), int(np.count_nonzero(m[off]))
-            self.counts[i] += (on.size - 2 * have_on) + (2 * have_off - off.size)
+            self.counts[i] += _xor_change(m, on, off)
 
     def mean(self) -> float:
         return float(np.mean(self.counts)) if self.counts else 0.0
+
+
+def _xor_change(
+    other: npt.NDArray[np.bool_], on: npt.NDArray[np.int64], off: npt.NDArray[np.int64]
+) -> int:
+    """How ``|a xor other|`` changes when ``a`` sets ``on`` and clears ``off``: +1 per cell
+    set where ``other`` is False, -1 where True; the reverse for cleared cells."""
+    set_hot, cleared_hot = int(np.count_nonzero(other[on])), int(np.count_nonzero(other[off]))
+    return (on.size - 2 * set_hot) + (2 * cleared_hot - off.size)
 
 
 class SeenWindow:
