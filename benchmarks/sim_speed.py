@@ -8,8 +8,8 @@
 
 One core (the engine is single-threaded). Each run is repeated (``--repeat``, default 3)
 and the fastest wall time counts: the runs are deterministic, so they differ only by what
-the host took from them (this VM's stalls add 10-25% to a run at random; all walls are
-printed). The last line is one JSON object.
+the host took from them (on this VM the same run's wall time moves by +-20% from minute to
+minute; all walls are printed). The last line is one JSON object.
 
     python benchmarks/sim_speed.py [--duration 300] [--sizes 16 32 64] [--repeat 3]
 """
@@ -83,7 +83,9 @@ def main() -> None:
     for n in args.sizes:
         mm, world = big_fire_mission(n)
         r, walls = fastest(
-            lambda: Engine(mm, seed=0, duration_s=args.duration, world=copy.deepcopy(world)),  # noqa: B023
+            lambda mm=mm, world=world: Engine(
+                mm, seed=0, duration_s=args.duration, world=copy.deepcopy(world)
+            ),
             args.repeat,
         )
         ratio = r.sim_seconds / r.wall_seconds

@@ -74,7 +74,7 @@ class PlaneParams:
         frac = (np.asarray(speed_m_s, dtype=np.float64) - self.v_min_m_s) / (
             self.v_max_m_s - self.v_min_m_s
         )
-        return self.thrust_at_v_min + np.clip(frac, 0, 1) * (1.0 - self.thrust_at_v_min)
+        return self.thrust_at_v_min + _clip(frac, 0.0, 1.0) * (1.0 - self.thrust_at_v_min)
 
 
 @dataclass(slots=True)
