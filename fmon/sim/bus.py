@@ -47,20 +47,24 @@ class MemoryBus:
         self._queue: list[tuple[float, int, int, FireDelta | UavState | MapSnapshot]] = []
         self._order = itertools.count()
         self._direct = self.faults == Faults()
-        self._sent: list[list[tuple[float, FireDelta | UavState | MapSnapshot]]] = [
-            [] for _ in range(self.n)
-        ]  #: without faults: per receiver, (sent at, message) in sending order
-        self._newest = -math.inf  #: latest sending time in ``_sent``
-        self._in_order = True  #: ``_sent`` lists are in time order (the engine's way)
+        #: without faults: per receiver, per kind (fire, states, maps), the messages in
+        #: sending order and their sending times
+        self._msgs: list[list[list]] = [[[], [], []] for _ in range(self.n)]
+        self._times: list[list[list[float]]] = [[[], [], []] for _ in range(self.n)]
+        self._held = False  #: any message is held in ``_msgs``
+        self._newest = -math.inf  #: latest sending time held
+        self._in_order = True  #: every list is in time order (the engine's way)
 
     def _send(
         self, t: float, receivers: Iterable[int], msg: FireDelta | UavState | MapSnapshot
     ) -> None:
         """``msg``, sent at ``t``, to each of ``receivers`` in turn."""
         if self._direct:
-            item = (t, msg)
+            kind = _KIND[type(msg)]
             for to in receivers:
-                self._sent[to].append(item)
+                self._msgs[to][kind].append(msg)
+                self._times[to][kind].append(t)
+            self._held = True
             self._in_order = self._in_order and t >= self._newest
             self._newest = max(self._newest, t)
             return
@@ -89,8 +93,10 @@ class MemoryBus:
         sender = np.array([(s.east_m, s.north_m) for s in states])
         to = np.asarray(positions, dtype=np.float64)
         near = np.hypot(to[None, :, 0] - sender[:, None, 0], to[None, :, 1] - sender[:, None, 1])
-        for state, row in zip(states, (near < self.state_range_m).tolist(), strict=True):
-            self._send(t, (to for to, ok in enumerate(row) if ok and to != state.uav), state)
+        ok = near < self.state_range_m
+        ok[np.arange(len(states)), [s.uav for s in states]] = False  # not to its sender
+        for state, row in zip(states, ok, strict=True):
+            self._send(t, np.flatnonzero(row).tolist(), state)
 
     def collect(self, t: float) -> list[Inbox]:
         """Everything due by ``t``, per receiver, in the order it fell due."""
@@ -103,24 +109,31 @@ class MemoryBus:
         return inbox
 
     def _collect_direct(self, t: float, inbox: list[Inbox]) -> None:
-        """The queue's order without the queue: sent in time order and all due (the
-        engine's way), each list is delivered as it stands; else sorted (stably) by time."""
-        for box, sent in zip(inbox, self._sent, strict=True):
-            if self._in_order and self._newest <= t:
-                due, sent[:] = sent[:], []
-            else:
-                due = sorted((m for m in sent if m[0] <= t), key=lambda m: m[0])
-                sent[:] = [m for m in sent if m[0] > t]
-            for _, msg in due:
-                _file(box, msg)
-        if not any(self._sent):
-            self._newest, self._in_order = -math.inf, True
+        """The queue's order without the queue. Sent in time order and all due (the
+        engine's way), the lists are handed over as they stand; else each kind's due
+        messages are taken stably by time (an inbox keeps the kinds apart anyway)."""
+        if not self._held:
+            return
+        if self._in_order and self._newest <= t:
+            for box, msgs, times in zip(inbox, self._msgs, self._times, strict=True):
+                box.fire, box.states, box.maps = msgs
+                msgs[:], times[:] = [[], [], []], [[], [], []]
+            self._held, self._newest, self._in_order = False, -math.inf, True
+            return
+        for box, msgs, times in zip(inbox, self._msgs, self._times, strict=True):
+            taken = []
+            for kind, (held, at) in enumerate(zip(msgs, times, strict=True)):
+                due = sorted((i for i, s in enumerate(at) if s <= t), key=at.__getitem__)
+                taken.append([held[i] for i in due])
+                later = [i for i, s in enumerate(at) if s > t]
+                msgs[kind], times[kind] = [held[i] for i in later], [at[i] for i in later]
+            box.fire, box.states, box.maps = taken
+        if not any(any(at) for times in self._times for at in times):
+            self._held, self._newest, self._in_order = False, -math.inf, True
+
+
+_KIND = {FireDelta: 0, UavState: 1, MapSnapshot: 2}  #: index of a message's list in an inbox
 
 
 def _file(box: Inbox, msg: FireDelta | UavState | MapSnapshot) -> None:
-    if isinstance(msg, FireDelta):
-        box.fire.append(msg)
-    elif isinstance(msg, UavState):
-        box.states.append(msg)
-    else:
-        box.maps.append(msg)
+    (box.fire, box.states, box.maps)[_KIND[type(msg)]].append(msg)
