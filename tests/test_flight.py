@@ -338,3 +338,27 @@ def test_holding_a_manoeuvre_after_the_neighbour_has_gone_flies_on() -> None:
     out = brain.step(Observation(t=0.5, pose=far))
     assert out.conflicts == ()
     assert math.isfinite(out.command.roll_rad)
+
+
+def test_neighbour_turn_rate_from_its_last_two_states_and_a_clock_going_back() -> None:
+    """Dead reckoning turns a neighbour at the rate its last two states show; a state whose
+    clock went back (same time, newer seq) leaves no rate to divide by zero over."""
+    from fmon.messages import UavState
+
+    def state(seq: int, t: float, yaw: float) -> UavState:
+        return UavState(uav=1, seq=seq, t=t, east_m=2100.0, north_m=2000.0, alt_m=300.0,
+                        yaw_rad=yaw, speed_m_s=20.0, vel_east_m_s=20.0, vel_north_m_s=0.0,
+                        va_east_m=2100.0, va_north_m=2150.0, phase_rad=0.0)  # fmt: skip
+
+    brain = Brain(0, CFG, NO_FIRE, Pose(2000.0, 2000.0, 300.0, 0.0, 20.0))
+    pose = Pose(2000.0, 2000.0, 300.0, 0.0, 20.0)
+    for seq, t, yaw in ((1, 0.0, 3.1), (2, 0.5, -3.1)):  # across +-pi: 0.0832 rad in 0.5 s
+        brain.step(Observation(t=t, pose=pose, states=[state(seq, t, yaw)]))
+    (nb,) = brain._extrapolated(list(brain._neighbours.values()), 0.5)
+    assert nb.turn_rate_rad_s == pytest.approx((2 * math.pi - 6.2) / 0.5)
+    brain.step(Observation(t=0.6, pose=pose, states=[state(3, 0.0, 0.0)]))  # clock went back
+    (nb,) = brain._extrapolated(list(brain._neighbours.values()), 0.6)
+    assert nb.turn_rate_rad_s == 0.0
+    brain.step(Observation(t=0.7, pose=pose, states=[state(4, 0.2, 0.1)]))
+    (nb,) = brain._extrapolated(list(brain._neighbours.values()), 0.7)
+    assert nb.turn_rate_rad_s == pytest.approx(0.1 / 0.2)

@@ -117,7 +117,8 @@ class Brain:
         self._seq = 0
         self._neighbours: dict[int, UavState] = {}
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
-        self._turn_rates: dict[int, float] = {}  #: neighbours' turn rates from their states
+        #: per neighbour, the state before its newest one (their yaws give its turn rate)
+        self._previous: dict[int, UavState] = {}
         self._avoid_until = -math.inf
         self._next_sweep_t = -math.inf
         #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
@@ -135,13 +136,15 @@ class Brain:
                 self.maps.apply(delta.on, delta.off)
             except ValueError:
                 continue  # ids outside this mission's grid: a message for another mission
+        neighbours = self._neighbours
         for state in obs.states:
-            old = self._neighbours.get(state.uav)
+            old = neighbours.get(state.uav)
             if state.uav != self.uav and (old is None or state.seq > old.seq):
-                self._neighbours[state.uav] = state
+                neighbours[state.uav] = state
                 if old is not None and state.t > old.t:
-                    dyaw = guidance.wrap(state.yaw_rad - old.yaw_rad)
-                    self._turn_rates[state.uav] = dyaw / (state.t - old.t)
+                    self._previous[state.uav] = old  # the turn rate is worked out when used
+                else:
+                    self._previous.pop(state.uav, None)  # its first, or its clock went back
         for snap in obs.snapshots:
             self._repair(snap)
         if obs.t >= self._next_sweep_t:  # drop silent neighbours, once a second
@@ -234,13 +237,16 @@ class Brain:
     # -- control --------------------------------------------------------------------------
     def _extrapolated(self, near: list[UavState], t: float) -> list[avoidance.Neighbour]:
         """Neighbours where their last states say they are now (dead reckoning over the
-        state's age, at most 5 s)."""
-        rates, out = self._turn_rates, []
+        state's age, at most 5 s), with their turn rates from their last two states (0 when
+        there is only one since the sender's clock last went back)."""
+        previous, out = self._previous, []
         for s in near:
             age = min(max(t - s.t, 0.0), 5.0)
+            p = previous.get(s.uav)
+            rate = 0.0 if p is None else guidance.wrap(s.yaw_rad - p.yaw_rad) / (s.t - p.t)
             out.append(avoidance.Neighbour(
                 s.uav, s.east_m + s.vel_east_m_s * age, s.north_m + s.vel_north_m_s * age,
-                s.vel_east_m_s, s.vel_north_m_s, rates.get(s.uav, 0.0),
+                s.vel_east_m_s, s.vel_north_m_s, rate,
             ))  # fmt: skip
         return out
 
