@@ -196,5 +196,14 @@ def map_digest(fire: npt.NDArray[np.bool_]) -> str:
 
 
 def bits_digest(bits: bytes) -> str:
-    """``map_digest`` of a map already packed with ``pack_map``."""
-    return hashlib.blake2b(bits, digest_size=16).hexdigest()
+    """``map_digest`` of a map already packed with ``pack_map``.
+
+    The last answer is kept: a team's maps usually agree, and comparing a 1302^2 map
+    (212 KB) with the last one costs ~4 us against ~350 us for hashing it again."""
+    global _last_digest
+    if bits != _last_digest[0]:
+        _last_digest = (bits, hashlib.blake2b(bits, digest_size=16).hexdigest())
+    return _last_digest[1]
+
+
+_last_digest = (b"", hashlib.blake2b(b"", digest_size=16).hexdigest())

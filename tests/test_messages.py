@@ -15,6 +15,7 @@ from fmon.messages import (
     MapSnapshot,
     MessageError,
     UavState,
+    bits_digest,
     decode,
     encode,
 )
@@ -118,3 +119,12 @@ def test_hostile_compressed_payloads_are_rejected_with_one_line(payload: bytes) 
     with pytest.raises(MessageError) as info:
         decode(payload, MapSnapshot)
     assert "\n" not in str(info.value)
+
+
+@given(st.lists(st.sampled_from([b"", b"\x00" * 8, b"\x01" + b"\x00" * 7, b"\xff"]), max_size=12))
+def test_bits_digest_keeps_only_a_right_answer(sequence: list[bytes]) -> None:
+    """The digest's one-entry memo never answers for other bits than its own."""
+    import hashlib
+
+    for bits in sequence:
+        assert bits_digest(bits) == hashlib.blake2b(bits, digest_size=16).hexdigest()

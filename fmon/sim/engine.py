@@ -156,6 +156,10 @@ class Engine:
         sense_every = max(1, round(m.guidance.control_hz / m.guidance.sense_hz))
         state_every = max(1, round(m.guidance.control_hz / m.guidance.state_hz))
         map_every = round(MAP_PERIOD_S * m.guidance.control_hz)
+        #: snapshots go out half-way between camera frames, when the deltas of the last
+        #: frame have landed: a fault-free team's maps then agree, and a peer's snapshot is
+        #: settled by one byte comparison (at the frame itself each needs a diff)
+        map_phase = sense_every // 2
         sample_every = max(1, round(m.guidance.control_hz))
         next_fire = fire_every
         start_state = self.world.state.copy()
@@ -168,7 +172,7 @@ class Engine:
                 self.truth.apply(self.world.step())
                 next_fire += fire_every
             self._t = t
-            self._control_step(t, k, sense_every, state_every, map_every)
+            self._control_step(t, k, sense_every, state_every, map_every, map_phase)
             kinematics.step(self.planes, *self._commands, self.plane, dt)
             self._safety()
             if k % sample_every == 0:
@@ -198,8 +202,9 @@ class Engine:
         )  # fmt: skip
 
     def _control_step(
-        self, t: float, k: int, sense_every: int, state_every: int, map_every: int
-    ) -> None:
+        self, t: float, k: int, sense_every: int, state_every: int, map_every: int,
+        map_phase: int,
+    ) -> None:  # fmt: skip
         inbox = self.bus.collect(t)
         roll, pitch, thrust = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
         conflict_pairs: list[tuple[int, int]] = []
@@ -221,7 +226,7 @@ class Engine:
                 out.command.pitch_rad,
                 out.command.thrust,
             )
-        if k % map_every == 0:
+        if k % map_every == map_phase:
             for brain in self.brains:
                 self.bus.publish_map(t, brain.snapshot(t))
         if k % state_every == 0:
