@@ -169,3 +169,19 @@ def test_a_copy_of_observed_maps_is_not_observed() -> None:
     maps.apply([4])
     assert seen == [[4]]
     assert twin.observer is None
+
+
+def test_a_copy_reads_its_own_maps_through_read_only_views() -> None:
+    """The views are made once; a copy's must show the copy's arrays, not the original's."""
+    import copy
+
+    maps = FireMaps(GRID, RADII)
+    twin = copy.deepcopy(maps)
+    twin.apply([GRID.cols * 20 + 20])
+    assert twin.fire[20, 20]
+    assert twin.fire_clearance()[0][20, 20]
+    assert twin.augmentation[20, 20]
+    for layer in (maps.fire, maps.augmentation, maps.fire_clearance()[0]):
+        assert not layer.any()  # the original is untouched
+    with pytest.raises(ValueError, match="read-only"):
+        twin.fire[0, 0] = True

@@ -179,21 +179,36 @@ class FireMaps:
         #: told the cells every change set and cleared (the offline engine's metrics)
         self.observer: ChangeObserver | None = None
         self._aug_cells = int(np.count_nonzero(self._aug))  #: kept by ``_rederive``
+        self._make_views()
+
+    def _make_views(self) -> None:
+        # Read-only views, made once (the maps change in place): the maps belong to this
+        # object, and the brain reads two of them every control step.
+        self._fire_view, self._aug_view = _readonly(self._fire), _readonly(self._aug)
+        self._clearance = (
+            self._aug_view, (self.kernels.radii.augmentation + 0.5) * self.grid.cell_m
+        )  # fmt: skip
 
     def __getstate__(self) -> dict[str, object]:
-        """A copy (``copy.deepcopy``, pickling) is not observed: the observer stays behind."""
+        """A copy (``copy.deepcopy``, pickling) is not observed: the observer stays behind.
+        The views are made anew for the copy's own arrays."""
         state = self.__dict__.copy()
         state["observer"] = None
+        for view in ("_fire_view", "_aug_view", "_clearance"):
+            del state[view]
         return state
 
-    # Read-only views: the maps belong to this object.
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self._make_views()
+
     @property
     def fire(self) -> BoolMap:
-        return _readonly(self._fire)
+        return self._fire_view
 
     @property
     def augmentation(self) -> BoolMap:
-        return _readonly(self._aug)
+        return self._aug_view
 
     @property
     def va_area(self) -> BoolMap:
@@ -272,7 +287,7 @@ class FireMaps:
         """The augmentation map and how far its False cells are from fire: no fire cell
         centre lies within that distance of their centre (the kernel holds every offset up
         to ``R + 0.5`` cells, ``disc_kernel``). For ``avoidance.fire_safe_turn``."""
-        return self.augmentation, (self.kernels.radii.augmentation + 0.5) * self.grid.cell_m
+        return self._clearance
 
     def va_reach_at(self, east_m: float, north_m: float) -> bool:
         """``within_va_reach`` of one point."""
