@@ -28,6 +28,7 @@ Pure: numpy and math only.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -90,10 +91,26 @@ def _arcs(
     """Positions at times ``t`` (last axis) of planes flying constant-rate turns (eq. 1)."""
     e, n, y, v, w = (a[..., None] for a in (east, north, yaw, speed, omega))
     straight = np.abs(w) < 1e-6
-    safe_w = np.where(straight, 1.0, w)
-    de = np.where(straight, v * np.cos(y) * t, v / safe_w * (np.sin(y + w * t) - np.sin(y)))
-    dn = np.where(straight, v * np.sin(y) * t, -v / safe_w * (np.cos(y + w * t) - np.cos(y)))
+    radius = v / np.where(straight, 1.0, w)  # signed turn radius
+    heading = y + w * t
+    cos_y, sin_y = np.cos(y), np.sin(y)
+    de = radius * (np.sin(heading) - sin_y)
+    dn = -radius * (np.cos(heading) - cos_y)
+    if straight.any():
+        de = np.where(straight, v * cos_y * t, de)
+        dn = np.where(straight, v * sin_y * t, dn)
     return e + de, n + dn
+
+
+@functools.cache
+def _horizon_times(horizon_s: float) -> npt.NDArray[np.float64]:
+    """Sample times of a conflict prediction over ``horizon_s`` (every 0.5 s), read-only."""
+    t = np.linspace(0.5, horizon_s, max(2, int(2 * horizon_s)))
+    t.flags.writeable = False
+    return t
+
+
+_TURN_STEPS = np.linspace(-1.0, 1.0, 21)  #: sampled turn rates, as fractions of the maximum
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,7 +142,7 @@ def resolve_turn(
     """
     if not neighbours:  # e.g. holding a manoeuvre after the neighbour has left d_n
         return TurnChoice(omega_des, math.inf)
-    t = np.linspace(0.5, horizon_s, max(2, int(2 * horizon_s)))
+    t = _horizon_times(horizon_s)
     first = [omega_des] if hold_omega is None else [omega_des, hold_omega]
     # one _arcs call for the first candidates and the neighbours: (east, north, yaw, v, omega)
     rows = np.array([[east, north, yaw, speed, w] for w in first] + [
@@ -144,7 +161,7 @@ def resolve_turn(
         return TurnChoice(omega_des, float(closest[0]))
     if hold_omega is not None and closest[1] >= clearance_m:
         return TurnChoice(hold_omega, float(closest[1]))
-    steps = np.linspace(-1.0, 1.0, 21) * omega_max
+    steps = _TURN_STEPS * omega_max
     cand = np.concatenate([first, steps])
     own = (np.full(steps.shape, x) for x in (east, north, yaw, speed))
     closest = np.concatenate([closest, closest_approach(*_arcs(*own, steps, t))])
@@ -235,7 +252,7 @@ def fire_safe_turn(
     """
     if _arc_clear(east, north, yaw, speed, omega_des, fire, cell_m, aug, aug_clear_m):
         return omega_des  # the common case, without numpy
-    cand = np.linspace(-1.0, 1.0, 21) * omega_max
+    cand = _TURN_STEPS * omega_max
     e, n = _arcs(np.full(cand.shape, east), np.full(cand.shape, north),
                  np.full(cand.shape, yaw), np.full(cand.shape, speed), cand,
                  FIRE_LOOKAHEAD_S)  # fmt: skip
