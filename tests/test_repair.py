@@ -64,3 +64,33 @@ def test_on_a_lossy_mesh_snapshots_keep_the_maps_near_the_truth():
     assert sum(b.repaired for b in lossy_engine.brains) > 0
     # measured: clean 6.0 cells, 60% drop 8.5 with repair, 20.25 without it
     assert lossy.final["fire_inaccuracy"] <= clean.final["fire_inaccuracy"] + 5.0
+
+
+def test_a_peers_snapshot_is_read_right_after_our_own():
+    """Our last snapshot's digest settles only a snapshot of that very map."""
+    a, b, _ = two_brains()
+    b.snapshot(9.0)
+    new = np.ravel_multi_index(([56, 56, 57], [50, 51, 52]), SMALL.grid.shape)
+    frame(a, 10.0, new, np.ones(3, dtype=bool))  # its delta to B is lost
+    b.step(Observation(t=12.0, pose=Pose(100.0, 100.0, 150.0, 0.0, 12.0),
+                       snapshots=[a.snapshot(11.0)]))  # fmt: skip
+    assert b.repaired == 3
+
+
+def test_our_digest_settles_a_snapshot_only_while_our_map_is_unchanged():
+    """A snapshot carrying the digest of our last snapshot is taken as that map (a false one
+    only costs its sender the repair) -- but once our map has changed, the bits are read."""
+    a, b, _ = two_brains()
+    old_digest = b.snapshot(9.0).digest
+    new = np.ravel_multi_index(([56, 56, 57], [50, 51, 52]), SMALL.grid.shape)
+    frame(a, 10.0, new, np.ones(3, dtype=bool))
+    lying = a.snapshot(11.0)
+    lying = type(lying)(uav=0, seq=2, t=11.0, bits=lying.bits, cells=lying.cells,
+                        digest=old_digest)  # fmt: skip
+    pose = Pose(100.0, 100.0, 150.0, 0.0, 12.0)
+    b.step(Observation(t=12.0, pose=pose, snapshots=[lying]))
+    assert b.repaired == 0  # taken at its word: the map of B's own last snapshot
+    mine = np.ravel_multi_index(([40], [40]), SMALL.grid.shape)
+    frame(b, 13.0, mine, np.ones(1, dtype=bool))  # B's map changes: its digest is stale
+    b.step(Observation(t=14.0, pose=pose, snapshots=[lying]))
+    assert b.repaired == 3

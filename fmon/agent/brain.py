@@ -126,6 +126,8 @@ class Brain:
         self.repaired = 0  #: cells added from peers' snapshots (deltas this UAV missed)
         self._packed_bits = b""  #: ``pack_map`` of the fire map at ``_packed_version``
         self._packed_version = -1
+        self._digest = ""  #: digest of our last snapshot, of the map at ``_digest_version``
+        self._digest_version = -1
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -163,9 +165,12 @@ class Brain:
         """
         if snap.uav == self.uav:
             return
+        if snap.digest == self._digest and self._digest_version == self.maps.version:
+            return  # the usual case: the map of our last snapshot (a false digest only
+            # costs its sender this repair; 63 snapshots at 64 UAVs: no 212 KB compares)
         ours = self._packed()
         if snap.bits == ours:
-            return  # the usual case: the same map (compared exactly, not by digest)
+            return  # the same map
         try:
             ids = cells_only_in(snap.bits, ours, self.maps.grid.size)
         except MessageError:
@@ -184,9 +189,11 @@ class Brain:
     def snapshot(self, t: float) -> MapSnapshot:
         """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
         bits = self._packed()
+        if self._digest_version != self.maps.version:
+            self._digest, self._digest_version = bits_digest(bits), self.maps.version
         return MapSnapshot(
             uav=self.uav, seq=int(t * 1000), t=t, bits=bits,
-            cells=int(self.maps.fire_cells), digest=bits_digest(bits),
+            cells=int(self.maps.fire_cells), digest=self._digest,
         )  # fmt: skip
 
     def _sense(self, obs: Observation) -> FireDelta | None:
