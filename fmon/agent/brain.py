@@ -138,15 +138,15 @@ class Brain:
                 self.maps.apply(delta.on, delta.off)
             except ValueError:
                 continue  # ids outside this mission's grid: a message for another mission
-        neighbours = self._neighbours
+        neighbours, previous, me = self._neighbours, self._previous, self.uav
         for state in obs.states:
             old = neighbours.get(state.uav)
-            if state.uav != self.uav and (old is None or state.seq > old.seq):
+            if state.uav != me and (old is None or state.seq > old.seq):
                 neighbours[state.uav] = state
                 if old is not None and state.t > old.t:
-                    self._previous[state.uav] = old  # the turn rate is worked out when used
+                    previous[state.uav] = old  # the turn rate is worked out when used
                 else:
-                    self._previous.pop(state.uav, None)  # its first, or its clock went back
+                    previous.pop(state.uav, None)  # its first, or its clock went back
         for snap in obs.snapshots:
             self._repair(snap)
         if obs.t >= self._next_sweep_t:  # drop silent neighbours, once a second

@@ -47,10 +47,10 @@ class MemoryBus:
         self._queue: list[tuple[float, int, int, FireDelta | UavState | MapSnapshot]] = []
         self._order = itertools.count()
         self._direct = self.faults == Faults()
-        #: without faults: per receiver, per kind (fire, states, maps), the messages in
-        #: sending order and their sending times
-        self._msgs: list[list[list]] = [[[], [], []] for _ in range(self.n)]
-        self._times: list[list[list[float]]] = [[[], [], []] for _ in range(self.n)]
+        #: without faults: per kind (``_KIND``), per receiver, the messages in sending
+        #: order and their sending times
+        self._msgs: list[list[list]] = self._empty()
+        self._times: list[list[list[float]]] = self._empty()
         self._held = False  #: any message is held in ``_msgs``
         self._newest = -math.inf  #: latest sending time held
         self._in_order = True  #: every list is in time order (the engine's way)
@@ -61,9 +61,10 @@ class MemoryBus:
         """``msg``, sent at ``t``, to each of ``receivers`` in turn."""
         if self._direct:
             kind = _KIND[type(msg)]
+            held, at = self._msgs[kind], self._times[kind]
             for to in receivers:
-                self._msgs[to][kind].append(msg)
-                self._times[to][kind].append(t)
+                held[to].append(msg)
+                at[to].append(t)
             self._held = True
             self._in_order = self._in_order and t >= self._newest
             self._newest = max(self._newest, t)
@@ -108,6 +109,9 @@ class MemoryBus:
             _file(inbox[to], msg)
         return inbox
 
+    def _empty(self) -> list[list[list]]:
+        return [[[] for _ in range(self.n)] for _ in _KIND]
+
     def _collect_direct(self, t: float, inbox: list[Inbox]) -> None:
         """The queue's order without the queue. Sent in time order and all due (the
         engine's way), the lists are handed over as they stand; else each kind's due
@@ -115,20 +119,22 @@ class MemoryBus:
         if not self._held:
             return
         if self._in_order and self._newest <= t:
-            for box, msgs, times in zip(inbox, self._msgs, self._times, strict=True):
-                box.fire, box.states, box.maps = msgs
-                msgs[:], times[:] = [[], [], []], [[], [], []]
+            fire, states, maps = self._msgs
+            for to, box in enumerate(inbox):
+                box.fire, box.states, box.maps = fire[to], states[to], maps[to]
+            self._msgs, self._times = self._empty(), self._empty()
             self._held, self._newest, self._in_order = False, -math.inf, True
             return
-        for box, msgs, times in zip(inbox, self._msgs, self._times, strict=True):
-            taken = []
-            for kind, (held, at) in enumerate(zip(msgs, times, strict=True)):
+        taken: list[list[list]] = self._empty()
+        for held_kind, at_kind, taken_kind in zip(self._msgs, self._times, taken, strict=True):
+            for to, (held, at) in enumerate(zip(held_kind, at_kind, strict=True)):
                 due = sorted((i for i, s in enumerate(at) if s <= t), key=at.__getitem__)
-                taken.append([held[i] for i in due])
+                taken_kind[to] = [held[i] for i in due]
                 later = [i for i, s in enumerate(at) if s > t]
-                msgs[kind], times[kind] = [held[i] for i in later], [at[i] for i in later]
-            box.fire, box.states, box.maps = taken
-        if not any(any(at) for times in self._times for at in times):
+                held_kind[to], at_kind[to] = [held[i] for i in later], [at[i] for i in later]
+        for to, box in enumerate(inbox):
+            box.fire, box.states, box.maps = (taken_kind[to] for taken_kind in taken)
+        if not any(at for at_kind in self._times for at in at_kind):
             self._held, self._newest, self._in_order = False, -math.inf, True
 
 
