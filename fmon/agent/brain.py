@@ -248,7 +248,11 @@ class Brain:
         there is only one since the sender's clock last went back)."""
         previous, out = self._previous, []
         for s in near:
-            age = min(max(t - s.t, 0.0), 5.0)
+            age = t - s.t
+            if age < 0.0:  # min(max(age, 0), 5) without two builtin calls per neighbour
+                age = 0.0
+            elif age > 5.0:
+                age = 5.0
             p = previous.get(s.uav)
             rate = 0.0 if p is None else guidance.wrap(s.yaw_rad - p.yaw_rad) / (s.t - p.t)
             out.append(avoidance.Neighbour(
