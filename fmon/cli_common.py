@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
+import threading
 from pathlib import Path
 from typing import Annotated
 
@@ -96,12 +98,11 @@ def log_to_stderr(level: str) -> None:
     )  # fmt: skip
 
 
-def run_until_signal(body) -> None:
-    """Run ``body(stop_event)``; SIGINT and SIGTERM set the event (a clean stop, exit 0)."""
-    import signal
-    import threading
-
+def stop_on_signals() -> threading.Event:
+    """An event that SIGINT and SIGTERM set from now on: a clean stop, exit 0. Call it
+    before printing a ready banner, so a Ctrl-C right after the banner stops cleanly too
+    (a signal in between used to end the process with Python's KeyboardInterrupt, 130)."""
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    body(stop)
+    return stop

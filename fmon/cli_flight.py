@@ -23,7 +23,7 @@ from fmon.cli_common import (
     load_mission,
     log_to_stderr,
     report,
-    run_until_signal,
+    stop_on_signals,
 )  # fmt: skip
 
 if TYPE_CHECKING:
@@ -91,8 +91,9 @@ def simplane(
         ))  # fmt: skip
         if announce is not None:
             _attach_world(planes, announce, m, mesh)
+        stop = stop_on_signals()
         _print_planes(planes, m, speed)
-        run_until_signal(lambda stop: planes.run(stop, duration))
+        planes.run(stop, duration)
 
 
 def _open_planes(m: Mission, n: int, *, host: str, base_port: int, **options) -> Simplane:
@@ -260,10 +261,11 @@ def groundbase_start(
     except OSError as err:
         raise fail(f"cannot write the mission log {log_path}: {err}") from None
     end = m.mission.duration_s if duration is None else duration
+    stop = stop_on_signals()
     typer.echo(f"ground base: mission {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
                f"log {log_path}", err=True)  # fmt: skip
     with base:
-        run_until_signal(lambda stop: live_table(base, stop, end, quiet))
+        live_table(base, stop, end, quiet)
     typer.echo(f"ground base: {base.log.records} messages recorded in {log_path}", err=True)
 
 
@@ -277,9 +279,8 @@ def monitor(
     from fmon.groundbase import monitor as monitor_mod
 
     try:
-        run_until_signal(
-            lambda stop: monitor_mod.monitor(mission_id, zenoh or [mesh_mod.DEFAULT_ENDPOINT], stop)
-        )
+        stop = stop_on_signals()
+        monitor_mod.monitor(mission_id, zenoh or [mesh_mod.DEFAULT_ENDPOINT], stop)
     except mesh_mod.MeshError as err:
         raise fail(str(err)) from None
 
