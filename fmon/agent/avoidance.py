@@ -76,12 +76,13 @@ def rvo_conflicts(
     """
     radius = 2.0 * safety_radius_m
     vx, vy = speed_des * math.cos(yaw_des), speed_des * math.sin(yaw_des)
-    return tuple(
+    # a list comprehension into tuple(): cheaper than a generator (every step, every UAV)
+    return tuple([
         n.uav for n in neighbours
         if _contact_within(n.east_m - east, n.north_m - north,
                            2 * vx - vel_east - n.vel_east_m_s, 2 * vy - vel_north - n.vel_north_m_s,
                            radius, horizon_s)
-    )  # fmt: skip
+    ])  # fmt: skip
 
 
 def _arcs(

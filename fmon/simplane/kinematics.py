@@ -130,14 +130,13 @@ def step(
     yaw0 = s.yaw_rad
     yaw1 = yaw0 + omega * dt
     straight = np.abs(omega) < 1e-9
-    safe_omega = np.where(straight, 1.0, omega)
+    radius = s.speed_m_s / np.where(straight, 1.0, omega)  # signed turn radius
     cos0, sin0, cos1, sin1 = np.cos(yaw0), np.sin(yaw0), np.cos(yaw1), np.sin(yaw1)
-    de = np.where(
-        straight, s.speed_m_s * cos0 * dt, s.speed_m_s / safe_omega * (sin1 - sin0)
-    )  # fmt: skip
-    dn = np.where(
-        straight, s.speed_m_s * sin0 * dt, -s.speed_m_s / safe_omega * (cos1 - cos0)
-    )  # fmt: skip
+    de = radius * (sin1 - sin0)
+    dn = -radius * (cos1 - cos0)
+    if straight.any():  # wings level: a straight line (rare: the roll is exactly 0)
+        de = np.where(straight, s.speed_m_s * cos0 * dt, de)
+        dn = np.where(straight, s.speed_m_s * sin0 * dt, dn)
     s.east_m = s.east_m + de
     s.north_m = s.north_m + dn
     s.yaw_rad = np.arctan2(sin1, cos1)
