@@ -201,9 +201,11 @@ def bits_digest(bits: bytes) -> str:
     The last answer is kept: a team's maps usually agree, and comparing a 1302^2 map
     (212 KB) with the last one costs ~4 us against ~350 us for hashing it again."""
     global _last_digest
-    if bits != _last_digest[0]:
-        _last_digest = (bits, hashlib.blake2b(bits, digest_size=16).hexdigest())
-    return _last_digest[1]
+    last_bits, digest = _last_digest  # one read: another thread may replace the pair
+    if bits != last_bits:
+        digest = hashlib.blake2b(bits, digest_size=16).hexdigest()
+        _last_digest = (bits, digest)
+    return digest
 
 
 _last_digest = (b"", hashlib.blake2b(b"", digest_size=16).hexdigest())
