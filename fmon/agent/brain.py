@@ -166,8 +166,8 @@ class Brain:
         if snap.uav == self.uav:
             return
         if snap.digest == self._digest and self._digest_version == self.maps.version:
-            return  # the usual case: the map of our last snapshot (a false digest only
-            # costs its sender this repair; 63 snapshots at 64 UAVs: no 212 KB compares)
+            return  # the usual case: the map of our last snapshot, no 212 KB compare (a
+            # false digest only loses the repair this snapshot would have made)
         ours = self._packed()
         if snap.bits == ours:
             return  # the same map

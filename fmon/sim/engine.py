@@ -159,7 +159,7 @@ class Engine:
         #: snapshots go out half-way between camera frames, when the deltas of the last
         #: frame have landed: a fault-free team's maps then agree, and a peer's snapshot is
         #: settled by one byte comparison (at the frame itself each needs a diff)
-        map_phase = sense_every // 2
+        map_phase = (sense_every // 2) % map_every
         sample_every = max(1, round(m.guidance.control_hz))
         next_fire = fire_every
         start_state = self.world.state.copy()
