@@ -128,3 +128,31 @@ def test_exp2_1_full_mission_is_safe_and_covers_the_fire() -> None:
     assert r.final["va_coverage"] >= 0.85
     assert r.final["uav_coverage_efficiency"] >= 0.95
     assert r.final["fire_inaccuracy"] <= 0.02 * r.series[-1]["fire_cells"]
+
+
+@pytest.mark.parametrize("sense_hz", [1.0, 0.1, 10.0])
+def test_every_uav_snapshots_once_per_map_period_whatever_the_camera_rate(sense_hz) -> None:
+    """Snapshots go out half-way between camera frames, within the snapshot period: a
+    slow camera must not push them past it (none would ever go out)."""
+    import itertools
+
+    import msgspec
+
+    from fmon.agent.brain import MAP_PERIOD_S
+
+    m = mission.load("small")
+    m = msgspec.structs.replace(m, guidance=msgspec.structs.replace(m.guidance, sense_hz=sense_hz))
+    engine = Engine(m, duration_s=30.0)
+    sent: list[tuple[float, int]] = []
+    publish = engine.bus.publish_map
+
+    def record(t, snap) -> None:
+        sent.append((t, snap.uav))
+        publish(t, snap)
+
+    engine.bus.publish_map = record
+    engine.run()
+    assert len(sent) == int(30.0 / MAP_PERIOD_S) * engine.n
+    for uav in range(engine.n):
+        times = [t for t, u in sent if u == uav]
+        assert all(b - a == pytest.approx(MAP_PERIOD_S) for a, b in itertools.pairwise(times))
