@@ -124,10 +124,11 @@ class Brain:
         #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
         self._seen_t = np.full(m.grid.rows * m.grid.cols, -np.inf, dtype=np.float64)
         self.repaired = 0  #: cells added from peers' snapshots (deltas this UAV missed)
-        self._packed_bits = b""  #: ``pack_map`` of the fire map at ``_packed_version``
+        #: ``pack_map`` of the fire map at ``_packed_version``, and its digest once a
+        #: snapshot has needed it (None until then)
+        self._packed_bits = b""
+        self._packed_digest: str | None = None
         self._packed_version = -1
-        self._digest = ""  #: digest of our last snapshot, of the map at ``_digest_version``
-        self._digest_version = -1
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -165,10 +166,10 @@ class Brain:
         """
         if snap.uav == self.uav:
             return
-        if snap.digest == self._digest and self._digest_version == self.maps.version:
-            return  # the usual case: the map of our last snapshot, no 212 KB compare (a
-            # false digest only loses the repair this snapshot would have made)
         ours = self._packed()
+        if snap.digest == self._packed_digest:
+            return  # the usual case: our map's digest, no 212 KB compare (a false digest
+            # only loses the repair this snapshot would have made)
         if snap.bits == ours:
             return  # the same map
         try:
@@ -182,18 +183,18 @@ class Brain:
     def _packed(self) -> bytes:
         """This UAV's fire map as ``pack_map`` bits, packed once per map version."""
         if self._packed_version != self.maps.version:
-            self._packed_bits = pack_map(self.maps.fire)
+            self._packed_bits, self._packed_digest = pack_map(self.maps.fire), None
             self._packed_version = self.maps.version
         return self._packed_bits
 
     def snapshot(self, t: float) -> MapSnapshot:
         """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
         bits = self._packed()
-        if self._digest_version != self.maps.version:
-            self._digest, self._digest_version = bits_digest(bits), self.maps.version
+        if self._packed_digest is None:
+            self._packed_digest = bits_digest(bits)
         return MapSnapshot(
             uav=self.uav, seq=int(t * 1000), t=t, bits=bits,
-            cells=int(self.maps.fire_cells), digest=self._digest,
+            cells=int(self.maps.fire_cells), digest=self._packed_digest,
         )  # fmt: skip
 
     def _sense(self, obs: Observation) -> FireDelta | None:
