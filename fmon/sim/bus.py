@@ -51,8 +51,7 @@ class MemoryBus:
         #: order and their sending times
         self._msgs: list[list[list]] = self._empty()
         self._times: list[list[list[float]]] = self._empty()
-        self._held = False  #: any message is held in ``_msgs``
-        self._newest = -math.inf  #: latest sending time held
+        self._newest = -math.inf  #: latest sending time held (-inf: nothing held)
         self._in_order = True  #: every list is in time order (the engine's way)
 
     def _send(
@@ -65,7 +64,6 @@ class MemoryBus:
             for to in receivers:
                 held[to].append(msg)
                 at[to].append(t)
-            self._held = True
             self._in_order = self._in_order and t >= self._newest
             self._newest = max(self._newest, t)
             return
@@ -116,14 +114,14 @@ class MemoryBus:
         """The queue's order without the queue. Sent in time order and all due (the
         engine's way), the lists are handed over as they stand; else each kind's due
         messages are taken stably by time (an inbox keeps the kinds apart anyway)."""
-        if not self._held:
-            return
+        if self._newest == -math.inf:
+            return  # nothing held
         if self._in_order and self._newest <= t:
             fire, states, maps = self._msgs
             for to, box in enumerate(inbox):
                 box.fire, box.states, box.maps = fire[to], states[to], maps[to]
             self._msgs, self._times = self._empty(), self._empty()
-            self._held, self._newest, self._in_order = False, -math.inf, True
+            self._newest, self._in_order = -math.inf, True
             return
         taken: list[list[list]] = self._empty()
         for held_kind, at_kind, taken_kind in zip(self._msgs, self._times, taken, strict=True):
@@ -135,7 +133,7 @@ class MemoryBus:
         for to, box in enumerate(inbox):
             box.fire, box.states, box.maps = (taken_kind[to] for taken_kind in taken)
         if not any(at for at_kind in self._times for at in at_kind):
-            self._held, self._newest, self._in_order = False, -math.inf, True
+            self._newest, self._in_order = -math.inf, True
 
 
 _KIND = {FireDelta: 0, UavState: 1, MapSnapshot: 2}  #: index of a message's list in an inbox
