@@ -103,6 +103,15 @@ def _arcs(
     return e + de, n + dn
 
 
+def _turns(
+    east: float, north: float, yaw: float, speed: float, omegas: npt.NDArray[np.float64],
+    t: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:  # fmt: skip
+    """``_arcs`` of one plane trying each of the turn rates ``omegas``: (K, S) positions."""
+    own = (np.full(omegas.shape, x) for x in (east, north, yaw, speed))
+    return _arcs(*own, omegas, t)
+
+
 @functools.cache
 def _horizon_times(horizon_s: float) -> npt.NDArray[np.float64]:
     """Sample times of a conflict prediction over ``horizon_s`` (every 0.5 s), read-only."""
@@ -164,8 +173,8 @@ def resolve_turn(
         return TurnChoice(hold_omega, float(closest[1]))
     steps = _TURN_STEPS * omega_max
     cand = np.concatenate([first, steps])
-    own = (np.full(steps.shape, x) for x in (east, north, yaw, speed))
-    closest = np.concatenate([closest, closest_approach(*_arcs(*own, steps, t))])
+    sampled = closest_approach(*_turns(east, north, yaw, speed, steps, t))
+    closest = np.concatenate([closest, sampled])
     safe = closest >= clearance_m
     if safe.any():
         # nearest to the desired turn rate; on a tie the more clockwise (right) turn
@@ -254,9 +263,7 @@ def fire_safe_turn(
     if _arc_clear(east, north, yaw, speed, omega_des, fire, cell_m, aug, aug_clear_m):
         return omega_des  # the common case, without numpy
     cand = _TURN_STEPS * omega_max
-    e, n = _arcs(np.full(cand.shape, east), np.full(cand.shape, north),
-                 np.full(cand.shape, yaw), np.full(cand.shape, speed), cand,
-                 FIRE_LOOKAHEAD_S)  # fmt: skip
+    e, n = _turns(east, north, yaw, speed, cand, FIRE_LOOKAHEAD_S)
     r, c = np.floor(n / cell_m).astype(np.int64), np.floor(e / cell_m).astype(np.int64)
     inside = (r >= 0) & (r < fire.shape[0]) & (c >= 0) & (c < fire.shape[1])
     hit = np.zeros(r.shape, dtype=bool)
