@@ -156,9 +156,9 @@ class Engine:
         sense_every = max(1, round(m.guidance.control_hz / m.guidance.sense_hz))
         state_every = max(1, round(m.guidance.control_hz / m.guidance.state_hz))
         map_every = round(MAP_PERIOD_S * m.guidance.control_hz)
-        #: snapshots go out half-way between camera frames, when the deltas of the last
-        #: frame have landed: a fault-free team's maps then agree, and a peer's snapshot is
-        #: settled by one byte comparison (at the frame itself each needs a diff)
+        # snapshots go out half-way between camera frames, when the deltas of the last
+        # frame have landed: a fault-free team's maps then agree, and a peer's snapshot is
+        # settled by one byte comparison (at the frame itself each needs a diff)
         map_phase = (sense_every // 2) % map_every
         sample_every = max(1, round(m.guidance.control_hz))
         next_fire = fire_every
