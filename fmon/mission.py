@@ -137,6 +137,10 @@ class Formation(_Section, kw_only=True):
     #: extra width of each UAV's augmentation map: absorbs the lag of its fire map behind a
     #: growing fire so its VA stays out of the TRUE augmentation map (0 = the paper's).
     fire_margin_m: NonNegative = 20.0
+    #: hill-climb a formed VA onto the most uncovered priority (refinement.py; False = the
+    #: paper's forces throughout), once it has stayed in the VA area this long
+    refine: bool = True
+    refine_after_s: NonNegative = 240.0
 
 
 class Plane(_Section, kw_only=True):

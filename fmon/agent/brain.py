@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from fmon.agent import avoidance, guidance, placement
+from fmon.agent import avoidance, guidance, placement, refinement
 from fmon.agent.fire_map import FireMaps
 from fmon.agent.placement_one import place_one
 from fmon.messages import (
@@ -87,6 +87,12 @@ class BrainConfig:
         )
 
 
+def own_maps(m: Mission, fire: npt.NDArray[np.bool_]) -> FireMaps:
+    """A UAV's maps of ``fire``: ``brain_radii``, and the priority map only when its
+    formation refines (``refinement``): the map costs ~10% of every update."""
+    return FireMaps(m.grid, m.brain_radii, fire, priority=m.formation.refine)
+
+
 MAP_PERIOD_S = 5.0  #: seconds between a UAV's whole-map snapshots to its peers (repair)
 AVOID_HOLD_S = 3.0  #: keep an avoidance heading this long after the last conflict
 
@@ -98,15 +104,15 @@ class Brain:
         self, uav: int, cfg: BrainConfig, fire: npt.NDArray[np.bool_] | FireMaps, pose: Pose
     ) -> None:
         """``fire``: the mission's first fire map, or maps built from it with the mission's
-        ``brain_radii`` and no priority map (copied: a team's brains then share one build of
-        the kernels)."""
+        ``brain_radii`` (copied: a team's brains then share one build of the kernels), with
+        a priority map when ``formation.refine`` needs one (``own_maps``)."""
         self.uav = uav
         self.cfg = cfg
         m = cfg.mission
         if isinstance(fire, FireMaps):
             self.maps = copy.deepcopy(fire)
         else:
-            self.maps = FireMaps(m.grid, m.brain_radii, fire, priority=False)
+            self.maps = own_maps(m, fire)
         self.va = placement.init_va(
             np.array([[pose.east_m, pose.north_m]]), [pose.yaw_rad], m.uav.loiter_radius_m
         )[0]
@@ -114,6 +120,10 @@ class Brain:
         self.alt_target_m = m.uav.alt_m
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self._next_place_t = -math.inf
+        #: since when the VA has been inside the VA area without a break, and when it last
+        #: climbed (``_climb``)
+        self._in_area_since = math.inf
+        self._climbed_t = -math.inf
         self._seq = 0
         self._neighbours: dict[int, UavState] = {}
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
@@ -235,12 +245,42 @@ class Brain:
                 d, self.maps.augmentation_cells, m.area.cell_m, self.cfg.team
             )
         q = tuple(self.va.tolist())
+        in_area = self.maps.va_reach_at(*q)
+        if self._climb(obs.t, q, in_area, others):
+            return
         moved, vel, _ = place_one(
-            q, centre, self.maps.va_reach_at(*q), others, d, self.cfg.constants,
+            q, centre, in_area, others, d, self.cfg.constants,
             m.uav.vel_max_m_s, dt, self.maps, m.formation.minimum_test == "realised",
             tuple(self.va_vel.tolist()), m.formation.va_tau_s,
         )  # fmt: skip
         self.va, self.va_vel = np.array(moved), np.array(vel)
+
+    def _climb(self, t: float, q: tuple[float, float], in_area: bool,
+               others: list[tuple[float, float]]) -> bool:  # fmt: skip
+        """Coverage refinement (``refinement``, beyond the paper): True when it moved or held
+        the VA this placement step, False when the forces of sec. 5.2 are to move it."""
+        m = self.cfg.mission
+        if not in_area:
+            self._in_area_since = math.inf
+            return False
+        self._in_area_since = min(self._in_area_since, t)
+        if (not m.formation.refine or t - self._in_area_since < m.formation.refine_after_s
+                or self.maps.augmented_at(*q)):  # fmt: skip
+            return False
+        dt = m.formation.step_s
+        climbed = refinement.refine(
+            q, self.maps.priority, m.area.cell_m, others, m.r_cov_m, m.uav.vel_max_m_s * dt,
+            self.maps.augmented_at,
+        )  # fmt: skip
+        if climbed is not None:
+            self.va = np.array(climbed)
+            self.va_vel = (self.va - np.array(q)) / dt
+            self._climbed_t = t
+            return True
+        if t - self._climbed_t < refinement.HOLD_S:
+            self.va_vel = np.zeros(2)
+            return True
+        return False
 
     # -- control --------------------------------------------------------------------------
     def _extrapolated(self, near: list[UavState], t: float) -> list[avoidance.Neighbour]:

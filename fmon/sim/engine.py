@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from fmon.agent.brain import MAP_PERIOD_S, Brain, BrainConfig, Observation, Pose
+from fmon.agent.brain import MAP_PERIOD_S, Brain, BrainConfig, Observation, Pose, own_maps
 from fmon.agent.fire_map import FireMaps
 from fmon.mission import Mission
 from fmon.sim import metrics
@@ -81,7 +81,7 @@ class Engine:
         self.plane = cfg.plane
         speed = float(cfg.plane.steady_speed(0.7))
         poses = start_poses(m, self.n, speed)
-        first = FireMaps(m.grid, m.brain_radii, self.world.on_fire, priority=False)
+        first = own_maps(m, self.world.on_fire)
         self.brains = [Brain(i, cfg, first, p) for i, p in enumerate(poses)]
         #: fire-representation inaccuracy, fed every change to the truth and to each map
         self.disagreement = metrics.Disagreement(

@@ -1,0 +1,112 @@
+"""Coverage refinement: a formed VA climbs towards uncovered priority (beyond the paper).
+
+An extension of the paper (``[formation] refine``, on by default). The virtual forces of
+sec. 5.2 spread the VAs at the lattice spacing (eq. 6-8) around the fire's centre of
+gravity (eq. 5). They never look at the coverage itself: the formation settles wherever
+the spacing balances the pull to the centre -- rotated by chance, blind to the fire's bays
+and bulges. On the final fire of exp2 (seed 0) moving each of the four settled VAs by about
+100 m raises the VA coverage from 0.573 to 0.627.
+
+Once the forces have spread the team (its VA has stayed inside the VA area for
+``[formation] refine_after_s``), a brain tries, each placement step, ``candidates`` around
+its VA (16 directions at 0.4 and 1 times the step's reach vel_max * dt, none inside its
+augmentation map) and climbs to the one whose disc of radius r_cov holds the most priority
+(the monitoring map of sec. 3.4, built from its own fire map) outside its neighbours' discs
+-- its marginal share of the VA coverage metric (sec. 6.2): given the neighbours' VAs (from
+their state messages; no new message), that maximises the team's union. A climb must gain
+``MIN_GAIN``; otherwise the VA holds still ``HOLD_S`` after its last climb, and then the
+forces move it again, as they do whenever it lies inside its augmentation map (eq. 9, the
+way out of the fire).
+
+Why the forces keep the VA when the gain is small (measured, 3 seeds): climbing for every
+gain, however small, lets VAs drift apart to grab the last cells at the outer edge of the
+monitoring area once coverage is complete; on exp3_1 (fast fire, coverage ~1.0) the fire
+edge then lies under fewer discs, is revisited less often, and the fire-representation
+inaccuracy rose from 26.1 to 33 cells (over 1% of the fire). With ``MIN_GAIN`` the forces
+keep such a team on the fire edge (26.5 cells). Without the hold, forces and climbs undo
+each other every step (VAs dithered at ~4 m/s instead of ~1).
+
+The disc sums are the metric's (cell centres within r_cov of the point), taken row by row
+from prefix sums over a window of the priority map: all 33 candidates in ~35 us.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+Vec = tuple[float, float]
+
+#: unit directions tried around the VA, and the shares of the step's reach tried along each
+DIRECTIONS: tuple[Vec, ...] = tuple(
+    (math.cos(k * math.pi / 8.0), math.sin(k * math.pi / 8.0)) for k in range(16)
+)
+REACH_SHARES = (0.4, 1.0)
+#: a candidate must beat staying by this much summed priority (cells x priority: half a
+#: fire-edge cell, 2.5 cells of the 0.2 band), or the forces keep the VA
+MIN_GAIN = 0.5
+#: after its last climb, a VA holds still this long before the forces move it again (they
+#: would pull it back to the lattice spacing, and the next climb undo that: a dither)
+HOLD_S = 30.0
+
+
+def candidates(q: Vec, reach_m: float) -> list[Vec]:
+    """The VA's own point first, then ``DIRECTIONS`` x ``REACH_SHARES`` around it."""
+    out = [q]
+    for share in REACH_SHARES:
+        step = share * reach_m
+        out.extend((q[0] + de * step, q[1] + dn * step) for de, dn in DIRECTIONS)
+    return out
+
+
+def marginal_shares(
+    priority: npt.NDArray[np.float32], cell_m: float, points: Sequence[Vec],
+    others: Sequence[Vec], r_cov_m: float,
+) -> npt.NDArray[np.float64]:  # fmt: skip
+    """Summed priority of the cells within ``r_cov_m`` of each point and of no point in
+    ``others`` (cell centres, as the VA coverage metric counts them)."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    rows, cols = priority.shape
+    r2 = r_cov_m * r_cov_m
+    c0 = max(0, math.floor((pts[:, 0].min() - r_cov_m) / cell_m))
+    c1 = min(cols, math.ceil((pts[:, 0].max() + r_cov_m) / cell_m) + 1)
+    r0 = max(0, math.floor((pts[:, 1].min() - r_cov_m) / cell_m))
+    r1 = min(rows, math.ceil((pts[:, 1].max() + r_cov_m) / cell_m) + 1)
+    if c0 >= c1 or r0 >= r1:
+        return np.zeros(len(pts))
+    window = priority[r0:r1, c0:c1].astype(np.float64)
+    east = (np.arange(c0, c1) + 0.5) * cell_m
+    north = (np.arange(r0, r1) + 0.5) * cell_m
+    for oe, on in others:
+        if (oe < east[0] - r_cov_m or oe > east[-1] + r_cov_m
+                or on < north[0] - r_cov_m or on > north[-1] + r_cov_m):  # fmt: skip
+            continue
+        window[(north[:, None] - on) ** 2 + (east[None, :] - oe) ** 2 <= r2] = 0.0
+    prefix = np.zeros((window.shape[0], window.shape[1] + 1))
+    np.cumsum(window, axis=1, out=prefix[:, 1:])
+    dy = north[None, :] - pts[:, 1:2]  # (points, rows)
+    half2 = r2 - dy * dy
+    half = np.sqrt(np.maximum(half2, 0.0))
+    # columns j of the window whose centre east[j] = (c0 + j + 0.5) cell lies within half
+    lo = np.ceil((pts[:, 0:1] - half) / cell_m - 0.5 - c0)
+    hi = np.floor((pts[:, 0:1] + half) / cell_m - 0.5 - c0) + 1.0
+    width = window.shape[1]
+    lo = np.clip(lo, 0, width).astype(np.int64)
+    hi = np.clip(hi, 0, width).astype(np.int64)
+    hi = np.where(half2 >= 0.0, np.maximum(hi, lo), lo)
+    row = np.arange(window.shape[0])[None, :]
+    return (prefix[row, hi] - prefix[row, lo]).sum(axis=1)
+
+
+def refine(
+    q: Vec, priority: npt.NDArray[np.float32], cell_m: float, others: Sequence[Vec],
+    r_cov_m: float, reach_m: float, augmented_at: Callable[[float, float], bool],
+) -> Vec | None:  # fmt: skip
+    """The candidate the VA at ``q`` climbs to, or None when none gains ``MIN_GAIN``."""
+    points = [p for p in candidates(q, reach_m) if p is q or not augmented_at(*p)]
+    shares = marginal_shares(priority, cell_m, points, others, r_cov_m)
+    best = int(np.argmax(shares))
+    return points[best] if shares[best] - shares[0] >= MIN_GAIN else None

@@ -1,0 +1,139 @@
+"""Coverage refinement: the disc sums are the metric's, and a climb only ever gains."""
+
+from __future__ import annotations
+
+import msgspec
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from fmon import mission
+from fmon.agent import refinement
+from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
+from fmon.agent.fire_map import FireMaps
+from fmon.grid import Grid
+from fmon.sim import metrics
+
+GRID = Grid(90, 90, 10.0)
+R = 302.8
+POINT = st.tuples(st.floats(-100.0, 1000.0), st.floats(-100.0, 1000.0))
+
+
+def _priority(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    p = rng.choice(np.array([0.0, 0.2, 1.0], dtype=np.float32), size=GRID.shape, p=[0.3, 0.6, 0.1])
+    return p.astype(np.float32)
+
+
+PRIORITIES = [_priority(s) for s in range(3)]
+
+
+def _brute(priority: np.ndarray, point, others) -> float:
+    """The VA coverage metric's cells: centres within R of the point, of no other point."""
+    east, north = GRID.cell_centre_m(*np.mgrid[: GRID.rows, : GRID.cols])
+    mine = (east - point[0]) ** 2 + (north - point[1]) ** 2 <= R * R
+    for oe, on in others:
+        mine &= (east - oe) ** 2 + (north - on) ** 2 > R * R
+    return float(priority[mine].sum(dtype=np.float64))
+
+
+@settings(max_examples=200, deadline=None)
+@given(which=st.integers(0, 2), points=st.lists(POINT, min_size=1, max_size=5),
+       others=st.lists(POINT, max_size=4))  # fmt: skip
+def test_marginal_shares_are_the_metrics_cells(which, points, others) -> None:
+    priority = PRIORITIES[which]
+    got = refinement.marginal_shares(priority, GRID.cell_m, points, others, R)
+    want = [_brute(priority, p, others) for p in points]
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-6)
+
+
+def test_marginal_shares_match_the_va_coverage_metric() -> None:
+    """Alone, a VA's share over the total is the metric's VA coverage of that VA."""
+    priority = PRIORITIES[0]
+    q = (420.0, 380.0)
+    share = refinement.marginal_shares(priority, GRID.cell_m, [q], [], R)[0]
+    metric = metrics.va_coverage(GRID, priority, np.array([q]), R)
+    assert share / priority.sum(dtype=np.float64) == pytest.approx(metric, rel=1e-9)
+
+
+def test_a_va_climbs_towards_uncovered_priority_and_away_from_a_neighbour() -> None:
+    priority = np.zeros(GRID.shape, dtype=np.float32)
+    priority[:, 60:] = 1.0  # everything to cover lies east of x = 600 m
+    free = lambda e, n: False  # noqa: E731 -- no augmentation anywhere
+    q = (450.0, 450.0)
+    moved = refinement.refine(q, priority, GRID.cell_m, [], R, 25.0, free)
+    assert moved is not None
+    assert moved[0] - q[0] == pytest.approx(25.0)
+    # a neighbour already covering the east: the VA gains more by moving away from it
+    neighbour = (750.0, 650.0)
+    moved = refinement.refine(q, priority, GRID.cell_m, [neighbour], R, 25.0, free)
+    assert moved is not None
+    assert (moved[0] > q[0], moved[1] < q[1]) == (True, True)
+    before = refinement.marginal_shares(priority, GRID.cell_m, [q], [neighbour], R)[0]
+    after = refinement.marginal_shares(priority, GRID.cell_m, [moved], [neighbour], R)[0]
+    assert after >= before + refinement.MIN_GAIN
+
+
+@settings(max_examples=100, deadline=None)
+@given(which=st.integers(0, 2), q=POINT, others=st.lists(POINT, max_size=3))
+def test_a_climb_gains_at_least_min_gain_and_avoids_the_augmentation(which, q, others) -> None:
+    priority = PRIORITIES[which]
+    banned = lambda e, n: e > q[0] + 5.0  # noqa: E731 -- "fire" east of the VA
+    moved = refinement.refine(q, priority, GRID.cell_m, others, R, 25.0, banned)
+    if moved is None:
+        return  # no candidate gains enough: the forces keep the VA
+    assert not banned(*moved)
+    assert np.hypot(moved[0] - q[0], moved[1] - q[1]) <= 25.0 + 1e-9
+    shares = refinement.marginal_shares(priority, GRID.cell_m, [q, moved], others, R)
+    assert shares[1] - shares[0] >= refinement.MIN_GAIN
+
+
+def test_nothing_to_gain_means_no_climb() -> None:
+    zero = np.zeros(GRID.shape, dtype=np.float32)
+    assert (
+        refinement.refine((450.0, 450.0), zero, GRID.cell_m, [], R, 25.0, lambda e, n: False)
+        is None
+    )
+
+
+def _disc_fire(m: mission.Mission) -> np.ndarray:
+    r, c = np.mgrid[: m.grid.rows, : m.grid.cols]
+    return np.hypot(r - m.grid.rows / 2, c - m.grid.cols / 2) < 12
+
+
+@pytest.mark.parametrize("refine", [True, False])
+def test_a_brain_climbs_only_after_refine_after_s_in_the_va_area(refine: bool) -> None:
+    """A VA held in the VA area: the forces move it first; with refinement on, after
+    refine_after_s it climbs (and every climb raised its share); with it off it never does."""
+    base = mission.load("small")
+    m = msgspec.structs.replace(base, formation=msgspec.structs.replace(
+        base.formation, refine=refine, refine_after_s=20.0))  # fmt: skip
+    fire = _disc_fire(m)
+    maps = FireMaps(m.grid, m.brain_radii, fire)
+    centre = maps.centre_m()
+    assert centre is not None
+    # outside the augmentation map (fire radius 120 m + r_l + margin), inside the VA area
+    start = (
+        centre[0] + 120.0 + m.uav.loiter_radius_m + m.formation.fire_margin_m + 40.0,
+        centre[1],
+    )
+    assert not maps.augmented_at(*start)
+    assert maps.va_reach_at(*start)
+    pose = Pose(start[0], start[1], m.uav.alt_m, 0.0, 20.0)
+    brain = Brain(0, BrainConfig.from_mission(m), fire, pose)
+    brain.va = np.array(start)
+    climbs = 0
+    for k in range(60):
+        t = float(k) * m.formation.step_s
+        before = tuple(brain.va.tolist())
+        brain._place(Observation(t=t, pose=Pose(*brain.va.tolist(), m.uav.alt_m, 0.0, 20.0)))
+        after = tuple(brain.va.tolist())
+        if brain._climbed_t == t:
+            climbs += 1
+            assert t >= 20.0  # never before refine_after_s in the VA area
+            gain = refinement.marginal_shares(
+                brain.maps.priority, m.area.cell_m, [before, after], [], m.r_cov_m
+            )  # fmt: skip
+            assert gain[1] - gain[0] >= refinement.MIN_GAIN
+    assert (climbs > 0) == refine
