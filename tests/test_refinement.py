@@ -60,7 +60,7 @@ def test_marginal_shares_match_the_va_coverage_metric() -> None:
 def test_a_va_climbs_towards_uncovered_priority_and_away_from_a_neighbour() -> None:
     priority = np.zeros(GRID.shape, dtype=np.float32)
     priority[:, 60:] = 1.0  # everything to cover lies east of x = 600 m
-    free = lambda e, n: False  # noqa: E731 -- no augmentation anywhere
+    free = lambda pts: np.zeros(len(pts), dtype=bool)  # noqa: E731 -- no augmentation
     q = (450.0, 450.0)
     moved = refinement.refine(q, priority, GRID.cell_m, [], R, 25.0, free)
     assert moved is not None
@@ -79,11 +79,11 @@ def test_a_va_climbs_towards_uncovered_priority_and_away_from_a_neighbour() -> N
 @given(which=st.integers(0, 2), q=POINT, others=st.lists(POINT, max_size=3))
 def test_a_climb_gains_at_least_min_gain_and_avoids_the_augmentation(which, q, others) -> None:
     priority = PRIORITIES[which]
-    banned = lambda e, n: e > q[0] + 5.0  # noqa: E731 -- "fire" east of the VA
+    banned = lambda pts: pts[:, 0] > q[0] + 5.0  # noqa: E731 -- "fire" east of the VA
     moved = refinement.refine(q, priority, GRID.cell_m, others, R, 25.0, banned)
     if moved is None:
         return  # no candidate gains enough: the forces keep the VA
-    assert not banned(*moved)
+    assert not banned(np.array([moved]))[0]
     assert np.hypot(moved[0] - q[0], moved[1] - q[1]) <= 25.0 + 1e-9
     shares = refinement.marginal_shares(priority, GRID.cell_m, [q, moved], others, R)
     assert shares[1] - shares[0] >= refinement.MIN_GAIN
@@ -91,10 +91,8 @@ def test_a_climb_gains_at_least_min_gain_and_avoids_the_augmentation(which, q, o
 
 def test_nothing_to_gain_means_no_climb() -> None:
     zero = np.zeros(GRID.shape, dtype=np.float32)
-    assert (
-        refinement.refine((450.0, 450.0), zero, GRID.cell_m, [], R, 25.0, lambda e, n: False)
-        is None
-    )
+    free = lambda pts: np.zeros(len(pts), dtype=bool)  # noqa: E731 -- no augmentation
+    assert refinement.refine((450.0, 450.0), zero, GRID.cell_m, [], R, 25.0, free) is None
 
 
 def _disc_fire(m: mission.Mission) -> np.ndarray:
@@ -123,10 +121,11 @@ def test_a_brain_climbs_only_after_refine_after_s_in_the_va_area(refine: bool) -
     pose = Pose(start[0], start[1], m.uav.alt_m, 0.0, 20.0)
     brain = Brain(0, BrainConfig.from_mission(m), fire, pose)
     brain.va = np.array(start)
-    climbs = 0
-    for k in range(60):
+    climbs, held = 0, 0
+    for k in range(80):
         t = float(k) * m.formation.step_s
         before = tuple(brain.va.tolist())
+        last_climb = brain._climbed_t
         brain._place(Observation(t=t, pose=Pose(*brain.va.tolist(), m.uav.alt_m, 0.0, 20.0)))
         after = tuple(brain.va.tolist())
         if brain._climbed_t == t:
@@ -136,4 +135,7 @@ def test_a_brain_climbs_only_after_refine_after_s_in_the_va_area(refine: bool) -
                 brain.maps.priority, m.area.cell_m, [before, after], [], m.r_cov_m
             )  # fmt: skip
             assert gain[1] - gain[0] >= refinement.MIN_GAIN
-    assert (climbs > 0) == refine
+        elif t - last_climb < refinement.HOLD_S:
+            held += 1
+            assert after == before  # no climb found: the VA holds still after a climb
+    assert (climbs > 0, held > 0) == (refine, refine)

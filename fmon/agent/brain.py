@@ -124,6 +124,7 @@ class Brain:
         #: climbed (``_climb``)
         self._in_area_since = math.inf
         self._climbed_t = -math.inf
+        self._next_climb_try_t = -math.inf  #: no climb found: when to look again
         self._seq = 0
         self._neighbours: dict[int, UavState] = {}
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
@@ -268,10 +269,14 @@ class Brain:
                 or self.maps.augmented_at(*q)):  # fmt: skip
             return False
         dt = m.formation.step_s
-        climbed = refinement.refine(
-            q, self.maps.priority, m.area.cell_m, others, m.r_cov_m, m.uav.vel_max_m_s * dt,
-            self.maps.augmented_at,
-        )  # fmt: skip
+        climbed = None
+        if t >= self._next_climb_try_t:
+            climbed = refinement.refine(
+                q, self.maps.priority, m.area.cell_m, others, m.r_cov_m,
+                m.uav.vel_max_m_s * dt, self.maps.in_augmentation,
+            )  # fmt: skip
+            if climbed is None:  # nothing to gain here and now: look again a little later
+                self._next_climb_try_t = t + refinement.RETRY_S - 1e-9
         if climbed is not None:
             self.va = np.array(climbed)
             self.va_vel = (self.va - np.array(q)) / dt

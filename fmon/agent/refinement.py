@@ -14,9 +14,9 @@ augmentation map) and climbs to the one whose disc of radius r_cov holds the mos
 (the monitoring map of sec. 3.4, built from its own fire map) outside its neighbours' discs
 -- its marginal share of the VA coverage metric (sec. 6.2): given the neighbours' VAs (from
 their state messages; no new message), that maximises the team's union. A climb must gain
-``MIN_GAIN``; otherwise the VA holds still ``HOLD_S`` after its last climb, and then the
-forces move it again, as they do whenever it lies inside its augmentation map (eq. 9, the
-way out of the fire).
+``MIN_GAIN``; otherwise the brain looks again ``RETRY_S`` later, the VA holds still until
+``HOLD_S`` after its last climb, and then the forces move it again, as they do whenever it
+lies inside its augmentation map (eq. 9, the way out of the fire).
 
 Why the forces keep the VA when the gain is small (measured, 3 seeds): climbing for every
 gain, however small, lets VAs drift apart to grab the last cells at the outer edge of the
@@ -51,20 +51,24 @@ MIN_GAIN = 0.5
 #: after its last climb, a VA holds still this long before the forces move it again (they
 #: would pull it back to the lattice spacing, and the next climb undo that: a dither)
 HOLD_S = 30.0
+#: a VA that found no climb looks again this much later (a climb is tried again next step):
+#: most looks find nothing once the team is formed, and each costs ~100 us
+RETRY_S = 5.0
 
 
-def candidates(q: Vec, reach_m: float) -> list[Vec]:
-    """The VA's own point first, then ``DIRECTIONS`` x ``REACH_SHARES`` around it."""
-    out = [q]
-    for share in REACH_SHARES:
-        step = share * reach_m
-        out.extend((q[0] + de * step, q[1] + dn * step) for de, dn in DIRECTIONS)
-    return out
+_DIRECTIONS = np.array(DIRECTIONS)
+
+
+def candidates(q: Vec, reach_m: float) -> npt.NDArray[np.float64]:
+    """(33, 2): the VA's own point first, then ``DIRECTIONS`` x ``REACH_SHARES`` around it."""
+    rings = [np.asarray(q, dtype=np.float64) + _DIRECTIONS * (share * reach_m)
+             for share in REACH_SHARES]  # fmt: skip
+    return np.concatenate([np.asarray([q], dtype=np.float64), *rings])
 
 
 def marginal_shares(
-    priority: npt.NDArray[np.float32], cell_m: float, points: Sequence[Vec],
-    others: Sequence[Vec], r_cov_m: float,
+    priority: npt.NDArray[np.float32], cell_m: float,
+    points: Sequence[Vec] | npt.NDArray[np.float64], others: Sequence[Vec], r_cov_m: float,
 ) -> npt.NDArray[np.float64]:  # fmt: skip
     """Summed priority of the cells within ``r_cov_m`` of each point and of no point in
     ``others`` (cell centres, as the VA coverage metric counts them)."""
@@ -103,10 +107,17 @@ def marginal_shares(
 
 def refine(
     q: Vec, priority: npt.NDArray[np.float32], cell_m: float, others: Sequence[Vec],
-    r_cov_m: float, reach_m: float, augmented_at: Callable[[float, float], bool],
+    r_cov_m: float, reach_m: float,
+    in_augmentation: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.bool_]],
 ) -> Vec | None:  # fmt: skip
-    """The candidate the VA at ``q`` climbs to, or None when none gains ``MIN_GAIN``."""
-    points = [p for p in candidates(q, reach_m) if p is q or not augmented_at(*p)]
+    """The candidate the VA at ``q`` climbs to, or None when none gains ``MIN_GAIN``.
+    ``in_augmentation``: which of (N, 2) points lie in the UAV's augmentation map."""
+    points = candidates(q, reach_m)
+    keep = ~in_augmentation(points)
+    keep[0] = True  # staying is always a choice
+    points = points[keep]
     shares = marginal_shares(priority, cell_m, points, others, r_cov_m)
     best = int(np.argmax(shares))
-    return points[best] if shares[best] - shares[0] >= MIN_GAIN else None
+    if shares[best] - shares[0] < MIN_GAIN:
+        return None
+    return float(points[best, 0]), float(points[best, 1])
