@@ -8,7 +8,8 @@ same fire world):
   bound. Unburned pockets inside a large fire keep it below 1.
 - ``placed``: the share covered by N discs placed greedily, then improved one disc at a
   time until no move helps, over candidate points outside the augmentation map (every 7th
-  cell of the VA-area map). Achievable by N VAs, so the optimum lies between the two.
+  cell of the VA-area map; ``--step``), and the same from ``--restarts`` random placements:
+  the best found. Achievable by N VAs, so the optimum lies between the two.
 - ``unseeable_cells``: cells that caught fire where no camera loitering over any admissible
   VA could see them at that moment (nor later: the augmentation map only grows). A UAV's
   fire map can only learn them in transit, so they bound the fire-representation
@@ -18,6 +19,7 @@ The formation's figure to compare with is the engine's final VA coverage
 (``fmon experiments``). The last line is one JSON object.
 
     python benchmarks/coverage_bound.py [--experiments exp1 exp2_1 ...] [--seeds 0 1 2]
+        [--step 7] [--restarts 0]
 """
 
 from __future__ import annotations
@@ -60,8 +62,13 @@ def reachable(m: mission.Mission, truth: FireMaps, area: metrics.MonitoringArea)
     return float(area.share(reach[area.ids]))
 
 
-def placed(m: mission.Mission, truth: FireMaps, area: metrics.MonitoringArea, n: int) -> float:
-    ids = np.flatnonzero((truth.va_area & ~truth.augmentation).reshape(-1))[::7]
+def placed(
+    m: mission.Mission, truth: FireMaps, area: metrics.MonitoringArea, n: int,
+    step: int = 7, restarts: int = 0, seed: int = 0,
+) -> float:  # fmt: skip
+    """The best of: greedy placement then one-disc-at-a-time improvement, and ``restarts``
+    random placements improved the same way; candidates every ``step``-th VA-area cell."""
+    ids = np.flatnonzero((truth.va_area & ~truth.augmentation).reshape(-1))[::step]
     east, north = m.grid.cell_centre_m(*m.grid.rowcol(ids))
     r2 = m.r_cov_m**2
     cover = np.array([(area.east - e) ** 2 + (area.north - nn) ** 2 <= r2
@@ -73,12 +80,19 @@ def placed(m: mission.Mission, truth: FireMaps, area: metrics.MonitoringArea, n:
         k = int(np.argmax(np.einsum("kc,c->k", cover & ~covered, weight)))
         chosen.append(k)
         covered |= cover[k]
-    best = float(np.einsum("c,c->", covered, weight))
-    improved = True
+    rng = np.random.default_rng(seed)
+    starts = [chosen] + [list(rng.choice(len(ids), n, replace=False)) for _ in range(restarts)]
+    return max(_improve(cover, weight, start) for start in starts)
+
+
+def _improve(cover: np.ndarray, weight: np.ndarray, chosen: list[int]) -> float:
+    """Move one disc at a time to its best candidate until no move helps; the share."""
+    chosen = list(chosen)
+    best, improved = -1.0, True
     while improved:
         improved = False
-        for i in range(n):
-            others = np.zeros(area.ids.size, dtype=bool)
+        for i in range(len(chosen)):
+            others = np.zeros(cover.shape[1], dtype=bool)
             for j, k in enumerate(chosen):
                 if j != i:
                     others |= cover[k]
@@ -94,6 +108,8 @@ def main() -> None:
     parser.add_argument("--experiments", nargs="*",
                         default=["exp1", "exp2", "exp3", "exp2_1", "exp3_1"])  # fmt: skip
     parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
+    parser.add_argument("--step", type=int, default=7, help="every STEP-th VA-area cell")
+    parser.add_argument("--restarts", type=int, default=0, help="random starts besides greedy")
     args = parser.parse_args()
     out: dict[str, dict[str, float]] = {}
     for name in args.experiments:
@@ -102,8 +118,8 @@ def main() -> None:
         for seed in args.seeds:
             truth, unseeable = grow(m, seed)
             area = metrics.MonitoringArea(m.grid, truth.priority)
-            rows.append((reachable(m, truth, area), placed(m, truth, area, m.team.uavs),
-                         unseeable))  # fmt: skip
+            best = placed(m, truth, area, m.team.uavs, args.step, args.restarts)
+            rows.append((reachable(m, truth, area), best, unseeable))
             print(f"{name} seed {seed}: {m.team.uavs} UAVs, fire {truth.fire_cells} cells, "
                   f"reachable {rows[-1][0]:.3f}, placed {rows[-1][1]:.3f}, "
                   f"caught fire out of every camera's reach {unseeable}", flush=True)  # fmt: skip

@@ -23,7 +23,7 @@ gain, however small, lets VAs drift apart to grab the last cells at the outer ed
 monitoring area once coverage is complete; on exp3_1 (fast fire, coverage ~1.0) the fire
 edge then lies under fewer discs, is revisited less often, and the fire-representation
 inaccuracy rose from 26.1 to 33 cells (over 1% of the fire). With ``MIN_GAIN`` the forces
-keep such a team on the fire edge (26.5 cells). Without the hold, forces and climbs undo
+keep such a team on the fire edge (25.8 cells). Without the hold, forces and climbs undo
 each other every step (VAs dithered at ~4 m/s instead of ~1).
 
 The disc sums are the metric's (cell centres within r_cov of the point), taken row by row
