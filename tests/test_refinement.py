@@ -139,3 +139,14 @@ def test_a_brain_climbs_only_after_refine_after_s_in_the_va_area(refine: bool) -
             held += 1
             assert after == before  # no climb found: the VA holds still after a climb
     assert (climbs > 0, held > 0) == (refine, refine)
+
+
+def test_a_brain_that_refines_refuses_maps_without_priority() -> None:
+    m = mission.load("small")
+    fire = _disc_fire(m)
+    pose = Pose(0.0, 0.0, m.uav.alt_m, 0.0, 20.0)
+    bare = FireMaps(m.grid, m.brain_radii, fire, priority=False)
+    with pytest.raises(ValueError, match="priority"):
+        Brain(0, BrainConfig.from_mission(m), bare, pose)
+    off = msgspec.structs.replace(m, formation=msgspec.structs.replace(m.formation, refine=False))
+    assert not Brain(0, BrainConfig.from_mission(off), bare, pose).maps.has_priority

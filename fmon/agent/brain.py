@@ -110,6 +110,8 @@ class Brain:
         self.cfg = cfg
         m = cfg.mission
         if isinstance(fire, FireMaps):
+            if m.formation.refine and not fire.has_priority:
+                raise ValueError("formation.refine needs maps with the priority map (own_maps)")
             self.maps = copy.deepcopy(fire)
         else:
             self.maps = own_maps(m, fire)
