@@ -6,9 +6,8 @@
   a virtual agent outside it keeps its UAV's loiter circle off the fire.
 * virtual agent area map — non-fire cells within ``(d_mon + r_cov) / cell`` cells of fire:
   where a virtual agent provides useful coverage.
-* monitoring-area priority map (the paper's evaluation map; a UAV's own when it refines
-  its VA, ``refinement``) — 1.0 for the ring of non-fire cells 8-adjacent to fire, 0.2 for
-  the other non-fire cells within ``d_mon / cell``, 0 elsewhere.
+* monitoring-area priority map (sec. 3.4; also for ``refinement``) — 1.0 for the ring of
+  non-fire cells 8-adjacent to fire, 0.2 for the other non-fire cells within ``d_mon / cell``.
 
 Kernels (sec. 5.1). The paper convolves the fire map with a circular kernel and marks a cell
 when the result is >= 1. Its 5 x 5 example (corners 0) is a disc of radius 2 that includes
@@ -20,10 +19,8 @@ Incremental update. Instead of booleans we keep, per kernel, the COUNT of fire c
 the kernel at every cell. A delta of k cells adds or subtracts the kernel around each of them
 and each derived map is re-thresholded only in the window its kernels let the delta reach,
 so any sequence of deltas (including corrections back to not-on-fire) leaves exactly what a
-from-scratch convolution gives (``recompute``). A UAV flies by the augmentation map and the
-VA-area counts at its VA; its own maps keep the priority map only for coverage refinement
-(``priority=False`` without it: ~10% less work per update). The whole VA-area map is
-derived from its counts when asked for.
+from-scratch convolution gives (``recompute``). A UAV keeps the priority map only to refine
+its VA (``own_maps``); the whole VA-area map is derived from its counts when asked for.
 
 Pure: numpy and OpenCV arithmetic only.
 """
@@ -160,9 +157,8 @@ class FireMaps:
     def __init__(
         self, grid: Grid, radii: MapRadii, fire: BoolMap | None = None, priority: bool = True
     ) -> None:
-        """``priority=False`` leaves out the priority map and its two kernels (~10% of the
-        work of every update, measured on exp2_1): for a UAV's own maps when it does not
-        refine its VA (``brain.own_maps``)."""
+        """``priority=False`` leaves out the priority map and its two kernels: ~10% of the
+        work of every update (exp2_1), for a UAV that does not refine (``brain.own_maps``)."""
         self.grid = grid
         self.kernels = Kernels(radii)
         self._fire = np.zeros(grid.shape, dtype=bool) if fire is None else fire.astype(bool)
