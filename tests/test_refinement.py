@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import msgspec
 import numpy as np
 import pytest
@@ -100,6 +102,10 @@ def _disc_fire(m: mission.Mission) -> np.ndarray:
     return np.hypot(r - m.grid.rows / 2, c - m.grid.cols / 2) < 12
 
 
+def _last_climb(brain: Brain) -> float:
+    return brain._climber.climbed_t if brain._climber is not None else -math.inf
+
+
 @pytest.mark.parametrize("refine", [True, False])
 def test_a_brain_climbs_only_after_refine_after_s_in_the_va_area(refine: bool) -> None:
     """A VA held in the VA area: the forces move it first; with refinement on, after
@@ -125,10 +131,10 @@ def test_a_brain_climbs_only_after_refine_after_s_in_the_va_area(refine: bool) -
     for k in range(80):
         t = float(k) * m.formation.step_s
         before = tuple(brain.va.tolist())
-        last_climb = brain._climbed_t
+        last_climb = _last_climb(brain)
         brain._place(Observation(t=t, pose=Pose(*brain.va.tolist(), m.uav.alt_m, 0.0, 20.0)))
         after = tuple(brain.va.tolist())
-        if brain._climbed_t == t:
+        if _last_climb(brain) == t:
             climbs += 1
             assert t >= 20.0  # never before refine_after_s in the VA area
             gain = refinement.marginal_shares(

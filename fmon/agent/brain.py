@@ -12,6 +12,7 @@ same ``Brain``; neither the wall clock nor any I/O is touched here.
 from __future__ import annotations
 
 import copy
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -122,11 +123,10 @@ class Brain:
         self.alt_target_m = m.uav.alt_m
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self._next_place_t = -math.inf
-        #: since when the VA has been inside the VA area without a break, and when it last
-        #: climbed (``_climb``)
-        self._in_area_since = math.inf
-        self._climbed_t = -math.inf
-        self._next_climb_try_t = -math.inf  #: no climb found: when to look again
+        #: coverage refinement's timing (None: the paper's forces throughout)
+        self._climber = (
+            refinement.Climber(m.formation.refine_after_s) if m.formation.refine else None
+        )
         self._seq = 0
         self._neighbours: dict[int, UavState] = {}
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
@@ -249,45 +249,22 @@ class Brain:
             )
         q = tuple(self.va.tolist())
         in_area = self.maps.va_reach_at(*q)
-        if self._climb(obs.t, q, in_area, others):
-            return
+        if self._climber is not None:  # coverage refinement (beyond the paper)
+            look = functools.partial(
+                refinement.refine, q, self.maps.priority, m.area.cell_m, others, m.r_cov_m,
+                m.uav.vel_max_m_s * dt, self.maps.in_augmentation,
+            )  # fmt: skip
+            to = self._climber.step(obs.t, q, in_area, self.maps.augmented_at(*q), look)
+            if to is not None:  # a climb, or q itself: holding still
+                va = np.array(to)
+                self.va, self.va_vel = va, (va - self.va) / dt
+                return
         moved, vel, _ = place_one(
             q, centre, in_area, others, d, self.cfg.constants,
             m.uav.vel_max_m_s, dt, self.maps, m.formation.minimum_test == "realised",
             tuple(self.va_vel.tolist()), m.formation.va_tau_s,
         )  # fmt: skip
         self.va, self.va_vel = np.array(moved), np.array(vel)
-
-    def _climb(self, t: float, q: tuple[float, float], in_area: bool,
-               others: list[tuple[float, float]]) -> bool:  # fmt: skip
-        """Coverage refinement (``refinement``, beyond the paper): True when it moved or held
-        the VA this placement step, False when the forces of sec. 5.2 are to move it."""
-        m = self.cfg.mission
-        if not in_area:
-            self._in_area_since = math.inf
-            return False
-        self._in_area_since = min(self._in_area_since, t)
-        if (not m.formation.refine or t - self._in_area_since < m.formation.refine_after_s
-                or self.maps.augmented_at(*q)):  # fmt: skip
-            return False
-        dt = m.formation.step_s
-        climbed = None
-        if t >= self._next_climb_try_t:
-            climbed = refinement.refine(
-                q, self.maps.priority, m.area.cell_m, others, m.r_cov_m,
-                m.uav.vel_max_m_s * dt, self.maps.in_augmentation,
-            )  # fmt: skip
-            if climbed is None:  # nothing to gain here and now: look again a little later
-                self._next_climb_try_t = t + refinement.RETRY_S - 1e-9
-        if climbed is not None:
-            self.va = np.array(climbed)
-            self.va_vel = (self.va - np.array(q)) / dt
-            self._climbed_t = t
-            return True
-        if t - self._climbed_t < refinement.HOLD_S:
-            self.va_vel = np.zeros(2)
-            return True
-        return False
 
     # -- control --------------------------------------------------------------------------
     def _extrapolated(self, near: list[UavState], t: float) -> list[avoidance.Neighbour]:

@@ -40,10 +40,10 @@ import numpy.typing as npt
 
 Vec = tuple[float, float]
 
-#: unit directions tried around the VA, and the shares of the step's reach tried along each
-DIRECTIONS: tuple[Vec, ...] = tuple(
-    (math.cos(k * math.pi / 8.0), math.sin(k * math.pi / 8.0)) for k in range(16)
-)
+#: unit directions tried around the VA (16, 2), and the shares of the step's reach tried
+#: along each
+DIRECTIONS = np.array([(math.cos(k * math.pi / 8.0), math.sin(k * math.pi / 8.0))
+                       for k in range(16)])  # fmt: skip
 REACH_SHARES = (0.4, 1.0)
 #: a candidate must beat staying by this much summed priority (cells x priority: half a
 #: fire-edge cell, 2.5 cells of the 0.2 band), or the forces keep the VA
@@ -56,14 +56,42 @@ HOLD_S = 30.0
 RETRY_S = 5.0
 
 
-_DIRECTIONS = np.array(DIRECTIONS)
-
-
 def candidates(q: Vec, reach_m: float) -> npt.NDArray[np.float64]:
     """(33, 2): the VA's own point first, then ``DIRECTIONS`` x ``REACH_SHARES`` around it."""
-    rings = [np.asarray(q, dtype=np.float64) + _DIRECTIONS * (share * reach_m)
-             for share in REACH_SHARES]  # fmt: skip
-    return np.concatenate([np.asarray([q], dtype=np.float64), *rings])
+    here = np.asarray(q, dtype=np.float64)
+    rings = [here + DIRECTIONS * (share * reach_m) for share in REACH_SHARES]
+    return np.concatenate([here[None], *rings])
+
+
+class Climber:
+    """When one VA climbs, holds still or is left to the forces: the timing of the rules
+    above (one per brain)."""
+
+    def __init__(self, after_s: float) -> None:
+        self.after_s = after_s  #: time in the VA area before the first look
+        self.in_area_since = math.inf  #: since when the VA has been in the VA area unbroken
+        self.climbed_t = -math.inf  #: when it last climbed
+        self._next_look_t = -math.inf  #: no climb found: when to look again
+
+    def step(
+        self, t: float, q: Vec, in_area: bool, in_augmentation: bool,
+        look: Callable[[], Vec | None],
+    ) -> Vec | None:  # fmt: skip
+        """Where the VA at ``q`` goes this placement step: a climb's point, ``q`` itself to
+        hold still, or None to leave it to the forces. ``look``: ``refine`` from ``q``."""
+        if not in_area:
+            self.in_area_since = math.inf
+            return None
+        self.in_area_since = min(self.in_area_since, t)
+        if t - self.in_area_since < self.after_s or in_augmentation:
+            return None
+        if t >= self._next_look_t:
+            climbed = look()
+            if climbed is not None:
+                self.climbed_t = t
+                return climbed
+            self._next_look_t = t + RETRY_S - 1e-9  # nothing to gain here and now
+        return q if t - self.climbed_t < HOLD_S else None
 
 
 def marginal_shares(
