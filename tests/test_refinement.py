@@ -24,8 +24,9 @@ POINT = st.tuples(st.floats(-100.0, 1000.0), st.floats(-100.0, 1000.0))
 
 def _priority(seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
-    p = rng.choice(np.array([0.0, 0.2, 1.0], dtype=np.float32), size=GRID.shape, p=[0.3, 0.6, 0.1])
-    return p.astype(np.float32)
+    return rng.choice(
+        np.array([0.0, 0.2, 1.0], dtype=np.float32), size=GRID.shape, p=[0.3, 0.6, 0.1]
+    )
 
 
 PRIORITIES = [_priority(s) for s in range(3)]
