@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 from fmon import mission
 from fmon.agent import placement
-from fmon.agent.brain import BrainConfig
+from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
 from fmon.agent.fire_map import FireMaps
 from fmon.agent.placement_one import place_one
 from fmon.grid import Grid
@@ -74,3 +74,39 @@ def test_point_queries_match_the_array_queries() -> None:
         assert maps.augmented_at(*p) == a
         assert maps.va_reach_at(*p) == r
         assert maps.toward_fire_at(*p) == tuple(t)
+
+
+def _far_brain(east_m: float) -> tuple[Brain, Observation]:
+    """A brain on the small mission's round fire whose UAV is beyond the re-initialisation
+    distance from its VA, heading east at ``east_m`` on the fire's centre line."""
+    m = mission.load("small")
+    r, c = np.mgrid[: m.grid.rows, : m.grid.cols]
+    fire = np.hypot(r - m.grid.rows / 2, c - m.grid.cols / 2) < 12
+    cfg = BrainConfig.from_mission(m)
+    centre_n = m.grid.rows / 2 * m.area.cell_m
+    pose = Pose(east_m, centre_n, m.uav.alt_m, 0.0, 20.0)
+    brain = Brain(0, cfg, fire, pose)
+    brain.va = np.array([east_m, centre_n + m.formation.reinit_distance_m + 50.0])
+    return brain, Observation(t=0.0, pose=pose)
+
+
+def test_a_far_va_is_reinitialised_ahead_of_its_uav_but_never_by_the_fire() -> None:
+    """Sec. 5.2's re-initialisation puts the VA r_l ahead of its UAV (eq. 4) unless that
+    point is in the augmentation map: then the VA keeps its safe place."""
+    m = mission.load("small")
+    centre_e = m.grid.cols / 2 * m.area.cell_m
+    # eq. 4's point: well clear of the fire's 120 m radius, or on its edge
+    clear = _far_brain(centre_e + 600.0)
+    by_fire = _far_brain(centre_e - 120.0 - m.uav.loiter_radius_m)
+    for brain, obs in (clear, by_fire):
+        ahead = (obs.pose.east_m + m.uav.loiter_radius_m, obs.pose.north_m)
+        assert brain.maps.augmented_at(*ahead) == (brain is by_fire[0])
+        before = brain.va.copy()
+        brain._place(obs)
+        if brain is clear[0]:
+            assert brain.reinits == 1
+            assert np.linalg.norm(brain.va - ahead) <= m.uav.vel_max_m_s * m.formation.step_s
+        else:
+            assert brain.reinits == 0
+            assert np.linalg.norm(brain.va - before) <= m.uav.vel_max_m_s * m.formation.step_s
+            assert not brain.maps.augmented_at(*brain.va.tolist())

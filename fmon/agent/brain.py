@@ -232,8 +232,13 @@ class Brain:
         dt = m.formation.step_s
         pos = np.array([pose.east_m, pose.north_m])
         if np.linalg.norm(self.va - pos) > m.formation.reinit_distance_m:
-            self.va = placement.init_va(pos[None], [pose.yaw_rad], m.uav.loiter_radius_m)[0]
-            self.reinits += 1
+            fresh = placement.init_va(pos[None], [pose.yaw_rad], m.uav.loiter_radius_m)[0]
+            # eq. 4's point may lie by the fire (a UAV pushed off its VA by an avoidance
+            # manoeuvre, over the fire's edge): the VA then waits where it is, outside the
+            # augmentation map, and the UAV flies back to it (our reading of sec. 5.2)
+            if not self.maps.augmented_at(*fresh.tolist()):
+                self.va = fresh
+                self.reinits += 1
         centre = self.maps.centre_m()
         if centre is None:
             self.va_vel = np.zeros(2)
