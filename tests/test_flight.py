@@ -277,47 +277,108 @@ def _closest_by_brute_force(east, north, yaw, speed, omega, neighbours, horizon)
     return min(gaps)
 
 
+def _fire_hits_by_brute_force(east, north, yaw, speed, omega, fire, cell_m) -> int:
+    """Look-ahead points of a constant-rate turn (eq. 1, closed form) on a fire cell."""
+    from fmon.agent.avoidance import FIRE_LOOKAHEAD_S
+
+    hits = 0
+    for t in FIRE_LOOKAHEAD_S:
+        if abs(omega) < 1e-6:
+            e, n = east + speed * math.cos(yaw) * t, north + speed * math.sin(yaw) * t
+        else:
+            rad = speed / omega
+            e = east + rad * (math.sin(yaw + omega * t) - math.sin(yaw))
+            n = north - rad * (math.cos(yaw + omega * t) - math.cos(yaw))
+        r, c = math.floor(n / cell_m), math.floor(e / cell_m)
+        hits += bool(0 <= r < fire.shape[0] and 0 <= c < fire.shape[1] and fire[r, c])
+    return hits
+
+
 @settings(max_examples=300, deadline=None)
 @given(
     yaw=st.floats(-math.pi, math.pi), omega_des=st.floats(-0.4, 0.4),
     hold=st.one_of(st.none(), st.floats(-0.4, 0.4)), seed=st.integers(0, 10_000),
-    count=st.integers(1, 9),
+    count=st.integers(1, 9), with_fire=st.booleans(),
 )  # fmt: skip
-def test_turn_resolution_keeps_the_nearest_safe_turn_rate(yaw, omega_des, hold, seed, count):
+def test_turn_resolution_keeps_the_nearest_safe_turn_rate(
+    yaw, omega_des, hold, seed, count, with_fire
+):
     """``resolve_turn`` against its definition, candidate by candidate: the desired turn
-    rate if safe, else the held one if safe, else the safe sampled rate nearest the desired
-    one (ties to the right), else the candidate with the largest clearance."""
+    rate if safe, else the held one if safe (and, given a fire map, off the fire), else of
+    the safe candidates those crossing the fewest fire cells, of them the one nearest the
+    desired rate, else the candidate with the largest clearance."""
     from fmon.agent.avoidance import Neighbour, resolve_turn
 
     rng = np.random.default_rng(seed)
     neighbours = [
-        Neighbour(j, *rng.uniform(-400.0, 400.0, 2), *rng.uniform(-25.0, 25.0, 2),
+        Neighbour(j, *rng.uniform(100.0, 900.0, 2), *rng.uniform(-25.0, 25.0, 2),
                   float(rng.uniform(-0.3, 0.3)))
         for j in range(count)
     ]  # fmt: skip
-    args = (0.0, 0.0, yaw, 20.0)
+    fire = rng.random((100, 100)) < 0.3 if with_fire else None
+    args = (500.0, 500.0, yaw, 20.0)
     omega_max, clearance, horizon = 0.4, 66.0, 12.0
-    choice = resolve_turn(*args, omega_des, omega_max, neighbours, clearance, horizon, hold)
+    choice = resolve_turn(
+        *args, omega_des, omega_max, neighbours, clearance, horizon, hold, fire, 10.0
+    )
 
     def gap(w: float) -> float:
         return _closest_by_brute_force(*args, w, neighbours, horizon)
+
+    def hits(w: float) -> int:
+        return 0 if fire is None else _fire_hits_by_brute_force(*args, w, fire, 10.0)
 
     assert choice.clearance_m == pytest.approx(gap(choice.omega), abs=1e-9)
     if gap(omega_des) >= clearance:
         assert choice.omega == omega_des
         return
-    if hold is not None and gap(hold) >= clearance:
+    if hold is not None and gap(hold) >= clearance and hits(hold) == 0:
         assert choice.omega == hold
         return
     steps = [float(w) for w in np.linspace(-1.0, 1.0, 21) * omega_max]
-    safe = [w for w in steps if gap(w) >= clearance]
+    tried = [omega_des, *([] if hold is None else [hold]), *steps]
+    safe = [w for w in tried if gap(w) >= clearance]
     if safe:
-        best = min(abs(w - omega_des) for w in safe)
+        least = min(hits(w) for w in safe)
+        best = min(abs(w - omega_des) for w in safe if hits(w) == least)
         assert choice.omega in safe
+        assert hits(choice.omega) == least
         assert abs(choice.omega - omega_des) <= best + 1e-9
     else:
-        tried = [omega_des, *([] if hold is None else [hold]), *steps]
         assert choice.clearance_m == pytest.approx(max(gap(w) for w in tried), abs=1e-9)
+
+
+@pytest.mark.parametrize("goal", [True, False])
+def test_a_uav_off_station_over_a_bay_in_the_fire_flies_out_to_its_va(goal: bool) -> None:
+    """An unburned bay (200 x 600 m) inside a fire 1 km across: nearest-clear turns keep a
+    UAV circling in the bay; with its VA as ``goal`` it crosses the fire's least to it."""
+    from fmon.agent.avoidance import fire_safe_turn
+
+    cell = 10.0
+    r, c = np.mgrid[:200, :200]
+    fire = np.hypot(r - 100, c - 100) < 50
+    fire[90:110, 70:130] = False  # the bay
+    va = (1000.0, 1000.0 - 500.0 - 200.0)  # 200 m south of the fire
+    east, north, yaw, speed = 1000.0, 1000.0, 0.0, 20.0
+    omega_max = guidance.max_turn_rate(speed, P.max_bank_rad)
+    reached, over_fire_s = math.inf, 0.0
+    for k in range(1200):  # 120 s at 10 Hz, a constant-speed unicycle
+        bearing = math.atan2(va[1] - north, va[0] - east)
+        demand = max(-omega_max, min(omega_max, guidance.wrap(bearing - yaw)))
+        omega = fire_safe_turn(
+            east, north, yaw, speed, demand, omega_max, fire, cell,
+            goal=va if goal else None,
+        )  # fmt: skip
+        yaw += omega * 0.1
+        east, north = east + speed * math.cos(yaw) * 0.1, north + speed * math.sin(yaw) * 0.1
+        over_fire_s += 0.1 * bool(fire[math.floor(north / cell), math.floor(east / cell)])
+        if math.hypot(east - va[0], north - va[1]) < 150.0:
+            reached = min(reached, k * 0.1)
+    if goal:
+        assert reached < 60.0  # ~800 m to fly
+        assert over_fire_s < 25.0  # 400 m of fire lie between the bay and the VA: 20 s
+    else:
+        assert reached == math.inf  # the failure mode the goal is for
 
 
 def test_holding_a_manoeuvre_after_the_neighbour_has_gone_flies_on() -> None:

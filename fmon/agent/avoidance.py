@@ -134,7 +134,8 @@ class TurnChoice:
 def resolve_turn(
     east: float, north: float, yaw: float, speed: float, omega_des: float, omega_max: float,
     neighbours: list[Neighbour], clearance_m: float, horizon_s: float,
-    hold_omega: float | None = None,
+    hold_omega: float | None = None, fire: npt.NDArray[np.bool_] | None = None,
+    cell_m: float = 0.0,
 ) -> TurnChoice:  # fmt: skip
     """Conflict resolution for a fixed wing: the reachable turn rate nearest the desired one.
 
@@ -145,6 +146,13 @@ def resolve_turn(
     rate), and the UAV keeps the candidate nearest ``omega_des`` whose closest approach
     stays above ``clearance_m``; ``hold_omega`` (the last choice) first, while it is safe;
     ties go to the right (clockwise) turn; with nothing safe, the largest clearance.
+
+    ``fire`` (the UAV's fire map, cells of ``cell_m``; beyond the paper): among the safe
+    candidates, those whose arcs cross the fewest fire cells at ``FIRE_LOOKAHEAD_S``
+    (``fire_hits``) come first, and a held turn rate is kept only while it crosses none.
+    Collisions still come first: a turn over fire is taken when it is the only safe one
+    (as in exp5, whose unsynchronised UAVs met by the fire's edge: 0.7 s over fire per run
+    either way; exp2_1 0.3 -> 0 s).
 
     The desired and held turn rates are tried first and the sampled ones only when both
     fail (94% of calls in the 64-UAV benchmark stop there; each candidate's clearance is
@@ -169,17 +177,21 @@ def resolve_turn(
     closest = closest_approach(arc_e[: len(first)], arc_n[: len(first)])
     if closest[0] >= clearance_m:
         return TurnChoice(omega_des, float(closest[0]))
-    if hold_omega is not None and closest[1] >= clearance_m:
-        return TurnChoice(hold_omega, float(closest[1]))
     steps = _TURN_STEPS * omega_max
     cand = np.concatenate([first, steps])
+    hits = np.zeros(cand.shape, np.int64)
+    if fire is not None:
+        hits = fire_hits(east, north, yaw, speed, cand, fire, cell_m)
+    if hold_omega is not None and closest[1] >= clearance_m and hits[1] == 0:
+        return TurnChoice(hold_omega, float(closest[1]))
     sampled = closest_approach(*_turns(east, north, yaw, speed, steps, t))
     closest = np.concatenate([closest, sampled])
     safe = closest >= clearance_m
     if safe.any():
-        # nearest to the desired turn rate; on a tie the more clockwise (right) turn
-        key = np.where(safe, np.abs(cand - omega_des) + 1e-6 * cand, np.inf)
-        best = int(np.argmin(key))
+        # fewest fire cells crossed, then nearest to the desired turn rate; on a tie the
+        # more clockwise (right) turn (|difference| < 2 omega_max < 1e3 per hit)
+        key = np.abs(cand - omega_des) + 1e-6 * cand + 1e3 * hits
+        best = int(np.argmin(np.where(safe, key, np.inf)))
     else:
         best = int(np.argmax(closest))
     return TurnChoice(float(cand[best]), float(closest[best]))
@@ -247,6 +259,7 @@ def fire_safe_turn(
     east: float, north: float, yaw: float, speed: float, omega_des: float, omega_max: float,
     fire: npt.NDArray[np.bool_], cell_m: float,
     aug: npt.NDArray[np.bool_] | None = None, aug_clear_m: float = 0.0,
+    goal: tuple[float, float] | None = None,
 ) -> float:  # fmt: skip
     """The turn rate nearest ``omega_des`` whose arc stays off the fire for a few seconds.
 
@@ -256,6 +269,12 @@ def fire_safe_turn(
     against the ``fire`` map (cells of ``cell_m``); with every candidate over fire, the one
     over it least.
 
+    ``goal`` (beyond the paper): a UAV off station in the augmentation map flies instead the
+    arc whose end is nearest ``goal`` (its VA), each metre it would fly over fire counting a
+    metre more to go. Nearest-clear turns kept a UAV of exp5, taken by an avoidance
+    manoeuvre over an unburned bay inside the fire, there for 80 s (the bay's arcs were
+    clear; every way out crossed fire).
+
     ``aug``, ``aug_clear_m`` (``FireMaps.fire_clearance``): the augmentation map and how far
     its False cells are from any fire; they let the check of the desired arc skip the
     look-ups that cannot meet fire (``_arc_clear``). The same answer as without them.
@@ -264,13 +283,34 @@ def fire_safe_turn(
         return omega_des  # the common case, without numpy
     cand = _TURN_STEPS * omega_max
     e, n = _turns(east, north, yaw, speed, cand, FIRE_LOOKAHEAD_S)
+    hits = _hits(e, n, fire, cell_m)
+    if goal is not None:  # off station by the fire: towards the goal, over little fire
+        to_go = np.hypot(e[:, -1] - goal[0], n[:, -1] - goal[1])
+        cost = to_go + hits * (speed * FIRE_LOOKAHEAD_STEP_S)  # metres
+        return float(cand[int(np.argmin(cost))])
+    key = np.where(hits == hits.min(), np.abs(cand - omega_des), np.inf)
+    return float(cand[int(np.argmin(key))])
+
+
+def fire_hits(
+    east: float, north: float, yaw: float, speed: float, omegas: npt.NDArray[np.float64],
+    fire: npt.NDArray[np.bool_], cell_m: float,
+) -> npt.NDArray[np.int64]:  # fmt: skip
+    """(K,): how many of the ``FIRE_LOOKAHEAD_S`` points of each turn rate's arc lie on a
+    ``fire`` cell (0: the arc stays off the fire for the look-ahead)."""
+    return _hits(*_turns(east, north, yaw, speed, omegas, FIRE_LOOKAHEAD_S), fire, cell_m)
+
+
+def _hits(
+    e: npt.NDArray[np.float64], n: npt.NDArray[np.float64], fire: npt.NDArray[np.bool_],
+    cell_m: float,
+) -> npt.NDArray[np.int64]:  # fmt: skip
+    """(K,): how many of the (K, S) points lie on a ``fire`` cell."""
     r, c = np.floor(n / cell_m).astype(np.int64), np.floor(e / cell_m).astype(np.int64)
     inside = (r >= 0) & (r < fire.shape[0]) & (c >= 0) & (c < fire.shape[1])
     hit = np.zeros(r.shape, dtype=bool)
     hit[inside] = fire[r[inside], c[inside]]
-    hits = hit.sum(axis=-1)  # (K,)
-    key = np.where(hits == hits.min(), np.abs(cand - omega_des), np.inf)
-    return float(cand[int(np.argmin(key))])
+    return hit.sum(axis=-1)
 
 
 def heat_altitude(

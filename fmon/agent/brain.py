@@ -96,6 +96,7 @@ def own_maps(m: Mission, fire: npt.NDArray[np.bool_]) -> FireMaps:
 
 MAP_PERIOD_S = 5.0  #: seconds between a UAV's whole-map snapshots to its peers (repair)
 AVOID_HOLD_S = 3.0  #: keep an avoidance heading this long after the last conflict
+OFF_STATION = 1.5  #: a UAV farther than this many r_l from its VA is off station
 
 
 class Brain:
@@ -317,7 +318,7 @@ class Brain:
         omega = guidance.turn_rate(demand, yaw, g.heading_gain, omega_max)
         omega = avoidance.fire_safe_turn(
             east, north, yaw, speed, omega, omega_max, self.maps.fire, m.area.cell_m,
-            *self.maps.fire_clearance(),
+            *self.maps.fire_clearance(), self._fire_goal(east, north, va_e, va_n),
         )  # fmt: skip
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
         neighbours = self._extrapolated(near, obs.t)
@@ -341,6 +342,19 @@ class Brain:
         )  # fmt: skip
         return command, conflicts, yaw_des
 
+    def _fire_goal(
+        self, east: float, north: float, va_e: float, va_n: float
+    ) -> tuple[float, float] | None:
+        """The VA, for ``avoidance.fire_safe_turn``, while the UAV is off station (over
+        OFF_STATION r_l from it) in the augmentation map: an avoidance manoeuvre or the
+        arrival took it by the fire, and the way back may have to cross some."""
+        if (
+            math.hypot(east - va_e, north - va_n)
+            <= OFF_STATION * self.cfg.mission.uav.loiter_radius_m
+        ):
+            return None  # on station: the common case, one hypot
+        return (va_e, va_n) if self.maps.augmented_at(east, north) else None
+
     def _resolve(
         self, t: float, pose: Pose, omega: float, omega_max: float, conflicts: tuple[int, ...],
         neighbours: list[avoidance.Neighbour],
@@ -355,7 +369,7 @@ class Brain:
         choice = avoidance.resolve_turn(
             pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max, neighbours,
             m.guidance.rvo_margin * 2.0 * m.uav.safety_radius_m, m.guidance.rvo_horizon_s,
-            self._avoid_omega if holding else None,
+            self._avoid_omega if holding else None, self.maps.fire, m.area.cell_m,
         )  # fmt: skip
         self._avoid_omega = choice.omega if choice.omega != omega else None
         return choice.omega
