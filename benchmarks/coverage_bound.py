@@ -15,22 +15,31 @@ same fire world):
   fire map can only learn them in transit, so they bound the fire-representation
   inaccuracy from below for a formed team.
 
+- ``round_bound``: an upper bound, by geometry alone, on what N discs of r_cov can cover
+  of the monitoring area of a ROUND fire as large as the experiment's final one
+  (``round_fire_bound``; the shape with the smallest monitoring area for its size).
+  ``round_placed``: the ``placed`` search on such a fire drawn on the grid, as a check (it
+  must not beat the bound; ``tests/test_coverage_bound.py``).
+
 The formation's figure to compare with is the engine's final VA coverage
 (``fmon experiments``). The last line is one JSON object.
 
     python benchmarks/coverage_bound.py [--experiments exp1 exp2_1 ...] [--seeds 0 1 2]
-        [--step 7] [--restarts 0]
+        [--step 7] [--restarts 0] [--round]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 
 import cv2
 import numpy as np
 
 from fmon import mission
+from fmon.agent.fire_map import NEAR_PRIORITY as NEAR
+from fmon.agent.fire_map import RING_PRIORITY as RING
 from fmon.agent.fire_map import FireMaps, disc_kernel
 from fmon.sim import metrics
 from fmon.simplane import fire_world
@@ -103,6 +112,41 @@ def _improve(cover: np.ndarray, weight: np.ndarray, chosen: list[int]) -> float:
     return best
 
 
+def round_fire_bound(
+    fire_cells: float, cell_m: float, d_mon_m: float, r_cov_m: float, n: int
+) -> float:  # fmt: skip
+    """Most of the monitoring area's priority that ``n`` discs of radius ``r_cov_m`` can
+    cover around a round fire of ``fire_cells`` cells (continuous geometry).
+
+    Around a fire of radius R0 the area monitored at priority 0.2 reaches R0 + d_mon. A disc
+    of radius r covers at most an arc of 2 asin(r / rho) of the circle of radius rho > r
+    about the fire's centre, wherever it is put; so for rho > r / sin(pi / n) the ``n``
+    discs leave at least 2 pi rho - 2 n rho asin(r / rho) of that circle uncovered.
+    Integrating over rho up to R0 + d_mon bounds the uncovered priority from below; the
+    total is taken generously (priority 1 over a band 1.5 cells wide at the fire's edge,
+    the 0.2 band to R0 + d_mon + cell / 2), so the bound errs high.
+    """
+    r0 = math.sqrt(fire_cells / math.pi) * cell_m
+    outer = r0 + d_mon_m
+    edge = 2 * math.pi * (r0 + cell_m) * 1.5 * cell_m
+    total = edge * RING + math.pi * ((outer + cell_m / 2) ** 2 - r0**2) * NEAR
+    start = r_cov_m / math.sin(math.pi / n)
+    if start >= outer:
+        return 1.0
+    rho = np.linspace(start, outer, 20_001)
+    covered = 2 * n * rho * np.arcsin(np.minimum(1.0, r_cov_m / rho))
+    gap = np.clip(2 * math.pi * rho - covered, 0.0, None)
+    uncovered = float(np.sum((gap[1:] + gap[:-1]) / 2 * np.diff(rho))) * NEAR
+    return 1.0 - uncovered / total
+
+
+def round_fire(m: mission.Mission, fire_cells: float) -> FireMaps:
+    """The true maps of a round fire of about ``fire_cells`` cells at the grid's centre."""
+    r, c = np.mgrid[: m.grid.rows, : m.grid.cols]
+    d = np.hypot(r + 0.5 - m.grid.rows / 2, c + 0.5 - m.grid.cols / 2)
+    return FireMaps(m.grid, m.map_radii, d < math.sqrt(fire_cells / math.pi))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--experiments", nargs="*",
@@ -110,13 +154,16 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="*", default=[0, 1, 2])
     parser.add_argument("--step", type=int, default=7, help="every STEP-th VA-area cell")
     parser.add_argument("--restarts", type=int, default=0, help="random starts besides greedy")
+    parser.add_argument("--round", action="store_true",
+                        help="also bound a round fire of the final size")  # fmt: skip
     args = parser.parse_args()
     out: dict[str, dict[str, float]] = {}
     for name in args.experiments:
         m = mission.load(name)
-        rows = []
+        rows, sizes = [], []
         for seed in args.seeds:
             truth, unseeable = grow(m, seed)
+            sizes.append(truth.fire_cells)
             area = metrics.MonitoringArea(m.grid, truth.priority)
             best = placed(m, truth, area, m.team.uavs, args.step, args.restarts)
             rows.append((reachable(m, truth, area), best, unseeable))
@@ -126,6 +173,16 @@ def main() -> None:
         up, lo, unseen = np.mean(rows, axis=0)
         out[name] = {"reachable": round(float(up), 4), "placed": round(float(lo), 4),
                      "unseeable_cells": round(float(unseen), 1)}  # fmt: skip
+        if args.round:
+            cells = float(np.mean(sizes))
+            bound = round_fire_bound(cells, m.area.cell_m, m.monitoring.distance_m, m.r_cov_m,
+                                     m.team.uavs)  # fmt: skip
+            disc = round_fire(m, cells)
+            area = metrics.MonitoringArea(m.grid, disc.priority)
+            best = placed(m, disc, area, m.team.uavs, args.step, args.restarts)
+            print(f"{name}: a round fire of {disc.fire_cells} cells: at most {bound:.3f} "
+                  f"by geometry, placed {best:.3f}", flush=True)  # fmt: skip
+            out[name] |= {"round_bound": round(bound, 4), "round_placed": round(best, 4)}
     print(json.dumps(out))
 
 
