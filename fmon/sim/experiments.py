@@ -114,6 +114,6 @@ def markdown(rows: list[dict[str, float | str]]) -> str:
             f"(+-{r['final_va_coverage_std']:.3f}; {PAPER_FINAL_VA.get(exp, '')}) | "
             f"{r['final_uav_coverage']:.3f} | {r['final_uav_coverage_efficiency']:.3f} | "
             f"{r['final_conflicts']:.1f} | {r['final_collisions']:.1f} | "
-            f"{r['final_fire_inaccuracy']:.1f} | {r.get('uav_over_fire_s', 0.0):.0f} |"
+            f"{r['final_fire_inaccuracy']:.1f} | {r.get('uav_over_fire_s', 0.0):.1f} |"
         )
     return "\n".join(lines) + "\n"
