@@ -31,9 +31,10 @@ exp1 460 -> 793, exp2 2600 -> 3385 (p 0.01), exp3 1000 -> 3025 (p 0.025).
 Shape (the paper's fire figures are missing). Sizes match; shapes are this law's own:
 ragged fronts, and unburned cells inside the burned area (at p 0.01 a cell escapes each
 burning side neighbour with 0.99^65 = 0.52, all four with 7%, 5% counting the diagonals),
-some pockets deeper than a loitering camera reaches. The coverage the paper reports depends on that: the best four
-discs found on exp2's and exp3's fires cover 0.62 and 0.76 of the monitoring area, 0.74
-and 0.77 on round fires of the same sizes (``benchmarks/coverage_bound.py --round``).
+some pockets deeper than a loitering camera reaches. The coverage the paper reports
+depends on that: the best four discs found on exp2's and exp3's fires cover 0.62 and 0.76
+of the monitoring area, 0.74 and 0.77 on round fires of the same sizes
+(``benchmarks/coverage_bound.py --round``).
 
 The Alexandridis law keeps its own constants (p_h = 0.58 is meant for cells that burn one
 step): use it with ``burn_steps = 1``.
