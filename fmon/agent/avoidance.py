@@ -177,17 +177,18 @@ def resolve_turn(
     closest = closest_approach(arc_e[: len(first)], arc_n[: len(first)])
     if closest[0] >= clearance_m:
         return TurnChoice(omega_des, float(closest[0]))
+    if (
+        hold_omega is not None and closest[1] >= clearance_m
+        and (fire is None or _arc_clear(east, north, yaw, speed, hold_omega, fire, cell_m))
+    ):  # fmt: skip
+        return TurnChoice(hold_omega, float(closest[1]))
     steps = _TURN_STEPS * omega_max
     cand = np.concatenate([first, steps])
-    hits = np.zeros(cand.shape, np.int64)
-    if fire is not None:
-        hits = fire_hits(east, north, yaw, speed, cand, fire, cell_m)
-    if hold_omega is not None and closest[1] >= clearance_m and hits[1] == 0:
-        return TurnChoice(hold_omega, float(closest[1]))
     sampled = closest_approach(*_turns(east, north, yaw, speed, steps, t))
     closest = np.concatenate([closest, sampled])
     safe = closest >= clearance_m
     if safe.any():
+        hits = 0 if fire is None else fire_hits(east, north, yaw, speed, cand, fire, cell_m)
         # fewest fire cells crossed, then nearest to the desired turn rate; on a tie the
         # more clockwise (right) turn (|difference| < 2 omega_max < 1e3 per hit)
         key = np.abs(cand - omega_des) + 1e-6 * cand + 1e3 * hits
