@@ -19,9 +19,11 @@ each neighbour's own predicted arc, and flies the one nearest its desired turn r
 closest approach keeps ``margin * 2 r_s`` -- holding that choice for a few seconds after
 the conflict ends, and breaking ties with a right turn (the rule of the air).
 
-Fire: a UAV does not turn onto an arc that crosses fire it knows of (``fire_safe_turn``);
-a thermometer reading above the platform's limit makes it climb until it is safe
-(``heat_altitude``), as the paper resolves heat vertically.
+Fire: a UAV does not turn onto an arc that crosses fire it knows of (``fire_safe_turn``),
+unless it is off station by the fire: then it heads for its VA over as little fire as it
+can; a conflict is resolved, among the collision-free turns, by those crossing least fire
+(both beyond the paper). A thermometer reading above the platform's limit makes it climb
+until it is safe (``heat_altitude``), as the paper resolves heat vertically.
 
 Pure: numpy and math only.
 """
