@@ -345,9 +345,9 @@ class Brain:
     def _fire_goal(
         self, east: float, north: float, va_e: float, va_n: float
     ) -> tuple[float, float] | None:
-        """The VA, for ``avoidance.fire_safe_turn``, while the UAV is off station (over
-        OFF_STATION r_l from it) in the augmentation map: an avoidance manoeuvre or the
-        arrival took it by the fire, and the way back may have to cross some."""
+        """The VA, for ``avoidance.fire_safe_turn``, while the UAV is off station inside the
+        augmentation map (a manoeuvre or the arrival took it by the fire). OFF_STATION r_l:
+        1.2 and 1.5 measured alike; at 2, exp5's UAVs were over fire 4.7 s per run, not 0.7."""
         if (
             math.hypot(east - va_e, north - va_n)
             <= OFF_STATION * self.cfg.mission.uav.loiter_radius_m
