@@ -22,16 +22,9 @@ import numpy.typing as npt
 
 from fmon.agent import avoidance, guidance, placement, refinement
 from fmon.agent.fire_map import FireMaps
+from fmon.agent.map_sync import MapSync
 from fmon.agent.placement_one import place_one
-from fmon.messages import (
-    FireDelta,
-    MapSnapshot,
-    MessageError,
-    UavState,
-    bits_digest,
-    cells_only_in,
-    pack_map,
-)
+from fmon.messages import FireDelta, MapSnapshot, UavState
 from fmon.mission import Mission
 from fmon.simplane.kinematics import PlaneParams
 
@@ -137,12 +130,7 @@ class Brain:
         self._next_sweep_t = -math.inf
         #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
         self._seen_t = np.full(m.grid.rows * m.grid.cols, -np.inf, dtype=np.float64)
-        self.repaired = 0  #: cells added from peers' snapshots (deltas this UAV missed)
-        #: ``pack_map`` of the fire map at ``_packed_version``, and its digest once a
-        #: snapshot has needed it (None until then)
-        self._packed_bits = b""
-        self._packed_digest: str | None = None
-        self._packed_version = -1
+        self._sync = MapSync(uav, self.maps, self._seen_t)  #: snapshots and repair
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -163,53 +151,21 @@ class Brain:
                 else:
                     previous.pop(state.uav, None)  # its first, or its clock went back
         for snap in obs.snapshots:
-            self._repair(snap)
+            self._sync.repair(snap)
         if obs.t >= self._next_sweep_t:  # drop silent neighbours, once a second
             self._next_sweep_t = obs.t + 1.0
             timeout = self.cfg.mission.guidance.neighbour_timeout_s
             for uav in [u for u, s in self._neighbours.items() if obs.t - s.t > timeout]:
                 del self._neighbours[uav]
 
-    def _repair(self, snap: MapSnapshot) -> None:
-        """Close the gap of a lost fire delta (the paper's sec. 7) from a peer's whole map.
-
-        Fire only spreads (a cell burning or burned stays fire), so a cell on fire in the
-        peer's map and not in ours is a delta we missed -- unless our own camera saw that
-        cell after the snapshot was taken: then our eyes win. Our own corrections the peer
-        missed reach it the same way when it reads our snapshot.
-        """
-        if snap.uav == self.uav:
-            return
-        ours = self._packed()
-        if snap.digest == self._packed_digest:
-            return  # the usual case: our map's digest, no 212 KB compare (a false digest
-            # only loses the repair this snapshot would have made)
-        if snap.bits == ours:
-            return  # the same map
-        try:
-            ids = cells_only_in(snap.bits, ours, self.maps.grid.size)
-        except MessageError:
-            return  # a map for another grid: another mission's message
-        ids = ids[self._seen_t[ids] < snap.t]
-        if ids.size:
-            self.repaired += int(self.maps.apply(ids, ())[0].size)
-
-    def _packed(self) -> bytes:
-        """This UAV's fire map as ``pack_map`` bits, packed once per map version."""
-        if self._packed_version != self.maps.version:
-            self._packed_bits, self._packed_digest = pack_map(self.maps.fire), None
-            self._packed_version = self.maps.version
-        return self._packed_bits
-
     def snapshot(self, t: float) -> MapSnapshot:
         """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
-        bits = self._packed()
-        if self._packed_digest is None:
-            self._packed_digest = bits_digest(bits)
-        return MapSnapshot(
-            uav=self.uav, seq=int(t * 1000), t=t, bits=bits,
-            cells=int(self.maps.fire_cells), digest=self._packed_digest,
-        )  # fmt: skip
+        return self._sync.snapshot(t)
+
+    @property
+    def repaired(self) -> int:
+        """Cells added from peers' snapshots (deltas this UAV missed)."""
+        return self._sync.repaired
 
     def _sense(self, obs: Observation) -> FireDelta | None:
         """Compare the camera frame with the local map; apply and return what changed."""

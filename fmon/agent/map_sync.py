@@ -1,0 +1,72 @@
+"""Fire-map synchronisation: whole-map snapshots that close the gaps lost deltas leave.
+
+The paper (sec. 7) notes that its delta-only update "is not equipped to deal with" lost
+fire update messages and suggests transmitting the whole fire map periodically. Each UAV
+sends its map as ``pack_map`` bits every ``brain.MAP_PERIOD_S``; a peer's snapshot adds
+the cells on fire there and not here, unless this UAV's own camera saw them after the
+snapshot was taken. Pure: no I/O.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from fmon.agent.fire_map import FireMaps
+from fmon.messages import MapSnapshot, MessageError, bits_digest, cells_only_in, pack_map
+
+
+class MapSync:
+    """One UAV's side of the snapshots: its own, packed once per map version, and the
+    repair of its map from its peers'."""
+
+    def __init__(self, uav: int, maps: FireMaps, seen_t: npt.NDArray[np.float64]) -> None:
+        """``seen_t``: when this UAV's camera last saw each cell (kept by the brain)."""
+        self.uav, self.maps, self._seen_t = uav, maps, seen_t
+        self.repaired = 0  #: cells added from peers' snapshots (deltas this UAV missed)
+        #: ``pack_map`` of the fire map at ``_packed_version``, and its digest once a
+        #: snapshot has needed it (None until then)
+        self._packed_bits = b""
+        self._packed_digest: str | None = None
+        self._packed_version = -1
+
+    def repair(self, snap: MapSnapshot) -> None:
+        """Close the gap of a lost fire delta (the paper's sec. 7) from a peer's whole map.
+
+        Fire only spreads (a cell burning or burned stays fire), so a cell on fire in the
+        peer's map and not in ours is a delta we missed -- unless our own camera saw that
+        cell after the snapshot was taken: then our eyes win. Our own corrections the peer
+        missed reach it the same way when it reads our snapshot.
+        """
+        if snap.uav == self.uav:
+            return
+        ours = self._packed()
+        if snap.digest == self._packed_digest:
+            return  # the usual case: our map's digest, no 212 KB compare (a false digest
+            # only loses the repair this snapshot would have made)
+        if snap.bits == ours:
+            return  # the same map
+        try:
+            ids = cells_only_in(snap.bits, ours, self.maps.grid.size)
+        except MessageError:
+            return  # a map for another grid: another mission's message
+        ids = ids[self._seen_t[ids] < snap.t]
+        if ids.size:
+            self.repaired += int(self.maps.apply(ids, ())[0].size)
+
+    def _packed(self) -> bytes:
+        """This UAV's fire map as ``pack_map`` bits, packed once per map version."""
+        if self._packed_version != self.maps.version:
+            self._packed_bits, self._packed_digest = pack_map(self.maps.fire), None
+            self._packed_version = self.maps.version
+        return self._packed_bits
+
+    def snapshot(self, t: float) -> MapSnapshot:
+        """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
+        bits = self._packed()
+        if self._packed_digest is None:
+            self._packed_digest = bits_digest(bits)
+        return MapSnapshot(
+            uav=self.uav, seq=int(t * 1000), t=t, bits=bits,
+            cells=int(self.maps.fire_cells), digest=self._packed_digest,
+        )  # fmt: skip
