@@ -157,3 +157,28 @@ def test_a_brain_that_refines_refuses_maps_without_priority() -> None:
         Brain(0, BrainConfig.from_mission(m), bare, pose)
     off = msgspec.structs.replace(m, formation=msgspec.structs.replace(m.formation, refine=False))
     assert not Brain(0, BrainConfig.from_mission(off), bare, pose).maps.has_priority
+
+
+@pytest.mark.parametrize("lag_r_l", [0.5, 2.0])
+def test_a_va_climbs_only_while_its_uav_is_near(lag_r_l: float) -> None:
+    """A formed VA whose UAV lags more than UAV_NEAR r_l behind never climbs (a chain of
+    climbs must not outrun the camera); with its UAV near, it does."""
+    base = mission.load("small")
+    m = msgspec.structs.replace(base, formation=msgspec.structs.replace(
+        base.formation, refine=True, refine_after_s=5.0))  # fmt: skip
+    fire = _disc_fire(m)
+    centre = FireMaps(m.grid, m.brain_radii, fire).centre_m()
+    assert centre is not None
+    start = (
+        centre[0] + 120.0 + m.uav.loiter_radius_m + m.formation.fire_margin_m + 40.0,
+        centre[1],
+    )
+    brain = Brain(0, BrainConfig.from_mission(m), fire, Pose(*start, m.uav.alt_m, 0.0, 20.0))
+    brain.va = np.array(start)
+    climbs = 0
+    for k in range(60):
+        t = float(k) * m.formation.step_s
+        uav = (brain.va[0], brain.va[1] + lag_r_l * m.uav.loiter_radius_m)
+        brain._place(Observation(t=t, pose=Pose(*uav, m.uav.alt_m, 0.0, 20.0)))
+        climbs += _last_climb(brain) == t
+    assert (climbs > 0) == (lag_r_l < refinement.UAV_NEAR)

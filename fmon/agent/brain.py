@@ -216,7 +216,10 @@ class Brain:
                 refinement.refine, q, self.maps.priority, m.area.cell_m, others, m.r_cov_m,
                 m.uav.vel_max_m_s * dt, self.maps.in_augmentation,
             )  # fmt: skip
-            to = self._climber.step(obs.t, q, in_area, self.maps.augmented_at(*q), look)
+            near = math.hypot(pose.east_m - q[0], pose.north_m - q[1]) <= (
+                refinement.UAV_NEAR * m.uav.loiter_radius_m
+            )  # fmt: skip
+            to = self._climber.step(obs.t, q, in_area, self.maps.augmented_at(*q), look, near)
             if to is not None:  # a climb, or q itself: holding still
                 va = np.array(to)
                 self.va, self.va_vel = va, (va - self.va) / dt

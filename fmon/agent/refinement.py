@@ -16,7 +16,10 @@ augmentation map) and climbs to the one whose disc of radius r_cov holds the mos
 their state messages; no new message), that maximises the team's union. A climb must gain
 ``MIN_GAIN``; otherwise the brain looks again ``RETRY_S`` later, the VA holds still until
 ``HOLD_S`` after its last climb, and then the forces move it again, as they do whenever it
-lies inside its augmentation map (eq. 9, the way out of the fire).
+lies inside its augmentation map (eq. 9, the way out of the fire). It looks only while its
+UAV is within ``UAV_NEAR`` r_l of the VA: climbs chain at up to vel_max, and one such
+chain (exp2_1 seed 5) took a VA 390 m in 30 s, its UAV 236 m behind, next to cells no
+camera had seen, one of them on fire (17 s inside the TRUE augmentation map).
 
 Why the forces keep the VA when the gain is small (measured, 3 seeds): climbing for every
 gain, however small, lets VAs drift apart to grab the last cells at the outer edge of the
@@ -54,6 +57,10 @@ HOLD_S = 30.0
 #: a VA that found no climb looks again this much later (a climb is tried again next step):
 #: most looks find nothing once the team is formed, and each costs ~100 us
 RETRY_S = 5.0
+#: a VA climbs only while its UAV is within this many r_l of it (1.2: one VA episode after
+#: formation left in seeds 0-6 of exp2_1, exp3_1, exp5; 1.5: seeds 0-2 and 5 of exp5 still
+#: 3.25 s per run inside the augmentation map)
+UAV_NEAR = 1.2
 
 
 def candidates(q: Vec, reach_m: float) -> npt.NDArray[np.float64]:
@@ -75,17 +82,18 @@ class Climber:
 
     def step(
         self, t: float, q: Vec, in_area: bool, in_augmentation: bool,
-        look: Callable[[], Vec | None],
+        look: Callable[[], Vec | None], uav_near: bool,
     ) -> Vec | None:  # fmt: skip
         """Where the VA at ``q`` goes this placement step: a climb's point, ``q`` itself to
-        hold still, or None to leave it to the forces. ``look``: ``refine`` from ``q``."""
+        hold still, or None to leave it to the forces. ``look``: ``refine`` from ``q``.
+        ``uav_near``: the UAV is within ``UAV_NEAR`` r_l of its VA; only then does it look."""
         if not in_area:
             self.in_area_since = math.inf
             return None
         self.in_area_since = min(self.in_area_since, t)
         if t - self.in_area_since < self.after_s or in_augmentation:
             return None
-        if t >= self._next_look_t:
+        if t >= self._next_look_t and uav_near:
             climbed = look()
             if climbed is not None:
                 self.climbed_t = t
