@@ -139,36 +139,23 @@ def resolve_turn(
     hold_omega: float | None = None, fire: npt.NDArray[np.bool_] | None = None,
     cell_m: float = 0.0,
 ) -> TurnChoice:  # fmt: skip
-    """Conflict resolution for a fixed wing: the reachable turn rate nearest the desired one.
+    """Conflict resolution for a fixed wing: the reachable turn rate nearest the desired one
+    (the module's note says why not the paper's heading outside the cones).
 
-    The paper's RVO picks a new heading as if the velocity could jump to it; a fixed wing
-    needs seconds to turn, and two planes crossing in a crowd met while both "avoided"
-    (seen in exp2_1). Here each candidate turn rate in [-omega_max, omega_max] is flown
-    forward as an arc over the horizon against every neighbour's own arc (its estimated turn
-    rate), and the UAV keeps the candidate nearest ``omega_des`` whose closest approach
-    stays above ``clearance_m``; ``hold_omega`` (the last choice) first, while it is safe;
-    ties go to the right (clockwise) turn; with nothing safe, the largest clearance.
-
-    ``fire`` (the UAV's fire map, cells of ``cell_m``; beyond the paper): among the safe
-    candidates, those whose arcs cross the fewest fire cells at ``FIRE_LOOKAHEAD_S``
-    (``fire_hits``) come first, and a held turn rate is kept only while it crosses none.
-    Collisions still come first: a turn over fire is taken when it is the only safe one
-    (as in exp5, whose unsynchronised UAVs met by the fire's edge: 0.7 s over fire per run
-    either way; exp2_1 0.3 -> 0 s).
-
-    The desired and held turn rates are tried first and the sampled ones only when both
-    fail (94% of calls in the 64-UAV benchmark stop there; each candidate's clearance is
-    the same whichever batch computes it).
+    Each candidate turn rate in [-omega_max, omega_max] is flown forward as an arc over the
+    horizon against every neighbour's own arc (its estimated turn rate); the UAV keeps the
+    candidate nearest ``omega_des`` whose closest approach stays above ``clearance_m``
+    (``_nearest_safe``; ``fire``, the UAV's fire map in cells of ``cell_m``, ranks them by
+    fire crossed). The desired rate, then ``hold_omega`` (the last choice, kept while safe
+    and, given ``fire``, off it) are tried before the sampled ones (94% of calls in the
+    64-UAV benchmark stop there; a candidate's clearance is the same in either batch).
     """
     if not neighbours:  # e.g. holding a manoeuvre after the neighbour has left d_n
         return TurnChoice(omega_des, math.inf)
     t = _horizon_times(horizon_s)
     first = [omega_des] if hold_omega is None else [omega_des, hold_omega]
     # one _arcs call for the first candidates and the neighbours: (east, north, yaw, v, omega)
-    rows = np.array([[east, north, yaw, speed, w] for w in first] + [
-        [n.east_m, n.north_m, math.atan2(n.vel_north_m_s, n.vel_east_m_s),
-         math.hypot(n.vel_east_m_s, n.vel_north_m_s), n.turn_rate_rad_s] for n in neighbours
-    ])  # fmt: skip
+    rows = np.array([[east, north, yaw, speed, w] for w in first] + _arc_states(neighbours))
     arc_e, arc_n = _arcs(*rows.T, t)
     nb_e, nb_n = arc_e[len(first) :], arc_n[len(first) :]  # (M, S)
 
@@ -179,25 +166,45 @@ def resolve_turn(
     closest = closest_approach(arc_e[: len(first)], arc_n[: len(first)])
     if closest[0] >= clearance_m:
         return TurnChoice(omega_des, float(closest[0]))
+    own = (east, north, yaw, speed)
     if (
         hold_omega is not None and closest[1] >= clearance_m
-        and (fire is None or _arc_clear(east, north, yaw, speed, hold_omega, fire, cell_m))
+        and (fire is None or _arc_clear(*own, hold_omega, fire, cell_m))
     ):  # fmt: skip
         return TurnChoice(hold_omega, float(closest[1]))
     steps = _TURN_STEPS * omega_max
     cand = np.concatenate([first, steps])
-    sampled = closest_approach(*_turns(east, north, yaw, speed, steps, t))
+    sampled = closest_approach(*_turns(*own, steps, t))
     closest = np.concatenate([closest, sampled])
     safe = closest >= clearance_m
-    if safe.any():
-        hits = 0 if fire is None else fire_hits(east, north, yaw, speed, cand, fire, cell_m)
-        # fewest fire cells crossed, then nearest to the desired turn rate; on a tie the
-        # more clockwise (right) turn (|difference| < 2 omega_max < 1e3 per hit)
-        key = np.abs(cand - omega_des) + 1e-6 * cand + 1e3 * hits
-        best = int(np.argmin(np.where(safe, key, np.inf)))
-    else:
-        best = int(np.argmax(closest))
+    hits = 0 if fire is None or not safe.any() else fire_hits(*own, cand, fire, cell_m)
+    best = _nearest_safe(cand, closest, safe, omega_des, hits)
     return TurnChoice(float(cand[best]), float(closest[best]))
+
+
+def _arc_states(neighbours: list[Neighbour]) -> list[list[float]]:
+    """(east, north, yaw, speed, turn rate) of each neighbour: ``_arcs``'s arguments."""
+    return [
+        [n.east_m, n.north_m, math.atan2(n.vel_north_m_s, n.vel_east_m_s),
+         math.hypot(n.vel_east_m_s, n.vel_north_m_s), n.turn_rate_rad_s] for n in neighbours
+    ]  # fmt: skip
+
+
+def _nearest_safe(
+    cand: npt.NDArray[np.float64], closest: npt.NDArray[np.float64],
+    safe: npt.NDArray[np.bool_], omega_des: float, hits: npt.NDArray[np.int64] | int,
+) -> int:  # fmt: skip
+    """Index of the turn rate to fly among ``cand``: of the ``safe`` ones, those crossing
+    the fewest fire cells (``hits``), then the one nearest ``omega_des``, ties to the right
+    (clockwise) turn; with none safe, the largest ``closest`` approach. Collisions come
+    first: a turn over fire is taken when it is the only safe one (exp5's unsynchronised
+    UAVs meeting by the fire's edge: 0.7 s over fire per run either way; exp2_1 0.3 -> 0 s
+    with the fire rule)."""
+    if not safe.any():
+        return int(np.argmax(closest))
+    # |difference| < 2 omega_max, far below the 1e3 a fire hit adds
+    key = np.abs(cand - omega_des) + 1e-6 * cand + 1e3 * hits
+    return int(np.argmin(np.where(safe, key, np.inf)))
 
 
 #: Look-ahead times (s) at which a UAV's predicted arc is checked against its fire map:
