@@ -9,6 +9,7 @@ import tempfile
 from collections.abc import Iterator, Sequence
 from typing import IO
 
+import numpy as np
 import pytest
 
 from fmon import mission
@@ -23,6 +24,12 @@ def exp1() -> mission.Mission:
 @pytest.fixture(scope="session")
 def small() -> mission.Mission:
     return mission.load("small")
+
+
+def disc_fire(m: mission.Mission, radius_cells: float = 12.0) -> np.ndarray:
+    """A round fire of ``radius_cells`` at the centre of the mission's grid."""
+    r, c = np.mgrid[: m.grid.rows, : m.grid.cols]
+    return np.hypot(r - m.grid.rows / 2, c - m.grid.cols / 2) < radius_cells
 
 
 def run_fmon(args: Sequence[str], timeout: float = 120.0) -> subprocess.CompletedProcess[str]:

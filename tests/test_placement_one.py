@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from conftest import disc_fire
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -80,8 +81,7 @@ def _far_brain(east_m: float) -> tuple[Brain, Observation]:
     """A brain on the small mission's round fire whose UAV is beyond the re-initialisation
     distance from its VA, heading east at ``east_m`` on the fire's centre line."""
     m = mission.load("small")
-    r, c = np.mgrid[: m.grid.rows, : m.grid.cols]
-    fire = np.hypot(r - m.grid.rows / 2, c - m.grid.cols / 2) < 12
+    fire = disc_fire(m)
     cfg = BrainConfig.from_mission(m)
     centre_n = m.grid.rows / 2 * m.area.cell_m
     pose = Pose(east_m, centre_n, m.uav.alt_m, 0.0, 20.0)

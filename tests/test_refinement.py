@@ -7,6 +7,7 @@ import math
 import msgspec
 import numpy as np
 import pytest
+from conftest import disc_fire
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -98,9 +99,25 @@ def test_nothing_to_gain_means_no_climb() -> None:
     assert refinement.refine((450.0, 450.0), zero, GRID.cell_m, [], R, 25.0, free) is None
 
 
-def _disc_fire(m: mission.Mission) -> np.ndarray:
-    r, c = np.mgrid[: m.grid.rows, : m.grid.cols]
-    return np.hypot(r - m.grid.rows / 2, c - m.grid.cols / 2) < 12
+def _formed(refine: bool, after_s: float) -> tuple[mission.Mission, Brain]:
+    """A brain on the small mission's round fire (radius 120 m) whose VA is outside the
+    augmentation map (past the fire, r_l and the margin) and inside the VA area."""
+    base = mission.load("small")
+    m = msgspec.structs.replace(base, formation=msgspec.structs.replace(
+        base.formation, refine=refine, refine_after_s=after_s))  # fmt: skip
+    fire = disc_fire(m)
+    maps = FireMaps(m.grid, m.brain_radii, fire)
+    centre = maps.centre_m()
+    assert centre is not None
+    start = (
+        centre[0] + 120.0 + m.uav.loiter_radius_m + m.formation.fire_margin_m + 40.0,
+        centre[1],
+    )
+    assert not maps.augmented_at(*start)
+    assert maps.va_reach_at(*start)
+    brain = Brain(0, BrainConfig.from_mission(m), fire, Pose(*start, m.uav.alt_m, 0.0, 20.0))
+    brain.va = np.array(start)
+    return m, brain
 
 
 def _last_climb(brain: Brain) -> float:
@@ -111,23 +128,7 @@ def _last_climb(brain: Brain) -> float:
 def test_a_brain_climbs_only_after_refine_after_s_in_the_va_area(refine: bool) -> None:
     """A VA held in the VA area: the forces move it first; with refinement on, after
     refine_after_s it climbs (and every climb raised its share); with it off it never does."""
-    base = mission.load("small")
-    m = msgspec.structs.replace(base, formation=msgspec.structs.replace(
-        base.formation, refine=refine, refine_after_s=20.0))  # fmt: skip
-    fire = _disc_fire(m)
-    maps = FireMaps(m.grid, m.brain_radii, fire)
-    centre = maps.centre_m()
-    assert centre is not None
-    # outside the augmentation map (fire radius 120 m + r_l + margin), inside the VA area
-    start = (
-        centre[0] + 120.0 + m.uav.loiter_radius_m + m.formation.fire_margin_m + 40.0,
-        centre[1],
-    )
-    assert not maps.augmented_at(*start)
-    assert maps.va_reach_at(*start)
-    pose = Pose(start[0], start[1], m.uav.alt_m, 0.0, 20.0)
-    brain = Brain(0, BrainConfig.from_mission(m), fire, pose)
-    brain.va = np.array(start)
+    m, brain = _formed(refine, 20.0)
     climbs, held = 0, 0
     for k in range(80):
         t = float(k) * m.formation.step_s
@@ -150,7 +151,7 @@ def test_a_brain_climbs_only_after_refine_after_s_in_the_va_area(refine: bool) -
 
 def test_a_brain_that_refines_refuses_maps_without_priority() -> None:
     m = mission.load("small")
-    fire = _disc_fire(m)
+    fire = disc_fire(m)
     pose = Pose(0.0, 0.0, m.uav.alt_m, 0.0, 20.0)
     bare = FireMaps(m.grid, m.brain_radii, fire, priority=False)
     with pytest.raises(ValueError, match="priority"):
@@ -163,18 +164,7 @@ def test_a_brain_that_refines_refuses_maps_without_priority() -> None:
 def test_a_va_climbs_only_while_its_uav_is_near(lag_r_l: float) -> None:
     """A formed VA whose UAV lags more than UAV_NEAR r_l behind never climbs (a chain of
     climbs must not outrun the camera); with its UAV near, it does."""
-    base = mission.load("small")
-    m = msgspec.structs.replace(base, formation=msgspec.structs.replace(
-        base.formation, refine=True, refine_after_s=5.0))  # fmt: skip
-    fire = _disc_fire(m)
-    centre = FireMaps(m.grid, m.brain_radii, fire).centre_m()
-    assert centre is not None
-    start = (
-        centre[0] + 120.0 + m.uav.loiter_radius_m + m.formation.fire_margin_m + 40.0,
-        centre[1],
-    )
-    brain = Brain(0, BrainConfig.from_mission(m), fire, Pose(*start, m.uav.alt_m, 0.0, 20.0))
-    brain.va = np.array(start)
+    m, brain = _formed(True, 5.0)
     climbs = 0
     for k in range(60):
         t = float(k) * m.formation.step_s
