@@ -5,7 +5,8 @@ same fire world):
 
 - ``reachable``: the priority share of the monitoring area within r_cov of ANY point a VA
   may occupy (outside the augmentation map). No team of any size can beat it: an upper
-  bound. Unburned pockets inside a large fire keep it below 1.
+  bound. Unburned pockets inside a large fire keep it below 1 (fires with
+  ``front_burns = false``; the bundled missions' fires hold none).
 - ``placed``: the share covered by N discs placed greedily, then improved one disc at a
   time until no move helps, over candidate points outside the augmentation map (every 7th
   cell of the VA-area map; ``--step``), and the same from ``--restarts`` random placements:

@@ -54,7 +54,7 @@ def big_fire_mission(n: int) -> tuple[mission.Mission, fire_world.FireWorld]:
     state[(dist <= fire_r) & (dist > fire_r - 30.0)] = fire_world.CellState.BURNING
     world = fire_world.FireWorld(
         grid, fire_world.uniform_probabilities(m.fire.p_spread, m.fire.diagonal_factor),
-        m.fire.burn_steps, np.random.default_rng(0), state,
+        m.fire.burn_steps, np.random.default_rng(0), state, front_burns=m.fire.front_burns,
     )  # fmt: skip
     return m, world
 

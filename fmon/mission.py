@@ -65,8 +65,11 @@ class Fire(_Section, kw_only=True):
     initial_cells: Annotated[int, msgspec.Meta(ge=1)]  #: grown from the ignition first
     p_spread: Probability  #: uniform law: p per burning neighbour per update
     law: Literal["uniform", "alexandridis"] = "uniform"
+    #: a burning cell with a burnable neighbour does not burn out: no unburned pockets
+    #: (fire_world.py; set false, with burn_steps 1, for the Alexandridis law's own timing)
+    front_burns: bool = True
     burn_steps: Annotated[int, msgspec.Meta(ge=1, le=100_000)] = 65  #: updates a cell burns
-    diagonal_factor: Probability = 0.15  #: uniform law: diagonal p = p_spread * this
+    diagonal_factor: Probability = 0.05  #: uniform law: diagonal p = p_spread * this
     ignition_east_m: NonNegative | None = None  #: default: the centre of the area
     ignition_north_m: NonNegative | None = None
     # Alexandridis et al. 2008 inputs (law = "alexandridis").

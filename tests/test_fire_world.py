@@ -40,6 +40,50 @@ def test_burning_cells_burn_for_burn_steps_then_stay_burned() -> None:
     assert w.burning_cells == 0
 
 
+def test_front_burns_keeps_a_cell_burning_while_fuel_lies_beside_it() -> None:
+    w = FireWorld(GRID, uniform_probabilities(0.0, 1.0), 3, np.random.default_rng(0),
+                  front_burns=True)  # fmt: skip
+    w.ignite(20, 20)
+    for _ in range(10):  # p 0: its neighbours stay burnable
+        w.step()
+    assert w.state[20, 20] == CellState.BURNING
+
+
+def test_front_burns_cell_goes_out_burn_steps_after_nothing_beside_it_can_burn() -> None:
+    state = np.full(GRID.shape, CellState.NON_BURNABLE, dtype=np.uint8)
+    state[19:22, 19:22] = CellState.BURNABLE
+    w = FireWorld(GRID, uniform_probabilities(1.0, 1.0), 3, np.random.default_rng(0), state,
+                  front_burns=True)  # fmt: skip
+    w.ignite(20, 20)
+    w.step()  # its eight neighbours catch fire: nothing burnable is left
+    assert w.fire_cells == 9
+    w.step()
+    assert w.state[20, 20] == CellState.BURNING
+    w.step()  # burned 3 updates: out; the ring has burned 2
+    assert w.state[20, 20] == CellState.BURNED
+    assert w.burning_cells == 8
+    w.step()
+    assert w.burning_cells == 0
+
+
+def test_front_burns_leaves_no_unburned_pocket() -> None:
+    """A burnable cell ringed by fire: a ring burning one update leaves it unburned about
+    two times in three (0.95^8); a front that burns while fuel lies beside it never does."""
+
+    def pocket_burns(front_burns: bool, seed: int) -> bool:
+        state = np.full(GRID.shape, CellState.NON_BURNABLE, dtype=np.uint8)
+        state[19:22, 19:22] = CellState.BURNING
+        state[20, 20] = CellState.BURNABLE
+        w = FireWorld(GRID, uniform_probabilities(0.05, 1.0), 1, np.random.default_rng(seed),
+                      state, front_burns=front_burns)  # fmt: skip
+        for _ in range(300):
+            w.step()
+        return bool(w.on_fire[20, 20])
+
+    assert all(pocket_burns(True, seed) for seed in range(20))
+    assert sum(not pocket_burns(False, seed) for seed in range(20)) >= 6  # expected 13
+
+
 def test_non_burnable_cells_never_ignite() -> None:
     state = np.full(GRID.shape, CellState.NON_BURNABLE, dtype=np.uint8)
     state[20, 20] = CellState.BURNABLE
@@ -162,7 +206,9 @@ def test_alexandridis_mission_spreads_downwind_and_uphill(tmp_path) -> None:
         'p_spread = 0.025\nlaw = "alexandridis"\nwind_speed_m_s = 6.0\n'
         "wind_toward_deg = 90.0\nslope_deg = 20.0\nuphill_toward_deg = 0.0",
     )
-    text = text.replace("burn_steps = 65", "burn_steps = 1")
+    text = text.replace(
+        "front_burns = true\nburn_steps = 65", "front_burns = false\nburn_steps = 1"
+    )
     m = mission.parse(text, str(tmp_path / "windy.toml"))
     row0, col0 = (int(v) for v in m.grid.cell_of(*m.ignition_m))
     shifts = []

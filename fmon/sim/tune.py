@@ -111,11 +111,12 @@ def make_scenario(seed: int, kind: str) -> Scenario:
         placement.lattice_distance(m.r_cov_m), FireMaps(grid, own, fire).augmentation_cells,
         cell_m, n,
     )  # fmt: skip
-    # From here the fire spreads as in the missions (exp1-exp3 rates), one update every
-    # 190/1200 s of placement steps.
+    # From here the fire spreads as in the missions (their law, exp1-exp3 rates), one update
+    # every 190/1200 s of placement steps.
+    law = m.fire
     spread = fire_world.FireWorld(
-        grid, fire_world.uniform_probabilities(rng.uniform(0.01, 0.025), 0.15), 65, rng,
-        world.state.copy(),
+        grid, fire_world.uniform_probabilities(rng.uniform(0.01, 0.025), law.diagonal_factor),
+        law.burn_steps, rng, world.state.copy(), front_burns=law.front_burns,
     )  # fmt: skip
     every = 1200.0 / 190.0 / m.formation.step_s
     growth = {round(u * every): spread.step() for u in range(1, int(steps / every) + 1)}

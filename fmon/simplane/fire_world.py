@@ -17,27 +17,33 @@ Two spread laws are offered:
 
 Burning duration (a documented departure from the paper). The paper says a burning cell
 becomes burned after one step; with ``p_spread = 0.01`` such a fire dies out at once (each
-cell would ignite on average 0.08 neighbours). We keep a cell burning for ``burn_steps``
-updates, so the chance that it ignites a given neighbour is ``1 - (1 - p)^burn_steps``.
+cell would ignite on average 0.08 neighbours). Our reading, ``front_burns`` (the missions'
+default): a burning cell with a burnable neighbour keeps burning; once none of its eight
+neighbours is burnable it goes out after ``burn_steps`` updates (which then only sets how
+long the plume lasts behind the front, ``camera.thermometer``). It is what spreading from
+every on-fire cell gives, as the fire maps treat burning and burned alike (sec. 3.4).
 
-With all eight neighbours at full ``p_spread`` a fire at p 0.025 grows twice as fast as
-table 2 says while one at p 0.01 barely survives; no single burning duration fits both.
-Two calibrated constants reproduce all three of the paper's growth curves:
-``burn_steps = 65`` updates and diagonal neighbours igniting with ``p_spread * 0.15``
-(``diagonal_factor``; 0 is the von Neumann neighbourhood, 1 the full Moore one).
-``benchmarks/fire_growth.py`` measures it: over 190 updates, mean of seeds 0-2,
-exp1 460 -> 793, exp2 2600 -> 3385 (p 0.01), exp3 1000 -> 3025 (p 0.025).
+Why (sessions 1-7 used the other reading, ``front_burns = false``: every cell burns
+``burn_steps = 65`` updates, then goes out whatever is left beside it). That fits table 2's
+three growth curves within 1% with two calibrated constants, but a cell escapes each
+burning side neighbour with 0.99^65 = 0.52 at p 0.01: ~5% of the cells inside the burned
+area never burn (enclosed unburned cells at the end of exp2, seeds 0-2: 356, 385, 640).
+Those pockets are monitoring area of priority 1 (sec. 3.4) out of every camera's reach,
+so no placement can reach the coverage the paper reports (exp2_1 ~100%: the best
+reachable was 0.944; exp2 0.62 against 0.67). A front that burns leaves no pocket for
+good, only cells the passing front has not yet reached (10, 13, 16), and the same
+missions then reach the paper's coverage (docs/results/experiments.md).
 
-Shape (the paper's fire figures are missing). Sizes match; shapes are this law's own:
-ragged fronts, and unburned cells inside the burned area (at p 0.01 a cell escapes each
-burning side neighbour with 0.99^65 = 0.52, all four with 7%, 5% counting the diagonals),
-some pockets deeper than a loitering camera reaches. The coverage the paper reports
-depends on that: the best four discs found on exp2's and exp3's fires cover 0.62 and 0.76
-of the monitoring area, 0.74 and 0.77 on round fires of the same sizes
-(``benchmarks/coverage_bound.py --round``).
+Calibration: one constant, diagonal neighbours igniting with ``p_spread * 0.05``
+(``diagonal_factor``; 0 is the von Neumann neighbourhood, 1 the full Moore one). Growth is
+then nearly linear in p, where table 2's is not (per front cell, exp3's fire at p 0.025
+grows ~3x as fast as exp1's and exp2's at p 0.01, not 2.5x): no factor fits all three,
+and 0.05 splits the error. ``benchmarks/fire_growth.py``, 190 updates, mean of seeds
+0-2: exp1 460 -> 849 (+6%), exp2 2600 -> 3520 (+4%), exp3 1000 -> 2739 (-10%: exp3's fire
+ends smaller than the paper's, which favours exp3's coverage; reported with it).
 
 The Alexandridis law keeps its own constants (p_h = 0.58 is meant for cells that burn one
-step): use it with ``burn_steps = 1``.
+step): use it with ``burn_steps = 1`` and ``front_burns = false``.
 
 Pure: no I/O; randomness from the ``numpy.random.Generator`` passed in.
 """
@@ -147,11 +153,15 @@ class FireWorld:
         burn_steps: int,
         rng: np.random.Generator,
         state: npt.NDArray[np.uint8] | None = None,
+        front_burns: bool = False,
     ) -> None:
+        """``front_burns``: a burning cell with a burnable neighbour does not burn out
+        (``burn_steps`` then only says when the cells behind the front go out)."""
         if burn_steps < 1:
             raise ValueError("burn_steps must be >= 1")
         self.grid = grid
         self.burn_steps = burn_steps
+        self.front_burns = front_burns
         self._p = np.asarray(p_dir, dtype=np.float32)
         self._rng = rng
         if state is None:
@@ -211,7 +221,10 @@ class FireWorld:
         # Age the cells that were burning; those that have burned long enough go out.
         age = self.burn_age[r0:r1, c0:c1]
         age[sub_burn] += 1
-        sub_state[sub_burn & (age >= self.burn_steps)] = CellState.BURNED
+        out = sub_burn & (age >= self.burn_steps)
+        if self.front_burns:  # ... unless a neighbour is still burnable (the box holds it)
+            out &= ~_any_neighbour((sub_state == CellState.BURNABLE) & ~new)
+        sub_state[out] = CellState.BURNED
         sub_state[new] = CellState.BURNING
         age[new] = 0
         self._masks = None
@@ -239,6 +252,14 @@ def _shift(a: npt.NDArray[np.bool_], dr: int, dc: int) -> npt.NDArray[np.bool_]:
     out = np.zeros_like(a)
     rows, cols = a.shape
     out[_overlap(rows, dr), _overlap(cols, dc)] = a[_overlap(rows, -dr), _overlap(cols, -dc)]
+    return out
+
+
+def _any_neighbour(a: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+    """Cells with at least one of their eight neighbours True in ``a``."""
+    out = np.zeros_like(a)
+    for dr, dc in NEIGHBOURS:
+        out |= _shift(a, dr, dc)
     return out
 
 
@@ -284,7 +305,7 @@ def from_mission(mission: Mission, rng: np.random.Generator, attempts: int = 20)
         p_dir = alexandridis_probabilities(grid, *terrain_from_mission(grid, spec))
     row, col = (int(v) for v in grid.cell_of(*mission.ignition_m))
     for _ in range(attempts):
-        world = FireWorld(grid, p_dir, spec.burn_steps, rng)
+        world = FireWorld(grid, p_dir, spec.burn_steps, rng, front_burns=spec.front_burns)
         world.ignite(row, col)
         try:
             world.grow_to(spec.initial_cells)
