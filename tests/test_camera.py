@@ -44,6 +44,25 @@ def test_footprint_is_the_square_under_the_uav(yaw: float) -> None:
     assert set(ids.tolist()) == set(np.flatnonzero(inside).tolist())
 
 
+def test_footprint_equals_the_whole_grid_search_off_the_cell_lattice() -> None:
+    """Any position and heading (right angles included): the cells whose centres lie in
+    the square, found among all the grid's cells, are the footprint's (its candidate box
+    is the rotated square's bounding box)."""
+    rng = np.random.default_rng(3)
+    r, c = GRID.rowcol(np.arange(GRID.size))
+    e, n = GRID.cell_centre_m(r, c)
+    half = 305.65 / 2
+    yaws = [*rng.uniform(-math.pi, math.pi, 30), 0.0, math.pi / 2, -math.pi, math.pi / 4]
+    for yaw in yaws:
+        east, north = rng.uniform(0.0, 2000.0, 2)
+        dx, dy = e - east, n - north
+        inside = (np.abs(dx * math.cos(yaw) + dy * math.sin(yaw)) <= half) & (
+            np.abs(-dx * math.sin(yaw) + dy * math.cos(yaw)) <= half
+        )
+        ids = footprint_cells(GRID, east, north, yaw, 2 * half)
+        assert ids.tolist() == np.flatnonzero(inside).tolist()
+
+
 def test_footprint_clipped_at_the_border_and_empty_outside() -> None:
     ids = footprint_cells(GRID, 0.0, 0.0, 0.0, 100.0)
     assert ids.size == 25  # a quarter of 10 x 10 cells

@@ -42,7 +42,10 @@ def footprint_cells(
     has its sides along and across the heading.
     """
     half = width_m / 2.0
-    reach = half * math.sqrt(2.0)
+    cos_y, sin_y = math.cos(yaw_rad), math.sin(yaw_rad)
+    # the rotated square's bounding box (a hair wider: the test below rounds too), not the
+    # circle around it: ~20% fewer candidate cells on average over headings
+    reach = half * (abs(cos_y) + abs(sin_y)) + 1e-6
     r_lo, c_lo = grid.cell_of_point(east_m - reach, north_m - reach)
     r_hi, c_hi = grid.cell_of_point(east_m + reach, north_m + reach)
     r_lo, c_lo = max(0, r_lo), max(0, c_lo)
@@ -53,7 +56,6 @@ def footprint_cells(
     cols = np.arange(c_lo, c_hi + 1)
     east, north = grid.cell_centre_m(rows[:, None], cols[None, :])
     dx, dy = east - east_m, north - north_m
-    cos_y, sin_y = math.cos(yaw_rad), math.sin(yaw_rad)
     along = dx * cos_y + dy * sin_y
     across = -dx * sin_y + dy * cos_y
     seen = (np.abs(along) <= half) & (np.abs(across) <= half)
