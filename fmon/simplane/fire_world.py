@@ -222,8 +222,8 @@ class FireWorld:
         age = self.burn_age[r0:r1, c0:c1]
         age[sub_burn] += 1
         out = sub_burn & (age >= self.burn_steps)
-        if self.front_burns:  # ... unless a neighbour is still burnable (the box holds it)
-            out &= ~_any_neighbour((sub_state == CellState.BURNABLE) & ~new)
+        if self.front_burns and out.any():  # ... unless a neighbour is still burnable
+            out &= ~_any_neighbour((sub_state == CellState.BURNABLE) & ~new)  # in the box
         sub_state[out] = CellState.BURNED
         sub_state[new] = CellState.BURNING
         age[new] = 0
