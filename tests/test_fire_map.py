@@ -13,6 +13,8 @@ from fmon.agent.fire_map import (
     RING_PRIORITY,
     FireMaps,
     MapRadii,
+    convolve_count,
+    count_dtype,
     disc_kernel,
     recompute,
 )
@@ -94,6 +96,23 @@ def test_full_size_random_deltas_equal_recompute(exp1: mission.Mission) -> None:
     assert np.array_equal(maps.augmentation, ref.augmentation)
     assert np.array_equal(maps.va_area, ref.va_area)
     assert np.array_equal(maps.priority, ref.priority)
+
+
+def test_counts_use_int16_only_where_every_count_fits() -> None:
+    """The missions' largest kernel (the VA area, 65 cells) counts in int16; a kernel that
+    can hold more fire cells than int16 can count gets int32, and a grid all on fire under
+    it counts every cell (no wrap-around)."""
+    assert count_dtype(disc_kernel(65.3)) is np.int16
+    big = disc_kernel(110.0)
+    assert int(big.sum()) > np.iinfo(np.int16).max
+    assert count_dtype(big) is np.int32
+    counts = convolve_count(np.ones((230, 230), dtype=bool), big)
+    assert counts.dtype == np.int32
+    assert int(counts[115, 115]) == int(big.sum())
+    maps = FireMaps(Grid(230, 230, 10.0), MapRadii(3.0, 110.0, 4.0), priority=False)
+    maps.apply(np.arange(230 * 230))
+    assert maps.within_va_reach(np.array([[1150.0, 1150.0]])).all()
+    assert maps.toward_fire_at(1150.0, 1150.0) == (0.0, 0.0)  # flat: fire all around
 
 
 def test_apply_is_idempotent_and_reports_changes() -> None:

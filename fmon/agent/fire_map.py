@@ -39,7 +39,7 @@ import numpy.typing as npt
 from fmon.grid import Grid
 
 BoolMap = npt.NDArray[np.bool_]
-CountMap = npt.NDArray[np.int32]
+CountMap = npt.NDArray[np.int16] | npt.NDArray[np.int32]
 ChangeObserver = Callable[[npt.NDArray[np.int64], npt.NDArray[np.int64]], None]
 
 RING_PRIORITY = 1.0
@@ -105,6 +105,14 @@ class Kernels:
         }
 
 
+def count_dtype(kernel: npt.NDArray[np.uint8]) -> type[np.int16] | type[np.int32]:
+    """The narrowest integer that holds every count under ``kernel`` (at most its sum):
+    int16 for the missions' kernels (the VA-area disc of 65 cells: 13,581), half the
+    memory and the bandwidth of each update's stamps (64 UAVs on 1302 x 1302 cells: 27 MB
+    of counts per UAV as int32)."""
+    return np.int16 if int(kernel.sum()) <= np.iinfo(np.int16).max else np.int32
+
+
 def convolve_count(fire: BoolMap, kernel: npt.NDArray[np.uint8]) -> CountMap:
     """Number of fire cells under ``kernel`` centred on every cell (the paper's convolution).
 
@@ -114,7 +122,7 @@ def convolve_count(fire: BoolMap, kernel: npt.NDArray[np.uint8]) -> CountMap:
         fire.astype(np.float32), cv2.CV_32F, kernel.astype(np.float32),
         borderType=cv2.BORDER_CONSTANT,
     )  # fmt: skip
-    return np.rint(out).astype(np.int32)
+    return np.rint(out).astype(count_dtype(kernel))
 
 
 def _va_area(fire: BoolMap, counts: dict[str, CountMap]) -> BoolMap:
@@ -167,7 +175,7 @@ class FireMaps:
         kernels = {
             n: k for n, k in self.kernels.all().items() if priority or n not in PRIORITY_KERNELS
         }
-        self._stamps = {n: k.astype(np.int32) for n, k in kernels.items()}
+        self._stamps = {n: k.astype(count_dtype(k)) for n, k in kernels.items()}
         self._counts = {n: convolve_count(self._fire, k) for n, k in kernels.items()}
         self._aug = self._counts["augmentation"] > 0
         self._priority = _priority(self._fire, self._counts) if priority else None
@@ -377,7 +385,7 @@ class FireMaps:
 
 
 def _stamp(
-    counts: CountMap, kernel: npt.NDArray[np.int32], rows: npt.NDArray[np.int64],
+    counts: CountMap, kernel: CountMap, rows: npt.NDArray[np.int64],
     cols: npt.NDArray[np.int64], sign: int,
 ) -> None:  # fmt: skip
     """Add (sign +1) or subtract (-1) ``kernel`` centred on each (row, col), clipped."""
