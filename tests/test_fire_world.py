@@ -84,6 +84,20 @@ def test_front_burns_leaves_no_unburned_pocket() -> None:
     assert sum(not pocket_burns(False, seed) for seed in range(20)) >= 6  # expected 13
 
 
+def test_masks_follow_the_state_and_old_ones_stay_as_they_were() -> None:
+    """``on_fire`` and ``burning`` are refreshed in the changed box only: they must equal
+    the state's own, step after step, and an array read before a step must not change."""
+    w = _world(p=0.2, burn=4, seed=3, diag=0.5)
+    w.ignite(20, 20)
+    for _ in range(25):
+        before, state_before = w.on_fire, w.state.copy()
+        w.step()
+        assert np.array_equal(w.on_fire, w.state >= CellState.BURNING)
+        assert np.array_equal(w.burning, w.state == CellState.BURNING)
+        assert np.array_equal(before, state_before >= CellState.BURNING)
+    assert 50 < w.fire_cells < GRID.size  # the fire did spread: the test saw changes
+
+
 def test_non_burnable_cells_never_ignite() -> None:
     state = np.full(GRID.shape, CellState.NON_BURNABLE, dtype=np.uint8)
     state[20, 20] = CellState.BURNABLE

@@ -143,7 +143,9 @@ class FireWorld:
     """The true state of the fire on the mission grid.
 
     ``p_dir`` is the per-direction p_burn: shape (8,) from ``uniform_probabilities`` or
-    (8, rows, cols) from ``alexandridis_probabilities``.
+    (8, rows, cols) from ``alexandridis_probabilities``. ``state`` changes only through
+    ``ignite`` and ``step`` (the ``on_fire`` and ``burning`` masks are kept up to date by
+    them, not re-derived from ``state`` on every read).
     """
 
     def __init__(
@@ -178,6 +180,16 @@ class FireWorld:
             self._masks = (on, burning)
         return self._masks
 
+    def _refresh_masks(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        """New masks after a step that changed only the box: copies (a caller may hold the
+        old ones), re-derived in the box alone (a whole-grid pass cost ~0.3 ms a step)."""
+        on, burning = (m.copy() for m in self._cached())
+        sub = self.state[r0:r1, c0:c1]
+        on[r0:r1, c0:c1] = sub >= CellState.BURNING
+        burning[r0:r1, c0:c1] = sub == CellState.BURNING
+        on.flags.writeable = burning.flags.writeable = False
+        self._masks = (on, burning)
+
     @property
     def on_fire(self) -> npt.NDArray[np.bool_]:
         """Burning or burned: what counts as fire in the fire maps (sec. 3.4). Read-only."""
@@ -204,7 +216,6 @@ class FireWorld:
     def step(self) -> npt.NDArray[np.int64]:
         """Advance one fire update; return the flat ids of cells that caught fire."""
         self.steps += 1
-        self._masks = None
         burning = self.burning
         if not burning.any():
             return np.empty(0, dtype=np.int64)
@@ -227,7 +238,7 @@ class FireWorld:
         sub_state[out] = CellState.BURNED
         sub_state[new] = CellState.BURNING
         age[new] = 0
-        self._masks = None
+        self._refresh_masks(r0, r1, c0, c1)
         rr, cc = np.nonzero(new)
         return self.grid.ids(rr + r0, cc + c0)
 
