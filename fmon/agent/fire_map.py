@@ -97,19 +97,12 @@ class Kernels:
         return disc_kernel(self.radii.monitoring)
 
     def all(self) -> dict[str, npt.NDArray[np.uint8]]:
-        return {
-            "adjacent": self.adjacent,
-            "augmentation": self.augmentation,
-            "va_area": self.va_area,
-            "monitoring": self.monitoring,
-        }
+        return {n: getattr(self, n) for n in ("adjacent", "augmentation", "va_area", "monitoring")}
 
 
 def count_dtype(kernel: npt.NDArray[np.uint8]) -> type[np.int16] | type[np.int32]:
-    """The narrowest integer that holds every count under ``kernel`` (at most its sum):
-    int16 for the missions' kernels (the VA-area disc of 65 cells: 13,581), half the
-    memory and the bandwidth of each update's stamps (64 UAVs on 1302 x 1302 cells: 27 MB
-    of counts per UAV as int32)."""
+    """The narrowest integer that holds every count under ``kernel`` (at most its sum): int16
+    for the missions' (VA-area disc: 13,581), half the memory and bandwidth of int32."""
     return np.int16 if int(kernel.sum()) <= np.iinfo(np.int16).max else np.int32
 
 
