@@ -223,6 +223,8 @@ def test_alexandridis_mission_spreads_downwind_and_uphill(tmp_path) -> None:
     text = text.replace(
         "front_burns = true\nburn_steps = 65", "front_burns = false\nburn_steps = 1"
     )
+    assert "front_burns = false" in text  # the edits above took
+    assert 'law = "alexandridis"' in text
     m = mission.parse(text, str(tmp_path / "windy.toml"))
     row0, col0 = (int(v) for v in m.grid.cell_of(*m.ignition_m))
     shifts = []
