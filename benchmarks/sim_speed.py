@@ -52,11 +52,7 @@ def big_fire_mission(n: int) -> tuple[mission.Mission, fire_world.FireWorld]:
     state = np.full(grid.shape, fire_world.CellState.BURNABLE, dtype=np.uint8)
     state[dist <= fire_r] = fire_world.CellState.BURNED
     state[(dist <= fire_r) & (dist > fire_r - 30.0)] = fire_world.CellState.BURNING
-    world = fire_world.FireWorld(
-        grid, fire_world.uniform_probabilities(m.fire.p_spread, m.fire.diagonal_factor),
-        m.fire.burn_steps, np.random.default_rng(0), state, front_burns=m.fire.front_burns,
-    )  # fmt: skip
-    return m, world
+    return m, fire_world.world_of(grid, m.fire, np.random.default_rng(0), state)
 
 
 def fastest(make: Callable[[], Engine], repeat: int) -> tuple[RunResult, list[float]]:

@@ -33,6 +33,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import msgspec
 import numpy as np
 import numpy.typing as npt
 
@@ -113,11 +114,8 @@ def make_scenario(seed: int, kind: str) -> Scenario:
     )  # fmt: skip
     # From here the fire spreads as in the missions (their law, exp1-exp3 rates), one update
     # every 190/1200 s of placement steps.
-    law = m.fire
-    spread = fire_world.FireWorld(
-        grid, fire_world.uniform_probabilities(rng.uniform(0.01, 0.025), law.diagonal_factor),
-        law.burn_steps, rng, world.state.copy(), front_burns=law.front_burns,
-    )  # fmt: skip
+    law = msgspec.structs.replace(m.fire, p_spread=rng.uniform(0.01, 0.025))
+    spread = fire_world.world_of(grid, law, rng, world.state.copy())
     every = 1200.0 / 190.0 / m.formation.step_s
     growth = {round(u * every): spread.step() for u in range(1, int(steps / every) + 1)}
     return Scenario(

@@ -303,6 +303,24 @@ def terrain_from_mission(grid: Grid, fire: FireSpec) -> tuple[Terrain, Wind]:
     return terrain, Wind(fire.wind_speed_m_s, float(np.sin(to)), float(np.cos(to)))
 
 
+def spread_probabilities(grid: Grid, spec: FireSpec) -> npt.NDArray[np.float32]:
+    """``FireWorld``'s ``p_dir`` for the ``[fire]`` section's law."""
+    if spec.law == "uniform":
+        return uniform_probabilities(spec.p_spread, spec.diagonal_factor)
+    return alexandridis_probabilities(grid, *terrain_from_mission(grid, spec))
+
+
+def world_of(
+    grid: Grid, spec: FireSpec, rng: np.random.Generator,
+    state: npt.NDArray[np.uint8] | None = None, p_dir: npt.NDArray[np.float32] | None = None,
+) -> FireWorld:  # fmt: skip
+    """A fire that spreads as the ``[fire]`` section says (law, burning duration, front
+    rule) from ``state``; ``p_dir``: ``spread_probabilities`` already worked out."""
+    if p_dir is None:
+        p_dir = spread_probabilities(grid, spec)
+    return FireWorld(grid, p_dir, spec.burn_steps, rng, state, front_burns=spec.front_burns)
+
+
 def from_mission(mission: Mission, rng: np.random.Generator, attempts: int = 20) -> FireWorld:
     """The mission's true fire, grown from its ignition point to ``initial_cells``.
 
@@ -310,13 +328,10 @@ def from_mission(mission: Mission, rng: np.random.Generator, attempts: int = 20)
     drawing from the same generator, so the result stays deterministic for a seed.
     """
     grid, spec = mission.grid, mission.fire
-    if spec.law == "uniform":
-        p_dir = uniform_probabilities(spec.p_spread, spec.diagonal_factor)
-    else:
-        p_dir = alexandridis_probabilities(grid, *terrain_from_mission(grid, spec))
+    p_dir = spread_probabilities(grid, spec)
     row, col = (int(v) for v in grid.cell_of(*mission.ignition_m))
     for _ in range(attempts):
-        world = FireWorld(grid, p_dir, spec.burn_steps, rng, front_burns=spec.front_burns)
+        world = world_of(grid, spec, rng, p_dir=p_dir)
         world.ignite(row, col)
         try:
             world.grow_to(spec.initial_cells)
