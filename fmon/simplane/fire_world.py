@@ -175,20 +175,15 @@ class FireWorld:
 
     def _cached(self) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
         if self._masks is None:
-            on, burning = self.state >= CellState.BURNING, self.state == CellState.BURNING
-            on.flags.writeable = burning.flags.writeable = False
-            self._masks = (on, burning)
+            self._masks = _frozen(*_masks_of(self.state))
         return self._masks
 
     def _refresh_masks(self, r0: int, r1: int, c0: int, c1: int) -> None:
         """New masks after a step that changed only the box: copies (a caller may hold the
         old ones), re-derived in the box alone (a whole-grid pass cost ~0.3 ms a step)."""
         on, burning = (m.copy() for m in self._cached())
-        sub = self.state[r0:r1, c0:c1]
-        on[r0:r1, c0:c1] = sub >= CellState.BURNING
-        burning[r0:r1, c0:c1] = sub == CellState.BURNING
-        on.flags.writeable = burning.flags.writeable = False
-        self._masks = (on, burning)
+        on[r0:r1, c0:c1], burning[r0:r1, c0:c1] = _masks_of(self.state[r0:r1, c0:c1])
+        self._masks = _frozen(on, burning)
 
     @property
     def on_fire(self) -> npt.NDArray[np.bool_]:
@@ -264,6 +259,19 @@ def _shift(a: npt.NDArray[np.bool_], dr: int, dc: int) -> npt.NDArray[np.bool_]:
     rows, cols = a.shape
     out[_overlap(rows, dr), _overlap(cols, dc)] = a[_overlap(rows, -dr), _overlap(cols, -dc)]
     return out
+
+
+def _masks_of(state: npt.NDArray[np.uint8]) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """(on fire: burning or burned, burning) of the cells of ``state``."""
+    return state >= CellState.BURNING, state == CellState.BURNING
+
+
+def _frozen(
+    on: npt.NDArray[np.bool_], burning: npt.NDArray[np.bool_]
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """The masks, made read-only (they are handed to callers)."""
+    on.flags.writeable = burning.flags.writeable = False
+    return on, burning
 
 
 def _any_neighbour(a: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
