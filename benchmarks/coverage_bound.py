@@ -143,9 +143,8 @@ def round_fire_bound(
 
 def round_fire(m: mission.Mission, fire_cells: float) -> FireMaps:
     """The true maps of a round fire of about ``fire_cells`` cells at the grid's centre."""
-    r, c = np.mgrid[: m.grid.rows, : m.grid.cols]
-    d = np.hypot(r + 0.5 - m.grid.rows / 2, c + 0.5 - m.grid.cols / 2)
-    return FireMaps(m.grid, m.map_radii, d < math.sqrt(fire_cells / math.pi))
+    radius_m = math.sqrt(fire_cells / math.pi) * m.grid.cell_m
+    return FireMaps(m.grid, m.map_radii, m.grid.disc(radius_m))
 
 
 def main() -> None:

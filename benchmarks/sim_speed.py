@@ -47,11 +47,9 @@ def big_fire_mission(n: int) -> tuple[mission.Mission, fire_world.FireWorld]:
         team=msgspec.structs.replace(base.team, uavs=n, base_east_m=500.0, base_north_m=500.0),
     )
     grid = m.grid
-    r, c = np.mgrid[: grid.rows, : grid.cols]
-    dist = np.hypot(r - grid.rows / 2, c - grid.cols / 2) * grid.cell_m
     state = np.full(grid.shape, fire_world.CellState.BURNABLE, dtype=np.uint8)
-    state[dist <= fire_r] = fire_world.CellState.BURNED
-    state[(dist <= fire_r) & (dist > fire_r - 30.0)] = fire_world.CellState.BURNING
+    state[grid.disc(fire_r)] = fire_world.CellState.BURNING  # the rim, 30 m wide
+    state[grid.disc(fire_r - 30.0)] = fire_world.CellState.BURNED
     return m, fire_world.world_of(grid, m.fire, np.random.default_rng(0), state)
 
 

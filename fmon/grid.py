@@ -54,6 +54,15 @@ class Grid:
         north = (np.asarray(rows, dtype=np.float64) + 0.5) * self.cell_m
         return east, north
 
+    def disc(
+        self, radius_m: float, centre_m: tuple[float, float] | None = None
+    ) -> npt.NDArray[np.bool_]:
+        """(rows, cols): the cells whose centres lie within ``radius_m`` of ``centre_m``
+        (default: the middle of the area), e.g. a round fire."""
+        east0, north0 = self.centre_m if centre_m is None else centre_m
+        east, north = self.cell_centre_m(*np.mgrid[: self.rows, : self.cols])
+        return np.hypot(east - east0, north - north0) < radius_m
+
     def cell_of(self, east_m: npt.ArrayLike, north_m: npt.ArrayLike) -> tuple[IntArray, IntArray]:
         """(row, col) of the cells containing the points (may lie outside the grid)."""
         col = np.floor(np.asarray(east_m, dtype=np.float64) / self.cell_m).astype(np.int64)

@@ -28,8 +28,7 @@ def small() -> mission.Mission:
 
 def disc_fire(m: mission.Mission, radius_cells: float = 12.0) -> np.ndarray:
     """A round fire of ``radius_cells`` at the centre of the mission's grid."""
-    r, c = np.mgrid[: m.grid.rows, : m.grid.cols]
-    return np.hypot(r - m.grid.rows / 2, c - m.grid.cols / 2) < radius_cells
+    return m.grid.disc(radius_cells * m.grid.cell_m)
 
 
 def run_fmon(args: Sequence[str], timeout: float = 120.0) -> subprocess.CompletedProcess[str]:

@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from fmon import mission
 from fmon.agent import guidance
 from fmon.agent.brain import BrainConfig
+from fmon.grid import Grid
 
 M = mission.load("exp1")
 P = BrainConfig.from_mission(M).plane
@@ -130,8 +131,7 @@ def test_a_uav_off_station_over_a_bay_in_the_fire_flies_out_to_its_va(goal: bool
     from fmon.agent.avoidance import fire_safe_turn
 
     cell = 10.0
-    r, c = np.mgrid[:200, :200]
-    fire = np.hypot(r - 100, c - 100) < 50
+    fire = Grid(200, 200, cell).disc(500.0)
     fire[90:110, 70:130] = False  # the bay
     va = (1000.0, 1000.0 - 500.0 - 200.0)  # 200 m south of the fire
     east, north, yaw, speed = 1000.0, 1000.0, 0.0, 20.0

@@ -49,3 +49,16 @@ def test_grid_cells_and_ids() -> None:
     assert g.rowcol(g.ids(4, 1)) == (4, 1)
     assert not g.inside(5, 0)
     assert g.inside(4, 6)
+
+
+def test_grid_disc_holds_the_cells_whose_centres_are_within_the_radius() -> None:
+    g = Grid(40, 60, 10.0)
+    disc = g.disc(100.0)
+    assert disc.shape == (40, 60)
+    assert abs(int(disc.sum()) - math.pi * 10**2) < 2 * math.pi * 10  # area, within the rim
+    rows, cols = disc.nonzero()
+    assert (rows.min(), rows.max(), cols.min(), cols.max()) == (10, 29, 20, 39)  # centred
+    assert (disc == disc[::-1]).all()
+    assert (disc == disc[:, ::-1]).all()
+    corner = g.disc(15.0, centre_m=(0.0, 0.0))  # centre 7.1 m off, neighbours 15.8 m
+    assert set(zip(*corner.nonzero(), strict=True)) == {(0, 0)}

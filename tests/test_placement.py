@@ -90,10 +90,7 @@ def test_weak_forces_are_ignored_and_local_minima_escape() -> None:
 
 
 def _round_fire(m: mission.Mission, radius_cells: int) -> FireMaps:
-    g = m.grid
-    r, c = np.mgrid[: g.rows, : g.cols]
-    fire = (r - g.rows // 2) ** 2 + (c - g.cols // 2) ** 2 <= radius_cells**2
-    return FireMaps(g, m.map_radii, fire)
+    return FireMaps(m.grid, m.map_radii, m.grid.disc(radius_cells * m.grid.cell_m))
 
 
 def test_lone_va_converges_onto_the_ring_around_a_round_fire() -> None:

@@ -50,8 +50,7 @@ def test_mutation_rate_and_step() -> None:
 def test_batched_placement_equals_one_chromosome_at_a_time() -> None:
     m = mission.load("exp1")
     g = m.grid
-    r, c = np.mgrid[: g.rows, : g.cols]
-    maps = FireMaps(g, m.brain_radii, (r - 250) ** 2 + (c - 250) ** 2 <= 20**2)
+    maps = FireMaps(g, m.brain_radii, g.disc(20 * g.cell_m))
     rng = np.random.default_rng(3)
     pop = ga.random_population(rng, 4)
     q0 = rng.uniform(1500, 3500, (3, 2))
