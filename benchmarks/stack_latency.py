@@ -76,23 +76,13 @@ def coincidence(
     }
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--uavs", type=int, default=8)
-    parser.add_argument("--duration", type=float, default=300.0)
-    parser.add_argument("--mission", default="exp2_1")
-    parser.add_argument(
-        "--floor-seconds",
-        type=float,
-        default=60.0,
-        help="how long the idle-machine sleepers run before the stack",
-    )
-    args = parser.parse_args()
-    out = Path(tempfile.mkdtemp(prefix="fmon-stack-"))
+def fly(args: argparse.Namespace, out: Path) -> tuple[dict[str, list[float]], float]:
+    """Run the stack with ``args.uavs`` agents and two bare sleepers beside them: the
+    latencies (seconds) of the fire deltas and states a listening peer received, and the
+    wall seconds. Agents and sleepers leave their reports in ``out``."""
     sup = Supervisor(out)
     latencies: dict[str, list[float]] = {"fire": [], "state": []}
     lock = threading.Lock()
-    floor = machine_floor(args.uavs, args.floor_seconds, out)
     wall0 = time.monotonic()
     try:
         base, _, stack = start_stack(sup, args.mission, "bench", args.uavs, out / "bench.fmonlog",
@@ -128,7 +118,32 @@ def main() -> None:
         peer.close()
     finally:
         sup.stop_all()
-    wall = time.monotonic() - wall0
+    return latencies, time.monotonic() - wall0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--uavs", type=int, default=8)
+    parser.add_argument("--duration", type=float, default=300.0)
+    parser.add_argument("--mission", default="exp2_1")
+    parser.add_argument(
+        "--floor-seconds",
+        type=float,
+        default=60.0,
+        help="how long the idle-machine sleepers run before the stack",
+    )
+    args = parser.parse_args()
+    out = Path(tempfile.mkdtemp(prefix="fmon-stack-"))
+    floor = machine_floor(args.uavs, args.floor_seconds, out)
+    latencies, wall = fly(args, out)
+    report(args, out, floor, latencies, wall)
+
+
+def report(
+    args: argparse.Namespace, out: Path, floor: dict, latencies: dict[str, list[float]],
+    wall: float,
+) -> None:  # fmt: skip
+    """Print the agents', the mesh's and the sleepers' figures; the last line one JSON."""
     reports = [json.loads((out / f"agent-{k}.json").read_text()) for k in range(args.uavs)]
     nominal = reports[0]["control"]["nominal_ms"]
     p99 = [r["control"]["p99_ms"] for r in reports]

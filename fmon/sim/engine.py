@@ -176,18 +176,7 @@ class Engine:
             kinematics.step(self.planes, *self._commands, self.plane, dt)
             self._safety()
             if k % sample_every == 0:
-                vas = np.array([b.va for b in self.brains])
-                if self.truth.in_augmentation(vas).any():
-                    self.va_in_augmentation_s += 1.0
-                rows, cols = m.grid.cell_of(self.planes.east_m, self.planes.north_m)
-                inside = m.grid.inside(rows, cols)
-                if self.world.on_fire[rows[inside], cols[inside]].any():
-                    self.uav_over_fire_s += 1.0
-                series.append(self._sample(t))
-                tracks["t"].append(t)
-                tracks["uav"].append(self.planes.pos.copy())
-                tracks["va"].append(np.array([b.va for b in self.brains]))
-                tracks["alt"].append(self.planes.alt_m.copy())
+                self._second(t, series, tracks)
                 if progress:
                     progress(t)
         wall = time.perf_counter() - wall0
@@ -200,6 +189,23 @@ class Engine:
                    "uav_over_fire_s": self.uav_over_fire_s,
                    "va_reinits": float(sum(b.reinits for b in self.brains))},
         )  # fmt: skip
+
+    def _second(self, t: float, series: list[dict[str, float]], tracks: dict[str, list]) -> None:
+        """Once a simulated second: the metrics' sample, the tracks, the seconds any VA
+        spent in the true augmentation map and any UAV over true fire."""
+        m = self.m
+        vas = np.array([b.va for b in self.brains])
+        if self.truth.in_augmentation(vas).any():
+            self.va_in_augmentation_s += 1.0
+        rows, cols = m.grid.cell_of(self.planes.east_m, self.planes.north_m)
+        inside = m.grid.inside(rows, cols)
+        if self.world.on_fire[rows[inside], cols[inside]].any():
+            self.uav_over_fire_s += 1.0
+        series.append(self._sample(t))
+        tracks["t"].append(t)
+        tracks["uav"].append(self.planes.pos.copy())
+        tracks["va"].append(vas)
+        tracks["alt"].append(self.planes.alt_m.copy())
 
     def _control_step(
         self, t: float, k: int, sense_every: int, state_every: int, map_every: int,
