@@ -110,6 +110,9 @@ def metric_curves(curves: dict[str, list[dict[str, float]]], out: Path, title: s
         ax.set_xlabel("time (s)")
         if "coverage" in key:
             ax.set_ylim(0, 1.05)
+        else:  # counts: from 0, whole numbers (an all-zero curve sits on the axis)
+            ax.set_ylim(bottom=0, top=max(1.0, ax.get_ylim()[1]))
+            ax.yaxis.get_major_locator().set_params(integer=True)
         ax.grid(alpha=0.3)
     axes.flat[0].legend(fontsize=8)
     return _save(fig, out, title, dpi=100)
