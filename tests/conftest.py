@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import signal
 import subprocess
 import sys
 import tempfile
@@ -14,6 +15,14 @@ import pytest
 
 from fmon import mission
 from fmon.sim.full import free_udp_range
+
+# Tests send SIGINT to fmon children as a user's Ctrl-C at a terminal. A shell that starts
+# a job in the background (``.ci/run &``, nohup, a CI runner without a terminal) hands it
+# SIGINT *ignored*; children inherit that, and Python then never raises KeyboardInterrupt:
+# the child runs to the end and exits 0. A handled signal is reset to the default on exec,
+# so with one installed here every child starts with Ctrl-C working as it does for a user.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")

@@ -146,7 +146,7 @@ def test_ctrl_c_leaves_a_checkpoint_that_resumes_to_the_same_result(tmp_path: Pa
             time.sleep(0.05)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, err  # once in a loaded full run: 0 (why not yet known)
+    assert proc.returncode == 130, err
     assert "--resume" in err
     stopped_at = json.loads(ckpt.read_text())["generation"]
     assert 2 <= stopped_at < 29
