@@ -19,6 +19,7 @@ from fmon.cli_common import (
     SeedOpt,
     fail,
     load_mission,
+    parse_losses,
     report,
 )  # fmt: skip
 
@@ -111,12 +112,24 @@ def sim(
     speed: Annotated[
         float, typer.Option(min=0.1, max=20.0, help="--full: mission time per wall second.")
     ] = 1.0,
+    lose: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--lose",
+            metavar="UAV@SECONDS",
+            help="Offline: that UAV leaves the mission then (repeatable); the rest fly on.",
+        ),
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Fly a whole mission offline (virtual clock) and report the paper's six metrics."""
     from fmon.sim.engine import Engine
 
     m = load_mission(mission)
+    if full and lose:
+        raise fail(
+            "--lose is for the offline engine (stop an agent to lose it in --full)", EXIT_BAD_INPUT
+        )
     if full:
         from fmon.sim.full import FullRunError, run_full
 
@@ -130,8 +143,9 @@ def sim(
             raise fail(str(err)) from None
         engine_name, stem = "full", f"{m.name}_{n}uav_seed{seed}_full"
     else:
+        lost = parse_losses(lose, uavs or m.team.uavs)
         try:
-            engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration)
+            engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost)
         except RuntimeError as err:
             raise fail(f"{m.name}: {err}") from None
         n, seed = engine.n, engine.seed

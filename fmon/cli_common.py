@@ -32,6 +32,23 @@ def fail(message: str, code: int = 1) -> typer.Exit:
     return typer.Exit(code)
 
 
+def parse_losses(items: list[str] | None, n: int) -> dict[int, float]:
+    """``UAV@SECONDS`` items -> {uav: mission time it leaves}; one error line if malformed."""
+    lost: dict[int, float] = {}
+    for item in items or []:
+        uav, _, at = item.partition("@")
+        try:
+            i, t = int(uav), float(at)
+        except ValueError:
+            raise fail(
+                f"--lose {item!r}: expected UAV@SECONDS, e.g. 3@600", EXIT_BAD_INPUT
+            ) from None
+        if not 0 <= i < n or not t >= 0:
+            raise fail(f"--lose {item!r}: UAV must be 0..{n - 1} and SECONDS >= 0", EXIT_BAD_INPUT)
+        lost[i] = t
+    return lost
+
+
 def load_mission(name: str) -> mission_mod.Mission:
     try:
         return mission_mod.load(name)
@@ -51,8 +68,10 @@ def write_series(path: Path, series: list[dict[str, float]]) -> None:
 
 def summary(name: str, n: int, result, series: Path, figures: list[Path]) -> str:
     f = result.final
+    lost = int(result.stats.get("uavs_lost", 0))
     return (
-        f"{name}: {n} UAVs, {result.sim_seconds:.0f} s simulated in "
+        f"{name}: {n} UAVs{f' ({lost} lost on the way)' if lost else ''}, "
+        f"{result.sim_seconds:.0f} s simulated in "
         f"{result.wall_seconds:.1f} s ({result.sim_seconds / result.wall_seconds:.0f}x real time)\n"
         f"  VA coverage {f['va_coverage']:.3f}  UAV coverage {f['uav_coverage']:.3f}  "
         f"efficiency {f['uav_coverage_efficiency']:.3f}\n"

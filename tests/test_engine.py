@@ -156,3 +156,39 @@ def test_every_uav_snapshots_once_per_map_period_whatever_the_camera_rate(sense_
     for uav in range(engine.n):
         times = [t for t, u in sent if u == uav]
         assert all(b - a == pytest.approx(MAP_PERIOD_S) for a, b in itertools.pairwise(times))
+
+
+def test_a_lost_uav_leaves_every_metric_and_the_rest_close_the_gap() -> None:
+    """UAV 1 of 4 leaves at 150 s, once the formation has settled (beyond the paper). The
+    metrics see its disc go; the three left re-spread (lattice forces, refinement) to the
+    coverage of a team that started with three (seed 1: 0.847 just after the loss, 0.899 at
+    the end, 0.901 for three from the start, when written)."""
+    m = mission.load("small")
+    engine = Engine(m, seed=1, lost={1: 150.0})
+    r = engine.run()
+    three = Engine(m, uavs=3, seed=1).run()
+    va = [row["va_coverage"] for row in r.series]  # one row per second, from t = 0
+    assert va[151] < va[149] - 0.05  # its disc is gone from the VA coverage at once
+    assert r.final["va_coverage"] > va[151] + 0.03  # the rest spread into its arc
+    assert r.final["va_coverage"] >= three.final["va_coverage"] - 0.03
+    assert r.final["collisions"] == 0
+    assert r.stats["uavs_lost"] == 1
+    assert engine.footprints[1].size == 0  # its camera counts no more
+    others = [b for i, b in enumerate(engine.brains) if i != 1]
+    assert all(1 not in b.neighbours and len(b.neighbours) == 2 for b in others)  # silent
+
+
+def test_lost_uavs_must_be_in_the_team() -> None:
+    with pytest.raises(ValueError, match=r"not all in 0\.\.3"):
+        Engine(mission.load("small"), lost={4: 10.0})
+
+
+def test_sim_lose_option() -> None:
+    result = run_fmon(["sim", "-m", "small", "--duration", "30", "--lose", "1@10", "--json"])
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["uavs"] == 4
+    for bad in ("9@10", "x", "1@-1"):
+        result = run_fmon(["sim", "-m", "small", "--lose", bad])
+        assert result.returncode == 2
+        assert result.stderr.count("\n") == 1
+        assert "--lose" in result.stderr

@@ -14,7 +14,9 @@ from __future__ import annotations
 import copy
 import functools
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import NamedTuple
 
 import numpy as np
@@ -161,6 +163,11 @@ class Brain:
     def snapshot(self, t: float) -> MapSnapshot:
         """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
         return self._sync.snapshot(t)
+
+    @property
+    def neighbours(self) -> Mapping[int, UavState]:
+        """The newest state of each peer heard within the neighbour timeout, by UAV id."""
+        return MappingProxyType(self._neighbours)
 
     @property
     def repaired(self) -> int:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,11 +67,22 @@ class Engine:
     def __init__(
         self, m: Mission, uavs: int | None = None, seed: int | None = None,
         duration_s: float | None = None, faults: Faults | None = None,
-        world: fire_world.FireWorld | None = None,
+        world: fire_world.FireWorld | None = None, lost: Mapping[int, float] | None = None,
     ) -> None:  # fmt: skip
-        """``world`` replaces the mission's grown fire (benchmarks, tests)."""
+        """``world`` replaces the mission's grown fire (benchmarks, tests).
+
+        ``lost`` (beyond the paper): UAV -> the mission time it leaves the team (a battery,
+        a fault, a pilot taking it home). From then it neither flies the mission nor talks,
+        and counts in no metric: coverage, safety and inaccuracy are those of the rest.
+        """
         self.m = m
         self.n = uavs or m.team.uavs
+        self.lost = dict(lost or {})
+        if any(not 0 <= i < self.n for i in self.lost):
+            raise ValueError(f"lost UAVs {sorted(self.lost)} not all in 0..{self.n - 1}")
+        self.gone = [False] * self.n  #: per UAV, whether it has left (``lost``)
+        #: indices of the UAVs still flying the mission, None while that is all of them
+        self.live: npt.NDArray[np.int64] | None = None
         self.seed = m.mission.seed if seed is None else seed
         self.duration_s = m.mission.duration_s if duration_s is None else duration_s
         rng = np.random.default_rng(self.seed)
@@ -134,7 +145,7 @@ class Engine:
 
     def _sample(self, t: float) -> dict[str, float]:
         m, area = self.m, self.area.area
-        vas = np.array([b.va for b in self.brains])
+        vas = self._vas()
         return {
             "t": t,
             "va_coverage": area.share(area.within(vas, m.r_cov_m)),
@@ -144,7 +155,7 @@ class Engine:
             ),
             "conflicts": float(self.conflicts.count),
             "collisions": float(self.collisions.count),
-            "fire_inaccuracy": self.disagreement.mean(),
+            "fire_inaccuracy": self.disagreement.mean(self.live),
             "fire_cells": float(self.world.fire_cells),
         }  # fmt: skip
 
@@ -172,6 +183,8 @@ class Engine:
                 self.truth.apply(self.world.step())
                 next_fire += fire_every
             self._t = t
+            if self.lost:
+                self._leave(t)
             self._control_step(t, k, sense_every, state_every, map_every, map_phase)
             kinematics.step(self.planes, *self._commands, self.plane, dt)
             self._safety()
@@ -187,7 +200,8 @@ class Engine:
             stats={"min_separation_m": self.min_separation_m,
                    "va_in_augmentation_s": self.va_in_augmentation_s,
                    "uav_over_fire_s": self.uav_over_fire_s,
-                   "va_reinits": float(sum(b.reinits for b in self.brains))},
+                   "va_reinits": float(sum(b.reinits for b in self.brains)),
+                   "uavs_lost": float(sum(self.gone))},
         )  # fmt: skip
 
     def _second(self, t: float, series: list[dict[str, float]], tracks: dict[str, list]) -> None:
@@ -195,9 +209,12 @@ class Engine:
         spent in the true augmentation map and any UAV over true fire."""
         m = self.m
         vas = np.array([b.va for b in self.brains])
-        if self.truth.in_augmentation(vas).any():
+        if self.truth.in_augmentation(self._vas(vas)).any():
             self.va_in_augmentation_s += 1.0
-        rows, cols = m.grid.cell_of(self.planes.east_m, self.planes.north_m)
+        east, north = self.planes.east_m, self.planes.north_m
+        if self.live is not None:
+            east, north = east[self.live], north[self.live]
+        rows, cols = m.grid.cell_of(east, north)
         inside = m.grid.inside(rows, cols)
         if self.world.on_fire[rows[inside], cols[inside]].any():
             self.uav_over_fire_s += 1.0
@@ -206,6 +223,22 @@ class Engine:
         tracks["uav"].append(self.planes.pos.copy())
         tracks["va"].append(vas)
         tracks["alt"].append(self.planes.alt_m.copy())
+
+    def _vas(self, vas: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float64]:
+        """(L, 2): the VAs of the UAVs still in the mission (of ``vas`` if given, (N, 2))."""
+        if vas is None:
+            vas = np.array([b.va for b in self.brains])
+        return vas if self.live is None else vas[self.live]
+
+    def _leave(self, t: float) -> None:
+        """The UAVs whose ``lost`` time has come leave the mission."""
+        gone = [i for i, at in self.lost.items() if t >= at]
+        for i in gone:
+            del self.lost[i]
+            self.footprints[i] = np.empty(0, np.int64)
+            self.gone[i] = True
+        if gone:
+            self.live = np.flatnonzero(~np.array(self.gone))
 
     def _control_step(
         self, t: float, k: int, sense_every: int, state_every: int, map_every: int,
@@ -216,6 +249,8 @@ class Engine:
         conflict_pairs: list[tuple[int, int]] = []
         poses = self._poses()
         for i, brain in enumerate(self.brains):
+            if self.gone[i]:
+                continue  # gone: its plane flies on wings level, out of every metric
             pose = poses[i]
             box = inbox[i]
             obs = Observation(t=t, pose=pose, fire_deltas=box.fire, states=box.states,
@@ -233,10 +268,13 @@ class Engine:
                 out.command.thrust,
             )
         if k % map_every == map_phase:
-            for brain in self.brains:
-                self.bus.publish_map(t, brain.snapshot(t))
+            for i, brain in enumerate(self.brains):
+                if not self.gone[i]:
+                    self.bus.publish_map(t, brain.snapshot(t))
         if k % state_every == 0:
-            states = [brain.state(t, poses[i]) for i, brain in enumerate(self.brains)]
+            states = [
+                brain.state(t, poses[i]) for i, brain in enumerate(self.brains) if not self.gone[i]
+            ]  # fmt: skip
             self.bus.publish_states(t, states, [(p.east_m, p.north_m) for p in poses])
         self.conflicts.update(conflict_pairs)
         self._commands = (roll, pitch, thrust)
@@ -248,11 +286,15 @@ class Engine:
         e, n = self.planes.east_m, self.planes.north_m
         d2 = (e[:, None] - e[None, :]) ** 2 + (n[:, None] - n[None, :]) ** 2
         d2[np.diag_indices(self.n)] = np.inf
+        if self.live is not None:  # the UAVs gone are nobody's neighbours
+            d2[self.gone, :] = np.inf
+            d2[:, self.gone] = np.inf
         closest = float(d2.min())
         limit = (2.0 * self.m.uav.safety_radius_m) ** 2
         if closest < limit or self.collisions.active:
-            pairs = metrics.close_pairs(self.planes.pos, 2.0 * self.m.uav.safety_radius_m)
-            self.collisions.update(pairs)
+            near = np.triu(d2 < limit, 1)
+            rows, cols = near.nonzero()
+            self.collisions.update(zip(rows.tolist(), cols.tolist(), strict=True))
         if closest < self.min_separation_m**2:
             self.min_separation_m = math.sqrt(closest)
             self.min_separation_at = (self._t, *np.unravel_index(int(d2.argmin()), d2.shape))

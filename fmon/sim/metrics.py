@@ -186,8 +186,10 @@ class Disagreement:
         for i, m in enumerate(self._maps):
             self.counts[i] += _xor_change(m, on, off)
 
-    def mean(self) -> float:
-        return float(np.mean(self.counts)) if self.counts else 0.0
+    def mean(self, only: Sequence[int] | npt.NDArray[np.int64] | None = None) -> float:
+        """The mean over the maps (``only`` these, if given)."""
+        counts = self.counts if only is None else [self.counts[i] for i in only]
+        return float(np.mean(counts)) if counts else 0.0
 
 
 def _xor_change(
