@@ -131,16 +131,9 @@ def sim(
             "--lose is for the offline engine (stop an agent to lose it in --full)", EXIT_BAD_INPUT
         )
     if full:
-        from fmon.sim.full import FullRunError, run_full
-
         n = uavs or m.team.uavs
         seed = m.mission.seed if seed is None else seed
-        if not json_out:
-            typer.echo(f"{m.name}: full stack, {n} agents, time x{speed:g} ...", err=True)
-        try:
-            result = run_full(mission, m, n, seed, duration or m.mission.duration_s, speed, out)
-        except FullRunError as err:
-            raise fail(str(err)) from None
+        result = _fly_full(mission, m, n, seed, duration, speed, out, json_out)
         engine_name, stem = "full", f"{m.name}_{n}uav_seed{seed}_full"
     else:
         lost = parse_losses(lose, uavs or m.team.uavs)
@@ -152,6 +145,21 @@ def sim(
         engine_name, stem = "offline", f"{m.name}_{n}uav_seed{seed}"
         result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {n} UAVs")
     report(m, n, seed, engine_name, stem, result, out, json_out)
+
+
+def _fly_full(
+    name: str, m, n: int, seed: int, duration: float | None, speed: float, out: Path,
+    json_out: bool,
+):  # fmt: skip
+    """``fmon sim --full``: the distributed stack on loopback; its run result."""
+    from fmon.sim.full import FullRunError, run_full
+
+    if not json_out:
+        typer.echo(f"{m.name}: full stack, {n} agents, time x{speed:g} ...", err=True)
+    try:
+        return run_full(name, m, n, seed, duration or m.mission.duration_s, speed, out)
+    except FullRunError as err:
+        raise fail(str(err)) from None
 
 
 @app.command("experiments")

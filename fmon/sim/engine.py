@@ -94,20 +94,9 @@ class Engine:
         poses = start_poses(m, self.n, speed)
         first = own_maps(m, self.world.on_fire)
         self.brains = [Brain(i, cfg, first, p) for i, p in enumerate(poses)]
-        #: fire-representation inaccuracy, fed every change to the truth and to each map
-        self.disagreement = metrics.Disagreement(
-            self.truth.fire, [b.maps.fire for b in self.brains]
-        )
-        self.truth.observer = self.disagreement.truth_changed
-        for i, brain in enumerate(self.brains):
-            brain.maps.observer = functools.partial(self.disagreement.map_changed, i)
-        self.planes = kinematics.PlaneStates(
-            east_m=np.array([p.east_m for p in poses]),
-            north_m=np.array([p.north_m for p in poses]),
-            alt_m=np.array([p.alt_m for p in poses]),
-            yaw_rad=np.array([p.yaw_rad for p in poses]),
-            speed_m_s=np.full(self.n, speed),
-        )
+        self.disagreement = self._watch_maps()
+        columns = zip(Pose._fields, zip(*poses, strict=True), strict=True)
+        self.planes = kinematics.PlaneStates(**{k: np.array(v) for k, v in columns})
         self.bus = MemoryBus(
             self.n, m.uav.comm_radius_m, faults or Faults(), np.random.default_rng(self.seed + 1)
         )
@@ -123,6 +112,15 @@ class Engine:
         self.min_separation_at: tuple[float, int, int] | None = None
         self.va_in_augmentation_s = 0.0  #: seconds with any VA inside the TRUE augmentation map
         self.uav_over_fire_s = 0.0  #: seconds with any UAV above a truly on-fire cell
+
+    def _watch_maps(self) -> metrics.Disagreement:
+        """The fire-representation inaccuracy, fed every change to the truth and to each
+        brain's map (their observers)."""
+        disagreement = metrics.Disagreement(self.truth.fire, [b.maps.fire for b in self.brains])
+        self.truth.observer = disagreement.truth_changed
+        for i, brain in enumerate(self.brains):
+            brain.maps.observer = functools.partial(disagreement.map_changed, i)
+        return disagreement
 
     def _poses(self) -> list[Pose]:
         """Every plane's pose now (plain floats: one ``tolist`` per array, not per UAV)."""
