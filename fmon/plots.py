@@ -85,7 +85,11 @@ def run_tracks(grid: Grid, result, out: Path, title: str) -> Path:
         pts = result.tracks[key]
         for i in range(pts.shape[1]):
             line = ax.plot(pts[:, i, 0], pts[:, i, 1], lw=0.8, label=f"{i}")[0]
-            ax.plot(pts[-1, i, 0], pts[-1, i, 1], "o", color=line.get_color(), ms=5)
+            seen = np.flatnonzero(np.isfinite(pts[:, i, 0]))
+            if seen.size:  # a dot where it is at the end; a cross where a lost UAV left
+                end = seen[-1]
+                mark = "o" if end == len(pts) - 1 else "x"
+                ax.plot(pts[end, i, 0], pts[end, i, 1], mark, color=line.get_color(), ms=6)
         ax.set_xlim(extent[0], extent[1])
         ax.set_ylim(extent[2], extent[3])
         ax.set_title(f"{label} trajectories")

@@ -6,6 +6,7 @@ import csv
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from fmon import mission
@@ -174,6 +175,10 @@ def test_a_lost_uav_leaves_every_metric_and_the_rest_close_the_gap() -> None:
     assert r.final["collisions"] == 0
     assert r.stats["uavs_lost"] == 1
     assert engine.footprints[1].size == 0  # its camera counts no more
+    uav = r.tracks["uav"]  # sampled at t = 1, 2, ... s
+    assert np.isfinite(uav[148, 1]).all()  # its track ends where it left
+    assert np.isnan(uav[150:, 1]).all()
+    assert np.isfinite(uav[:, [0, 2, 3]]).all()
     others = [b for i, b in enumerate(engine.brains) if i != 1]
     assert all(1 not in b.neighbours and len(b.neighbours) == 2 for b in others)  # silent
 

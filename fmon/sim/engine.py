@@ -218,9 +218,12 @@ class Engine:
             self.uav_over_fire_s += 1.0
         series.append(self._sample(t))
         tracks["t"].append(t)
-        tracks["uav"].append(self.planes.pos.copy())
+        pos, alt = self.planes.pos, self.planes.alt_m.copy()
+        if self.live is not None:  # the tracks of the UAVs gone end where they left
+            pos[self.gone], vas[self.gone], alt[self.gone] = np.nan, np.nan, np.nan
+        tracks["uav"].append(pos)
         tracks["va"].append(vas)
-        tracks["alt"].append(self.planes.alt_m.copy())
+        tracks["alt"].append(alt)
 
     def _vas(self, vas: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float64]:
         """(L, 2): the VAs of the UAVs still in the mission (of ``vas`` if given, (N, 2))."""
