@@ -120,6 +120,10 @@ def sim(
             help="Offline: that UAV leaves the mission then (repeatable); the rest fly on.",
         ),
     ] = None,
+    lost_hold: Annotated[
+        bool,
+        typer.Option(help="Lost UAVs' planes fly on in Hold where they were, unseen by the team."),
+    ] = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Fly a whole mission offline (virtual clock) and report the paper's six metrics."""
@@ -138,7 +142,8 @@ def sim(
     else:
         lost = parse_losses(lose, uavs or m.team.uavs)
         try:
-            engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost)
+            engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost,
+                            lost_hold=lost_hold)  # fmt: skip
         except RuntimeError as err:
             raise fail(f"{m.name}: {err}") from None
         n, seed = engine.n, engine.seed

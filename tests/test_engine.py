@@ -197,3 +197,30 @@ def test_sim_lose_option() -> None:
         assert result.returncode == 2
         assert result.stderr.count("\n") == 1
         assert "--lose" in result.stderr
+
+
+def test_a_lost_uavs_plane_in_hold_loiters_where_it_was_and_counts_for_separation() -> None:
+    """``lost_hold``: the agent is gone, its plane flies on in the autopilot's Hold (PX4 on
+    offboard loss): a circle of r_l about where it was, no longer part of the team but in
+    the separations (the hazard this mode exists to measure)."""
+    m = mission.load("small")
+    engine = Engine(m, seed=1, lost={1: 150.0}, lost_hold=True)
+    r = engine.run()
+    uav, va = r.tracks["uav"], r.tracks["va"]
+    r_l = m.uav.loiter_radius_m
+    at = uav[149, 1]  # the sample at t = 150 s, as it left: the Hold circle's centre
+    off = np.hypot(*(uav[170:, 1] - at).T)
+    assert 0.8 * r_l <= off.min()
+    assert off.max() <= 1.25 * r_l
+    assert np.ptp(uav[170:, 1, 0]) > 1.5 * r_l  # ... and around it, not parked
+    assert np.isnan(va[150:, 1]).all()  # no VA: it is out of the formation
+    others = [b for i, b in enumerate(engine.brains) if i != 1]
+    assert all(1 not in b.neighbours for b in others)  # and silent: the rest fly as if it
+    left = Engine(m, seed=1, lost={1: 150.0}).run()  # had gone (nothing tells them)
+    assert np.array_equal(uav[:, [0, 2, 3]], left.tracks["uav"][:, [0, 2, 3]])
+    planes = engine.planes  # yet it is in the sky: put it 5 m from UAV 0
+    planes.east_m[1], planes.north_m[1] = planes.east_m[0] + 5.0, planes.north_m[0]
+    before = engine.collisions.count
+    engine._safety()
+    assert engine.collisions.count == before + 1
+    assert engine.min_separation_m == pytest.approx(5.0)

@@ -21,10 +21,11 @@ import numpy.typing as npt
 
 from fmon.agent.brain import MAP_PERIOD_S, Brain, BrainConfig, Observation, Pose, own_maps
 from fmon.agent.fire_map import FireMaps
+from fmon.agent.guidance import THRUST_NOMINAL
 from fmon.mission import Mission
 from fmon.sim import metrics
 from fmon.sim.bus import Faults, MemoryBus
-from fmon.simplane import camera, fire_world, kinematics
+from fmon.simplane import camera, fire_world, kinematics, navigator
 
 METRIC_NAMES = (
     "va_coverage", "uav_coverage", "uav_coverage_efficiency", "conflicts", "collisions",
@@ -68,12 +69,16 @@ class Engine:
         self, m: Mission, uavs: int | None = None, seed: int | None = None,
         duration_s: float | None = None, faults: Faults | None = None,
         world: fire_world.FireWorld | None = None, lost: Mapping[int, float] | None = None,
+        lost_hold: bool = False,
     ) -> None:  # fmt: skip
         """``world`` replaces the mission's grown fire (benchmarks, tests).
 
         ``lost`` (beyond the paper): UAV -> the mission time it leaves the team (a battery,
         a fault, a pilot taking it home). From then it neither flies the mission nor talks,
         and counts in no metric: coverage, safety and inaccuracy are those of the rest.
+        ``lost_hold``: its agent dies but its plane flies on in the autopilot's Hold, as PX4
+        does on offboard loss (a clockwise loiter of r_l around where it was): unseen by the
+        team, yet in the separations and collisions.
         """
         self.m = m
         self.n = uavs or m.team.uavs
@@ -81,6 +86,9 @@ class Engine:
         if any(not 0 <= i < self.n for i in self.lost):
             raise ValueError(f"lost UAVs {sorted(self.lost)} not all in 0..{self.n - 1}")
         self.gone = [False] * self.n  #: per UAV, whether it has left (``lost``)
+        self.lost_hold = lost_hold
+        self._holds: dict[int, navigator.Circle] = {}  #: lost UAVs' planes in Hold
+        self._away = [False] * self.n  #: lost and out of the sky of the mission
         #: indices of the UAVs still flying the mission, None while that is all of them
         self.live: npt.NDArray[np.int64] | None = None
         self.seed = m.mission.seed if seed is None else seed
@@ -220,7 +228,7 @@ class Engine:
         tracks["t"].append(t)
         pos, alt = self.planes.pos, self.planes.alt_m.copy()
         if self.live is not None:  # the tracks of the UAVs gone end where they left
-            pos[self.gone], vas[self.gone], alt[self.gone] = np.nan, np.nan, np.nan
+            pos[self._away], vas[self.gone], alt[self._away] = np.nan, np.nan, np.nan
         tracks["uav"].append(pos)
         tracks["va"].append(vas)
         tracks["alt"].append(alt)
@@ -236,6 +244,12 @@ class Engine:
         gone = [i for i, at in self.lost.items() if t >= at]
         for i in gone:
             del self.lost[i]
+            if self.lost_hold:
+                e, n, alt = (float(a[i]) for a in (self.planes.east_m, self.planes.north_m,
+                                                   self.planes.alt_m))  # fmt: skip
+                self._holds[i] = navigator.Circle(e, n, self.m.uav.loiter_radius_m, alt)
+            else:
+                self._away[i] = True
             self.footprints[i] = np.empty(0, np.int64)
             self.gone[i] = True
         if gone:
@@ -250,8 +264,12 @@ class Engine:
         conflict_pairs: list[tuple[int, int]] = []
         poses = self._poses()
         for i, brain in enumerate(self.brains):
-            if self.gone[i]:
-                continue  # gone: its plane flies on wings level, out of every metric
+            if self.gone[i]:  # its plane flies on wings level, or in Hold (lost_hold)
+                if i in self._holds:
+                    roll[i], pitch[i], thrust[i] = navigator.loiter_command(
+                        *poses[i], self._holds[i], THRUST_NOMINAL, self.plane
+                    )
+                continue
             pose = poses[i]
             box = inbox[i]
             obs = Observation(t=t, pose=pose, fire_deltas=box.fire, states=box.states,
@@ -287,9 +305,9 @@ class Engine:
         e, n = self.planes.east_m, self.planes.north_m
         d2 = (e[:, None] - e[None, :]) ** 2 + (n[:, None] - n[None, :]) ** 2
         d2[np.diag_indices(self.n)] = np.inf
-        if self.live is not None:  # the UAVs gone are nobody's neighbours
-            d2[self.gone, :] = np.inf
-            d2[:, self.gone] = np.inf
+        if self.live is not None:  # the UAVs gone away are nobody's neighbours
+            d2[self._away, :] = np.inf
+            d2[:, self._away] = np.inf
         closest = float(d2.min())
         limit = (2.0 * self.m.uav.safety_radius_m) ** 2
         if closest < limit or self.collisions.active:
