@@ -44,10 +44,17 @@ def announcement(
     )  # fmt: skip
 
 
+#: Mission seconds without a state after which a UAV leaves the coverage figures (lost,
+#: landed, or its agent dead while its plane flies on): a dead UAV's last VA covers nothing.
+#: The table still lists it, with the age of its last state.
+SILENT_AFTER_S = 10.0
+
+
 @dataclass(slots=True)
 class Watch:
     """The latest of everything, for the live table (updated from Zenoh threads)."""
 
+    time_scale: float = 1.0  #: mission seconds per wall second
     states: dict[int, tuple[float, messages.UavState]] = field(default_factory=dict)
     truth: messages.Truth | None = None
     messages: int = 0
@@ -100,10 +107,12 @@ class Watch:
         return None if seen is None else seen[0]
 
     def va_coverage(self, m: Mission) -> float | None:
-        """VA coverage against the latest truth, when a world sim publishes one."""
+        """VA coverage against the latest truth, when a world sim publishes one, of the
+        UAVs heard from within ``SILENT_AFTER_S``."""
         seen = self._truth_area(m)
+        recent = time.monotonic() - SILENT_AFTER_S / self.time_scale
         with self.lock:
-            states = [s for _, s in self.states.values()]
+            states = [s for heard, s in self.states.values() if heard >= recent]
         if seen is None or not states:
             return None
         area = seen[1]
@@ -127,7 +136,7 @@ class GroundBase:
         except OSError:
             self.mesh.close()
             raise
-        self.watch = Watch()
+        self.watch = Watch(time_scale)
 
         def record(key: str, payload: bytes) -> None:
             self.log.write(time.time(), key, payload)

@@ -48,7 +48,7 @@ def monitor(mission_id: str, connect: list[str], stop: threading.Event) -> None:
     mesh = mesh_mod.Mesh(mission_id, connect, [])
     try:
         announce, m = mesh_mod.wait_for_mission(mesh, 30.0, stop.is_set)
-        watch = Watch()
+        watch = Watch(announce.time_scale)
         mesh.subscribe("**", watch.see)
         title = f"fmon monitor: {mission_id}"
         with Live(console=Console(), auto_refresh=False) as live:

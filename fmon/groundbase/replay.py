@@ -12,6 +12,9 @@ second of mission time, each message taken at its own (sender's) mission time:
   second counts once here);
 - collisions: the world sim's episode count (true positions at 50 Hz);
 - fire inaccuracy: the latest map snapshot (``map``) of every UAV against the truth.
+
+A UAV no state has come from for ``SILENT_AFTER_S`` is out of the team: its VA, camera
+frames and map count no more (the offline engine's ``lost`` UAVs, seen from the ground).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from fmon import messages
 from fmon.agent.fire_map import FireMaps
 from fmon.agent.mesh import decode_mission, kind_of
 from fmon.groundbase import log as mission_log
+from fmon.groundbase.base import SILENT_AFTER_S
 from fmon.mission import Mission
 from fmon.sim import metrics
 from fmon.sim.engine import RunResult
@@ -75,6 +79,7 @@ class _Picture:
         self.seen = metrics.SeenWindow(grid, m.monitoring.uav_coverage_window_s)
         self.conflicts = metrics.PairEpisodes()
         self.va = np.full((n, 2), np.nan)
+        self.heard = np.full(n, -np.inf)  #: mission time of each UAV's latest state
         self.pos = np.full((n, 2), np.nan)
         self.alt = np.full(n, np.nan)
         self.footprints: list[np.ndarray] = [np.empty(0, np.int64)] * n
@@ -91,11 +96,15 @@ class _Picture:
         elif msg.uav >= self.n:
             return
         elif kind == "state":
+            self.heard[msg.uav] = max(self.heard[msg.uav], msg.t)
             self.va[msg.uav] = (msg.va_east_m, msg.va_north_m)
             self.pos[msg.uav] = (msg.east_m, msg.north_m)
             self.alt[msg.uav] = msg.alt_m
             self.pairs.update((msg.uav, j) for j in msg.conflicts)
         elif kind == "sense":
+            heard = self.heard[msg.uav]
+            if np.isfinite(heard) and msg.t - heard > SILENT_AFTER_S:
+                return  # frames of a camera whose agent is gone reach nobody
             ids = np.asarray(msg.ids, dtype=np.int64)
             self.footprints[msg.uav] = ids
             self.seen.saw(msg.t, ids)
@@ -107,16 +116,19 @@ class _Picture:
         self.conflicts.update(self.pairs)
         self.pairs = set()
         truth, live = self.truth, self.area.area
-        vas = self.va[~np.isnan(self.va).any(axis=1)]
+        silent = np.isfinite(self.heard) & (self.heard < t - SILENT_AFTER_S)
+        vas = self.va[~np.isnan(self.va).any(axis=1) & ~silent]
+        footprints = [f for f, gone in zip(self.footprints, silent, strict=True) if not gone]
+        maps = [fire for uav, fire in self.maps.items() if not silent[uav]]
         return {
             "t": t,
             "va_coverage": live.share(live.within(vas, self.m.r_cov_m)) if len(vas) else 0.0,
             "uav_coverage": self.seen.coverage_of(t, live),
-            "uav_coverage_efficiency": metrics.coverage_efficiency(truth.priority, self.footprints),
+            "uav_coverage_efficiency": metrics.coverage_efficiency(truth.priority, footprints),
             "conflicts": float(self.conflicts.count),
             "collisions": float(self.collisions),
-            "fire_inaccuracy": metrics.inaccuracy(truth.fire, list(self.maps.values()))
-            if self.maps else float(truth.fire_cells),
+            "fire_inaccuracy": metrics.inaccuracy(truth.fire, maps)
+            if maps else float(truth.fire_cells),
             "fire_cells": float(truth.fire_cells),
         }  # fmt: skip
 
