@@ -117,7 +117,7 @@ def sim(
         typer.Option(
             "--lose",
             metavar="UAV@SECONDS",
-            help="Offline: that UAV leaves the mission then (repeatable); the rest fly on.",
+            help="That UAV leaves the mission then (repeatable; --full: its agent is killed).",
         ),
     ] = None,
     lost_hold: Annotated[
@@ -130,14 +130,14 @@ def sim(
     from fmon.sim.engine import Engine
 
     m = load_mission(mission)
-    if full and lose:
-        raise fail(
-            "--lose is for the offline engine (stop an agent to lose it in --full)", EXIT_BAD_INPUT
-        )
+    if full and lost_hold:
+        raise fail("--lost-hold is the offline engine's: in --full a lost agent's plane "
+                   "always holds, as PX4's does", EXIT_BAD_INPUT)  # fmt: skip
     if full:
         n = uavs or m.team.uavs
         seed = m.mission.seed if seed is None else seed
-        result = _fly_full(mission, m, n, seed, duration, speed, out, json_out)
+        lost = parse_losses(lose, n)
+        result = _fly_full(mission, m, n, seed, duration, speed, out, json_out, lost)
         engine_name, stem = "full", f"{m.name}_{n}uav_seed{seed}_full"
     else:
         lost = parse_losses(lose, uavs or m.team.uavs)
@@ -154,7 +154,7 @@ def sim(
 
 def _fly_full(
     name: str, m, n: int, seed: int, duration: float | None, speed: float, out: Path,
-    json_out: bool,
+    json_out: bool, lost: dict[int, float],
 ):  # fmt: skip
     """``fmon sim --full``: the distributed stack on loopback; its run result."""
     from fmon.sim.full import FullRunError, run_full
@@ -162,7 +162,7 @@ def _fly_full(
     if not json_out:
         typer.echo(f"{m.name}: full stack, {n} agents, time x{speed:g} ...", err=True)
     try:
-        return run_full(name, m, n, seed, duration or m.mission.duration_s, speed, out)
+        return run_full(name, m, n, seed, duration or m.mission.duration_s, speed, out, lost)
     except FullRunError as err:
         raise fail(str(err)) from None
 

@@ -92,6 +92,22 @@ def test_full_stack_matches_the_offline_engine_on_the_small_mission(tmp_path):
         assert report["control"]["steps"] > 1000
 
 
+def test_full_stack_loses_an_agent_and_the_rest_fly_on(tmp_path):
+    """``--lose 1@60``: agent 1 is killed (its plane falls into Hold); the run is not a
+    failure, the ground base's log shows it silent from then, the others fly to the end."""
+    r = run_fmon(["sim", "--full", "--uavs", "3", "--mission", "small", "--speed", "4",
+                  "--duration", "150", "--lose", "1@60", "--out", str(tmp_path), "--json"],
+                 timeout=170)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    full = json.loads(r.stdout)
+    va = replay(tmp_path / f"small_3uav_seed{full['seed']}_full.fmonlog", 150).tracks["va"]
+    assert np.isfinite(va[55, 1]).all()  # flying before its end
+    assert np.isnan(va[80:, 1]).all()  # silent 10 s after it (and a second or two late)
+    assert np.isfinite(va[-1, [0, 2]]).all()  # the others to the end
+    assert not (tmp_path / "agent-1.json").exists()  # killed: no report
+    assert (tmp_path / "agent-0.json").exists()
+
+
 def test_an_agent_without_an_autopilot_ends_with_one_line(tmp_path):
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
     with GroundBase(SMALL, "noap", 1, 1, zenoh, tmp_path / "noap.fmonlog"):

@@ -80,6 +80,7 @@ class _Picture:
         self.conflicts = metrics.PairEpisodes()
         self.va = np.full((n, 2), np.nan)
         self.heard = np.full(n, -np.inf)  #: mission time of each UAV's latest state
+        self.silent = np.zeros(n, dtype=bool)  #: as of the latest sample
         self.pos = np.full((n, 2), np.nan)
         self.alt = np.full(n, np.nan)
         self.footprints: list[np.ndarray] = [np.empty(0, np.int64)] * n
@@ -117,6 +118,7 @@ class _Picture:
         self.pairs = set()
         truth, live = self.truth, self.area.area
         silent = np.isfinite(self.heard) & (self.heard < t - SILENT_AFTER_S)
+        self.silent = silent
         vas = self.va[~np.isnan(self.va).any(axis=1) & ~silent]
         footprints = [f for f, gone in zip(self.footprints, silent, strict=True) if not gone]
         maps = [fire for uav, fire in self.maps.items() if not silent[uav]]
@@ -155,9 +157,11 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
             now.take(*records[at])
             at += 1
         series.append(now.sample(float(second)))
-        for name, value in (("t", float(second)), ("uav", now.pos), ("va", now.va),
-                            ("alt", now.alt)):  # fmt: skip
-            tracks[name].append(np.copy(value))
+        for name, value in (("uav", now.pos), ("va", now.va), ("alt", now.alt)):
+            value = np.copy(value)
+            value[now.silent] = np.nan  # a silent UAV's track ends where it was last heard
+            tracks[name].append(value)
+        tracks["t"].append(float(second))
     return m, RunResult(
         mission=m.name, uavs=announce.uavs, seed=announce.seed, sim_seconds=float(end),
         wall_seconds=0.0, series=series, tracks={k: np.array(v) for k, v in tracks.items()},

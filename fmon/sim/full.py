@@ -184,11 +184,33 @@ def start_stack(
     return base, planes, stack
 
 
+def _fly(
+    sup: Supervisor, base: Child, agents: list[Child], lost: dict[int, float], speed: float
+) -> None:
+    """Until the ground base ends the mission, killing the ``lost`` agents on the way."""
+    t0 = time.monotonic()
+    while base.proc.poll() is None:
+        now = (time.monotonic() - t0) * speed
+        for k in [k for k, at in lost.items() if now >= at]:
+            del lost[k]
+            agents[k].proc.kill()
+            agents[k].proc.wait(timeout=10)
+            sup.forget(agents[k])
+        sup.check()
+        time.sleep(0.2)
+    sup.check()
+
+
 def run_full(
     mission_arg: str, m: Mission, uavs: int, seed: int, duration_s: float, speed: float,
-    out: Path,
+    out: Path, lost: dict[int, float] | None = None,
 ) -> RunResult:  # fmt: skip
-    """Fly ``m`` with the full stack; the metrics as the offline engine reports them."""
+    """Fly ``m`` with the full stack; the metrics as the offline engine reports them.
+
+    ``lost``: agent -> mission time (s) it is killed (SIGKILL, a crash: its plane falls into
+    the autopilot's offboard-loss Hold, as PX4's does), a second or two after the time asked
+    (the clock is read from the wall since the planes came up). Not a failure of the run.
+    """
     out.mkdir(parents=True, exist_ok=True)
     mission_id = f"{m.name}-{os.getpid()}-{secrets.token_hex(3)}"
     log_path = out / f"{m.name}_{uavs}uav_seed{seed}_full.fmonlog"
@@ -198,10 +220,12 @@ def run_full(
     try:
         base, _, stack = start_stack(sup, mission_arg, mission_id, uavs, log_path, duration_s,
                                   "--seed", str(seed), "--speed", str(speed))  # fmt: skip
-        for k in range(uavs):
+        agents = [
             sup.start(f"agent-{k}", stack.agent_args(k, "--stats", str(out / f"agent-{k}.json")),
-                      tier=2)  # fmt: skip
-        sup.wait_for_exit(base)
+                      tier=2)
+            for k in range(uavs)
+        ]  # fmt: skip
+        _fly(sup, base, agents, dict(lost or {}), speed)
     finally:
         sup.stop_all()
     result = replay(log_path, duration_s)
