@@ -82,15 +82,7 @@ class Engine:
         """
         self.m = m
         self.n = uavs or m.team.uavs
-        self.lost = dict(lost or {})
-        if any(not 0 <= i < self.n for i in self.lost):
-            raise ValueError(f"lost UAVs {sorted(self.lost)} not all in 0..{self.n - 1}")
-        self.gone = [False] * self.n  #: per UAV, whether it has left (``lost``)
-        self.lost_hold = lost_hold
-        self._holds: dict[int, navigator.Circle] = {}  #: lost UAVs' planes in Hold
-        self._away = [False] * self.n  #: lost and out of the sky of the mission
-        #: indices of the UAVs still flying the mission, None while that is all of them
-        self.live: npt.NDArray[np.int64] | None = None
+        self._plan_losses(dict(lost or {}), lost_hold)
         self.seed = m.mission.seed if seed is None else seed
         self.duration_s = m.mission.duration_s if duration_s is None else duration_s
         rng = np.random.default_rng(self.seed)
@@ -120,6 +112,16 @@ class Engine:
         self.min_separation_at: tuple[float, int, int] | None = None
         self.va_in_augmentation_s = 0.0  #: seconds with any VA inside the TRUE augmentation map
         self.uav_over_fire_s = 0.0  #: seconds with any UAV above a truly on-fire cell
+
+    def _plan_losses(self, lost: dict[int, float], hold: bool) -> None:
+        if any(not 0 <= i < self.n for i in lost):
+            raise ValueError(f"lost UAVs {sorted(lost)} not all in 0..{self.n - 1}")
+        self.lost, self.lost_hold = lost, hold
+        self.gone = [False] * self.n  #: per UAV, whether it has left (``lost``)
+        self._holds: dict[int, navigator.Circle] = {}  #: lost UAVs' planes in Hold
+        self._away = [False] * self.n  #: lost and out of the sky of the mission
+        #: indices of the UAVs still flying the mission, None while that is all of them
+        self.live: npt.NDArray[np.int64] | None = None
 
     def _watch_maps(self) -> metrics.Disagreement:
         """The fire-representation inaccuracy, fed every change to the truth and to each
