@@ -119,7 +119,6 @@ class Engine:
         self.lost, self.lost_hold = lost, hold
         self.gone = [False] * self.n  #: per UAV, whether it has left (``lost``)
         self._holds: dict[int, navigator.Circle] = {}  #: lost UAVs' planes in Hold
-        self._away = [False] * self.n  #: lost and out of the sky of the mission
         #: indices of the UAVs still flying the mission, None while that is all of them
         self.live: npt.NDArray[np.int64] | None = None
 
@@ -230,7 +229,9 @@ class Engine:
         tracks["t"].append(t)
         pos, alt = self.planes.pos, self.planes.alt_m.copy()
         if self.live is not None:  # the tracks of the UAVs gone end where they left
-            pos[self._away], vas[self.gone], alt[self._away] = np.nan, np.nan, np.nan
+            vas[self.gone] = np.nan
+            if not self.lost_hold:  # (a plane in Hold flies on)
+                pos[self.gone], alt[self.gone] = np.nan, np.nan
         tracks["uav"].append(pos)
         tracks["va"].append(vas)
         tracks["alt"].append(alt)
@@ -246,12 +247,10 @@ class Engine:
         gone = [i for i, at in self.lost.items() if t >= at]
         for i in gone:
             del self.lost[i]
-            if self.lost_hold:
-                e, n, alt = (float(a[i]) for a in (self.planes.east_m, self.planes.north_m,
-                                                   self.planes.alt_m))  # fmt: skip
-                self._holds[i] = navigator.Circle(e, n, self.m.uav.loiter_radius_m, alt)
-            else:
-                self._away[i] = True
+            if self.lost_hold:  # Hold about where it is
+                p = self._poses()[i]
+                self._holds[i] = navigator.Circle(p.east_m, p.north_m, self.m.uav.loiter_radius_m,
+                                                  p.alt_m)  # fmt: skip
             self.footprints[i] = np.empty(0, np.int64)
             self.gone[i] = True
         if gone:
@@ -307,9 +306,9 @@ class Engine:
         e, n = self.planes.east_m, self.planes.north_m
         d2 = (e[:, None] - e[None, :]) ** 2 + (n[:, None] - n[None, :]) ** 2
         d2[np.diag_indices(self.n)] = np.inf
-        if self.live is not None:  # the UAVs gone away are nobody's neighbours
-            d2[self._away, :] = np.inf
-            d2[:, self._away] = np.inf
+        if self.live is not None and not self.lost_hold:  # gone away: nobody's neighbours
+            d2[self.gone, :] = np.inf
+            d2[:, self.gone] = np.inf
         closest = float(d2.min())
         limit = (2.0 * self.m.uav.safety_radius_m) ** 2
         if closest < limit or self.collisions.active:
