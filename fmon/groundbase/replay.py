@@ -22,6 +22,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from fmon import messages
 from fmon.agent.fire_map import FireMaps
@@ -80,7 +81,6 @@ class _Picture:
         self.conflicts = metrics.PairEpisodes()
         self.va = np.full((n, 2), np.nan)
         self.heard = np.full(n, -np.inf)  #: mission time of each UAV's latest state
-        self.silent = np.zeros(n, dtype=bool)  #: as of the latest sample
         self.pos = np.full((n, 2), np.nan)
         self.alt = np.full(n, np.nan)
         self.footprints: list[np.ndarray] = [np.empty(0, np.int64)] * n
@@ -103,8 +103,7 @@ class _Picture:
             self.alt[msg.uav] = msg.alt_m
             self.pairs.update((msg.uav, j) for j in msg.conflicts)
         elif kind == "sense":
-            heard = self.heard[msg.uav]
-            if np.isfinite(heard) and msg.t - heard > SILENT_AFTER_S:
+            if self.silent(msg.t)[msg.uav]:
                 return  # frames of a camera whose agent is gone reach nobody
             ids = np.asarray(msg.ids, dtype=np.int64)
             self.footprints[msg.uav] = ids
@@ -112,13 +111,16 @@ class _Picture:
         elif kind == "map":
             self.maps[msg.uav] = messages.unpack_map(msg.bits, self.m.grid.shape)
 
+    def silent(self, t: float) -> npt.NDArray[np.bool_]:
+        """(n,): the UAVs heard from once and not for ``SILENT_AFTER_S`` by ``t``."""
+        return np.isfinite(self.heard) & (self.heard < t - SILENT_AFTER_S)
+
     def sample(self, t: float) -> dict[str, float]:
         """The six metrics now (the engine's per-second row); closes the second's conflicts."""
         self.conflicts.update(self.pairs)
         self.pairs = set()
         truth, live = self.truth, self.area.area
-        silent = np.isfinite(self.heard) & (self.heard < t - SILENT_AFTER_S)
-        self.silent = silent
+        silent = self.silent(t)
         vas = self.va[~np.isnan(self.va).any(axis=1) & ~silent]
         footprints = [f for f, gone in zip(self.footprints, silent, strict=True) if not gone]
         maps = [fire for uav, fire in self.maps.items() if not silent[uav]]
@@ -157,9 +159,10 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
             now.take(*records[at])
             at += 1
         series.append(now.sample(float(second)))
+        silent = now.silent(float(second))
         for name, value in (("uav", now.pos), ("va", now.va), ("alt", now.alt)):
             value = np.copy(value)
-            value[now.silent] = np.nan  # a silent UAV's track ends where it was last heard
+            value[silent] = np.nan  # a silent UAV's track ends where it was last heard
             tracks[name].append(value)
         tracks["t"].append(float(second))
     return m, RunResult(

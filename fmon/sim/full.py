@@ -93,13 +93,25 @@ class Supervisor:
 
     def wait_for_exit(self, child: Child, timeout_s: float = math.inf) -> None:
         """Until ``child`` exits (0, else ``FullRunError``); fail fast if any other dies."""
+        if not self.wait(child, timeout_s):
+            raise FullRunError(f"{child.name} still running after {timeout_s:g} s")
+
+    def wait(self, child: Child, timeout_s: float) -> bool:
+        """``wait_for_exit`` for at most ``timeout_s``: whether ``child`` has exited."""
         deadline = time.monotonic() + timeout_s
         while child.proc.poll() is None:
             self.check()
             if time.monotonic() > deadline:
-                raise FullRunError(f"{child.name} still running after {timeout_s:g} s")
+                return False
             time.sleep(0.2)
         self.check()
+        return True
+
+    def kill(self, child: Child) -> None:
+        """End ``child`` at once (SIGKILL, as a crash) and stop watching it."""
+        child.proc.kill()
+        child.proc.wait(timeout=10)
+        self.forget(child)
 
     def stop_all(self, grace_s: float = 15.0) -> None:
         """SIGINT tier by tier, highest first (agents land their planes while the planes
@@ -189,16 +201,11 @@ def _fly(
 ) -> None:
     """Until the ground base ends the mission, killing the ``lost`` agents on the way."""
     t0 = time.monotonic()
-    while base.proc.poll() is None:
-        now = (time.monotonic() - t0) * speed
-        for k in [k for k, at in lost.items() if now >= at]:
-            del lost[k]
-            agents[k].proc.kill()
-            agents[k].proc.wait(timeout=10)
-            sup.forget(agents[k])
-        sup.check()
-        time.sleep(0.2)
-    sup.check()
+    for k, at in sorted(lost.items(), key=lambda loss: loss[1]):
+        if sup.wait(base, t0 + at / speed - time.monotonic()):
+            return  # the mission ended first
+        sup.kill(agents[k])
+    sup.wait_for_exit(base)
 
 
 def run_full(
@@ -225,7 +232,7 @@ def run_full(
                       tier=2)
             for k in range(uavs)
         ]  # fmt: skip
-        _fly(sup, base, agents, dict(lost or {}), speed)
+        _fly(sup, base, agents, lost or {}, speed)
     finally:
         sup.stop_all()
     result = replay(log_path, duration_s)
