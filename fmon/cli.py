@@ -130,17 +130,16 @@ def sim(
     from fmon.sim.engine import Engine
 
     m = load_mission(mission)
+    lost = parse_losses(lose, uavs or m.team.uavs)
     if full and lost_hold:
         raise fail("--lost-hold is the offline engine's: in --full a lost agent's plane "
                    "always holds, as PX4's does", EXIT_BAD_INPUT)  # fmt: skip
     if full:
         n = uavs or m.team.uavs
         seed = m.mission.seed if seed is None else seed
-        lost = parse_losses(lose, n)
         result = _fly_full(mission, m, n, seed, duration, speed, out, json_out, lost)
         engine_name, stem = "full", f"{m.name}_{n}uav_seed{seed}_full"
     else:
-        lost = parse_losses(lose, uavs or m.team.uavs)
         try:
             engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost,
                             lost_hold=lost_hold)  # fmt: skip
