@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from fmon import messages, mission
+from fmon.agent.fire_map import FireMaps
 from fmon.groundbase.base import SILENT_AFTER_S, Watch
 from fmon.groundbase.replay import _Picture
 from fmon.sim import metrics
@@ -28,7 +29,7 @@ def _state(uav: int, t: float) -> messages.UavState:
 
 
 def _coverage(*uavs: int) -> float:
-    area = metrics.MonitoringArea(SMALL.grid, _Picture(SMALL, 2, FIRE).truth.priority)
+    area = metrics.MonitoringArea(SMALL.grid, FireMaps(SMALL.grid, SMALL.map_radii, FIRE).priority)
     return float(area.share(area.within(np.array([VAS[u] for u in uavs]), SMALL.r_cov_m)))
 
 
