@@ -39,17 +39,16 @@ import cv2
 import numpy as np
 
 from fmon import mission
-from fmon.agent.fire_map import NEAR_PRIORITY as NEAR
-from fmon.agent.fire_map import RING_PRIORITY as RING
-from fmon.agent.fire_map import FireMaps, disc_kernel
-from fmon.sim import metrics
-from fmon.simplane import fire_world
+from fmon.core import fire_spread, metrics
+from fmon.core.fire_map import NEAR_PRIORITY as NEAR
+from fmon.core.fire_map import RING_PRIORITY as RING
+from fmon.core.fire_map import FireMaps, disc_kernel
 
 
 def grow(m: mission.Mission, seed: int) -> tuple[FireMaps, int]:
     """The true maps at the mission's end, grown as ``Engine`` grows them for ``seed``, and
     how many cells caught fire out of reach of every loitering camera (``unseeable``)."""
-    world = fire_world.from_mission(m, np.random.default_rng(seed))
+    world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(seed))
     truth = FireMaps(m.grid, m.map_radii, world.on_fire)
     unseeable = 0
     for _ in range(m.mission.fire_updates):

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from fmon import mission
-from fmon.simplane import fire_world
+from fmon.core import fire_spread
 
 PAPER_FINAL = {"exp1": 800, "exp2": 3400, "exp2_1": 3400, "exp3": 3050, "exp3_1": 3050,
                "exp4": 3400, "exp5": 3400}  # fmt: skip
@@ -32,7 +32,7 @@ def main() -> None:
         t0 = time.perf_counter()
         initial, final = [], []
         for seed in range(args.seeds):
-            world = fire_world.from_mission(m, np.random.default_rng(seed))
+            world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(seed))
             initial.append(world.fire_cells)
             for _ in range(m.mission.fire_updates):
                 world.step()

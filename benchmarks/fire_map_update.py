@@ -17,8 +17,8 @@ import time
 import numpy as np
 
 from fmon import mission
-from fmon.agent.fire_map import FireMaps, recompute
-from fmon.simplane import fire_world
+from fmon.core import fire_spread
+from fmon.core.fire_map import FireMaps, recompute
 
 
 def _percentiles(samples: list[float]) -> tuple[float, float]:
@@ -33,7 +33,7 @@ def main() -> None:
     args = parser.parse_args()
 
     m = mission.load(args.mission)
-    world = fire_world.from_mission(m, np.random.default_rng(0))
+    world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(0))
     maps = FireMaps(m.grid, m.map_radii, world.on_fire)
     rng = np.random.default_rng(1)
 

@@ -26,12 +26,13 @@ import msgspec
 import numpy as np
 
 from fmon import mission
-from fmon.agent.placement import lattice_distance
-from fmon.sim.engine import Engine, RunResult
-from fmon.simplane import fire_world
+from fmon.core import fire_spread
+from fmon.core.placement import lattice_distance
+from fmon.core.run_result import RunResult
+from fmon.sim.engine import Engine
 
 
-def big_fire_mission(n: int) -> tuple[mission.Mission, fire_world.FireWorld]:
+def big_fire_mission(n: int) -> tuple[mission.Mission, fire_spread.FireWorld]:
     """A mission and a disc fire sized for ``n`` UAVs around it."""
     base = mission.load("exp2_1")
     d = lattice_distance(base.r_cov_m)
@@ -47,10 +48,10 @@ def big_fire_mission(n: int) -> tuple[mission.Mission, fire_world.FireWorld]:
         team=msgspec.structs.replace(base.team, uavs=n, base_east_m=500.0, base_north_m=500.0),
     )
     grid = m.grid
-    state = np.full(grid.shape, fire_world.CellState.BURNABLE, dtype=np.uint8)
-    state[grid.disc(fire_r)] = fire_world.CellState.BURNING  # the rim, 30 m wide
-    state[grid.disc(fire_r - 30.0)] = fire_world.CellState.BURNED
-    return m, fire_world.world_of(grid, m.fire, np.random.default_rng(0), state)
+    state = np.full(grid.shape, fire_spread.CellState.BURNABLE, dtype=np.uint8)
+    state[grid.disc(fire_r)] = fire_spread.CellState.BURNING  # the rim, 30 m wide
+    state[grid.disc(fire_r - 30.0)] = fire_spread.CellState.BURNED
+    return m, fire_spread.world_of(grid, m.spread_law, np.random.default_rng(0), state)
 
 
 def fastest(make: Callable[[], Engine], repeat: int) -> tuple[RunResult, list[float]]:

@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fmon import messages
-from fmon.agent.mesh import Mesh, wait_for_mission
+from fmon.core import messages
+from fmon.ports.zenoh_mesh import Mesh, wait_for_mission
 from fmon.sim.full import FullRunError, Supervisor, start_stack
 
 PROBE = str(Path(__file__).with_name("jitter_probe.py"))

@@ -43,12 +43,12 @@ def fire_preview(
 ) -> None:
     """Grow the mission's fire, run its fire updates and draw it (like the paper's fig. 2)."""
     from fmon import plots
-    from fmon.simplane import fire_world
+    from fmon.core import fire_spread
 
     m = load_mission(mission)
     seed = m.mission.seed if seed is None else seed
     try:
-        world = fire_world.from_mission(m, np.random.default_rng(seed))
+        world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(seed))
     except RuntimeError as err:
         raise fail(f"{m.name}: {err}") from None
     initial_state = world.state.copy()

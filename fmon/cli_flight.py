@@ -130,7 +130,7 @@ def _print_planes(planes: Simplane, m: Mission, speed: float) -> None:
 
 def _ground_base_mission(stack: contextlib.ExitStack, mission_id: str, zenoh: list[str] | None):
     """Join the mesh (closed with ``stack``) and take the mission the ground base serves."""
-    from fmon.agent import mesh as mesh_mod
+    from fmon.ports import zenoh_mesh as mesh_mod
 
     try:
         mesh = stack.enter_context(
@@ -148,10 +148,10 @@ autopilot_app = typer.Typer(help="The autopilot link (MAVSDK): pre-flight checks
 @autopilot_app.command("check")
 def autopilot_check(
     url: Annotated[
-        str, typer.Option(help="MAVSDK connection URL of the autopilot.")
+        str, typer.Option(help="MAVSDK connection URL of the mavsdk_autopilot.")
     ] = "udpin://0.0.0.0:14540",
     timeout: Annotated[
-        float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for the autopilot.")
+        float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for the mavsdk_autopilot.")
     ] = 10.0,
     json_out: JsonOpt = False,
 ) -> None:
@@ -161,16 +161,16 @@ def autopilot_check(
     """
     import asyncio
 
-    from fmon.agent import autopilot
+    from fmon.ports import mavsdk_autopilot
 
-    autopilot.route_mavsdk_logs()
+    mavsdk_autopilot.route_mavsdk_logs()
     try:
-        snap = asyncio.run(autopilot.check(url, timeout, read_timeout_s=min(timeout, 3.0)))
-    except autopilot.BadUrlError as err:
+        snap = asyncio.run(mavsdk_autopilot.check(url, timeout, read_timeout_s=min(timeout, 3.0)))
+    except mavsdk_autopilot.BadUrlError as err:
         raise fail(str(err), EXIT_BAD_INPUT) from None
-    except autopilot.AutopilotError as err:
+    except mavsdk_autopilot.AutopilotError as err:
         raise fail(str(err)) from None
-    typer.echo(json.dumps(snap.as_dict()) if json_out else autopilot.describe(snap))
+    typer.echo(json.dumps(snap.as_dict()) if json_out else mavsdk_autopilot.describe(snap))
     raise typer.Exit(0 if not snap.problems() else 1)
 
 
@@ -189,7 +189,7 @@ def agent(
         float, typer.Option(min=0.1, help="Seconds to wait for the ground base.")
     ] = 30.0,
     autopilot_timeout: Annotated[
-        float, typer.Option(min=0.1, help="Seconds to wait for the autopilot.")
+        float, typer.Option(min=0.1, help="Seconds to wait for the mavsdk_autopilot.")
     ] = 20.0,
     stats: Annotated[
         Path | None, typer.Option(help="Write the run report (JSON) here at exit.")
@@ -199,9 +199,9 @@ def agent(
     """Fly one aircraft in the formation: MAVSDK to its autopilot, Zenoh to the team."""
     import asyncio
 
-    from fmon.agent import autopilot as autopilot_mod
-    from fmon.agent import mesh as mesh_mod
     from fmon.agent import runtime
+    from fmon.ports import mavsdk_autopilot as autopilot_mod
+    from fmon.ports import zenoh_mesh as mesh_mod
 
     log_to_stderr("warning" if quiet else "info")
     autopilot_mod.route_mavsdk_logs()
@@ -242,9 +242,9 @@ def groundbase_start(
     quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
 ) -> None:
     """Issue the mission and the first fire map over Zenoh; show a live table; record all."""
-    from fmon.agent import mesh as mesh_mod
     from fmon.groundbase.base import GroundBase
     from fmon.groundbase.monitor import live_table
+    from fmon.ports import zenoh_mesh as mesh_mod
 
     m = load_mission(mission)
     mid = mission_id or m.name
@@ -275,8 +275,8 @@ def monitor(
     zenoh: ZenohOpt = None,
 ) -> None:
     """A live terminal view of a running mission (any machine on the mesh)."""
-    from fmon.agent import mesh as mesh_mod
     from fmon.groundbase import monitor as monitor_mod
+    from fmon.ports import zenoh_mesh as mesh_mod
 
     try:
         stop = stop_on_signals()

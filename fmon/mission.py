@@ -19,10 +19,21 @@ from typing import Annotated, Literal
 
 import msgspec
 
-from fmon.agent.fire_map import MapRadii
-from fmon.geo import GeoOrigin
-from fmon.grid import Grid
-from fmon.simplane.camera import coverage_radius_m, footprint_width_m
+from fmon.core import launch
+from fmon.core.aircraft import PlaneParams
+from fmon.core.brain_config import (
+    BrainConfig,
+    FormationConfig,
+    GuidanceConfig,
+    MapConfig,
+    ModuleSwitches,
+)
+from fmon.core.fire_map import MapRadii
+from fmon.core.fire_spread import FireStart, SpreadLaw
+from fmon.core.geo import GeoOrigin
+from fmon.core.grid import Grid
+from fmon.core.placement import FormationConstants, lattice_distance
+from fmon.core.sensing import coverage_radius_m, footprint_width_m
 
 Positive = Annotated[float, msgspec.Meta(gt=0)]
 NonNegative = Annotated[float, msgspec.Meta(ge=0)]
@@ -66,7 +77,7 @@ class Fire(_Section, kw_only=True):
     p_spread: Probability  #: uniform law: p per burning neighbour per update
     law: Literal["uniform", "alexandridis"] = "uniform"
     #: a burning cell with a burnable neighbour does not burn out: no unburned pockets
-    #: (fire_world.py; set false, with burn_steps 1, for the Alexandridis law's own timing)
+    #: (core/fire_spread.py; set false, with burn_steps 1, for the Alexandridis law's own timing)
     front_burns: bool = True
     burn_steps: Annotated[int, msgspec.Meta(ge=1, le=100_000)] = 65  #: updates a cell burns
     diagonal_factor: Probability = 0.05  #: uniform law: diagonal p = p_spread * this
@@ -235,15 +246,73 @@ class Mission(_Section, kw_only=True):
         )  # fmt: skip
 
     def start_line(self, n: int) -> list[tuple[float, float, float]]:
-        """(east_m, north_m, yaw_rad) of ``n`` UAVs on a line through the base, across the
-        direction to the fire, heading to it (where the engine starts them and where the
-        simulated planes have their homes)."""
-        ie, inorth = self.ignition_m
-        be, bn = self.team.base_east_m, self.team.base_north_m
-        yaw = math.atan2(inorth - bn, ie - be)
-        across = (-math.sin(yaw), math.cos(yaw))
-        offsets = [(k - (n - 1) / 2.0) * self.team.spacing_m for k in range(n)]
-        return [(be + o * across[0], bn + o * across[1], yaw) for o in offsets]
+        """(east_m, north_m, yaw_rad) of ``n`` UAVs on the start line through the base,
+        heading to the ignition (``launch.start_line``): where the engine starts them and
+        where the simulated planes have their homes."""
+        t = self.team
+        return launch.start_line((t.base_east_m, t.base_north_m), self.ignition_m, n, t.spacing_m)
+
+    # -- resolved configurations of the core (docs/architecture.md) ---------------------
+    @property
+    def plane_params(self) -> PlaneParams:
+        """``[plane]`` in SI units."""
+        p = self.plane
+        return PlaneParams(
+            v_min_m_s=p.v_min_m_s, v_max_m_s=p.v_max_m_s, thrust_at_v_min=p.thrust_at_v_min,
+            speed_tau_s=p.speed_tau_s, max_bank_rad=math.radians(p.max_bank_deg),
+            attitude_tau_s=p.roll_tau_s, roll_rate_rad_s=math.radians(p.roll_rate_deg_s),
+            max_pitch_rad=math.radians(p.max_pitch_deg), max_climb_m_s=p.max_climb_m_s,
+        )  # fmt: skip
+
+    @property
+    def formation_constants(self) -> FormationConstants:
+        f = self.formation
+        return FormationConstants(f.c1, f.c2, f.c3, f.c4, f.c5, f.e3, f.t1, f.t2)
+
+    @property
+    def spread_law(self) -> SpreadLaw:
+        f = self.fire
+        return SpreadLaw(
+            law=f.law, p_spread=f.p_spread, diagonal_factor=f.diagonal_factor,
+            burn_steps=f.burn_steps, front_burns=f.front_burns,
+            wind_speed_m_s=f.wind_speed_m_s, wind_toward_deg=f.wind_toward_deg,
+            p_veg=f.p_veg, p_den=f.p_den, slope_deg=f.slope_deg,
+            uphill_toward_deg=f.uphill_toward_deg,
+        )  # fmt: skip
+
+    @property
+    def fire_start(self) -> FireStart:
+        """The true fire's law, ignition cell and initial size."""
+        row, col = (int(v) for v in self.grid.cell_of(*self.ignition_m))
+        return FireStart(self.spread_law, (row, col), self.fire.initial_cells)
+
+    def brain_config(self, team: int | None = None) -> BrainConfig:
+        """What a brain reads (``team``: the team size, default the mission's)."""
+        f, u, g = self.formation, self.uav, self.guidance
+        return BrainConfig(
+            formation=FormationConfig(
+                constants=self.formation_constants, lattice_d_m=lattice_distance(self.r_cov_m),
+                step_s=f.step_s, vel_max_m_s=u.vel_max_m_s, loiter_radius_m=u.loiter_radius_m,
+                comm_radius_m=u.comm_radius_m, r_cov_m=self.r_cov_m,
+                reinit_distance_m=f.reinit_distance_m, adaptive_spacing=f.adaptive_spacing,
+                realised_minima=f.minimum_test == "realised", va_tau_s=f.va_tau_s,
+                refine=f.refine, refine_after_s=f.refine_after_s,
+            ),
+            guidance=GuidanceConfig(
+                alt_m=u.alt_m, loiter_radius_m=u.loiter_radius_m, heading_gain=g.heading_gain,
+                altitude_gain=g.altitude_gain, neighbour_radius_m=u.neighbour_radius_m,
+                neighbour_timeout_s=g.neighbour_timeout_s, safety_radius_m=u.safety_radius_m,
+                rvo_horizon_s=g.rvo_horizon_s, rvo_margin=g.rvo_margin,
+                heat_limit_c=g.heat_limit_c, heat_climb_m=g.heat_climb_m,
+            ),
+            limits=self.plane_params,
+            modules=ModuleSwitches(
+                collision_avoidance=self.modules.collision_avoidance,
+                synchronisation=self.modules.synchronisation,
+            ),
+            maps=MapConfig(self.grid, self.brain_radii, priority=f.refine),
+            team=team or self.team.uavs,
+        )  # fmt: skip
 
     @property
     def ignition_m(self) -> tuple[float, float]:

@@ -12,8 +12,8 @@ import numpy as np
 import numpy.typing as npt
 from matplotlib.colors import ListedColormap
 
-from fmon.grid import Grid
-from fmon.simplane.fire_world import CellState
+from fmon.core.fire_spread import CellState
+from fmon.core.grid import Grid
 
 # Indexed by CellState: non-burnable grey, burnable pale green, burning red, burned black.
 _STATE_COLOURS = ListedColormap(["#9e9e9e", "#eef5e6", "#e0201b", "#111111"])

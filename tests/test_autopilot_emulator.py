@@ -15,9 +15,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from fmon import mission
+from fmon.core.aircraft import PlaneStates
 from fmon.simplane import server
 from fmon.simplane.autopilot_emulator import EmulatedPx4, Mode, roll_pitch
-from fmon.simplane.kinematics import PlaneParams, PlaneStates
 
 SMALL = mission.load("small")
 GCS = mavlink.MAVLink(None, srcSystem=245, srcComponent=190)
@@ -27,7 +27,7 @@ PARSER = mavlink.MAVLink(None)
 def make_plane(**kw) -> EmulatedPx4:
     states = PlaneStates(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1))
     return EmulatedPx4(1, 0, states, (0.0, 0.0), SMALL.origin,
-                       PlaneParams.from_mission(SMALL.plane), 60.0, **kw)  # fmt: skip
+                       SMALL.plane_params, 60.0, **kw)  # fmt: skip
 
 
 def send(plane: EmulatedPx4, msg) -> list:
@@ -49,12 +49,12 @@ def command(plane: EmulatedPx4, cmd: int, *params: float) -> int:
 
 def fly(plane: EmulatedPx4, seconds: float, dt: float = 0.02) -> None:
     """Step a lone plane as the server does."""
-    from fmon.simplane import kinematics
+    from fmon.core import aircraft
 
     for _ in range(round(seconds / dt)):
         roll, pitch, thrust = plane.command()
         before = float(plane.states.alt_m[0])
-        kinematics.step(plane.states, np.array([roll]), np.array([pitch]), np.array([thrust]),
+        aircraft.step(plane.states, np.array([roll]), np.array([pitch]), np.array([thrust]),
                         plane.plane, dt)  # fmt: skip
         plane.after_step(plane.t + dt, dt, before, thrust)
 

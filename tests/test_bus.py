@@ -6,8 +6,8 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fmon.messages import FireDelta, MapSnapshot, UavState
-from fmon.sim.bus import MemoryBus
+from fmon.core.messages import FireDelta, MapSnapshot, UavState
+from fmon.ports.memory_bus import MemoryBus
 
 N = 4
 

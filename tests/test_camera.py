@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from fmon.grid import Grid
-from fmon.simplane.camera import coverage_radius_m, detect, footprint_cells, footprint_width_m
+from fmon.core.grid import Grid
+from fmon.core.sensing import coverage_radius_m, detect, footprint_cells, footprint_width_m
 
 GRID = Grid(200, 200, 10.0)
 

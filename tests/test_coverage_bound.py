@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from fmon import mission
-from fmon.sim import metrics
+from fmon.core import metrics
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from coverage_bound import placed, round_fire, round_fire_bound

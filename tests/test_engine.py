@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from fmon import mission
-from fmon.sim import metrics
-from fmon.sim.bus import Faults
-from fmon.sim.engine import METRIC_NAMES, Engine
+from fmon.core import metrics
+from fmon.core.run_result import METRIC_NAMES
+from fmon.ports.memory_bus import Faults
+from fmon.sim.engine import Engine
 from tests.conftest import run_fmon
 
 
@@ -139,7 +140,7 @@ def test_every_uav_snapshots_once_per_map_period_whatever_the_camera_rate(sense_
 
     import msgspec
 
-    from fmon.agent.brain import MAP_PERIOD_S
+    from fmon.core.brain import MAP_PERIOD_S
 
     m = mission.load("small")
     m = msgspec.structs.replace(m, guidance=msgspec.structs.replace(m.guidance, sense_hz=sense_hz))

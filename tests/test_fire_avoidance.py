@@ -11,16 +11,15 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fmon import mission
-from fmon.agent import guidance
-from fmon.agent.brain import BrainConfig
-from fmon.grid import Grid
+from fmon.core import guidance
+from fmon.core.grid import Grid
 
 M = mission.load("exp1")
-P = BrainConfig.from_mission(M).plane
+P = M.plane_params
 
 
 def test_heat_makes_the_uav_climb_then_return() -> None:
-    from fmon.agent.avoidance import heat_altitude
+    from fmon.core.avoidance import heat_altitude
 
     target = heat_altitude(120.0, 80.0, 300.0, 300.0, 60.0, 300.0)
     assert target == 360.0  # too hot: climb
@@ -30,7 +29,7 @@ def test_heat_makes_the_uav_climb_then_return() -> None:
 
 
 def test_thermometer_reads_heat_over_burning_cells() -> None:
-    from fmon.simplane.camera import AMBIENT_C, thermometer
+    from fmon.core.sensing import AMBIENT_C, thermometer
 
     burning = np.zeros(M.grid.shape, dtype=bool)
     burning[240:260, 240:260] = True
@@ -41,7 +40,7 @@ def test_thermometer_reads_heat_over_burning_cells() -> None:
 
 
 def test_fire_safe_turn_keeps_a_clear_arc_and_turns_away_from_fire() -> None:
-    from fmon.agent.avoidance import fire_safe_turn
+    from fmon.core.avoidance import fire_safe_turn
 
     fire = np.zeros((100, 100), dtype=bool)
     fire[:, 60:] = True  # a fire wall east of x = 600 m
@@ -62,7 +61,7 @@ def test_fire_safe_turn_keeps_a_clear_arc_and_turns_away_from_fire() -> None:
 )  # fmt: skip
 def test_scalar_arc_check_matches_the_vector_arcs(east, north, yaw, speed, omega) -> None:
     """The per-step complex-plane walk (``_arc_clear``) sees the same cells as eq. 1."""
-    from fmon.agent.avoidance import FIRE_LOOKAHEAD_S, _arc_clear, _arcs
+    from fmon.core.avoidance import FIRE_LOOKAHEAD_S, _arc_clear, _arcs
 
     rng = np.random.default_rng(int(east * 7 + north * 13) % 1000)
     fire = rng.random((40, 40)) < 0.03
@@ -80,9 +79,9 @@ def test_scalar_arc_check_matches_the_vector_arcs(east, north, yaw, speed, omega
 def test_augmentation_shortcut_at_the_edge_of_its_reach() -> None:
     """Flying at a fire wall from just outside the augmentation map, at every speed: the arc
     meets fire just past the look-ups the shortcut skips, or just short of them."""
-    from fmon.agent.avoidance import _arc_clear
-    from fmon.agent.fire_map import FireMaps, MapRadii
-    from fmon.grid import Grid
+    from fmon.core.avoidance import _arc_clear
+    from fmon.core.fire_map import FireMaps, MapRadii
+    from fmon.core.grid import Grid
 
     grid = Grid(60, 60, 10.0)
     fire = np.zeros(grid.shape, dtype=bool)
@@ -107,9 +106,9 @@ def test_augmentation_shortcut_at_the_edge_of_its_reach() -> None:
 )  # fmt: skip
 def test_augmentation_shortcut_gives_the_arcs_answer(east, north, yaw, speed, omega, seed) -> None:
     """Skipping look-ups the augmentation map vouches for never changes the answer."""
-    from fmon.agent.avoidance import _arc_clear, fire_safe_turn
-    from fmon.agent.fire_map import FireMaps, MapRadii
-    from fmon.grid import Grid
+    from fmon.core.avoidance import _arc_clear, fire_safe_turn
+    from fmon.core.fire_map import FireMaps, MapRadii
+    from fmon.core.grid import Grid
 
     grid = Grid(60, 60, 10.0)
     rng = np.random.default_rng(seed)
@@ -128,7 +127,7 @@ def test_augmentation_shortcut_gives_the_arcs_answer(east, north, yaw, speed, om
 def test_a_uav_off_station_over_a_bay_in_the_fire_flies_out_to_its_va(goal: bool) -> None:
     """An unburned bay (200 x 600 m) inside a fire 1 km across: nearest-clear turns keep a
     UAV circling in the bay; with its VA as ``goal`` it crosses the fire's least to it."""
-    from fmon.agent.avoidance import fire_safe_turn
+    from fmon.core.avoidance import fire_safe_turn
 
     cell = 10.0
     fire = Grid(200, 200, cell).disc(500.0)

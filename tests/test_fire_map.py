@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fmon import mission
-from fmon.agent.fire_map import (
+from fmon.core.fire_map import (
     NEAR_PRIORITY,
     RING_PRIORITY,
     FireMaps,
@@ -18,7 +18,7 @@ from fmon.agent.fire_map import (
     disc_kernel,
     recompute,
 )
-from fmon.grid import Grid
+from fmon.core.grid import Grid
 
 PAPER_KERNEL = np.array(
     [[0, 1, 1, 1, 0], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1], [0, 1, 1, 1, 0]]

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 
 from fmon import mission
-from fmon.grid import Grid
-from fmon.simplane import fire_world
-from fmon.simplane.fire_world import (
+from fmon.core import fire_spread
+from fmon.core.fire_spread import (
     NEIGHBOURS,
     CellState,
     FireWorld,
@@ -17,6 +16,7 @@ from fmon.simplane.fire_world import (
     alexandridis_probabilities,
     uniform_probabilities,
 )
+from fmon.core.grid import Grid
 
 GRID = Grid(41, 41, 10.0)
 
@@ -183,15 +183,15 @@ def _direction(dr: int, dc: int) -> int:
 def test_alexandridis_calm_flat_is_p_h() -> None:
     p = alexandridis_probabilities(GRID, _flat_terrain(), Wind(0.0, 1.0, 0.0))
     inner = p[:, 1:-1, 1:-1]
-    assert np.allclose(inner, fire_world.P_H)
+    assert np.allclose(inner, fire_spread.P_H)
 
 
 def test_alexandridis_wind_pushes_fire_downwind() -> None:
     v = 8.0
     p = alexandridis_probabilities(GRID, _flat_terrain(), Wind(v, 1.0, 0.0))  # blows to east
     east, west, north = (p[_direction(*d), 20, 20] for d in ((0, 1), (0, -1), (1, 0)))
-    assert east == pytest.approx(min(1.0, fire_world.P_H * np.exp(fire_world.WIND_C1 * v)))
-    expected_west = fire_world.P_H * np.exp(fire_world.WIND_C1 * v - 2 * fire_world.WIND_C2 * v)
+    assert east == pytest.approx(min(1.0, fire_spread.P_H * np.exp(fire_spread.WIND_C1 * v)))
+    expected_west = fire_spread.P_H * np.exp(fire_spread.WIND_C1 * v - 2 * fire_spread.WIND_C2 * v)
     assert west == pytest.approx(expected_west, rel=1e-5)
     assert west < north < east
 
@@ -203,10 +203,10 @@ def test_alexandridis_uphill_faster_and_diagonal_uses_longer_distance() -> None:
     diag = p[_direction(1, 1), 20, 20]
     slope = np.degrees(np.arctan(rise * 10.0 / 10.0))
     slope_diag = np.degrees(np.arctan(rise * 10.0 / (10.0 * np.sqrt(2))))
-    assert up == pytest.approx(fire_world.P_H * np.exp(fire_world.SLOPE_A * slope), rel=1e-5)
-    assert down == pytest.approx(fire_world.P_H * np.exp(-fire_world.SLOPE_A * slope), rel=1e-5)
+    assert up == pytest.approx(fire_spread.P_H * np.exp(fire_spread.SLOPE_A * slope), rel=1e-5)
+    assert down == pytest.approx(fire_spread.P_H * np.exp(-fire_spread.SLOPE_A * slope), rel=1e-5)
     assert diag == pytest.approx(
-        min(1.0, fire_world.P_H * np.exp(fire_world.SLOPE_A * slope_diag)), rel=1e-5
+        min(1.0, fire_spread.P_H * np.exp(fire_spread.SLOPE_A * slope_diag)), rel=1e-5
     )
     assert (p <= 1.0).all()
     assert (p >= 0.0).all()
@@ -229,7 +229,7 @@ def test_alexandridis_mission_spreads_downwind_and_uphill(tmp_path) -> None:
     row0, col0 = (int(v) for v in m.grid.cell_of(*m.ignition_m))
     shifts = []
     for seed in range(3):
-        w = fire_world.from_mission(m, np.random.default_rng(seed))
+        w = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(seed))
         for _ in range(8):
             w.step()
         rows, cols = np.nonzero(w.on_fire)
@@ -244,7 +244,7 @@ def test_table_2_fire_sizes_mean_of_3_seeds(name: str, final: int) -> None:
     m = mission.load(name)
     initial, finals = [], []
     for seed in range(3):
-        w = fire_world.from_mission(m, np.random.default_rng(seed))
+        w = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(seed))
         initial.append(w.fire_cells)
         for _ in range(m.mission.fire_updates):
             w.step()

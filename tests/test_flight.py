@@ -11,29 +11,28 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fmon import mission
-from fmon.agent import guidance
-from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
-from fmon.simplane import kinematics
+from fmon.core import aircraft, guidance
+from fmon.core.brain import Brain, Observation, Pose
 
 # VAs pinned where a test puts them: no re-initialisation however far the UAV is (sec. 5.2).
 _EXP1 = mission.load("exp1")
 M = msgspec.structs.replace(
     _EXP1, formation=msgspec.structs.replace(_EXP1.formation, reinit_distance_m=1e6)
 )
-CFG = BrainConfig.from_mission(M)
-P = CFG.plane
+CFG = M.brain_config()
+P = CFG.limits
 NO_FIRE = np.zeros(M.grid.shape, dtype=bool)
 
 
-def _planes(poses: list[Pose]) -> kinematics.PlaneStates:
-    return kinematics.PlaneStates(
+def _planes(poses: list[Pose]) -> aircraft.PlaneStates:
+    return aircraft.PlaneStates(
         east_m=np.array([p.east_m for p in poses]), north_m=np.array([p.north_m for p in poses]),
         alt_m=np.array([p.alt_m for p in poses]), yaw_rad=np.array([p.yaw_rad for p in poses]),
         speed_m_s=np.array([p.speed_m_s for p in poses]),
     )  # fmt: skip
 
 
-def _pose(s: kinematics.PlaneStates, i: int) -> Pose:
+def _pose(s: aircraft.PlaneStates, i: int) -> Pose:
     return Pose(float(s.east_m[i]), float(s.north_m[i]), float(s.alt_m[i]), float(s.yaw_rad[i]),
                 float(s.speed_m_s[i]))  # fmt: skip
 
@@ -42,11 +41,11 @@ def test_turn_rate_is_g_tan_roll_over_v() -> None:
     s = _planes([Pose(0, 0, 300, 0, 20.0)])
     roll = math.radians(20)
     for _ in range(50):  # let the attitude loop settle
-        kinematics.step(
+        aircraft.step(
             s, np.array([roll]), np.zeros(1), np.array([P.thrust_for_speed(20.0)]), P, 0.1
         )
     yaw0 = float(s.yaw_rad[0])
-    kinematics.step(s, np.array([roll]), np.zeros(1), np.array([P.thrust_for_speed(20.0)]), P, 1.0)
+    aircraft.step(s, np.array([roll]), np.zeros(1), np.array([P.thrust_for_speed(20.0)]), P, 1.0)
     rate = guidance.wrap(float(s.yaw_rad[0]) - yaw0)
     assert rate == pytest.approx(-9.81 * math.tan(roll) / 20.0, rel=0.01)  # right bank: clockwise
 
@@ -54,7 +53,7 @@ def test_turn_rate_is_g_tan_roll_over_v() -> None:
 def test_speed_follows_thrust_between_limits() -> None:
     s = _planes([Pose(0, 0, 300, 0, 20.0)] * 3)
     for _ in range(400):
-        kinematics.step(s, np.zeros(3), np.zeros(3), np.array([0.0, 0.7, 1.0]), P, 0.1)
+        aircraft.step(s, np.zeros(3), np.zeros(3), np.array([0.0, 0.7, 1.0]), P, 0.1)
     assert s.speed_m_s == pytest.approx([P.v_min_m_s, P.steady_speed(0.7), P.v_max_m_s], rel=1e-3)
 
 
@@ -69,7 +68,7 @@ def test_va_following_ends_in_an_anticlockwise_circle_of_r_l(start) -> None:
         out = brain.step(Observation(t=k * 0.1, pose=_pose(s, 0)))
         c = out.command
         before = math.atan2(s.north_m[0], s.east_m[0])
-        kinematics.step(
+        aircraft.step(
             s, np.array([c.roll_rad]), np.array([c.pitch_rad]), np.array([c.thrust]), P, 0.1
         )
         if k >= 2000:
@@ -98,7 +97,7 @@ def test_sync_thrust_slows_the_leader_and_speeds_the_laggard() -> None:
 def _fly_pair(
     first: Pose, second: Pose, vas: list[tuple[float, float]], m: mission.Mission, steps: int
 ):
-    cfg = BrainConfig.from_mission(m)
+    cfg = m.brain_config()
     brains = [Brain(i, cfg, NO_FIRE, p) for i, p in enumerate((first, second))]
     for b, va in zip(brains, vas, strict=True):
         b.va = np.array(va, dtype=float)
@@ -109,9 +108,9 @@ def _fly_pair(
         states = [b.state(t, _pose(s, i)) for i, b in enumerate(brains)]
         cmds = [b.step(Observation(t=t, pose=_pose(s, i), states=[states[1 - i]]))
                 for i, b in enumerate(brains)]  # fmt: skip
-        kinematics.step(s, np.array([c.command.roll_rad for c in cmds]),
+        aircraft.step(s, np.array([c.command.roll_rad for c in cmds]),
                         np.array([c.command.pitch_rad for c in cmds]),
-                        np.array([c.command.thrust for c in cmds]), cfg.plane, 0.1)  # fmt: skip
+                        np.array([c.command.thrust for c in cmds]), cfg.limits, 0.1)  # fmt: skip
         gaps.append(math.hypot(s.east_m[0] - s.east_m[1], s.north_m[0] - s.north_m[1]))
         phases.append([states[i].phase_rad for i in range(2)])
     return np.array(gaps), np.array(phases)
@@ -158,7 +157,7 @@ def test_synchronisation_brings_loiter_phases_together() -> None:
 
 
 def _closest_by_brute_force(east, north, yaw, speed, omega, neighbours, horizon) -> float:
-    from fmon.agent.avoidance import _arcs
+    from fmon.core.avoidance import _arcs
 
     t = np.linspace(0.5, horizon, max(2, int(2 * horizon)))
     e, n = _arcs(*(np.array([x]) for x in (east, north, yaw, speed, omega)), t)
@@ -174,7 +173,7 @@ def _closest_by_brute_force(east, north, yaw, speed, omega, neighbours, horizon)
 
 def _fire_hits_by_brute_force(east, north, yaw, speed, omega, fire, cell_m) -> int:
     """Look-ahead points of a constant-rate turn (eq. 1, closed form) on a fire cell."""
-    from fmon.agent.avoidance import FIRE_LOOKAHEAD_S
+    from fmon.core.avoidance import FIRE_LOOKAHEAD_S
 
     hits = 0
     for t in FIRE_LOOKAHEAD_S:
@@ -202,7 +201,7 @@ def test_turn_resolution_keeps_the_nearest_safe_turn_rate(
     rate if safe, else the held one if safe (and, given a fire map, off the fire), else of
     the safe candidates those crossing the fewest fire cells, of them the one nearest the
     desired rate, else the candidate with the largest clearance."""
-    from fmon.agent.avoidance import Neighbour, resolve_turn
+    from fmon.core.avoidance import Neighbour, resolve_turn
 
     rng = np.random.default_rng(seed)
     neighbours = [
@@ -246,8 +245,8 @@ def test_turn_resolution_keeps_the_nearest_safe_turn_rate(
 def test_holding_a_manoeuvre_after_the_neighbour_has_gone_flies_on() -> None:
     """A conflict starts the hold; the neighbour then leaves d_n (or falls silent) while the
     hold lasts: the step must fly the desired turn, not fail on an empty neighbourhood."""
-    from fmon.agent.avoidance import resolve_turn
-    from fmon.messages import UavState
+    from fmon.core.avoidance import resolve_turn
+    from fmon.core.messages import UavState
 
     assert resolve_turn(0.0, 0.0, 0.0, 20.0, 0.1, 0.4, [], 66.0, 12.0, 0.2).omega == 0.1
     brain = Brain(0, CFG, NO_FIRE, Pose(2000.0, 2000.0, 300.0, 0.0, 20.0))
@@ -266,7 +265,7 @@ def test_holding_a_manoeuvre_after_the_neighbour_has_gone_flies_on() -> None:
 def test_neighbour_turn_rate_from_its_last_two_states_and_a_clock_going_back() -> None:
     """Dead reckoning turns a neighbour at the rate its last two states show; a state whose
     clock went back (same time, newer seq) leaves no rate to divide by zero over."""
-    from fmon.messages import UavState
+    from fmon.core.messages import UavState
 
     def state(seq: int, t: float, yaw: float) -> UavState:
         return UavState(uav=1, seq=seq, t=t, east_m=2100.0, north_m=2000.0, alt_m=300.0,

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fmon.geo import GeoOrigin, heading_deg_to_yaw, yaw_to_heading_deg
-from fmon.grid import Grid
+from fmon.core.geo import GeoOrigin, heading_deg_to_yaw, yaw_to_heading_deg
+from fmon.core.grid import Grid
 
 ORIGIN = GeoOrigin(38.10, 21.70)
 

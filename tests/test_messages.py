@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from fmon.messages import (
+from fmon.core.messages import (
     MAX_EXPANDED,
     FireDelta,
     MapSnapshot,
@@ -67,7 +67,7 @@ def test_cells_only_in_matches_unpacking_whole_maps(n, seed, density, padding) -
     maps, whatever a hostile sender put in the padding bits."""
     import numpy as np
 
-    from fmon.messages import cells_only_in, pack_map, unpack_map
+    from fmon.core.messages import cells_only_in, pack_map, unpack_map
 
     rng = np.random.default_rng(seed)
     peer, ours = rng.random((2, n)) < density
@@ -82,7 +82,7 @@ def test_cells_only_in_matches_unpacking_whole_maps(n, seed, density, padding) -
 
 
 def _snapshot(bits: bytes) -> MapSnapshot:
-    from fmon.messages import bits_digest
+    from fmon.core.messages import bits_digest
 
     return MapSnapshot(uav=3, seq=7, t=12.5, bits=bits, cells=5, digest=bits_digest(bits))
 
@@ -91,7 +91,7 @@ def test_whole_map_messages_travel_compressed_and_decode_either_way() -> None:
     """A 500 x 500 snapshot: 31 KB of bits, a small fraction of that on the wire."""
     import numpy as np
 
-    from fmon.messages import pack_map
+    from fmon.core.messages import pack_map
 
     fire = np.zeros((500, 500), dtype=bool)
     fire[200:260, 180:300] = True

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fmon.grid import Grid
-from fmon.sim import metrics
+from fmon.core import metrics
+from fmon.core.grid import Grid
 
 GRID = Grid(50, 50, 10.0)
 
@@ -106,7 +106,7 @@ def test_one_set_of_discs_matches_the_batched_all_pairs_test() -> None:
 @given(seed=st.integers(0, 10_000), changes=st.integers(1, 30))
 def test_disagreement_kept_from_changes_equals_a_recount(seed, changes) -> None:
     """Random sets and clears of the truth and of three maps, in any order."""
-    from fmon.agent.fire_map import FireMaps, MapRadii
+    from fmon.core.fire_map import FireMaps, MapRadii
 
     rng = np.random.default_rng(seed)
     radii = MapRadii(1.0, 2.0, 1.0)

@@ -9,9 +9,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from fmon import mission
-from fmon.agent import placement
-from fmon.agent.fire_map import FireMaps
-from fmon.sim import metrics
+from fmon.core import metrics, placement
+from fmon.core.fire_map import FireMaps
 
 K = placement.FormationConstants(c1=9, c2=19, c3=18, c4=13, c5=15, e3=1.5, t1=0.5, t2=0.5)
 D = 430.0
@@ -97,7 +96,7 @@ def test_lone_va_converges_onto_the_ring_around_a_round_fire() -> None:
     m = mission.load("exp1")
     maps = _round_fire(m, 15)
     centre = np.array([maps.centre_m()])
-    k = placement.FormationConstants.from_mission(m.formation)
+    k = m.formation_constants
     for start in ([600.0, 700.0], [4400.0, 2500.0], [2500.0, 4300.0]):
         q = np.array([start])
         for _ in range(400):
@@ -116,7 +115,7 @@ def test_formed_vas_never_enter_the_augmentation_map() -> None:
     rng = np.random.default_rng(3)
     angles = rng.uniform(0, 2 * np.pi, 6)
     q = centre + 800 * np.stack([np.cos(angles), np.sin(angles)], 1)
-    k = placement.FormationConstants.from_mission(m.formation)
+    k = m.formation_constants
     for step in range(600):
         q, _, _ = placement.place(q, centre, maps.within_va_reach(q), np.ones((6, 6), bool),
                                D, k, m.uav.vel_max_m_s, 1.0, maps)  # fmt: skip

@@ -8,15 +8,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fmon import mission
-from fmon.agent import placement
-from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
-from fmon.agent.fire_map import FireMaps
-from fmon.agent.placement_one import place_one
-from fmon.grid import Grid
+from fmon.core import placement
+from fmon.core.brain import Brain, Observation, Pose
+from fmon.core.fire_map import FireMaps
+from fmon.core.grid import Grid
+from fmon.core.placement_one import place_one
 
 GRID = Grid(80, 80, 10.0)
 M = mission.load("exp2_1")
-K = BrainConfig.from_mission(M).constants
+K = M.formation_constants
 
 
 def _maps(seed: int) -> FireMaps:
@@ -82,7 +82,7 @@ def _far_brain(east_m: float) -> tuple[Brain, Observation]:
     distance from its VA, heading east at ``east_m`` on the fire's centre line."""
     m = mission.load("small")
     fire = disc_fire(m)
-    cfg = BrainConfig.from_mission(m)
+    cfg = m.brain_config()
     centre_n = m.grid.rows / 2 * m.area.cell_m
     pose = Pose(east_m, centre_n, m.uav.alt_m, 0.0, 20.0)
     brain = Brain(0, cfg, fire, pose)

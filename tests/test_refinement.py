@@ -12,11 +12,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fmon import mission
-from fmon.agent import refinement
-from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
-from fmon.agent.fire_map import FireMaps
-from fmon.grid import Grid
-from fmon.sim import metrics
+from fmon.core import metrics, refinement
+from fmon.core.brain import Brain, Observation, Pose
+from fmon.core.fire_map import FireMaps
+from fmon.core.grid import Grid
 
 GRID = Grid(90, 90, 10.0)
 R = 302.8
@@ -115,7 +114,7 @@ def _formed(refine: bool, after_s: float) -> tuple[mission.Mission, Brain]:
     )
     assert not maps.augmented_at(*start)
     assert maps.va_reach_at(*start)
-    brain = Brain(0, BrainConfig.from_mission(m), fire, Pose(*start, m.uav.alt_m, 0.0, 20.0))
+    brain = Brain(0, m.brain_config(), fire, Pose(*start, m.uav.alt_m, 0.0, 20.0))
     brain.va = np.array(start)
     return m, brain
 
@@ -155,9 +154,9 @@ def test_a_brain_that_refines_refuses_maps_without_priority() -> None:
     pose = Pose(0.0, 0.0, m.uav.alt_m, 0.0, 20.0)
     bare = FireMaps(m.grid, m.brain_radii, fire, priority=False)
     with pytest.raises(ValueError, match="priority"):
-        Brain(0, BrainConfig.from_mission(m), bare, pose)
+        Brain(0, m.brain_config(), bare, pose)
     off = msgspec.structs.replace(m, formation=msgspec.structs.replace(m.formation, refine=False))
-    assert not Brain(0, BrainConfig.from_mission(off), bare, pose).maps.has_priority
+    assert not Brain(0, off.brain_config(), bare, pose).maps.has_priority
 
 
 @pytest.mark.parametrize("lag_r_l", [0.5, 2.0])

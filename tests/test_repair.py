@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 
 from fmon import mission
-from fmon.agent.brain import Brain, BrainConfig, Observation, Pose
-from fmon.sim.bus import Faults
+from fmon.core.brain import Brain, Observation, Pose
+from fmon.ports.memory_bus import Faults
 from fmon.sim.engine import Engine
 
 SMALL = mission.load("small")
 
 
 def two_brains() -> tuple[Brain, Brain, np.ndarray]:
-    cfg = BrainConfig.from_mission(SMALL, 2)
+    cfg = SMALL.brain_config(2)
     fire = np.zeros(SMALL.grid.shape, dtype=bool)
     fire[50:55, 50:55] = True
     pose = Pose(100.0, 100.0, SMALL.uav.alt_m, 0.0, 12.0)

@@ -8,11 +8,11 @@ import time
 import numpy as np
 import pytest
 
-from fmon import messages, mission
-from fmon.agent.fire_map import FireMaps
+from fmon import mission
+from fmon.core import messages, metrics
+from fmon.core.fire_map import FireMaps
 from fmon.groundbase.base import SILENT_AFTER_S, Watch
 from fmon.groundbase.replay import _Picture
-from fmon.sim import metrics
 
 SMALL = mission.load("small")
 FIRE = SMALL.grid.disc(80.0)

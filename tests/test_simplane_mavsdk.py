@@ -22,8 +22,8 @@ from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 from pymavlink.dialects.v20 import common as mavlink
 
 from fmon import mission
-from fmon.agent.autopilot import AutopilotLink, route_mavsdk_logs
-from fmon.simplane.kinematics import G
+from fmon.core.aircraft import G
+from fmon.ports.mavsdk_autopilot import AutopilotLink, route_mavsdk_logs
 
 route_mavsdk_logs()
 SMALL = mission.load("small")

@@ -17,11 +17,11 @@ import pytest
 from conftest import fmon_child, free_udp_base, run_fmon
 
 from fmon import mission
-from fmon.agent.mesh import Mesh
+from fmon.core.messages import UavState, decode, encode
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import GroundBase
 from fmon.groundbase.replay import replay
-from fmon.messages import UavState, decode, encode
+from fmon.ports.zenoh_mesh import Mesh
 from fmon.sim.engine import Engine
 from fmon.sim.full import FullRunError, Supervisor, free_tcp_port, start_stack
 

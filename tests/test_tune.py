@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from fmon import mission
-from fmon.agent import placement
-from fmon.agent.fire_map import FireMaps
+from fmon.core import placement
+from fmon.core.fire_map import FireMaps
 from fmon.sim import ga, tune
 from tests.conftest import fmon_child, run_fmon
 

@@ -36,13 +36,13 @@ from mavsdk.asyncio.plugins.action import ActionError
 from mavsdk.asyncio.plugins.offboard import Attitude, OffboardError
 from mavsdk.asyncio.plugins.telemetry import FlightMode
 
-from fmon import messages
-from fmon.agent.autopilot import AutopilotError, AutopilotLink, first
-from fmon.agent.brain import MAP_PERIOD_S, Brain, BrainConfig, Observation, Pose
 from fmon.agent.loop_stats import GcWatch, PeriodStats, settle_memory
-from fmon.agent.mesh import Mesh, MeshError, kind_of, wait_for_mission
-from fmon.geo import heading_deg_to_yaw, yaw_to_heading_deg
+from fmon.core import messages
+from fmon.core.brain import MAP_PERIOD_S, Brain, Observation, Pose
+from fmon.core.geo import heading_deg_to_yaw, yaw_to_heading_deg
 from fmon.mission import Mission
+from fmon.ports.mavsdk_autopilot import AutopilotError, AutopilotLink, first
+from fmon.ports.zenoh_mesh import Mesh, MeshError, kind_of, wait_for_mission
 
 log = logging.getLogger("fmon.agent")
 
@@ -100,7 +100,7 @@ class Agent:
         self.pose_at = -math.inf  #: monotonic time of the latest position
         self.link_lost_at: float | None = None
         self.tel, self.act, self.off = link.telemetry, link.action, link.offboard
-        self.cfg = BrainConfig.from_mission(m, announce.uavs)
+        self.cfg = m.brain_config(announce.uavs)
         self.fire0 = messages.unpack_map(announce.fire_bits, m.grid.shape)
         self.brain: Brain | None = None
         self.pose: Pose | None = None

@@ -6,7 +6,7 @@ started late still gets it), and records every message under ``fmon/<id>/`` to t
 log (``groundbase/log.py``) that ``fmon replay`` turns into the offline engine's metrics and
 figures. ``Watch`` keeps the latest state of every UAV for the live table.
 
-The first fire map is the mission's fire grown with the mission seed (``fire_world.
+The first fire map is the mission's fire grown with the mission seed (``fire_spread.
 from_mission``): the same fire the world sim starts from, so the digest must match.
 """
 
@@ -20,13 +20,11 @@ from pathlib import Path
 import msgspec
 import numpy as np
 
-from fmon import messages
-from fmon.agent.fire_map import FireMaps
-from fmon.agent.mesh import Mesh, kind_of
+from fmon.core import fire_spread, messages, metrics
+from fmon.core.fire_map import FireMaps
 from fmon.groundbase.log import MissionLog
 from fmon.mission import Mission
-from fmon.sim import metrics
-from fmon.simplane import fire_world
+from fmon.ports.zenoh_mesh import Mesh, kind_of
 
 
 def announcement(
@@ -34,7 +32,7 @@ def announcement(
     start_unix_s: float | None = None,
 ) -> messages.MissionAnnounce:  # fmt: skip
     """The mission message: config, team size, clock and the first (true) fire map."""
-    world = fire_world.from_mission(m, np.random.default_rng(seed))
+    world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(seed))
     bits = messages.pack_map(world.on_fire)
     return messages.MissionAnnounce(
         uav=messages.BASE, seq=1, t=0.0, mission_id=mission_id,

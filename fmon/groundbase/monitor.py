@@ -10,9 +10,9 @@ from rich.console import Console
 from rich.live import Live
 from rich.table import Table
 
-from fmon.agent import mesh as mesh_mod
 from fmon.groundbase.base import GroundBase, Watch
 from fmon.mission import Mission
+from fmon.ports import zenoh_mesh as mesh_mod
 
 COLUMNS = ("UAV", "mode", "east north (m)", "VA east north (m)", "alt (m)", "thrust", "age (s)")
 

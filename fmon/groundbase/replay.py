@@ -24,15 +24,14 @@ from pathlib import Path
 import numpy as np
 import numpy.typing as npt
 
-from fmon import messages
-from fmon.agent.fire_map import FireMaps
-from fmon.agent.mesh import decode_mission, kind_of
+from fmon.core import messages, metrics
+from fmon.core.fire_map import FireMaps
+from fmon.core.fire_spread import CellState
+from fmon.core.run_result import RunResult
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import SILENT_AFTER_S
 from fmon.mission import Mission
-from fmon.sim import metrics
-from fmon.sim.engine import RunResult
-from fmon.simplane.fire_world import CellState
+from fmon.ports.zenoh_mesh import decode_mission, kind_of
 
 
 class ReplayError(ValueError):

@@ -14,47 +14,17 @@ import functools
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
-from fmon.agent.brain import MAP_PERIOD_S, Brain, BrainConfig, Observation, Pose, own_maps
-from fmon.agent.fire_map import FireMaps
-from fmon.agent.guidance import THRUST_NOMINAL
+from fmon.core import aircraft, fire_spread, metrics, navigator, sensing
+from fmon.core.brain import MAP_PERIOD_S, Brain, Observation, Pose, own_maps
+from fmon.core.fire_map import FireMaps
+from fmon.core.guidance import THRUST_NOMINAL
+from fmon.core.run_result import RunResult
 from fmon.mission import Mission
-from fmon.sim import metrics
-from fmon.sim.bus import Faults, MemoryBus
-from fmon.simplane import camera, fire_world, kinematics, navigator
-
-METRIC_NAMES = (
-    "va_coverage", "uav_coverage", "uav_coverage_efficiency", "conflicts", "collisions",
-    "fire_inaccuracy",
-)  # fmt: skip
-
-
-@dataclass
-class RunResult:
-    """What a run measured."""
-
-    mission: str
-    uavs: int
-    seed: int
-    sim_seconds: float
-    wall_seconds: float
-    series: list[dict[str, float]]  #: one row per simulated second
-    tracks: dict[str, npt.NDArray[np.float64]]  #: t (T,), uav (T,N,2), va (T,N,2), alt (T,N)
-    fire_start: npt.NDArray[np.uint8]
-    fire_end: npt.NDArray[np.uint8]
-    stats: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def final(self) -> dict[str, float]:
-        last = self.series[-1]
-        return {k: last[k] for k in METRIC_NAMES}
-
-    def averaged(self) -> dict[str, float]:
-        return {k: float(np.mean([row[k] for row in self.series])) for k in METRIC_NAMES}
+from fmon.ports.memory_bus import Faults, MemoryBus
 
 
 def start_poses(m: Mission, n: int, speed: float) -> list[Pose]:
@@ -68,7 +38,7 @@ class Engine:
     def __init__(
         self, m: Mission, uavs: int | None = None, seed: int | None = None,
         duration_s: float | None = None, faults: Faults | None = None,
-        world: fire_world.FireWorld | None = None, lost: Mapping[int, float] | None = None,
+        world: fire_spread.FireWorld | None = None, lost: Mapping[int, float] | None = None,
         lost_hold: bool = False,
     ) -> None:  # fmt: skip
         """``world`` replaces the mission's grown fire (benchmarks, tests).
@@ -86,17 +56,19 @@ class Engine:
         self.seed = m.mission.seed if seed is None else seed
         self.duration_s = m.mission.duration_s if duration_s is None else duration_s
         rng = np.random.default_rng(self.seed)
-        self.world = world if world is not None else fire_world.from_mission(m, rng)
+        self.world = (
+            world if world is not None else fire_spread.initial_fire(m.grid, m.fire_start, rng)
+        )
         self.truth = FireMaps(m.grid, m.map_radii, self.world.on_fire)
-        cfg = BrainConfig.from_mission(m, self.n)
-        self.plane = cfg.plane
-        speed = float(cfg.plane.steady_speed(0.7))
+        cfg = m.brain_config(self.n)
+        self.plane = cfg.limits
+        speed = float(cfg.limits.steady_speed(0.7))
         poses = start_poses(m, self.n, speed)
-        first = own_maps(m, self.world.on_fire)
+        first = own_maps(cfg, self.world.on_fire)
         self.brains = [Brain(i, cfg, first, p) for i, p in enumerate(poses)]
         self.disagreement = self._watch_maps()
         columns = zip(Pose._fields, zip(*poses, strict=True), strict=True)
-        self.planes = kinematics.PlaneStates(**{k: np.array(v) for k, v in columns})
+        self.planes = aircraft.PlaneStates(**{k: np.array(v) for k, v in columns})
         self.bus = MemoryBus(
             self.n, m.uav.comm_radius_m, faults or Faults(), np.random.default_rng(self.seed + 1)
         )
@@ -107,7 +79,7 @@ class Engine:
         self._t = 0.0  #: mission time of the step being run
         self._commands = (np.zeros(self.n), np.zeros(self.n), np.full(self.n, 0.7))
         self.area = metrics.LiveArea(m.grid, self.truth)  #: the true monitoring area
-        self.heat = [camera.AMBIENT_C] * self.n
+        self.heat = [sensing.AMBIENT_C] * self.n
         self.min_separation_m = math.inf
         self.min_separation_at: tuple[float, int, int] | None = None
         self.va_in_augmentation_s = 0.0  #: seconds with any VA inside the TRUE augmentation map
@@ -141,14 +113,14 @@ class Engine:
         self, t: float, i: int, pose: Pose
     ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
         m = self.m
-        width = camera.footprint_width_m(pose.alt_m, m.uav.camera_hfov_rad)
-        ids = camera.footprint_cells(m.grid, pose.east_m, pose.north_m, pose.yaw_rad, width)
+        width = sensing.footprint_width_m(pose.alt_m, m.uav.camera_hfov_rad)
+        ids = sensing.footprint_cells(m.grid, pose.east_m, pose.north_m, pose.yaw_rad, width)
         self.footprints[i] = ids
         self.seen.saw(t, ids)
-        self.heat[i] = camera.thermometer(
+        self.heat[i] = sensing.thermometer(
             m.grid, self.world.burning, pose.east_m, pose.north_m, pose.alt_m
         )
-        return ids, camera.detect(self.world.on_fire, ids)
+        return ids, sensing.detect(self.world.on_fire, ids)
 
     def _sample(self, t: float) -> dict[str, float]:
         m, area = self.m, self.area.area
@@ -193,7 +165,7 @@ class Engine:
             if self.lost:
                 self._leave(t)
             self._control_step(t, k, sense_every, state_every, map_every, map_phase)
-            kinematics.step(self.planes, *self._commands, self.plane, dt)
+            aircraft.step(self.planes, *self._commands, self.plane, dt)
             self._safety()
             if k % sample_every == 0:
                 self._second(t, series, tracks)

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from fmon import mission as mission_mod
-from fmon.sim.engine import METRIC_NAMES, Engine
+from fmon.core.run_result import METRIC_NAMES
+from fmon.sim.engine import Engine
 
 EXPERIMENTS = ("exp1", "exp2", "exp2_1", "exp3", "exp3_1", "exp4", "exp5")
 

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
+from fmon.core.run_result import RunResult
 from fmon.groundbase.replay import replay
 from fmon.mission import Mission
-from fmon.sim.engine import RunResult
 
 
 class FullRunError(RuntimeError):

@@ -13,12 +13,10 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from fmon.agent import placement
-from fmon.agent.fire_map import FireMaps
+from fmon.core import fire_spread, metrics, placement
+from fmon.core.fire_map import FireMaps
 from fmon.mission import Mission
-from fmon.sim import metrics
 from fmon.sim.engine import start_poses
-from fmon.simplane import fire_world
 
 
 def run(
@@ -28,7 +26,7 @@ def run(
     """VA coverage every placement step, the final VA positions and the final true maps."""
     n = uavs or m.team.uavs
     adaptive = m.formation.adaptive_spacing if adaptive is None else adaptive
-    world = fire_world.from_mission(m, np.random.default_rng(seed))
+    world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(seed))
     truth = FireMaps(m.grid, m.map_radii, world.on_fire)
     known = FireMaps(m.grid, m.brain_radii, world.on_fire, priority=False)
     poses = start_poses(m, n, 20.0)

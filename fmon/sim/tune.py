@@ -25,6 +25,7 @@ is bit-identical to an uninterrupted one.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import functools
 import json
 import math
@@ -33,16 +34,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import msgspec
 import numpy as np
 import numpy.typing as npt
 
 from fmon import mission as mission_mod
-from fmon.agent import placement
-from fmon.agent.fire_map import FireMaps, MapRadii
-from fmon.grid import Grid
-from fmon.sim import ga, metrics
-from fmon.simplane import fire_world
+from fmon.core import fire_spread, metrics, placement
+from fmon.core.fire_map import FireMaps, MapRadii
+from fmon.core.grid import Grid
+from fmon.sim import ga
 
 PENALTY = 10.0  #: fitness lost per unit of the share of VA-steps inside the augmentation map
 KINDS = {"small": (50, 60.0, 250), "large": (100, 40.0, 500)}  # cells, cell_m, steps
@@ -84,8 +83,8 @@ def make_scenario(seed: int, kind: str) -> Scenario:
     m = _base()
     grid = Grid(cells, cells, cell_m)
     target = int(rng.uniform(4e4, 3.4e5) / cell_m**2)
-    world = fire_world.FireWorld(
-        grid, fire_world.uniform_probabilities(0.3, 0.5), 2, rng,
+    world = fire_spread.FireWorld(
+        grid, fire_spread.uniform_probabilities(0.3, 0.5), 2, rng,
     )  # fmt: skip
     r0, c0 = (int(v) for v in rng.integers(cells * 2 // 5, cells * 3 // 5, 2))
     for _ in range(50):  # relight until it reaches the size (a fast fire rarely dies)
@@ -114,8 +113,8 @@ def make_scenario(seed: int, kind: str) -> Scenario:
     )  # fmt: skip
     # From here the fire spreads as in the missions (their law, exp1-exp3 rates), one update
     # every 190/1200 s of placement steps.
-    law = msgspec.structs.replace(m.fire, p_spread=rng.uniform(0.01, 0.025))
-    spread = fire_world.world_of(grid, law, rng, world.state.copy())
+    law = dataclasses.replace(m.spread_law, p_spread=rng.uniform(0.01, 0.025))
+    spread = fire_spread.world_of(grid, law, rng, world.state.copy())
     every = 1200.0 / 190.0 / m.formation.step_s
     growth = {round(u * every): spread.step() for u in range(1, int(steps / every) + 1)}
     return Scenario(

@@ -33,10 +33,11 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from fmon.geo import GeoOrigin
-from fmon.simplane import navigator, px4_params, px4_telemetry
+from fmon.core import navigator
+from fmon.core.aircraft import PlaneParams, PlaneStates
+from fmon.core.geo import GeoOrigin
+from fmon.simplane import px4_params, px4_telemetry
 from fmon.simplane.battery import Battery
-from fmon.simplane.kinematics import PlaneParams, PlaneStates
 from fmon.simplane.throttled_log import ThrottledLog
 
 log = logging.getLogger("fmon.simplane")

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as M
 
-from fmon.simplane.kinematics import PlaneParams
+from fmon.core.aircraft import PlaneParams
 
 
 def int_bits(value: int) -> float:

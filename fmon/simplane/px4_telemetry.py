@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 from pymavlink.dialects.v20 import common as M
 
-from fmon.geo import yaw_to_heading_deg
+from fmon.core.geo import yaw_to_heading_deg
 
 if TYPE_CHECKING:
     from fmon.simplane.autopilot_emulator import EmulatedPx4

@@ -25,8 +25,8 @@ import time
 
 import numpy as np
 
+from fmon.core import aircraft
 from fmon.mission import Mission
-from fmon.simplane import kinematics
 from fmon.simplane.autopilot_emulator import EmulatedPx4
 from fmon.simplane.throttled_log import ThrottledLog
 from fmon.simplane.world import World
@@ -47,9 +47,9 @@ class Simplane:
         if speed <= 0:
             raise ValueError("speed must be positive")
         self.speed, self.t = speed, 0.0
-        self.params = kinematics.PlaneParams.from_mission(m.plane)
+        self.params = m.plane_params
         line = m.start_line(n)
-        self.states = kinematics.PlaneStates(
+        self.states = aircraft.PlaneStates(
             np.array([e for e, _, _ in line]), np.array([nn for _, nn, _ in line]),
             np.zeros(n), np.array([y for _, _, y in line]), np.zeros(n),
         )  # fmt: skip
@@ -95,7 +95,7 @@ class Simplane:
         """One physics step of every plane, then the telemetry that fell due."""
         commands = np.array([p.command() for p in self.planes]).reshape(-1, 3)
         alt_before = self.states.alt_m.copy()
-        kinematics.step(self.states, commands[:, 0], commands[:, 1], commands[:, 2],
+        aircraft.step(self.states, commands[:, 0], commands[:, 1], commands[:, 2],
                         self.params, PHYSICS_DT_S)  # fmt: skip
         self.t += PHYSICS_DT_S
         for k, plane in enumerate(self.planes):

@@ -2,7 +2,7 @@
 
 Runs inside ``fmon simplane --world`` beside the planes, so it sees their true poses. On the
 mission clock of the ground base's announcement it advances the true fire
-(``fire_world``, ``fire_updates`` steps over the mission as the offline engine), publishes
+(``core.fire_spread``, ``fire_updates`` steps over the mission as the offline engine), publishes
 each airborne UAV's camera frame on ``sense/<uav>`` at ``sense_hz`` (footprint of eq. 2-3 at
 the plane's true pose, the detector's verdict, the thermometer), tracks true separations
 (collision episodes: distance < 2 r_s), and publishes ``truth`` once a second for metrics.
@@ -18,12 +18,10 @@ import time
 
 import numpy as np
 
-from fmon import messages
-from fmon.agent.mesh import Mesh
+from fmon.core import fire_spread, messages, metrics, sensing
+from fmon.core.aircraft import PlaneStates
 from fmon.mission import Mission
-from fmon.sim import metrics
-from fmon.simplane import camera, fire_world
-from fmon.simplane.kinematics import PlaneStates
+from fmon.ports.zenoh_mesh import Mesh
 
 log = logging.getLogger("fmon.world")
 
@@ -36,7 +34,9 @@ class World:
 
     def __init__(self, announce: messages.MissionAnnounce, m: Mission, mesh: Mesh) -> None:
         self.announce, self.m, self.mesh = announce, m, mesh
-        self.fire = fire_world.from_mission(m, np.random.default_rng(announce.seed))
+        self.fire = fire_spread.initial_fire(
+            m.grid, m.fire_start, np.random.default_rng(announce.seed)
+        )
         if messages.map_digest(self.fire.on_fire) != announce.digest:
             raise ValueError("the world's first fire differs from the ground base's")
         self.fire_every = m.mission.duration_s / max(1, m.mission.fire_updates)
@@ -77,10 +77,10 @@ class World:
         m = self.m
         e, n, alt, yaw = (float(s.east_m[k]), float(s.north_m[k]), float(s.alt_m[k]),
                           float(s.yaw_rad[k]))  # fmt: skip
-        width = camera.footprint_width_m(alt, m.uav.camera_hfov_rad)
-        ids = camera.footprint_cells(m.grid, e, n, yaw, width)
-        on = camera.detect(self.fire.on_fire, ids)
-        heat = camera.thermometer(m.grid, self.fire.burning, e, n, alt)
+        width = sensing.footprint_width_m(alt, m.uav.camera_hfov_rad)
+        ids = sensing.footprint_cells(m.grid, e, n, yaw, width)
+        on = sensing.detect(self.fire.on_fire, ids)
+        heat = sensing.thermometer(m.grid, self.fire.burning, e, n, alt)
         self.seq += 1
         frame = messages.Sense(
             uav=k, seq=self.seq, t=t, ids=ids.tolist(), fire=ids[on].tolist(), heat_c=heat

@@ -25,7 +25,7 @@ from typing import Any
 import msgspec
 import zenoh
 
-from fmon import messages
+from fmon.core import messages
 from fmon.mission import Mission
 
 log = logging.getLogger("fmon.mesh")

@@ -36,7 +36,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
-from fmon.grid import Grid
+from fmon.core.grid import Grid
 
 BoolMap = npt.NDArray[np.bool_]
 CountMap = npt.NDArray[np.int16] | npt.NDArray[np.int32]

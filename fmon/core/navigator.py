@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fmon.agent.guidance import attitude_command, max_turn_rate, wrap
-from fmon.simplane.kinematics import PlaneParams
+from fmon.core.aircraft import PlaneParams
+from fmon.core.guidance import attitude_command, max_turn_rate, wrap
 
 #: Heading error -> turn rate gain (1/s) of the circle follower.
 HEADING_GAIN = 0.8

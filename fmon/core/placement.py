@@ -45,8 +45,6 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
-from fmon.mission import Formation
-
 Points = npt.NDArray[np.float64]  # (N, 2) east/north metres
 EPS = 1e-9
 
@@ -63,10 +61,6 @@ class FormationConstants:
     e3: float
     t1: float
     t2: float
-
-    @classmethod
-    def from_mission(cls, f: Formation) -> FormationConstants:
-        return cls(f.c1, f.c2, f.c3, f.c4, f.c5, f.e3, f.t1, f.t2)
 
 
 def lattice_distance(r_cov_m: float) -> float:

@@ -22,13 +22,12 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from fmon.agent import avoidance, guidance, placement, refinement
-from fmon.agent.fire_map import FireMaps
-from fmon.agent.map_sync import MapSync
-from fmon.agent.placement_one import place_one
-from fmon.messages import FireDelta, MapSnapshot, UavState
-from fmon.mission import Mission
-from fmon.simplane.kinematics import PlaneParams
+from fmon.core import avoidance, guidance, placement, refinement
+from fmon.core.brain_config import BrainConfig
+from fmon.core.fire_map import FireMaps
+from fmon.core.map_sync import MapSync
+from fmon.core.messages import FireDelta, MapSnapshot, UavState
+from fmon.core.placement_one import place_one
 
 
 class Pose(NamedTuple):
@@ -62,31 +61,11 @@ class StepOutput(NamedTuple):
     yaw_desired: float  #: before avoidance, for logs
 
 
-@dataclass(frozen=True, slots=True)
-class BrainConfig:
-    """What a brain needs from the mission, resolved once."""
-
-    mission: Mission
-    plane: PlaneParams
-    constants: placement.FormationConstants
-    lattice_d_m: float
-    team: int  #: UAVs in the mission (the adaptive lattice spacing needs it)
-
-    @classmethod
-    def from_mission(cls, m: Mission, team: int | None = None) -> BrainConfig:
-        return cls(
-            team=team or m.team.uavs,
-            mission=m,
-            plane=PlaneParams.from_mission(m.plane),
-            constants=placement.FormationConstants.from_mission(m.formation),
-            lattice_d_m=placement.lattice_distance(m.r_cov_m),
-        )
-
-
-def own_maps(m: Mission, fire: npt.NDArray[np.bool_]) -> FireMaps:
-    """A UAV's maps of ``fire``: ``brain_radii``, and the priority map only when its
-    formation refines (``refinement``): the map costs ~10% of every update."""
-    return FireMaps(m.grid, m.brain_radii, fire, priority=m.formation.refine)
+def own_maps(cfg: BrainConfig, fire: npt.NDArray[np.bool_]) -> FireMaps:
+    """A UAV's maps of ``fire``: its radii, and the priority map only when its formation
+    refines (``refinement``): the map costs a share of every update."""
+    m = cfg.maps
+    return FireMaps(m.grid, m.radii, fire, priority=m.priority)
 
 
 MAP_PERIOD_S = 5.0  #: seconds between a UAV's whole-map snapshots to its peers (repair)
@@ -105,24 +84,22 @@ class Brain:
         a priority map when ``formation.refine`` needs one (``own_maps``)."""
         self.uav = uav
         self.cfg = cfg
-        m = cfg.mission
+        f = cfg.formation
         if isinstance(fire, FireMaps):
-            if m.formation.refine and not fire.has_priority:
+            if cfg.maps.priority and not fire.has_priority:
                 raise ValueError("formation.refine needs maps with the priority map (own_maps)")
             self.maps = copy.deepcopy(fire)
         else:
-            self.maps = own_maps(m, fire)
+            self.maps = own_maps(cfg, fire)
         self.va = placement.init_va(
-            np.array([[pose.east_m, pose.north_m]]), [pose.yaw_rad], m.uav.loiter_radius_m
+            np.array([[pose.east_m, pose.north_m]]), [pose.yaw_rad], f.loiter_radius_m
         )[0]
         self.va_vel = np.zeros(2)
-        self.alt_target_m = m.uav.alt_m
+        self.alt_target_m = cfg.guidance.alt_m
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self._next_place_t = -math.inf
         #: coverage refinement's timing (None: the paper's forces throughout)
-        self._climber = (
-            refinement.Climber(m.formation.refine_after_s) if m.formation.refine else None
-        )
+        self._climber = refinement.Climber(f.refine_after_s) if f.refine else None
         self._seq = 0
         self._neighbours: dict[int, UavState] = {}
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
@@ -131,7 +108,7 @@ class Brain:
         self._avoid_until = -math.inf
         self._next_sweep_t = -math.inf
         #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
-        self._seen_t = np.full(m.grid.rows * m.grid.cols, -np.inf, dtype=np.float64)
+        self._seen_t = np.full(cfg.maps.grid.size, -np.inf, dtype=np.float64)
         self._sync = MapSync(uav, self.maps, self._seen_t)  #: snapshots and repair
 
     # -- inputs ---------------------------------------------------------------------------
@@ -156,7 +133,7 @@ class Brain:
             self._sync.repair(snap)
         if obs.t >= self._next_sweep_t:  # drop silent neighbours, once a second
             self._next_sweep_t = obs.t + 1.0
-            timeout = self.cfg.mission.guidance.neighbour_timeout_s
+            timeout = self.cfg.guidance.neighbour_timeout_s
             for uav in [u for u, s in self._neighbours.items() if obs.t - s.t > timeout]:
                 del self._neighbours[uav]
 
@@ -192,11 +169,11 @@ class Brain:
 
     # -- placement ------------------------------------------------------------------------
     def _place(self, obs: Observation) -> None:
-        m, pose = self.cfg.mission, obs.pose
-        dt = m.formation.step_s
+        f, pose = self.cfg.formation, obs.pose
+        dt = f.step_s
         pos = np.array([pose.east_m, pose.north_m])
-        if np.linalg.norm(self.va - pos) > m.formation.reinit_distance_m:
-            fresh = placement.init_va(pos[None], [pose.yaw_rad], m.uav.loiter_radius_m)[0]
+        if np.linalg.norm(self.va - pos) > f.reinit_distance_m:
+            fresh = placement.init_va(pos[None], [pose.yaw_rad], f.loiter_radius_m)[0]
             # eq. 4's point may lie by the fire (a UAV pushed off its VA by an avoidance
             # manoeuvre, over the fire's edge): the VA then waits where it is, outside the
             # augmentation map, and the UAV flies back to it (our reading of sec. 5.2)
@@ -209,22 +186,22 @@ class Brain:
             return
         others = [
             (s.va_east_m, s.va_north_m)
-            for s in self._neighbours_within(pose, m.uav.comm_radius_m)
+            for s in self._neighbours_within(pose, f.comm_radius_m)
         ]  # fmt: skip
-        d = self.cfg.lattice_d_m
-        if m.formation.adaptive_spacing:
+        d = f.lattice_d_m
+        if f.adaptive_spacing:
             d = placement.adaptive_lattice_distance(
-                d, self.maps.augmentation_cells, m.area.cell_m, self.cfg.team
+                d, self.maps.augmentation_cells, self.cfg.maps.grid.cell_m, self.cfg.team
             )
         q = tuple(self.va.tolist())
         in_area = self.maps.va_reach_at(*q)
         if self._climber is not None:  # coverage refinement (beyond the paper)
             look = functools.partial(
-                refinement.refine, q, self.maps.priority, m.area.cell_m, others, m.r_cov_m,
-                m.uav.vel_max_m_s * dt, self.maps.in_augmentation,
+                refinement.refine, q, self.maps.priority, self.cfg.maps.grid.cell_m, others,
+                f.r_cov_m, f.vel_max_m_s * dt, self.maps.in_augmentation,
             )  # fmt: skip
             near = math.hypot(pose.east_m - q[0], pose.north_m - q[1]) <= (
-                refinement.UAV_NEAR * m.uav.loiter_radius_m
+                refinement.UAV_NEAR * f.loiter_radius_m
             )  # fmt: skip
             to = self._climber.step(obs.t, q, in_area, self.maps.augmented_at(*q), look, near)
             if to is not None:  # a climb, or q itself: holding still
@@ -232,9 +209,9 @@ class Brain:
                 self.va, self.va_vel = va, (va - self.va) / dt
                 return
         moved, vel, _ = place_one(
-            q, centre, in_area, others, d, self.cfg.constants,
-            m.uav.vel_max_m_s, dt, self.maps, m.formation.minimum_test == "realised",
-            tuple(self.va_vel.tolist()), m.formation.va_tau_s,
+            q, centre, in_area, others, d, f.constants,
+            f.vel_max_m_s, dt, self.maps, f.realised_minima,
+            tuple(self.va_vel.tolist()), f.va_tau_s,
         )  # fmt: skip
         self.va, self.va_vel = np.array(moved), np.array(vel)
 
@@ -266,24 +243,23 @@ class Brain:
         ]  # fmt: skip
 
     def _control(self, obs: Observation) -> tuple[guidance.AttitudeCommand, tuple[int, ...], float]:
-        m, plane, pose = self.cfg.mission, self.cfg.plane, obs.pose
-        g = m.guidance
+        plane, pose, g = self.cfg.limits, obs.pose, self.cfg.guidance
         east, north, alt, yaw, speed = pose
         va_e, va_n = self.va.tolist()
-        near = self._neighbours_within(pose, m.uav.neighbour_radius_m)
+        near = self._neighbours_within(pose, g.neighbour_radius_m)
         omega_max = guidance.max_turn_rate(speed, plane.max_bank_rad)
         demand = guidance.follow_va(
             east, north, yaw, speed, va_e, va_n, *self.va_vel.tolist(),
-            m.uav.loiter_radius_m, speed / omega_max,
+            g.loiter_radius_m, speed / omega_max,
         )  # fmt: skip
-        if m.modules.synchronisation:
+        if self.cfg.modules.synchronisation:
             phase = guidance.polar_angle(east, north, va_e, va_n)
             thrust = guidance.sync_thrust(phase, [s.phase_rad for s in near])
         else:
             thrust = guidance.THRUST_NOMINAL
         omega = guidance.turn_rate(demand, yaw, g.heading_gain, omega_max)
         omega = avoidance.fire_safe_turn(
-            east, north, yaw, speed, omega, omega_max, self.maps.fire, m.area.cell_m,
+            east, north, yaw, speed, omega, omega_max, self.maps.fire, self.cfg.maps.grid.cell_m,
             *self.maps.fire_clearance(), self._fire_goal(east, north, va_e, va_n),
         )  # fmt: skip
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
@@ -291,16 +267,16 @@ class Brain:
         conflicts = avoidance.rvo_conflicts(
             east, north, speed * math.cos(yaw), speed * math.sin(yaw),
             yaw_des, plane.steady_speed_scalar(thrust), neighbours,
-            m.uav.safety_radius_m, g.rvo_horizon_s,
+            g.safety_radius_m, g.rvo_horizon_s,
         )  # fmt: skip
         yaw_cmd = yaw_des
-        if m.modules.collision_avoidance:
+        if self.cfg.modules.collision_avoidance:
             avoided = self._resolve(obs.t, pose, omega, omega_max, conflicts, neighbours)
             if avoided != omega:
                 omega = avoided
                 yaw_cmd = guidance.wrap(yaw + omega / g.heading_gain)
         self.alt_target_m = avoidance.heat_altitude(
-            obs.heat_c, g.heat_limit_c, alt, m.uav.alt_m, g.heat_climb_m, self.alt_target_m
+            obs.heat_c, g.heat_limit_c, alt, g.alt_m, g.heat_climb_m, self.alt_target_m
         )
         command = guidance.attitude_command(
             omega, speed, alt, self.alt_target_m, yaw_cmd, thrust,
@@ -314,10 +290,7 @@ class Brain:
         """The VA, for ``avoidance.fire_safe_turn``, while the UAV is off station inside the
         augmentation map (a manoeuvre or the arrival took it by the fire). OFF_STATION r_l:
         1.2 and 1.5 measured alike; at 2, exp5's UAVs were over fire 4.7 s per run, not 0.7."""
-        if (
-            math.hypot(east - va_e, north - va_n)
-            <= OFF_STATION * self.cfg.mission.uav.loiter_radius_m
-        ):
+        if math.hypot(east - va_e, north - va_n) <= OFF_STATION * self.cfg.guidance.loiter_radius_m:
             return None  # on station: the common case, one hypot
         return (va_e, va_n) if self.maps.augmented_at(east, north) else None
 
@@ -331,11 +304,11 @@ class Brain:
             return omega
         if conflicts:
             self._avoid_until = t + AVOID_HOLD_S
-        m = self.cfg.mission
+        g = self.cfg.guidance
         choice = avoidance.resolve_turn(
             pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max, neighbours,
-            m.guidance.rvo_margin * 2.0 * m.uav.safety_radius_m, m.guidance.rvo_horizon_s,
-            self._avoid_omega if holding else None, self.maps.fire, m.area.cell_m,
+            g.rvo_margin * 2.0 * g.safety_radius_m, g.rvo_horizon_s,
+            self._avoid_omega if holding else None, self.maps.fire, self.cfg.maps.grid.cell_m,
         )  # fmt: skip
         self._avoid_omega = choice.omega if choice.omega != omega else None
         return choice.omega
@@ -346,7 +319,7 @@ class Brain:
         delta = self._sense(obs)
         if obs.t >= self._next_place_t:
             self._place(obs)
-            self._next_place_t = obs.t + self.cfg.mission.formation.step_s - 1e-9
+            self._next_place_t = obs.t + self.cfg.formation.step_s - 1e-9
         command, conflicts, yaw_des = self._control(obs)
         return StepOutput(command, delta, conflicts, yaw_des)
 

@@ -19,8 +19,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from fmon.mission import Plane
-
 G = 9.81
 Vec = npt.NDArray[np.float64]
 
@@ -32,7 +30,7 @@ def _clip(a: npt.ArrayLike, lo: float, hi: float) -> Vec:
 
 @dataclass(frozen=True, slots=True)
 class PlaneParams:
-    """Plane constants in SI units (from the mission's [plane])."""
+    """Plane constants in SI units (resolved from a mission's ``[plane]``)."""
 
     v_min_m_s: float
     v_max_m_s: float
@@ -43,20 +41,6 @@ class PlaneParams:
     roll_rate_rad_s: float
     max_pitch_rad: float
     max_climb_m_s: float
-
-    @classmethod
-    def from_mission(cls, p: Plane) -> PlaneParams:
-        return cls(
-            v_min_m_s=p.v_min_m_s,
-            v_max_m_s=p.v_max_m_s,
-            thrust_at_v_min=p.thrust_at_v_min,
-            speed_tau_s=p.speed_tau_s,
-            max_bank_rad=np.radians(p.max_bank_deg),
-            attitude_tau_s=p.roll_tau_s,
-            roll_rate_rad_s=np.radians(p.roll_rate_deg_s),
-            max_pitch_rad=np.radians(p.max_pitch_deg),
-            max_climb_m_s=p.max_climb_m_s,
-        )
 
     def steady_speed(self, thrust: npt.ArrayLike) -> Vec:
         """Speed the plane settles at for a thrust (0..1), clipped to [v_min, v_max]."""

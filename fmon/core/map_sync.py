@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from fmon.agent.fire_map import FireMaps
-from fmon.messages import MapSnapshot, MessageError, bits_digest, cells_only_in, pack_map
+from fmon.core.fire_map import FireMaps
+from fmon.core.messages import MapSnapshot, MessageError, bits_digest, cells_only_in, pack_map
 
 
 class MapSync:

@@ -56,9 +56,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from fmon.grid import Grid
-from fmon.mission import Fire as FireSpec
-from fmon.mission import Mission
+from fmon.core.grid import Grid
 
 #: Moore neighbourhood offsets (d_row, d_col) from a target cell to its source neighbour.
 NEIGHBOURS: tuple[tuple[int, int], ...] = (
@@ -71,6 +69,32 @@ P_H = 0.58
 WIND_C1 = 0.045
 WIND_C2 = 0.131
 SLOPE_A = 0.078
+
+
+@dataclass(frozen=True, slots=True)
+class SpreadLaw:
+    """How the true fire spreads (sec. 3.3), resolved from a mission's ``[fire]``."""
+
+    law: str  #: "uniform" (the paper's) or "alexandridis" (Alexandridis et al. 2008)
+    p_spread: float  #: uniform law: p per burning edge neighbour per update
+    diagonal_factor: float  #: uniform law: diagonal p = p_spread * this
+    burn_steps: int  #: updates a cell burns (with ``front_burns``: at least)
+    front_burns: bool  #: a burning cell with a burnable neighbour does not burn out
+    wind_speed_m_s: float = 0.0
+    wind_toward_deg: float = 0.0  #: compass bearing the wind blows TO
+    p_veg: float = 0.0
+    p_den: float = 0.0
+    slope_deg: float = 0.0  #: a planar slope
+    uphill_toward_deg: float = 0.0  #: compass bearing of the uphill direction
+
+
+@dataclass(frozen=True, slots=True)
+class FireStart:
+    """Where the true fire starts and how big it is when the mission begins."""
+
+    law: SpreadLaw
+    ignition_cell: tuple[int, int]  #: (row, col)
+    initial_cells: int  #: grown from the ignition before the mission starts
 
 
 class CellState(enum.IntEnum):
@@ -296,8 +320,8 @@ def _bbox(
     )
 
 
-def terrain_from_mission(grid: Grid, fire: FireSpec) -> tuple[Terrain, Wind]:
-    """Uniform vegetation and a planar slope, and a steady wind, from the mission's [fire]."""
+def terrain_of(grid: Grid, fire: SpreadLaw) -> tuple[Terrain, Wind]:
+    """Uniform vegetation and a planar slope, and a steady wind, of a spread law."""
     up = np.radians(fire.uphill_toward_deg)  # compass bearing: east = sin, north = cos
     east, north = grid.cell_centre_m(np.arange(grid.rows)[:, None], np.arange(grid.cols)[None, :])
     along = east * np.sin(up) + north * np.cos(up)
@@ -311,43 +335,45 @@ def terrain_from_mission(grid: Grid, fire: FireSpec) -> tuple[Terrain, Wind]:
     return terrain, Wind(fire.wind_speed_m_s, float(np.sin(to)), float(np.cos(to)))
 
 
-def spread_probabilities(grid: Grid, spec: FireSpec) -> npt.NDArray[np.float32]:
-    """``FireWorld``'s ``p_dir`` for the ``[fire]`` section's law."""
+def spread_probabilities(grid: Grid, spec: SpreadLaw) -> npt.NDArray[np.float32]:
+    """``FireWorld``'s ``p_dir`` for a spread law."""
     if spec.law == "uniform":
         return uniform_probabilities(spec.p_spread, spec.diagonal_factor)
-    return alexandridis_probabilities(grid, *terrain_from_mission(grid, spec))
+    return alexandridis_probabilities(grid, *terrain_of(grid, spec))
 
 
 def world_of(
-    grid: Grid, spec: FireSpec, rng: np.random.Generator,
+    grid: Grid, spec: SpreadLaw, rng: np.random.Generator,
     state: npt.NDArray[np.uint8] | None = None, p_dir: npt.NDArray[np.float32] | None = None,
 ) -> FireWorld:  # fmt: skip
-    """A fire that spreads as the ``[fire]`` section says (law, burning duration, front
-    rule) from ``state``; ``p_dir``: ``spread_probabilities`` already worked out."""
+    """A fire that spreads by ``spec`` (law, burning duration, front rule) from ``state``;
+    ``p_dir``: ``spread_probabilities`` already worked out."""
     if p_dir is None:
         p_dir = spread_probabilities(grid, spec)
     return FireWorld(grid, p_dir, spec.burn_steps, rng, state, front_burns=spec.front_burns)
 
 
-def from_mission(mission: Mission, rng: np.random.Generator, attempts: int = 20) -> FireWorld:
-    """The mission's true fire, grown from its ignition point to ``initial_cells``.
+def initial_fire(
+    grid: Grid, start: FireStart, rng: np.random.Generator, attempts: int = 20
+) -> FireWorld:
+    """The true fire, grown from its ignition cell to ``initial_cells``.
 
     A fire that dies out while growing (possible near the spread threshold) is lit again,
     drawing from the same generator, so the result stays deterministic for a seed.
     """
-    grid, spec = mission.grid, mission.fire
+    spec = start.law
     p_dir = spread_probabilities(grid, spec)
-    row, col = (int(v) for v in grid.cell_of(*mission.ignition_m))
+    row, col = start.ignition_cell
     for _ in range(attempts):
         world = world_of(grid, spec, rng, p_dir=p_dir)
         world.ignite(row, col)
         try:
-            world.grow_to(spec.initial_cells)
+            world.grow_to(start.initial_cells)
         except RuntimeError:
             continue
         world.steps = 0
         return world
     raise RuntimeError(
-        f"the fire could not be grown to {spec.initial_cells} cells in {attempts} attempts "
+        f"the fire could not be grown to {start.initial_cells} cells in {attempts} attempts "
         f"(p_spread {spec.p_spread}, burn_steps {spec.burn_steps})"
     )

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from typing import Protocol
 
-from fmon.agent.placement import EPS, FormationConstants
+from fmon.core.placement import EPS, FormationConstants
 
 Vec = tuple[float, float]
 

@@ -20,7 +20,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from fmon.grid import Grid
+from fmon.core.grid import Grid
 
 
 def footprint_width_m(alt_m: float, hfov_rad: float) -> float:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fmon.messages import FireDelta, MapSnapshot, UavState
+from fmon.core.messages import FireDelta, MapSnapshot, UavState
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,8 +23,8 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 import numpy.typing as npt
 
-from fmon.agent.fire_map import FireMaps
-from fmon.grid import Grid
+from fmon.core.fire_map import FireMaps
+from fmon.core.grid import Grid
 
 
 class MonitoringArea:

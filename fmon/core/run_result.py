@@ -1,0 +1,38 @@
+"""What a mission run measured: the six metrics of table 3 per simulated second, the
+tracks and the fire, whichever body flew it (offline engine, full stack, replay)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+METRIC_NAMES = (
+    "va_coverage", "uav_coverage", "uav_coverage_efficiency", "conflicts", "collisions",
+    "fire_inaccuracy",
+)  # fmt: skip
+
+
+@dataclass
+class RunResult:
+    """What a run measured."""
+
+    mission: str
+    uavs: int
+    seed: int
+    sim_seconds: float
+    wall_seconds: float
+    series: list[dict[str, float]]  #: one row per simulated second
+    tracks: dict[str, npt.NDArray[np.float64]]  #: t (T,), uav (T,N,2), va (T,N,2), alt (T,N)
+    fire_start: npt.NDArray[np.uint8]
+    fire_end: npt.NDArray[np.uint8]
+    stats: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def final(self) -> dict[str, float]:
+        last = self.series[-1]
+        return {k: last[k] for k in METRIC_NAMES}
+
+    def averaged(self) -> dict[str, float]:
+        return {k: float(np.mean([row[k] for row in self.series])) for k in METRIC_NAMES}
