@@ -148,10 +148,10 @@ autopilot_app = typer.Typer(help="The autopilot link (MAVSDK): pre-flight checks
 @autopilot_app.command("check")
 def autopilot_check(
     url: Annotated[
-        str, typer.Option(help="MAVSDK connection URL of the mavsdk_autopilot.")
+        str, typer.Option(help="MAVSDK connection URL of the autopilot.")
     ] = "udpin://0.0.0.0:14540",
     timeout: Annotated[
-        float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for the mavsdk_autopilot.")
+        float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for the autopilot.")
     ] = 10.0,
     json_out: JsonOpt = False,
 ) -> None:
@@ -189,7 +189,7 @@ def agent(
         float, typer.Option(min=0.1, help="Seconds to wait for the ground base.")
     ] = 30.0,
     autopilot_timeout: Annotated[
-        float, typer.Option(min=0.1, help="Seconds to wait for the mavsdk_autopilot.")
+        float, typer.Option(min=0.1, help="Seconds to wait for the autopilot.")
     ] = 20.0,
     stats: Annotated[
         Path | None, typer.Option(help="Write the run report (JSON) here at exit.")

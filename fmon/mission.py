@@ -28,6 +28,7 @@ from fmon.core.brain_config import (
     MapConfig,
     ModuleSwitches,
 )
+from fmon.core.cadence import Cadence
 from fmon.core.fire_map import MapRadii
 from fmon.core.fire_spread import FireStart, SpreadLaw
 from fmon.core.geo import GeoOrigin
@@ -285,6 +286,12 @@ class Mission(_Section, kw_only=True):
         """The true fire's law, ignition cell and initial size."""
         row, col = (int(v) for v in self.grid.cell_of(*self.ignition_m))
         return FireStart(self.spread_law, (row, col), self.fire.initial_cells)
+
+    @property
+    def cadence(self) -> Cadence:
+        """When camera frames, states and map snapshots fall due in the control steps."""
+        g = self.guidance
+        return Cadence.of(g.control_hz, g.sense_hz, g.state_hz)
 
     def brain_config(self, team: int | None = None) -> BrainConfig:
         """What a brain reads (``team``: the team size, default the mission's)."""

@@ -140,7 +140,7 @@ def test_every_uav_snapshots_once_per_map_period_whatever_the_camera_rate(sense_
 
     import msgspec
 
-    from fmon.core.brain import MAP_PERIOD_S
+    from fmon.core.cadence import MAP_PERIOD_S
 
     m = mission.load("small")
     m = msgspec.structs.replace(m, guidance=msgspec.structs.replace(m.guidance, sense_hz=sense_hz))

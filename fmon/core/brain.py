@@ -68,7 +68,6 @@ def own_maps(cfg: BrainConfig, fire: npt.NDArray[np.bool_]) -> FireMaps:
     return FireMaps(m.grid, m.radii, fire, priority=m.priority)
 
 
-MAP_PERIOD_S = 5.0  #: seconds between a UAV's whole-map snapshots to its peers (repair)
 AVOID_HOLD_S = 3.0  #: keep an avoidance heading this long after the last conflict
 OFF_STATION = 1.5  #: a UAV farther than this many r_l from its VA is off station
 

@@ -2,7 +2,7 @@
 
 The paper (sec. 7) notes that its delta-only update "is not equipped to deal with" lost
 fire update messages and suggests transmitting the whole fire map periodically. Each UAV
-sends its map as ``pack_map`` bits every ``brain.MAP_PERIOD_S``; a peer's snapshot adds
+sends its map as ``pack_map`` bits every ``cadence.MAP_PERIOD_S``; a peer's snapshot adds
 the cells on fire there and not here, unless this UAV's own camera saw them after the
 snapshot was taken. Pure: no I/O.
 """

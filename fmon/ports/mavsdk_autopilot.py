@@ -1,4 +1,4 @@
-"""The MAVSDK link to a PX4 fixed-wing autopilot (or ``fmon simplane``). I/O edge, not core.
+"""The ``Autopilot`` port on MAVSDK: a PX4 fixed-wing autopilot (or ``fmon simplane``).
 
 Uses the native ``mavsdk`` >= 4 binding (``mavsdk.asyncio``), with the facts measured in
 docs/px4-fixedwing-mavlink.md: ``udpin://0.0.0.0:<port>`` URLs, ``first_autopilot`` returns
@@ -31,13 +31,14 @@ from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync, OffboardError
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, TelemetryError
 
+from fmon.core.brain import Pose
+from fmon.core.geo import GeoOrigin, heading_deg_to_yaw, yaw_to_heading_deg
+from fmon.core.guidance import AttitudeCommand
+from fmon.ports.protocols import AutopilotError, AutopilotStatus
+
 log = logging.getLogger("fmon.autopilot")
 _mavsdk_log = logging.getLogger("mavsdk")
 _mavsdk_log.addHandler(logging.NullHandler())  # no "last resort" printing of its errors
-
-
-class AutopilotError(RuntimeError):
-    """The autopilot cannot be reached or used; the message is one line for the user."""
 
 
 class BadUrlError(AutopilotError):
@@ -214,6 +215,15 @@ class AutopilotLink:
                 log.warning("%s: %s failed: %s", self.url, step, err)
         log.info("%s: returning to launch", self.url)
 
+    async def resume_offboard(self) -> bool:
+        """One more request for offboard; whether the autopilot took it."""
+        try:
+            await self.offboard.start()
+        except OffboardError as err:
+            log.warning("%s: offboard refused (%s)", self.url, err.result.name)
+            return False
+        return True
+
     async def snapshot(self, timeout_s: float = 3.0) -> Snapshot:
         """Read type, mode, arming, position, health and battery (each waits ``timeout_s``)."""
         system = self.system
@@ -275,3 +285,119 @@ async def check(url: str, connect_timeout_s: float, read_timeout_s: float) -> Sn
     """Connect to the autopilot at ``url`` and read a snapshot (raises AutopilotError)."""
     async with AutopilotLink(url, connect_timeout_s) as link:
         return await link.snapshot(read_timeout_s)
+
+
+SPEED_FOR_COURSE_M_S = 2.0  #: above this ground speed the course is the yaw (no wind)
+
+
+def pose_of(
+    origin: GeoOrigin, lat_deg: float, lon_deg: float, rel_alt_m: float,
+    north_m_s: float, east_m_s: float, heading_deg: float | None,
+) -> Pose:  # fmt: skip
+    """A position, a velocity and the attitude's heading as the brain's ``Pose``: local
+    east/north of ``origin``, yaw anticlockwise from east. In flight the yaw is the course
+    from the velocity (no wind: course = heading); slow or on the ground, the heading."""
+    east, north = origin.to_local(lat_deg, lon_deg)
+    speed = math.hypot(north_m_s, east_m_s)
+    if speed > SPEED_FOR_COURSE_M_S or heading_deg is None:
+        yaw = math.atan2(north_m_s, east_m_s)
+    else:
+        yaw = heading_deg_to_yaw(heading_deg)
+    return Pose(east, north, rel_alt_m, yaw, speed)
+
+
+class MavsdkAutopilot:
+    """The ``Autopilot`` port over one ``AutopilotLink``: ``async with`` it to run the
+    telemetry subscriptions that keep ``status`` current."""
+
+    def __init__(self, link: AutopilotLink, origin: GeoOrigin) -> None:
+        self.link, self.origin = link, origin
+        self.status = AutopilotStatus()
+        self._velocity = (0.0, 0.0)
+        self._heading: float | None = None
+        self._tasks: list[asyncio.Task] = []
+
+    def wall_time(self) -> float:
+        return asyncio.get_running_loop().time()
+
+    async def __aenter__(self) -> MavsdkAutopilot:
+        loops = (self._position, self._velocity_ned, self._attitude, self._mode, self._armed,
+                 self._in_air, self._health, self._connection)  # fmt: skip
+        self._tasks = [asyncio.create_task(f(), name=f"telemetry{f.__name__}") for f in loops]
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+
+    # -- telemetry -> status --------------------------------------------------------
+    async def _position(self) -> None:
+        async for p in self.link.telemetry.subscribe_position():
+            n, e = self._velocity
+            self.status.pose = pose_of(self.origin, p.latitude_deg, p.longitude_deg,
+                                       p.relative_altitude_m, n, e, self._heading)  # fmt: skip
+            self.status.pose_wall_s = self.wall_time()
+
+    async def _velocity_ned(self) -> None:
+        async for v in self.link.telemetry.subscribe_velocity_ned():
+            self._velocity = (v.north_m_s, v.east_m_s)
+
+    async def _attitude(self) -> None:
+        async for a in self.link.telemetry.subscribe_attitude_euler():
+            self._heading = a.yaw_deg
+            if math.hypot(*self._velocity) > SPEED_FOR_COURSE_M_S:
+                return  # flying: the course from the velocity is the yaw
+
+    async def _mode(self) -> None:
+        async for fm in self.link.telemetry.subscribe_flight_mode():
+            self.status.mode = fm.name
+
+    async def _armed(self) -> None:
+        async for armed in self.link.telemetry.subscribe_armed():
+            self.status.armed = armed
+
+    async def _in_air(self) -> None:
+        async for in_air in self.link.telemetry.subscribe_in_air():
+            self.status.in_air = in_air
+
+    async def _health(self) -> None:
+        async for h in self.link.telemetry.subscribe_health():
+            self.status.armable = h.is_armable
+
+    async def _connection(self) -> None:
+        async for connected in self.link.system.is_connected_state():
+            self.status.connected = connected
+
+    # -- commands ---------------------------------------------------------------------
+    async def arm(self) -> None:
+        try:
+            await self.link.action.arm()
+        except ActionError as err:
+            raise AutopilotError(f"arm: {err.result.name}") from None
+
+    async def takeoff(self, alt_m: float) -> None:
+        try:
+            await self.link.action.set_takeoff_altitude(alt_m)
+            await self.link.action.takeoff()
+        except ActionError as err:
+            raise AutopilotError(f"takeoff: {err.result.name}") from None
+
+    async def start_offboard(self) -> None:
+        await self.link.start_offboard()
+
+    async def resume_offboard(self) -> bool:
+        return await self.link.resume_offboard()
+
+    async def set_attitude(self, c: AttitudeCommand) -> None:
+        """Radians and the paper's yaw -> MAVSDK's degrees and PX4's heading."""
+        await self.link.offboard.set_attitude(Attitude(
+            math.degrees(c.roll_rad), math.degrees(c.pitch_rad),
+            yaw_to_heading_deg(c.yaw_rad), c.thrust,
+        ))  # fmt: skip
+
+    async def trim_telemetry(self) -> None:
+        await self.link.trim_telemetry()
+
+    async def land_safely(self) -> None:
+        await self.link.land_safely()

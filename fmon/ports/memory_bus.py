@@ -1,5 +1,10 @@
 """In-memory mesh for the offline engine and tests: the real message types, no network.
 
+The engine sends a whole step's messages at once (``publish_states`` works out every
+sender-receiver range in one distance matrix) and collects every UAV's inbox at once;
+``endpoint(uav)`` is one UAV's view of the same bus as the ``Mesh`` port, for code written
+against the port (the agent's wiring in tests).
+
 Fire deltas go to every other UAV, state messages to the UAVs within range of the sender.
 For tests it can drop, delay, duplicate and (with a delay spread) reorder messages, driven
 by a seeded ``numpy.random.Generator``. Without faults a message is due when it is sent and
@@ -11,12 +16,14 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from fmon.core.cadence import Inbox
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
+from fmon.ports.protocols import Clock, PeerMessage
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,15 +32,6 @@ class Faults:
     duplicate: float = 0.0  #: probability a delivery arrives twice
     delay_s: float = 0.0  #: fixed latency
     jitter_s: float = 0.0  #: extra uniform latency in [0, jitter): reorders messages
-
-
-@dataclass(slots=True)
-class Inbox:
-    """What reached one UAV by a time."""
-
-    fire: list[FireDelta] = field(default_factory=list)
-    states: list[UavState] = field(default_factory=list)
-    maps: list[MapSnapshot] = field(default_factory=list)
 
 
 @dataclass
@@ -107,6 +105,36 @@ class MemoryBus:
             _file(inbox[to], msg)
         return inbox
 
+    def collect_for(self, to: int, t: float) -> Inbox:
+        """What is due for receiver ``to`` by ``t``, in the order it fell due (the others'
+        messages stay held)."""
+        box = Inbox()
+        if self._direct:
+            for held_kind, at_kind, mine in zip(
+                self._msgs, self._times, (box.fire, box.states, box.maps), strict=True
+            ):
+                held, at = held_kind[to], at_kind[to]
+                due = sorted((i for i, s in enumerate(at) if s <= t), key=at.__getitem__)
+                mine.extend(held[i] for i in due)
+                later = [i for i, s in enumerate(at) if s > t]
+                held_kind[to], at_kind[to] = [held[i] for i in later], [at[i] for i in later]
+            return box  # _newest stays an upper bound of what is held: still correct
+        mine = sorted(e for e in self._queue if e[2] == to and e[0] <= t)
+        if mine:
+            self._queue = [e for e in self._queue if not (e[2] == to and e[0] <= t)]
+            heapq.heapify(self._queue)
+        for _, _, _, msg in mine:
+            _file(box, msg)
+        return box
+
+    def endpoint(
+        self, uav: int, clock: Clock,
+        positions: Callable[[], list[tuple[float, float]]] | None = None,
+    ) -> BusEndpoint:  # fmt: skip
+        """UAV ``uav``'s ``Mesh`` port on this bus, on ``clock``; ``positions()`` gives
+        every UAV's position for the range of state messages (default: all at one point)."""
+        return BusEndpoint(self, uav, clock, positions or (lambda: [(0.0, 0.0)] * self.n))
+
     def _empty(self) -> list[list[list]]:
         return [[[] for _ in range(self.n)] for _ in _KIND]
 
@@ -141,3 +169,25 @@ _KIND = {FireDelta: 0, UavState: 1, MapSnapshot: 2}  #: index of a message's lis
 
 def _file(box: Inbox, msg: FireDelta | UavState | MapSnapshot) -> None:
     (box.fire, box.states, box.maps)[_KIND[type(msg)]].append(msg)
+
+
+@dataclass
+class BusEndpoint:
+    """One UAV's ``Mesh`` port on a ``MemoryBus``."""
+
+    bus: MemoryBus
+    uav: int
+    clock: Clock
+    positions: Callable[[], list[tuple[float, float]]]
+
+    def publish(self, msg: PeerMessage) -> None:
+        t = self.clock.now()
+        if isinstance(msg, FireDelta):
+            self.bus.publish_fire(t, msg)
+        elif isinstance(msg, MapSnapshot):
+            self.bus.publish_map(t, msg)
+        else:
+            self.bus.publish_states(t, [msg], self.positions())
+
+    def drain(self) -> Inbox:
+        return self.bus.collect_for(self.uav, self.clock.now())

@@ -15,6 +15,7 @@ so that a test on loopback never reaches another machine.
 from __future__ import annotations
 
 import asyncio
+import collections
 import contextlib
 import json
 import logging
@@ -26,7 +27,9 @@ import msgspec
 import zenoh
 
 from fmon.core import messages
+from fmon.core.cadence import Inbox
 from fmon.mission import Mission
+from fmon.ports.protocols import PeerMessage
 
 log = logging.getLogger("fmon.mesh")
 
@@ -136,6 +139,63 @@ class Mesh:
             if reply.ok is not None:
                 return reply.ok.payload.to_bytes()
         return None
+
+
+#: the key kind each of a UAV's own messages goes out on
+KIND = {messages.FireDelta: "fire", messages.UavState: "state", messages.MapSnapshot: "map"}
+MAX_PENDING = 20_000  #: samples held between two drains; beyond it the oldest are dropped
+
+
+class PeerMesh:
+    """One UAV's ``Mesh`` port on Zenoh.
+
+    Publishes the UAV's messages on its own keys (``fire/<uav>``, ``state/<uav>``,
+    ``map/<uav>``); files the team's fire deltas, states and map snapshots, and this UAV's
+    camera frames (``sense/<uav>``). Zenoh's threads only append ``(key, payload)`` to a
+    bounded deque; ``drain`` decodes and validates on the caller's thread, where a bad
+    payload is a counted, logged rejection.
+    """
+
+    def __init__(self, mesh: Mesh, uav: int, max_pending: int = MAX_PENDING) -> None:
+        self.mesh, self.uav = mesh, uav
+        self._pending: collections.deque[tuple[str, bytes]] = collections.deque(maxlen=max_pending)
+        self.rejected = 0
+        self._own_sense = f"/sense/{uav}"
+        for pattern in ("fire/*", "state/*", "map/*", f"sense/{uav}"):
+            mesh.subscribe(pattern, lambda k, payload: self._pending.append((k, payload)))
+
+    def publish(self, msg: PeerMessage) -> None:
+        self.mesh.put(messages.encode(msg), KIND[type(msg)], self.uav)
+
+    def drain(self) -> Inbox:
+        box = Inbox()
+        pending = self._pending
+        for _ in range(len(pending)):
+            k, payload = pending.popleft()
+            try:
+                self._file(box, kind_of(k), k, payload)
+            except messages.MessageError as err:
+                self.rejected += 1
+                if self.rejected <= 10 or self.rejected % 100 == 0:
+                    log.warning("uav %d: rejected %s (%d so far): %s", self.uav, k,
+                                self.rejected, err)  # fmt: skip
+        return box
+
+    def _file(self, box: Inbox, kind: str, k: str, payload: bytes) -> None:
+        if kind == "fire":
+            delta = messages.decode(payload, messages.FireDelta)
+            if delta.uav != self.uav:
+                box.fire.append(delta)
+        elif kind == "state":
+            state = messages.decode(payload, messages.UavState)
+            if state.uav != self.uav:
+                box.states.append(state)
+        elif kind == "map":
+            snap = messages.decode(payload, messages.MapSnapshot)
+            if snap.uav != self.uav:
+                box.maps.append(snap)
+        elif kind == "sense" and k.endswith(self._own_sense):
+            box.sense = messages.decode(payload, messages.Sense)
 
 
 def decode_mission(payload: bytes) -> tuple[messages.MissionAnnounce, Mission]:

@@ -19,7 +19,8 @@ import numpy as np
 import numpy.typing as npt
 
 from fmon.core import aircraft, fire_spread, metrics, navigator, sensing
-from fmon.core.brain import MAP_PERIOD_S, Brain, Observation, Pose, own_maps
+from fmon.core.brain import Brain, Pose, own_maps
+from fmon.core.cadence import Cadence, observe
 from fmon.core.fire_map import FireMaps
 from fmon.core.guidance import THRUST_NOMINAL
 from fmon.core.run_result import RunResult
@@ -140,16 +141,10 @@ class Engine:
 
     def run(self, progress: Callable[[float], None] | None = None) -> RunResult:
         m, n = self.m, self.n
-        dt = 1.0 / m.guidance.control_hz
+        cadence = m.cadence
+        dt = cadence.dt_s
         steps = round(self.duration_s * m.guidance.control_hz)
         fire_every = m.mission.duration_s / max(1, m.mission.fire_updates)
-        sense_every = max(1, round(m.guidance.control_hz / m.guidance.sense_hz))
-        state_every = max(1, round(m.guidance.control_hz / m.guidance.state_hz))
-        map_every = round(MAP_PERIOD_S * m.guidance.control_hz)
-        # snapshots go out half-way between camera frames, when the deltas of the last
-        # frame have landed: a fault-free team's maps then agree, and a peer's snapshot is
-        # settled by one byte comparison (at the frame itself each needs a diff)
-        map_phase = (sense_every // 2) % map_every
         sample_every = max(1, round(m.guidance.control_hz))
         next_fire = fire_every
         start_state = self.world.state.copy()
@@ -164,7 +159,7 @@ class Engine:
             self._t = t
             if self.lost:
                 self._leave(t)
-            self._control_step(t, k, sense_every, state_every, map_every, map_phase)
+            self._control_step(t, k, cadence)
             aircraft.step(self.planes, *self._commands, self.plane, dt)
             self._safety()
             if k % sample_every == 0:
@@ -228,10 +223,7 @@ class Engine:
         if gone:
             self.live = np.flatnonzero(~np.array(self.gone))
 
-    def _control_step(
-        self, t: float, k: int, sense_every: int, state_every: int, map_every: int,
-        map_phase: int,
-    ) -> None:  # fmt: skip
+    def _control_step(self, t: float, k: int, cadence: Cadence) -> None:
         inbox = self.bus.collect(t)
         roll, pitch, thrust = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
         conflict_pairs: list[tuple[int, int]] = []
@@ -244,13 +236,8 @@ class Engine:
                     )
                 continue
             pose = poses[i]
-            box = inbox[i]
-            obs = Observation(t=t, pose=pose, fire_deltas=box.fire, states=box.states,
-                              snapshots=box.maps)  # fmt: skip
-            if k % sense_every == 0:
-                obs.seen_ids, obs.seen_on_fire = self._sense(t, i, pose)
-            obs.heat_c = self.heat[i]
-            out = brain.step(obs)
+            seen = self._sense(t, i, pose) if cadence.sense_due(k) else None
+            out = brain.step(observe(t, pose, inbox[i], self.heat[i], seen))
             if out.fire_delta is not None:
                 self.bus.publish_fire(t, out.fire_delta)
             conflict_pairs.extend((i, j) for j in out.conflicts)
@@ -259,11 +246,11 @@ class Engine:
                 out.command.pitch_rad,
                 out.command.thrust,
             )
-        if k % map_every == map_phase:
+        if cadence.map_due(k):
             for i, brain in enumerate(self.brains):
                 if not self.gone[i]:
                     self.bus.publish_map(t, brain.snapshot(t))
-        if k % state_every == 0:
+        if cadence.state_due(k):
             states = [
                 brain.state(t, poses[i]) for i, brain in enumerate(self.brains) if not self.gone[i]
             ]  # fmt: skip

@@ -1,0 +1,156 @@
+"""The flight procedures of an agent, written against the ``Autopilot`` and ``Clock`` ports
+(docs/architecture.md): the takeoff sequence and its time-outs, the watch on the autopilot
+link, and offboard re-entry. In-process tests drive them with ``fmon.ports.fakes``.
+
+Takeoff (measured on PX4 SITL, docs/px4-fixedwing-mavlink.md): PX4's own takeoff to
+``TAKEOFF_ALT_M``, then offboard from ``OFFBOARD_FROM_M``: safely airborne and still in the
+wings-level climb-out, BEFORE PX4's takeoff loiter. Planes launched side by side from one
+base would otherwise circle their own launch points with overlapping loiter circles and no
+avoidance; in offboard the brain's avoidance has them. The brain then climbs to the mission
+altitude under its own pitch command.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from fmon.ports.protocols import OFFBOARD, Autopilot, AutopilotError, Clock
+
+log = logging.getLogger("fmon.agent")
+
+TAKEOFF_ALT_M = 40.0  #: PX4's default takeoff altitude
+OFFBOARD_FROM_M = 10.0  #: offboard from this height of the climb-out
+OFFBOARD_RETRY_S = 2.0  #: mission seconds out of offboard before asking again
+#: No position from the autopilot for this long (wall s), or the link's heartbeat lost: the
+#: link is lost. The brain then pauses (no setpoints: PX4 falls into its offboard-loss
+#: action by itself); when it is back, offboard re-entry resumes control.
+LINK_TIMEOUT_S = 1.5
+POLL_S = 0.05  #: wall seconds between looks at the telemetry while waiting
+
+
+class FlightError(RuntimeError):
+    """The aircraft cannot fly the mission; one line for the user."""
+
+
+class FlightStopped(Exception):
+    """The agent was told to stop while waiting."""
+
+
+@dataclass(frozen=True, slots=True)
+class TakeoffTimeouts:
+    """How long each stage of the takeoff may take, mission seconds."""
+
+    position_s: float = 30.0  #: a first position from the autopilot
+    in_air_s: float = 5.0  #: a first in-air report (is it flying already?)
+    armable_s: float = 60.0  #: pre-arm checks passing (GPS fix, battery...)
+    climb_out_s: float = 120.0  #: from takeoff to OFFBOARD_FROM_M
+
+    @classmethod
+    def at_scale(cls, time_scale: float) -> TakeoffTimeouts:
+        """The link-bound waits (a position, the pre-arm checks) take wall time however
+        fast the mission clock runs; the flight-bound ones run with it."""
+        return cls(position_s=30.0 * time_scale, armable_s=60.0 * time_scale)
+
+
+async def wait_until(
+    what: str, ok: Callable[[], bool], timeout_s: float, clock: Clock,
+    stopping: Callable[[], bool],
+) -> None:  # fmt: skip
+    """Poll ``ok`` until it holds: ``FlightError`` after ``timeout_s`` mission seconds,
+    ``FlightStopped`` as soon as ``stopping()``."""
+    deadline = clock.now() + timeout_s
+    while not ok():
+        if stopping():
+            raise FlightStopped
+        if clock.now() > deadline:
+            raise FlightError(f"{what} not reached within {timeout_s:g} s")
+        await clock.sleep(POLL_S * clock.time_scale)
+
+
+async def take_off(
+    ap: Autopilot, clock: Clock, mission_alt_m: float, stopping: Callable[[], bool],
+    timeouts: TakeoffTimeouts | None = None,
+) -> bool:  # fmt: skip
+    """Arm and take off, or take over a plane already flying; returns whether this agent
+    armed it (then it must bring it home). Back once the plane is past ``OFFBOARD_FROM_M``."""
+    timeouts = timeouts or TakeoffTimeouts()
+    st = ap.status
+    await wait_until("position", lambda: st.pose is not None, timeouts.position_s, clock, stopping)
+    with contextlib.suppress(FlightError):  # no report: on the ground; arming will tell
+        await wait_until("in-air report", lambda: st.in_air is not None, timeouts.in_air_s,
+                         clock, stopping)  # fmt: skip
+    if st.in_air:
+        # an agent (re)started while its plane flies: take over, no arming or takeoff
+        log.warning("the plane is already in the air: taking over")
+        await ap.trim_telemetry()
+        return True
+    await wait_until("armable", lambda: bool(st.armable), timeouts.armable_s, clock, stopping)
+    await ap.trim_telemetry()
+    takeoff_alt = min(TAKEOFF_ALT_M, mission_alt_m)
+    try:
+        await ap.arm()
+        await ap.takeoff(takeoff_alt)
+    except AutopilotError as err:
+        raise FlightError(f"takeoff refused: {err}") from None
+    log.info("taking off to %.0f m", takeoff_alt)
+    climbed = min(OFFBOARD_FROM_M, takeoff_alt - 3)
+    await wait_until(
+        "climb-out", lambda: ap.status.pose is not None and ap.status.pose.alt_m > climbed,
+        timeouts.climb_out_s, clock, stopping,
+    )  # fmt: skip
+    return True
+
+
+class LinkWatch:
+    """Whether the autopilot link is up: a heartbeat and a position younger than
+    ``LINK_TIMEOUT_S``. Logs each loss and each return once."""
+
+    def __init__(self, ap: Autopilot, timeout_s: float = LINK_TIMEOUT_S) -> None:
+        self.ap, self.timeout_s = ap, timeout_s
+        self.lost_at: float | None = None  #: wall time the link was lost, while it is
+        self.losses = 0
+
+    def ok(self) -> bool:
+        now = self.ap.wall_time()
+        st = self.ap.status
+        up = st.connected and now - st.pose_wall_s < self.timeout_s
+        if not up and self.lost_at is None:
+            self.lost_at = now
+            self.losses += 1
+            log.warning("autopilot link lost: brain paused (the autopilot's failsafe flies)")
+        elif up and self.lost_at is not None:
+            log.warning("autopilot link back after %.1f s: resuming, offboard again",
+                        now - self.lost_at)  # fmt: skip
+            self.lost_at = None
+        return up
+
+
+class OffboardKeeper:
+    """Asks for offboard again when the plane has been out of it ``OFFBOARD_RETRY_S``
+    (setpoint loss, a link drop); each request is logged."""
+
+    def __init__(self, ap: Autopilot, clock: Clock, retry_s: float = OFFBOARD_RETRY_S) -> None:
+        self.ap, self.clock, self.retry_s = ap, clock, retry_s
+        self._left_at: float | None = None
+        self.requests = 0
+
+    @property
+    def in_offboard(self) -> bool:
+        return self.ap.status.mode == OFFBOARD
+
+    async def keep(self) -> None:
+        mode = self.ap.status.mode
+        if mode is None or mode == OFFBOARD:
+            self._left_at = None
+            return
+        now = self.clock.now()
+        if self._left_at is None:
+            self._left_at = now
+        if now - self._left_at > self.retry_s:
+            log.warning("autopilot left offboard (%s), asking again", mode)
+            self._left_at = now
+            self.requests += 1
+            await self.ap.resume_offboard()

@@ -1,0 +1,130 @@
+"""The agent's wiring in process: its flight procedures and control loop on the in-memory
+ports (a fake autopilot, the offline engine's bus, a manual clock): no MAVSDK, no Zenoh, no
+wall time."""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+
+import msgspec
+import pytest
+
+from fmon import mission
+from fmon.agent.flight import FlightError, TakeoffTimeouts, take_off
+from fmon.agent.runtime import Agent, AgentError
+from fmon.core.brain import Pose
+from fmon.groundbase.base import announcement
+from fmon.ports.fakes import FakeAutopilot, ManualClock
+from fmon.ports.memory_bus import MemoryBus
+from fmon.ports.protocols import OFFBOARD, AutopilotError
+
+SMALL = mission.load("small")
+
+
+def _never() -> bool:
+    return False
+
+
+def test_takeoff_arms_climbs_and_hands_over_past_the_climb_out() -> None:
+    clock = ManualClock()
+    ap = FakeAutopilot(clock, climb_m_s=2.0)
+    armed = asyncio.run(take_off(ap, clock, 300.0, _never))
+    assert armed
+    assert ap.log == ["trim", "arm", "takeoff 40"]
+    assert ap.status.pose is not None
+    assert ap.status.pose.alt_m > 10.0
+    assert 5.0 < clock.now() < 7.0  # 10 m at 2 m/s, polled every 0.05 s
+
+
+def test_takeoff_takes_over_a_plane_already_flying_without_arming() -> None:
+    clock = ManualClock()
+    ap = FakeAutopilot(clock, in_air=True)
+    assert asyncio.run(take_off(ap, clock, 300.0, _never))
+    assert "arm" not in ap.log
+    assert not any(c.startswith("takeoff") for c in ap.log)
+
+
+@pytest.mark.parametrize(
+    ("knobs", "stage", "after_s"),
+    [({"armable": False}, "armable", 60.0), ({"climb_m_s": 0.05}, "climb-out", 120.0)],
+)
+def test_each_takeoff_stage_times_out_with_one_line(knobs, stage, after_s) -> None:
+    clock = ManualClock()
+    ap = FakeAutopilot(clock, **knobs)
+    with pytest.raises(FlightError, match=f"^{stage} not reached within {after_s:g} s$"):
+        asyncio.run(take_off(ap, clock, 300.0, _never, TakeoffTimeouts()))
+    assert after_s <= clock.now() < after_s + 10.0  # the climb-out starts a few s late
+
+
+def test_a_refused_arm_is_one_line_and_offboard_is_retried_before_giving_up() -> None:
+    clock = ManualClock()
+    with pytest.raises(FlightError, match=r"^takeoff refused: arm refused: DENIED$"):
+        asyncio.run(take_off(FakeAutopilot(clock, refuse_arm=True), clock, 300.0, _never))
+    ap = FakeAutopilot(clock, refuse_offboard=3)
+    asyncio.run(ap.start_offboard())
+    assert ap.log.count("offboard") == 4
+    assert ap.status.mode == OFFBOARD
+    with pytest.raises(AutopilotError):
+        asyncio.run(FakeAutopilot(clock, refuse_offboard=99).start_offboard())
+
+
+def _agent(duration_s: float, ap_knobs: dict | None = None, script=()) -> tuple:
+    m = msgspec.structs.replace(
+        SMALL, mission=msgspec.structs.replace(SMALL.mission, duration_s=duration_s)
+    )
+    announce = announcement(m, "test", 0, 2, 1.0, start_unix_s=0.0)
+    clock = ManualClock()
+    e, n, yaw = m.start_line(2)[0]
+    ap = FakeAutopilot(clock, home=Pose(e, n, 0.0, yaw, 0.0), script=list(script),
+                       **(ap_knobs or {}))  # fmt: skip
+    bus = MemoryBus(2)
+    agent = Agent(0, m, announce, ap, bus.endpoint(0, clock), clock, asyncio.Event())
+    return agent, ap, bus.endpoint(1, clock), clock
+
+
+def test_the_agent_flies_the_cadence_of_the_offline_engine() -> None:
+    agent, ap, peer, clock = _agent(30.0)
+    asyncio.run(agent.fly())
+    m, cadence = agent.m, agent.cadence
+    assert clock.now() >= m.mission.duration_s
+    steps = agent.steps
+    assert steps == len(ap.setpoints)
+    assert 0.9 * 24.0 / cadence.dt_s < steps <= 30.0 / cadence.dt_s  # takeoff took ~5 s
+    box = peer.drain()
+    assert len(box.states) == pytest.approx(steps / cadence.state_every, abs=1)
+    assert len(box.maps) == pytest.approx(steps / cadence.map_every, abs=1)
+    assert {s.mode for s in box.states} == {"formation"}
+    assert all(0.0 <= c.thrust <= 1.0 for c in ap.setpoints)
+
+
+def test_offboard_lost_is_asked_for_again_and_the_states_say_so() -> None:
+    script = [(15.0, lambda ap: ap.leave_offboard("HOLD"))]
+    agent, ap, peer, _ = _agent(30.0, script=script)
+    asyncio.run(agent.fly())
+    assert agent.offboard.requests == 1
+    assert ap.status.mode == OFFBOARD
+    modes = [(s.t, s.mode) for s in peer.drain().states]
+    autopilot = [t for t, mode in modes if mode == "autopilot"]
+    assert autopilot
+    assert min(autopilot) >= 15.0
+    assert max(autopilot) <= 17.5
+    assert modes[-1][1] == "formation"
+
+
+def test_a_lost_autopilot_link_pauses_the_brain_until_it_is_back() -> None:
+    script = [(12.0, FakeAutopilot.lose_link), (16.0, FakeAutopilot.restore_link)]
+    agent, _ap, peer, _ = _agent(30.0, script=script)
+    asyncio.run(agent.fly())
+    assert agent.link.losses == 1
+    assert agent.link.lost_at is None
+    times = [s.t for s in peer.drain().states]
+    gap = max(b - a for a, b in itertools.pairwise(times))
+    assert 4.0 <= gap <= 6.0  # no state (no step, no setpoint) while the link was down
+    assert times[-1] > 25.0  # and control came back
+
+
+def test_an_agent_that_cannot_take_off_ends_with_one_line() -> None:
+    agent, _, _, _ = _agent(30.0, {"armable": False})
+    with pytest.raises(AgentError, match=r"^uav 0: armable not reached within 60 s$"):
+        asyncio.run(agent.fly())
