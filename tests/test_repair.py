@@ -1,4 +1,5 @@
-"""Lost fire deltas are repaired from peers' map snapshots (DESIGN.md; the paper's sec. 7)."""
+"""Lost fire deltas are repaired from peers' map snapshots (the paper's sec. 7;
+docs/architecture.md)."""
 
 from __future__ import annotations
 

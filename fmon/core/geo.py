@@ -1,8 +1,9 @@
 """Frames: local east/north metres <-> WGS84, and the paper's yaw <-> PX4 heading.
 
-The local frame has its origin at the mission area's south-west corner (DESIGN.md). Over a
-few kilometres a local tangent plane on the WGS84 ellipsoid is accurate to centimetres, so
-we use the meridional and prime-vertical radii of curvature at the origin's latitude.
+The local frame has its origin at the mission area's south-west corner
+(docs/architecture.md): a local tangent plane on the WGS84 ellipsoid with the meridional and
+prime-vertical radii of curvature at the origin's latitude. Its error grows with the
+distance from the origin (metres at several kilometres), so large areas need a proper ENU.
 PX4/MAVSDK NED is north-east-down from each vehicle's home; the conversion lives here only.
 """
 

@@ -1,6 +1,6 @@
 """The mission grid: cell indices <-> local east/north metres (paper sec. 3).
 
-Frames (see DESIGN.md): cell ``(row, col)``, row 0 is the southern-most row and col 0 the
+Frames (docs/architecture.md): cell ``(row, col)``, row 0 is the southern-most row and col 0 the
 western-most column; the local frame is east/north metres from the grid's south-west corner.
 A cell's position is its centre. Flat cell ids are ``row * cols + col`` (int32 on the wire).
 """

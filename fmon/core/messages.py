@@ -1,4 +1,5 @@
-"""Wire types shared by the offline engine and the distributed stack (DESIGN.md, Messages).
+"""Wire types shared by the offline engine and the distributed stack (docs/architecture.md,
+"Zenoh key space and messages").
 
 msgspec Structs encoded as msgpack. Every message carries ``schema`` (int), ``uav`` (the
 sender), ``seq`` (per sender, monotonic) and ``t`` (sender time, s). ``decode`` validates
@@ -7,9 +8,8 @@ hostile payload through. Fire deltas are idempotent, so a delta received twice, 
 of order leaves a map as it should be.
 
 The messages that carry a whole map (``MapSnapshot``, ``Truth``, ``MissionAnnounce``) are
-sent zlib-compressed, as DESIGN.md's ``map/<uav>`` asks: a 500 x 500 map snapshot is 31 KB
-of bits and 0.8 KB compressed, and every UAV sends one to every peer every few seconds
-(64 UAVs on a 1300 x 1300 grid would otherwise receive 2.7 MB/s each). A compressed payload
+sent zlib-compressed: every UAV sends its map to every peer every few seconds, and a
+fire map's bits compress by well over an order of magnitude. A compressed payload
 starts with ``Z`` (never the first byte of a msgpack map); ``decode`` takes both forms and
 refuses one that would expand past ``MAX_EXPANDED`` bytes.
 """

@@ -1,4 +1,4 @@
-"""The Zenoh link of one process: keys of DESIGN.md, payloads of ``fmon.messages``.
+"""The Zenoh link of one process: keys of docs/architecture.md, payloads of ``fmon.messages``.
 
 Keys live under ``fmon/<mission_id>/``: ``mission`` (ground base; also a queryable for late
 joiners), ``fire/<uav>``, ``state/<uav>``, ``map/<uav>`` (agents), ``sense/<uav>`` and

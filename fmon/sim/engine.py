@@ -1,5 +1,5 @@
 """Offline engine: N brains, N kinematic planes, the true fire and the cameras on a virtual
-clock, talking over the in-memory bus with the real message types (DESIGN.md).
+clock, talking over the in-memory bus with the real message types (docs/architecture.md).
 
 Timeline, per control step ``dt = 1 / control_hz``: the fire advances when an update is due
 (``fire_updates`` evenly over the mission, sec. 6.1); each UAV gets its inbox, a camera frame
