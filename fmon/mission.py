@@ -147,6 +147,8 @@ class Formation(_Section, kw_only=True):
     step_s: Annotated[float, msgspec.Meta(gt=0, le=10)] = 1.0  #: placement period
     adaptive_spacing: bool = True  #: stretch d so the team rings the fire (placement.py)
     minimum_test: Literal["realised", "paper"] = "realised"  #: local-minimum test (placement.py)
+    #: a formed VA never enters the augmentation map: a hard constraint beside eq. 9
+    fire_constraint: bool = True
     va_tau_s: Annotated[float, msgspec.Meta(ge=0, le=60)] = 0.0  #: VA velocity lag; 0 = paper
     reinit_distance_m: Positive = 450.0  #: UAV-VA distance that re-initialises the VA
     #: extra width of each UAV's augmentation map: absorbs the lag of its fire map behind a
@@ -303,6 +305,7 @@ class Mission(_Section, kw_only=True):
                 comm_radius_m=u.comm_radius_m, r_cov_m=self.r_cov_m,
                 reinit_distance_m=f.reinit_distance_m, adaptive_spacing=f.adaptive_spacing,
                 realised_minima=f.minimum_test == "realised", va_tau_s=f.va_tau_s,
+                fire_constraint=f.fire_constraint,
                 refine=f.refine, refine_after_s=f.refine_after_s,
             ),
             guidance=GuidanceConfig(

@@ -1,9 +1,11 @@
-"""Virtual-agent placement (sec. 5.2): physics properties of the forces and the formation."""
+"""Virtual-agent placement (sec. 5.2): physics of the forces (on the numpy reference, which
+the compiled step equals: test_placement_one.py) and of the formation (on production)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_placement as ref
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
@@ -33,7 +35,7 @@ def test_eq_8_lattice_distance() -> None:
 @given(a=st.tuples(coords, coords), b=st.tuples(coords, coords))
 def test_formation_force_is_antisymmetric(a, b) -> None:
     q = np.array([a, b], dtype=float)
-    f = placement.formation_force(q, np.ones((2, 2), bool), D, K)
+    f = ref.formation_force(q, np.ones((2, 2), bool), D, K)
     assert f[0] == pytest.approx(-f[1], abs=1e-9)
     dist = np.linalg.norm(q[0] - q[1])
     if 1e-6 < dist < D:  # repulsive: pushes each VA away from the other
@@ -60,13 +62,13 @@ def test_resultant_invariant_to_order_and_shift(q, centre, shift, perm_seed) -> 
     in_area = np.linalg.norm(q - c, axis=1) < 800
     in_aug = np.linalg.norm(q - c, axis=1) < 200
     linked = np.ones((6, 6), bool)
-    base = placement.resultant(q, c, in_area, in_aug, linked, D, K, 25.0).velocity
+    base = ref.resultant(q, c, in_area, in_aug, linked, D, K, 25.0).velocity
     perm = np.random.default_rng(perm_seed).permutation(6)
-    permuted = placement.resultant(
+    permuted = ref.resultant(
         q[perm], c[perm], in_area[perm], in_aug[perm], linked, D, K, 25.0
     ).velocity
     assert permuted == pytest.approx(base[perm], abs=1e-6)
-    moved = placement.resultant(q + shift, c + shift, in_area, in_aug, linked, D, K, 25.0)
+    moved = ref.resultant(q + shift, c + shift, in_area, in_aug, linked, D, K, 25.0)
     assert moved.velocity == pytest.approx(base, abs=1e-6)
     assert (np.linalg.norm(base, axis=1) <= 25.0 + 1e-9).all()
 
@@ -74,14 +76,14 @@ def test_resultant_invariant_to_order_and_shift(q, centre, shift, perm_seed) -> 
 def test_weak_forces_are_ignored_and_local_minima_escape() -> None:
     weak = placement.FormationConstants(c1=0.2, c2=0.2, c3=1, c4=1, c5=3, e3=1, t1=0.5, t2=0.1)
     q = np.array([[0.0, 1000.0]])
-    f = placement.resultant(q, np.zeros((1, 2)), np.ones(1, bool), np.zeros(1, bool),
+    f = ref.resultant(q, np.zeros((1, 2)), np.ones(1, bool), np.zeros(1, bool),
                             np.ones((1, 1), bool), D, weak, 25.0)  # fmt: skip
     assert np.allclose(f.velocity, 0.0)  # |F| < t1 and no formation force: at rest
     # two VAs pressed together whose forces cancel against the attraction: escape sideways
     q = np.array([[0.0, 1000.0 + 0.98 * D], [0.0, 1000.0]])
     centre = np.zeros((2, 2))
     k = placement.FormationConstants(c1=0.36, c2=1, c3=18, c4=1, c5=3, e3=1, t1=0.5, t2=0.1)
-    f = placement.resultant(
+    f = ref.resultant(
         q, centre, np.ones(2, bool), np.zeros(2, bool), np.ones((2, 2), bool), D, k, 25.0
     )
     assert f.local_minimum[0]
@@ -101,7 +103,8 @@ def test_lone_va_converges_onto_the_ring_around_a_round_fire() -> None:
         q = np.array([start])
         for _ in range(400):
             q, _, _ = placement.place(q, centre, maps.within_va_reach(q), np.ones((1, 1), bool),
-                                   D, k, m.uav.vel_max_m_s, 1.0, maps)  # fmt: skip
+                                      k, placement.PlacementRules(D, m.uav.vel_max_m_s, 1.0),
+                                      maps)  # fmt: skip
         assert not maps.in_augmentation(q)[0]
         dist = np.linalg.norm(q[0] - centre[0])
         ring = 15 * m.area.cell_m + m.map_radii.augmentation * m.area.cell_m
@@ -118,7 +121,8 @@ def test_formed_vas_never_enter_the_augmentation_map() -> None:
     k = m.formation_constants
     for step in range(600):
         q, _, _ = placement.place(q, centre, maps.within_va_reach(q), np.ones((6, 6), bool),
-                               D, k, m.uav.vel_max_m_s, 1.0, maps)  # fmt: skip
+                                  k, placement.PlacementRules(D, m.uav.vel_max_m_s, 1.0),
+                                  maps)  # fmt: skip
         assert not maps.in_augmentation(q).any(), step
     # and they spread round the fire: every pair at least some way apart
     gaps = [np.linalg.norm(a - b) for i, a in enumerate(q) for b in q[i + 1 :]]

@@ -1,8 +1,10 @@
-"""The brain's scalar placement step matches the vectorised reference (placement.place)."""
+"""The compiled placement step (``placement.place_one`` for a brain's VA, ``placement.place``
+for a batch) matches the plain numpy reference of eq. 5-13 (``reference_placement``)."""
 
 from __future__ import annotations
 
 import numpy as np
+import reference_placement as ref
 from conftest import disc_fire
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -12,7 +14,6 @@ from fmon.core import placement
 from fmon.core.brain import Brain, Observation, Pose
 from fmon.core.fire_map import FireMaps
 from fmon.core.grid import Grid
-from fmon.core.placement_one import place_one
 
 GRID = Grid(80, 80, 10.0)
 M = mission.load("exp2_1")
@@ -38,9 +39,10 @@ MAPS = [_maps(s) for s in range(4)]
     coincident=st.booleans(),
     velocity=st.tuples(st.floats(-25, 25), st.floats(-25, 25)),
     d=st.floats(50.0, 600.0), tau=st.sampled_from([0.0, 5.0]), realised=st.booleans(),
+    constrained=st.booleans(),
 )  # fmt: skip
 def test_one_va_step_equals_the_reference(
-    which, va, sources, coincident, velocity, d, tau, realised
+    which, va, sources, coincident, velocity, d, tau, realised, constrained
 ) -> None:
     maps = MAPS[which]
     if coincident:
@@ -49,16 +51,48 @@ def test_one_va_step_equals_the_reference(
     q = np.array([va])
     src = np.array(sources, dtype=np.float64).reshape(-1, 2)
     in_area = maps.within_va_reach(q)
-    moved, vel, stuck = placement.place(
+    moved, vel, stuck = ref.place(
         q, np.array([centre]), in_area, np.ones((1, len(src)), dtype=bool), d, K,
-        M.uav.vel_max_m_s, 1.0, maps, realised, np.array([velocity]), tau, src,
+        M.uav.vel_max_m_s, 1.0, maps, realised, np.array([velocity]), tau, src, constrained,
     )  # fmt: skip
     assert maps.va_reach_at(*va) == bool(in_area[0])
-    one = place_one(va, centre, bool(in_area[0]), [tuple(s) for s in src], d, K,
-                    M.uav.vel_max_m_s, 1.0, maps, realised, velocity, tau)  # fmt: skip
-    np.testing.assert_allclose(one[0], moved[0], rtol=0, atol=1e-9)
-    np.testing.assert_allclose(one[1], vel[0], rtol=0, atol=1e-9)
-    assert one[2] == bool(stuck[0])
+    rules = placement.PlacementRules(d, M.uav.vel_max_m_s, 1.0, realised, tau, constrained)
+    one = placement.place_one(va, centre, bool(in_area[0]), [tuple(s) for s in src], K, rules,
+                              maps, velocity)  # fmt: skip
+    np.testing.assert_allclose(one.q, moved[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(one.velocity, vel[0], rtol=0, atol=1e-9)
+    assert one.local_minimum == bool(stuck[0])
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    which=st.integers(0, 3), seed=st.integers(0, 2**32 - 1), n=st.integers(1, 8),
+    teams=st.integers(1, 3), realised=st.booleans(), constrained=st.booleans(),
+    tau=st.sampled_from([0.0, 5.0]), coincident=st.booleans(),
+)  # fmt: skip
+def test_a_batch_of_teams_equals_the_reference(
+    which, seed, n, teams, realised, constrained, tau, coincident
+) -> None:
+    """The GA's batch: every team of VAs pushed by its own linked VAs, one row of constants
+    per team (the reference broadcasts constants of shape (P, 1))."""
+    maps = MAPS[which]
+    rng = np.random.default_rng(seed)
+    q = rng.uniform(-50, 850, (teams, n, 2))
+    if coincident and n > 1:
+        q[:, 1] = q[:, 0]  # the index-ordered split
+    velocity = rng.uniform(-25, 25, (teams, n, 2))
+    linked = rng.random((n, n)) < 0.7
+    genes = rng.uniform(0.05, 19.95, (teams, 8))
+    k_ref = placement.FormationConstants(*(genes[:, i : i + 1] for i in range(8)))
+    centre = np.broadcast_to(np.array(maps.centre_m()), q.shape)
+    in_area = maps.within_va_reach(q)
+    want = ref.place(q, centre, in_area, linked, 430.0, k_ref, 25.0, 1.0, maps, realised,
+                     velocity, tau, None, constrained)  # fmt: skip
+    rules = placement.PlacementRules(430.0, 25.0, 1.0, realised, tau, constrained)
+    got = placement.place(q, centre, in_area, linked, genes, rules, maps, velocity)
+    for g, w in zip(got[:2], want[:2], strict=True):
+        np.testing.assert_allclose(g, w, rtol=0, atol=1e-9)
+    assert (got[2] == want[2]).all()
 
 
 def test_point_queries_match_the_array_queries() -> None:

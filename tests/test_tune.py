@@ -56,18 +56,18 @@ def test_batched_placement_equals_one_chromosome_at_a_time() -> None:
     q0 = rng.uniform(1500, 3500, (3, 2))
     centre = np.array(maps.centre_m())
     batch = np.broadcast_to(q0, (4, 3, 2)).copy()
-    k = tune.constants_of(pop)
     linked = np.ones((3, 3), dtype=bool)
+    rules = placement.PlacementRules(430.0, 25.0, 1.0)
     for _ in range(5):
         batch, _, _ = placement.place(batch, np.broadcast_to(centre, batch.shape),
-                                      maps.within_va_reach(batch), linked, 430.0, k, 25.0, 1.0,
+                                      maps.within_va_reach(batch), linked, pop, rules,
                                       maps)  # fmt: skip
     for i in range(4):
         q = q0.copy()
         ki = placement.FormationConstants(*pop[i])
         for _ in range(5):
             q, _, _ = placement.place(q, np.broadcast_to(centre, q.shape), maps.within_va_reach(q),
-                                      linked, 430.0, ki, 25.0, 1.0, maps)  # fmt: skip
+                                      linked, ki, rules, maps)  # fmt: skip
         assert batch[i] == pytest.approx(q)
 
 

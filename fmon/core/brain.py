@@ -27,7 +27,6 @@ from fmon.core.brain_config import BrainConfig
 from fmon.core.fire_map import FireMaps
 from fmon.core.map_sync import MapSync
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
-from fmon.core.placement_one import place_one
 
 
 class Pose(NamedTuple):
@@ -176,7 +175,7 @@ class Brain:
             # eq. 4's point may lie by the fire (a UAV pushed off its VA by an avoidance
             # manoeuvre, over the fire's edge): the VA then waits where it is, outside the
             # augmentation map, and the UAV flies back to it (our reading of sec. 5.2)
-            if not self.maps.augmented_at(*fresh.tolist()):
+            if not (f.fire_constraint and self.maps.augmented_at(*fresh.tolist())):
                 self.va = fresh
                 self.reinits += 1
         centre = self.maps.centre_m()
@@ -207,12 +206,13 @@ class Brain:
                 va = np.array(to)
                 self.va, self.va_vel = va, (va - self.va) / dt
                 return
-        moved, vel, _ = place_one(
-            q, centre, in_area, others, d, f.constants,
-            f.vel_max_m_s, dt, self.maps, f.realised_minima,
-            tuple(self.va_vel.tolist()), f.va_tau_s,
-        )  # fmt: skip
-        self.va, self.va_vel = np.array(moved), np.array(vel)
+        rules = placement.PlacementRules(
+            d, f.vel_max_m_s, dt, f.realised_minima, f.va_tau_s, f.fire_constraint
+        )
+        placed = placement.place_one(
+            q, centre, in_area, others, f.constants, rules, self.maps, tuple(self.va_vel.tolist())
+        )
+        self.va, self.va_vel = np.array(placed.q), np.array(placed.velocity)
 
     # -- control --------------------------------------------------------------------------
     def _extrapolated(self, near: list[UavState], t: float) -> list[avoidance.Neighbour]:

@@ -29,6 +29,7 @@ class FormationConfig:
     reinit_distance_m: float  #: UAV-VA distance that re-initialises the VA (sec. 5.2)
     adaptive_spacing: bool  #: stretch d so the team rings the fire (placement.py)
     realised_minima: bool  #: local minima also judged on the realised velocity
+    fire_constraint: bool  #: a formed VA never enters the augmentation map (placement.py)
     va_tau_s: float  #: VA velocity lag; 0 = the paper's
     refine: bool  #: coverage refinement (refinement.py)
     refine_after_s: float  #: seconds in the VA area before refinement starts

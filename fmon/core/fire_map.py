@@ -185,6 +185,7 @@ class FireMaps:
         # Read-only views, made once (the maps change in place): the maps belong to this
         # object, and the brain reads two of them every control step.
         self._fire_view, self._aug_view = _readonly(self._fire), _readonly(self._aug)
+        self._va_counts_view = _readonly(self._counts["va_area"])
         self._clearance = (
             self._aug_view, (self.kernels.radii.augmentation + 0.5) * self.grid.cell_m
         )  # fmt: skip
@@ -194,7 +195,7 @@ class FireMaps:
         The views are made anew for the copy's own arrays."""
         state = self.__dict__.copy()
         state["observer"] = None
-        for view in ("_fire_view", "_aug_view", "_clearance"):
+        for view in ("_fire_view", "_aug_view", "_va_counts_view", "_clearance"):
             del state[view]
         return state
 
@@ -209,6 +210,11 @@ class FireMaps:
     @property
     def augmentation(self) -> BoolMap:
         return self._aug_view
+
+    @property
+    def va_counts(self) -> CountMap:
+        """Fire cells within the VA-area kernel of each cell (its gradient points at fire)."""
+        return self._va_counts_view
 
     @property
     def va_area(self) -> BoolMap:

@@ -1,7 +1,11 @@
 """Virtual agent placement by virtual forces (paper sec. 5.2, eq. 4-13).
 
-Every function is pure and works on (N, 2) arrays of east/north positions in metres, so the
-same code moves one UAV's virtual agent (VA) in its brain and many VAs at once in the GA.
+One implementation of the forces, in scalar math compiled by numba: ``place_one`` moves the
+one VA a brain owns, ``place`` moves a batch of VAs (every VA of every chromosome of a GA
+generation) through the same compiled step. The plain numpy transcription of the equations
+lives in ``tests/reference_placement.py``, and both entry points are held to it there.
+numba, because the brain's single VA is a handful of floats where numpy's per-call overhead
+dominates, while the GA needs thousands of VAs a step.
 
 Readings of the paper (its figures are missing; each choice is the one that serves flying):
 
@@ -15,38 +19,49 @@ Readings of the paper (its figures are missing; each choice is the one that serv
 * "Away from the fire" (eq. 9, and the constraint below) is down the gradient of the number
   of fire cells within the VA-area kernel, where that gradient exists, else away from the
   fire's centre of gravity as in the paper. For a round fire the two agree; for a ragged
-  one the centre direction often runs ALONG the fire's edge and a VA the fire overtook
-  slid inside the augmentation map for minutes (seen in exp2_1).
+  one the centre direction often runs ALONG the fire's edge.
 * Eq. 5 uses ``c1`` while the VA is within ``d_mon + r_cov`` of fire, fire cells included
   (the VA-area map leaves fire cells out only so that VAs are not placed there; a VA the
   fire has overtaken must not be pulled inward harder), and ``c2`` when farther out.
-* A hard constraint joins the soft fire repulsion (eq. 9): a step that would carry the VA
-  from outside the augmentation map into it keeps only its tangential part, or is dropped.
-  So a VA, once formed, never enters the augmentation map and its UAV never loiters over
-  fire; if the fire grows over a VA, eq. 9 pushes it out and no other force may push it
-  towards the fire centre meanwhile.
 * The escape force (eq. 13) is perpendicular to the VA -> fire-centre direction, turned
   anticlockwise, so stuck VAs circle the fire in the loiter direction.
-* Local minima (sec. 5.2.5) are by default also judged on the VA's REALISED velocity, after
-  the constraint above (``[formation] minimum_test = "realised"``; "paper" keeps the
-  paper's test only): a VA pressed against the fire by its neighbours has a large resultant
-  that the constraint cancels, and is as stuck as one whose forces cancel. With the paper's
-  test a team arriving from one side piles up there as a lattice (exp1 VA coverage 0.73 vs
-  0.91, exp2_1 0.65 vs 0.78, seed 0); the price is a VA that can chatter between escape and
-  attraction at the fire's edge.
+
+Beyond the paper, each behind a switch that the paper profile turns off
+(``fmon.mission.paper_profile``):
+
+* ``fire_constraint`` (``[formation] fire_constraint``): a hard constraint joins the soft
+  fire repulsion (eq. 9). A step that would carry the VA from outside the augmentation map
+  into it keeps only its tangential part, bent outwards as much as it takes, or is dropped;
+  inside (the fire grew over it) eq. 9 acts in full and the other forces keep only their
+  parts that do not point at the fire. So a formed VA never enters the augmentation map.
+* ``realised_minima`` (``[formation] minimum_test = "realised"``): local minima (sec. 5.2.5)
+  are also judged on the VA's REALISED velocity after the constraint: a VA pressed against
+  the fire by its neighbours has a large resultant that the constraint cancels, and is as
+  stuck as one whose forces cancel. Without it a team arriving from one side piles up there
+  as a lattice; the price is a VA that can chatter between escape and attraction.
+* ``tau_s`` (``[formation] va_tau_s``): the commanded velocity follows the forces through a
+  first-order lag, so a VA never jumps between escape and attraction from one second to
+  the next (0, the paper's: no lag).
+* ``adaptive_lattice_distance``: the lattice spacing stretched so a few UAVs ring a large
+  fire (``[formation] adaptive_spacing``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
-Points = npt.NDArray[np.float64]  # (N, 2) east/north metres
+from fmon.core.grid import Grid
+
+Points = npt.NDArray[np.float64]  # (..., 2) east/north metres
+Vec = tuple[float, float]
 EPS = 1e-9
+_jit = numba.njit(cache=True, nogil=True)
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +77,33 @@ class FormationConstants:
     t1: float
     t2: float
 
+    def as_array(self) -> npt.NDArray[np.float64]:
+        """(8,) in field order, for the compiled step."""
+        return np.array([self.c1, self.c2, self.c3, self.c4, self.c5, self.e3, self.t1, self.t2])
+
+
+class PlacementRules(NamedTuple):
+    """How a step is taken: the lattice spacing, the speed limit and the switches above."""
+
+    d_m: float  #: triangular-lattice spacing d (eq. 8, or stretched)
+    vel_max_m_s: float  #: eq. 12's limit
+    dt_s: float  #: placement period
+    realised_minima: bool = True
+    tau_s: float = 0.0
+    fire_constraint: bool = True
+
+
+class FireField(Protocol):
+    """What placement reads of a fire map (``FireMaps`` provides it)."""
+
+    grid: Grid
+
+    @property
+    def augmentation(self) -> npt.NDArray[np.bool_]: ...
+
+    @property
+    def va_counts(self) -> npt.NDArray[np.integer]: ...
+
 
 def lattice_distance(r_cov_m: float) -> float:
     """Triangular-lattice spacing d = 2 r_cov / sqrt(2) (eq. 8)."""
@@ -71,12 +113,10 @@ def lattice_distance(r_cov_m: float) -> float:
 def adaptive_lattice_distance(d: float, augmentation_cells: int, cell_m: float, team: int) -> float:
     """Lattice spacing stretched so a team can ring the fire: max(d, L / team).
 
-    An extension of the paper (``[formation] adaptive_spacing``, on by default): with few
-    UAVs around a large fire, ``d`` of eq. 8 is shorter than the ring's length over the team
-    size, VAs stop repelling before they surround the fire and one side stays unwatched.
-    ``L`` is the perimeter of the circle with the augmentation map's area, where VAs settle.
-    Placement-only, 3 seeds: exp1 VA coverage 0.855 -> 0.91, exp2 0.49 -> 0.55, exp3 0.67
-    -> 0.72; the 8-UAV experiments unchanged.
+    With few UAVs around a large fire, ``d`` of eq. 8 is shorter than the ring's length over
+    the team size, VAs stop repelling before they surround the fire and one side stays
+    unwatched. ``L`` is the perimeter of the circle with the augmentation map's area, where
+    VAs settle.
     """
     ring = 2.0 * math.pi * math.sqrt(augmentation_cells * cell_m * cell_m / math.pi)
     return max(d, ring / max(team, 1))
@@ -88,206 +128,221 @@ def init_va(pos: Points, yaw_rad: npt.ArrayLike, r_l_m: float) -> Points:
     return pos + r_l_m * np.stack([np.cos(yaw), np.sin(yaw)], axis=-1)
 
 
-def _col(x: float | npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    """A constant (scalar, or one per batch row) ready to scale (..., N, 2) vectors."""
-    return np.asarray(x, dtype=np.float64)[..., None]
+# -- the compiled step --------------------------------------------------------------------
+@_jit
+def _norm(x: float, y: float) -> float:
+    return math.sqrt(x * x + y * y)
 
 
-def _unit(v: Points) -> tuple[Points, npt.NDArray[np.float64]]:
-    norm = np.linalg.norm(v, axis=-1)
-    return v / np.maximum(norm, EPS)[..., None], norm
+@_jit
+def _unit(x: float, y: float) -> tuple[float, float]:
+    n = max(_norm(x, y), EPS)
+    return x / n, y / n
 
 
-def attraction(
-    q: Points, centre: Points, in_area: npt.NDArray[np.bool_], k: FormationConstants
-) -> Points:
-    """Pull towards the fire's centre of gravity: c1 inside the VA area, c2 outside (eq. 5)."""
-    direction, _ = _unit(centre - q)
-    gain = np.where(in_area, k.c1, k.c2)
-    return gain[..., None] * direction
+@_jit
+def _augmented_at(aug, cell_m: float, e: float, n: float) -> bool:
+    """Whether the point lies in the augmentation map (False outside the grid)."""
+    r, c = math.floor(n / cell_m), math.floor(e / cell_m)
+    return 0 <= r < aug.shape[0] and 0 <= c < aug.shape[1] and aug[r, c]
 
 
-def formation_force(
-    q: Points, linked: npt.NDArray[np.bool_], d: float, k: FormationConstants,
-    sources: Points | None = None,
-) -> Points:  # fmt: skip
-    """Triangular-lattice repulsion between linked VAs closer than d (eq. 6-8).
-
-    ``sources`` (M, 2) are the VAs that push (default: ``q`` itself, M = N, the diagonal then
-    ignored); ``linked[i, j]`` says source j acts on VA i (UAV j within r_com of UAV i).
-    Returns the (N, 2) sum over j of ``c3 ((d - d_ij) / d)^e3 n_ji``. Leading batch axes
-    (..., N, 2) are allowed, with constants of shape (..., 1) (one chromosome per batch).
-    """
-    own = sources is None
-    src = q if own else sources
-    n, m = q.shape[-2], src.shape[-2]
-    diff = q[..., :, None, :] - src[..., None, :, :]  # n_ji points from j to i
-    dist = np.linalg.norm(diff, axis=-1)
-    active = linked & (dist < d)
-    if own:
-        active &= ~np.eye(n, dtype=bool)
-    deficit = np.where(active, (d - dist) / d, 0.0)
-    magnitude = np.where(active, _col(k.c3) * deficit ** _col(k.e3), 0.0)
-    coincident = active & (dist < EPS)
-    # Two VAs on the same point: split them along a fixed, index-ordered direction.
-    sign = np.sign(np.arange(n)[:, None] - np.arange(m)[None, :] - 0.5 * (not own))
-    unit = np.where(
-        coincident[..., None],
-        np.stack([sign, np.zeros_like(sign)], axis=-1),
-        diff / np.maximum(dist, EPS)[..., None],
-    )
-    return (magnitude[..., None] * unit).sum(axis=-2)
+@_jit
+def _toward_fire_at(counts, cell_m: float, e: float, n: float) -> tuple[float, float]:
+    """Unit vector up the gradient of the fire count within the VA-area kernel; zero where
+    the count is flat or outside the grid."""
+    r, c = math.floor(n / cell_m), math.floor(e / cell_m)
+    rows, cols = counts.shape
+    if not (0 <= r < rows and 0 <= c < cols):
+        return 0.0, 0.0
+    r = min(max(r, 1), rows - 2)
+    c = min(max(c, 1), cols - 2)
+    g_east = float(counts[r, c + 1]) - float(counts[r, c - 1])
+    g_north = float(counts[r + 1, c]) - float(counts[r - 1, c])
+    norm = math.sqrt(g_east * g_east + g_north * g_north)
+    if norm > 0:
+        return g_east / max(norm, 1e-12), g_north / max(norm, 1e-12)
+    return 0.0, 0.0
 
 
-def fire_repulsion(away: Points, in_aug: npt.NDArray[np.bool_], k: FormationConstants) -> Points:
-    """Push along ``away`` (unit, away from fire) while inside the augmentation area (eq. 9)."""
-    return np.where(in_aug[..., None], _col(k.c4) * away, 0.0)
+@_jit
+def _formation_force(qe, qn, src, split, d, c3, e3) -> tuple[float, float]:
+    """Triangular-lattice repulsion from the linked VAs ``src`` (M, 2) closer than d
+    (eq. 6-8): the sum of ``c3 ((d - d_ij) / d)^e3 n_ji``. Two VAs on one point are split
+    east or west by ``split`` (M,) (+1 / -1, a fixed order)."""
+    fe = fn = 0.0
+    for j in range(src.shape[0]):
+        de, dn = qe - src[j, 0], qn - src[j, 1]
+        dist = _norm(de, dn)
+        if not dist < d:
+            continue
+        magnitude = c3 * ((d - dist) / d) ** e3
+        if dist < EPS:
+            ue, un = split[j], 0.0
+        else:
+            s = max(dist, EPS)
+            ue, un = de / s, dn / s
+        fe += magnitude * ue
+        fn += magnitude * un
+    return fe, fn
 
 
-class FireField(Protocol):
-    """What placement needs to know of a fire map (``FireMaps`` provides it)."""
-
-    def in_augmentation(self, points: Points) -> npt.NDArray[np.bool_]: ...
-
-    def toward_fire(self, points: Points) -> Points: ...
-
-
-def away_from_fire(q: Points, centre: Points, field: FireField) -> Points:
-    """Unit vectors away from fire: down the fire-count gradient, else away from the centre."""
-    toward = field.toward_fire(q)
-    fallback, _ = _unit(q - centre)
-    flat = np.linalg.norm(toward, axis=-1) < 0.5
-    return np.where(flat[..., None], fallback, -toward)
-
-
-def escape_force(q: Points, centre: Points, k: FormationConstants) -> Points:
+@_jit
+def _escape(qe, qn, ce, cn, c5) -> tuple[float, float]:
     """c5 along the anticlockwise perpendicular of the VA -> fire-centre direction (eq. 13)."""
-    direction, _ = _unit(centre - q)
-    # The VA -> centre direction turned clockwise by 90 deg is the anticlockwise tangent.
-    return _col(k.c5) * np.stack([direction[..., 1], -direction[..., 0]], axis=-1)
+    ue, un = _unit(ce - qe, cn - qn)
+    return c5 * un, c5 * -ue
 
 
-@dataclass(frozen=True, slots=True)
-class Forces:
-    """Resultant velocity of each VA and which ones were stuck in a local minimum."""
-
-    velocity: Points  #: (N, 2) m/s, after thresholds, escape and the vel_max clip
-    local_minimum: npt.NDArray[np.bool_]  #: (N,)
-    formation: Points  #: (N, 2) the formation part, for logs
-
-
-def resultant(
-    q: Points,
-    centre: Points,
-    in_area: npt.NDArray[np.bool_],
-    in_aug: npt.NDArray[np.bool_],
-    linked: npt.NDArray[np.bool_],
-    d: float,
-    k: FormationConstants,
-    vel_max: float,
-    away: Points | None = None,
-    sources: Points | None = None,
-) -> Forces:
-    """Eq. 10-13: sum the forces, drop weak ones, escape local minima, clip to vel_max.
-
-    ``away`` is the unit direction away from fire for eq. 9 (default: away from the centre);
-    ``sources`` are the VAs exerting the formation force (default: ``q``).
-    """
-    f_form = formation_force(q, linked, d, k, sources)
-    if away is None:
-        away, _ = _unit(q - centre)
-    others = attraction(q, centre, in_area, k) + f_form
-    # Inside the augmentation map safety wins: eq. 9 acts in full and the other forces keep
-    # only their parts that do not point at the fire, so the VA always makes its way out.
-    inward = np.maximum(-(others * away).sum(axis=-1), 0.0) * in_aug
-    total = others + inward[..., None] * away + fire_repulsion(away, in_aug, k)
-    norm = np.linalg.norm(total, axis=-1)
-    weak = norm < k.t1
-    stuck = weak & (np.linalg.norm(f_form, axis=-1) > k.t2) & ~in_aug
-    total = np.where(weak[..., None], 0.0, total)
-    total = np.where(stuck[..., None], escape_force(q, centre, k), total)
-    norm = np.linalg.norm(total, axis=-1)
-    scale = np.minimum(1.0, vel_max / np.maximum(norm, EPS))
-    return Forces(total * scale[..., None], stuck, f_form)
+@_jit
+def _away(qe, qn, ce, cn, counts, cell_m) -> tuple[float, float]:
+    """Unit vector away from fire: down the fire-count gradient, else away from the centre."""
+    te, tn = _toward_fire_at(counts, cell_m, qe, qn)
+    if _norm(te, tn) < 0.5:
+        return _unit(qe - ce, qn - cn)
+    return -te, -tn
 
 
-def constrained_move(
-    q: Points, velocity: Points, away: Points, dt: float, field: FireField
-) -> Points:
-    """Position update (eq. 12) that never carries a VA into, or deeper into, the fire.
-
-    A VA outside the augmentation map keeps only the part of a step that would enter it
-    that does not head towards the fire (``-away``), bent outwards as much as it takes to
-    stay out (it follows the map's edge, which curves away from a straight slide), or stays;
-    a VA already inside (the fire grew over it) may not move towards the fire at all, so its
-    neighbours' repulsion cannot push it in while eq. 9 pushes it out.
-    """
-    inward = np.maximum(-(velocity * away).sum(axis=-1), 0.0)
-    tangential = velocity + inward[..., None] * away
-    was_in = field.in_augmentation(q)
-    velocity = np.where(was_in[..., None], tangential, velocity)
-    target = q + velocity * dt
-    enters = field.in_augmentation(target) & ~was_in
-    if not enters.any():
-        return target
-    speed = np.linalg.norm(tangential, axis=-1, keepdims=True)
-    result = np.where(enters[..., None], q, target)
-    pending = enters.copy()
+@_jit
+def _move(qe, qn, ve, vn, ae, an, dt, aug, cell_m, constrained) -> tuple[float, float]:
+    """Eq. 12's position update; with the constraint it never carries a VA into, or deeper
+    into, the augmentation map (see the module docstring)."""
+    if not constrained:
+        return qe + ve * dt, qn + vn * dt
+    inward = max(-(ve * ae + vn * an), 0.0)
+    te, tn = ve + inward * ae, vn + inward * an
+    was_in = _augmented_at(aug, cell_m, qe, qn)
+    if was_in:
+        ve, vn = te, tn
+    xe, xn = qe + ve * dt, qn + vn * dt
+    if was_in or not _augmented_at(aug, cell_m, xe, xn):
+        return xe, xn
+    speed = _norm(te, tn)
     for bend in (0.0, 0.25, 0.5, 1.0):  # outward share of the slide
-        slide = q + (tangential + bend * speed * away) * dt
-        ok = pending & ~field.in_augmentation(slide)
-        result = np.where(ok[..., None], slide, result)
-        pending &= ~ok
-        if not pending.any():
-            break
-    return result
+        se = qe + (te + bend * speed * ae) * dt
+        sn = qn + (tn + bend * speed * an) * dt
+        if not _augmented_at(aug, cell_m, se, sn):
+            return se, sn
+    return qe, qn
+
+
+@_jit
+def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, counts, cell_m,
+          realised, ve0, vn0, tau, constrained):  # fmt: skip
+    """One placement step of one VA (eq. 10-13): new position, realised velocity, whether
+    it was in a local minimum. ``k`` holds c1..c5, e3, t1, t2."""
+    c1, c2, c3, c4, c5, e3, t1, t2 = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]
+    ae, an = _away(qe, qn, ce, cn, counts, cell_m)
+    in_aug = _augmented_at(aug, cell_m, qe, qn)
+    ffe, ffn = _formation_force(qe, qn, src, split, d, c3, e3)
+    ue, un = _unit(ce - qe, cn - qn)
+    gain = c1 if in_area else c2
+    oe, on = gain * ue + ffe, gain * un + ffn  # eq. 5 + eq. 6
+    inward = max(-(oe * ae + on * an), 0.0) * in_aug if constrained else 0.0
+    rep = c4 if in_aug else 0.0  # eq. 9
+    te = oe + inward * ae + rep * ae
+    tn = on + inward * an + rep * an
+    weak = _norm(te, tn) < t1  # eq. 10-11
+    f_form_large = _norm(ffe, ffn) > t2
+    stuck = weak and f_form_large and not in_aug
+    if weak:
+        te, tn = 0.0, 0.0
+    if stuck:
+        te, tn = _escape(qe, qn, ce, cn, c5)
+    scale = min(1.0, vel_max / max(_norm(te, tn), EPS))  # eq. 12's clip
+    we, wn = te * scale, tn * scale
+    have_move = False
+    me, mn = qe, qn
+    if realised:
+        me, mn = _move(qe, qn, we, wn, ae, an, dt, aug, cell_m, constrained)
+        have_move = True
+        if _norm(me - qe, mn - qn) / dt < t1 and f_form_large and not in_aug:
+            ee, en = _escape(qe, qn, ce, cn, c5)
+            s = min(1.0, vel_max / max(_norm(ee, en), EPS))
+            we, wn = ee * s, en * s
+            have_move = False
+            stuck = True
+    if tau > 0.0:
+        lag = min(1.0, dt / tau)
+        we = ve0 + (we - ve0) * lag
+        wn = vn0 + (wn - vn0) * lag
+        have_move = False
+    if not have_move:
+        me, mn = _move(qe, qn, we, wn, ae, an, dt, aug, cell_m, constrained)
+    return me, mn, (me - qe) / dt, (mn - qn) / dt, stuck
+
+
+@_jit
+def _step_batch(q, centre, in_area, linked, k, d, vel_max, dt, aug, counts, cell_m, realised,
+                velocity, tau, constrained):  # fmt: skip
+    """``_step`` for every VA of a (P, N, 2) batch, each pushed by the linked VAs of its own
+    row at their positions before the step; two on one point split by index."""
+    p_n, n = q.shape[0], q.shape[1]
+    moved = np.empty_like(q)
+    vel = np.empty_like(q)
+    stuck = np.empty((p_n, n), dtype=np.bool_)
+    src = np.empty((n, 2))
+    split = np.empty(n)
+    for p in range(p_n):
+        for i in range(n):
+            m = 0
+            for j in range(n):
+                if j != i and linked[i, j]:
+                    src[m, 0], src[m, 1] = q[p, j, 0], q[p, j, 1]
+                    split[m] = 1.0 if i > j else -1.0
+                    m += 1
+            r = _step(q[p, i, 0], q[p, i, 1], centre[p, i, 0], centre[p, i, 1], in_area[p, i],
+                      src[:m], split[:m], k[p], d, vel_max, dt, aug, counts, cell_m, realised,
+                      velocity[p, i, 0], velocity[p, i, 1], tau, constrained)  # fmt: skip
+            moved[p, i, 0], moved[p, i, 1], vel[p, i, 0], vel[p, i, 1], stuck[p, i] = r
+    return moved, vel, stuck
+
+
+# -- the Python entry points ------------------------------------------------------------
+class Placed(NamedTuple):
+    """A VA after one step."""
+
+    q: Vec  #: new position, east/north m
+    velocity: Vec  #: realised velocity, m/s
+    local_minimum: bool
+
+
+def place_one(
+    q: Vec, centre: Vec, in_area: bool, sources: list[Vec], k: FormationConstants,
+    rules: PlacementRules, field: FireField, velocity: Vec = (0.0, 0.0),
+) -> Placed:  # fmt: skip
+    """One placement step for a brain's own VA, pushed by its neighbours' VAs ``sources``
+    (two on one point split towards the west)."""
+    src = np.array(sources, dtype=np.float64).reshape(-1, 2)
+    me, mn, ve, vn, stuck = _step(
+        q[0], q[1], centre[0], centre[1], in_area, src, np.full(len(src), -1.0),
+        k.as_array(), rules.d_m, rules.vel_max_m_s, rules.dt_s, field.augmentation,
+        field.va_counts, field.grid.cell_m, rules.realised_minima, velocity[0], velocity[1],
+        rules.tau_s, rules.fire_constraint,
+    )  # fmt: skip
+    return Placed((me, mn), (ve, vn), stuck)
 
 
 def place(
-    q: Points,
-    centre: Points,
-    in_area: npt.NDArray[np.bool_],
-    linked: npt.NDArray[np.bool_],
-    d: float,
-    k: FormationConstants,
-    vel_max: float,
-    dt: float,
-    field: FireField,
-    realised_minima: bool = True,
+    q: Points, centre: Points, in_area: npt.NDArray[np.bool_], linked: npt.NDArray[np.bool_],
+    k: FormationConstants | npt.NDArray[np.float64], rules: PlacementRules, field: FireField,
     velocity: Points | None = None,
-    tau_s: float = 0.0,
-    sources: Points | None = None,
-) -> tuple[Points, Points, npt.NDArray[np.bool_]]:
-    """One placement step for every VA (eq. 10-13 and the constraint).
-
-    Returns the new positions, the realised velocities and which VAs were in a local
-    minimum. Local minima as the paper tests them (``|F| < t1`` and ``|F_form| > t2``) take
-    the escape force in ``resultant``; with ``realised_minima`` a VA whose REALISED speed is
-    below t1 while its formation force exceeds t2 escapes too (the default, see above).
-    With ``tau_s > 0`` the commanded velocity follows the forces through a first-order lag
-    from ``velocity`` (the previous step's), so a VA never jumps between escape and
-    attraction from one second to the next: a fixed-wing plane cannot follow that.
-    ``sources`` as in ``formation_force``: a brain moves its own VA pushed by its neighbours'.
-    """
-    away = away_from_fire(q, centre, field)
-    in_aug = field.in_augmentation(q)
-    forces = resultant(q, centre, in_area, in_aug, linked, d, k, vel_max, away, sources)
-    wanted = forces.velocity
-    stuck = forces.local_minimum
-    moved = None  # the first constrained move serves unless the velocity changes below
-    if realised_minima:
-        moved = constrained_move(q, wanted, away, dt, field)
-        realised = np.linalg.norm(moved - q, axis=-1) / dt
-        pressed = (realised < k.t1) & (np.linalg.norm(forces.formation, axis=-1) > k.t2) & ~in_aug
-        if pressed.any():
-            esc = escape_force(q, centre, k)
-            scale = np.minimum(1.0, vel_max / np.maximum(np.linalg.norm(esc, axis=-1), EPS))
-            wanted = np.where(pressed[..., None], esc * scale[..., None], wanted)
-            moved = None
-        stuck = stuck | pressed
-    if velocity is not None and tau_s > 0.0:
-        wanted = velocity + (wanted - velocity) * min(1.0, dt / tau_s)
-        moved = None
-    if moved is None:
-        moved = constrained_move(q, wanted, away, dt, field)
-    return moved, (moved - q) / dt, stuck
+) -> tuple[Points, Points, npt.NDArray[np.bool_]]:  # fmt: skip
+    """One step for every VA of ``q`` (N, 2), or of a batch (P, N, 2) of teams with one row
+    of constants each (``k`` as (P, 8), ``FormationConstants.as_array`` rows); ``linked[i,
+    j]``: VA j pushes VA i. Returns new positions, realised velocities, local minima."""
+    batch = q.ndim == 3
+    qb = np.ascontiguousarray(q if batch else q[None], dtype=np.float64)
+    shape = qb.shape
+    ks = k.as_array() if isinstance(k, FormationConstants) else np.asarray(k, np.float64)
+    ks = np.ascontiguousarray(np.broadcast_to(ks.reshape(-1, 8), (shape[0], 8)))
+    cb = np.ascontiguousarray(np.broadcast_to(centre, shape), dtype=np.float64)
+    ab = np.ascontiguousarray(np.broadcast_to(in_area, shape[:2]), dtype=np.bool_)
+    vb = np.zeros(shape) if velocity is None else np.broadcast_to(velocity, shape)
+    moved, vel, stuck = _step_batch(
+        qb, cb, ab, np.ascontiguousarray(linked, dtype=np.bool_), ks, rules.d_m,
+        rules.vel_max_m_s, rules.dt_s, field.augmentation, field.va_counts, field.grid.cell_m,
+        rules.realised_minima, np.ascontiguousarray(vb, dtype=np.float64), rules.tau_s,
+        rules.fire_constraint,
+    )  # fmt: skip
+    return (moved, vel, stuck) if batch else (moved[0], vel[0], stuck[0])

@@ -56,9 +56,12 @@ def run(
             else d0
         )
         centre = np.broadcast_to(np.array(known.centre_m()), q.shape)
-        q, velocity, _ = placement.place(
-            q, centre, known.within_va_reach(q), linked, d, k, m.uav.vel_max_m_s, dt, known,
-            m.formation.minimum_test == "realised", velocity, m.formation.va_tau_s,
+        rules = placement.PlacementRules(
+            d, m.uav.vel_max_m_s, dt, m.formation.minimum_test == "realised",
+            m.formation.va_tau_s, m.formation.fire_constraint,
         )  # fmt: skip
+        q, velocity, _ = placement.place(
+            q, centre, known.within_va_reach(q), linked, k, rules, known, velocity
+        )
         coverage.append(area.area.share(area.area.within(q, m.r_cov_m)))
     return coverage, q, truth

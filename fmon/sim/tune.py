@@ -123,23 +123,17 @@ def make_scenario(seed: int, kind: str) -> Scenario:
     )  # fmt: skip
 
 
-def constants_of(population: ga.Population) -> placement.FormationConstants:
-    """The population as one batch of constants, each of shape (P, 1)."""
-    cols = {g: population[:, i : i + 1] for i, g in enumerate(ga.GENES)}
-    return placement.FormationConstants(**cols)
-
-
 def score(population: ga.Population, seed: int, kind: str) -> npt.NDArray[np.float64]:
     """Fitness of every chromosome on one scenario, shape (P,)."""
     s = make_scenario(seed, kind)
     known = FireMaps(s.grid, s.own, s.fire, priority=False)
     truth = FireMaps(s.grid, s.paper, s.fire)
     area = metrics.LiveArea(s.grid, truth)
-    k = constants_of(population)
     p, n = len(population), len(s.start)
     q = np.broadcast_to(s.start, (p, n, 2)).copy()
     velocity = np.zeros_like(q)
     linked = np.ones((n, n), dtype=bool)
+    rules = placement.PlacementRules(s.lattice_d_m, s.vel_max, s.dt)
     tail = max(1, s.steps // 10)
     coverage = np.zeros(p)
     inside = np.zeros(p)
@@ -149,9 +143,8 @@ def score(population: ga.Population, seed: int, kind: str) -> npt.NDArray[np.flo
             truth.apply(s.growth[step])
         centre = np.broadcast_to(np.array(known.centre_m()), q.shape)
         q, velocity, _ = placement.place(
-            q, centre, known.within_va_reach(q), linked, s.lattice_d_m, k, s.vel_max, s.dt,
-            known, True, velocity,
-        )  # fmt: skip
+            q, centre, known.within_va_reach(q), linked, population, rules, known, velocity
+        )
         inside += truth.in_augmentation(q).mean(axis=-1)
         if step >= s.steps - tail:
             coverage += area.area.share(area.area.within(q, s.r_cov_m))
