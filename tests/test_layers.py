@@ -196,14 +196,15 @@ CORE_LIBRARIES = ("numpy", "cv2", "msgspec", "numba")
 
 def _loaded_io(imports: list[str]) -> list[str]:
     code = (
-        "import sys\n"
+        "import json, sys\n"
         + "".join(f"import {m}\n" for m in imports)
-        + f"print(sorted(m for m in {sorted(IO_LIBRARIES - {'time'})!r} if m in sys.modules))"
+        + f"print(json.dumps(sorted(m for m in {sorted(IO_LIBRARIES - {'time'})!r} "
+        "if m in sys.modules)))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
     )
-    return eval(out.stdout)  # a list literal printed by the child
+    return json.loads(out.stdout)
 
 
 def test_importing_the_core_loads_no_io_library_its_libraries_do_not() -> None:
