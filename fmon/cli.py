@@ -16,11 +16,13 @@ from fmon.cli_common import (
     EXIT_BAD_INPUT,
     JsonOpt,
     MissionOpt,
+    PaperOpt,
     SeedOpt,
     fail,
     load_mission,
     parse_losses,
     report,
+    run_stem,
 )  # fmt: skip
 
 app = typer.Typer(
@@ -124,12 +126,13 @@ def sim(
         bool,
         typer.Option(help="Lost UAVs' planes fly on in Hold where they were, unseen by the team."),
     ] = False,
+    paper: PaperOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Fly a whole mission offline (virtual clock) and report the paper's six metrics."""
     from fmon.sim.engine import Engine
 
-    m = load_mission(mission)
+    m = load_mission(mission, paper)
     lost = parse_losses(lose, uavs or m.team.uavs)
     if full and lost_hold:
         raise fail("--lost-hold is the offline engine's: in --full a lost agent's plane "
@@ -138,7 +141,7 @@ def sim(
         n = uavs or m.team.uavs
         seed = m.mission.seed if seed is None else seed
         result = _fly_full(mission, m, n, seed, duration, speed, out, json_out, lost)
-        engine_name, stem = "full", f"{m.name}_{n}uav_seed{seed}_full"
+        engine_name, stem = "full", f"{run_stem(m, n, seed)}_full"
     else:
         try:
             engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost,
@@ -146,7 +149,7 @@ def sim(
         except RuntimeError as err:
             raise fail(f"{m.name}: {err}") from None
         n, seed = engine.n, engine.seed
-        engine_name, stem = "offline", f"{m.name}_{n}uav_seed{seed}"
+        engine_name, stem = "offline", run_stem(m, n, seed)
         result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {n} UAVs")
     report(m, n, seed, engine_name, stem, result, out, json_out)
 
@@ -169,19 +172,22 @@ def _fly_full(
 @app.command("experiments")
 def experiments(
     reps: Annotated[int, typer.Option(min=1, max=100, help="Repetitions (seeds 0..reps-1).")] = 3,
-    out: Annotated[Path, typer.Option(help="Directory for the tables and figures.")] = Path(
-        "out/experiments"
-    ),
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Directory for the tables and figures [out/experiments(-paper)]."),
+    ] = None,
     only: Annotated[
         list[str] | None, typer.Option("--only", help="Run only these experiments.")
     ] = None,
     workers: Annotated[int, typer.Option(min=1, help="Worker processes.")] = 2,
     duration: Annotated[float | None, typer.Option(min=1.0, help="Simulated seconds.")] = None,
+    paper: PaperOpt = False,
 ) -> None:
     """Run the paper's experiments (table 2) x repetitions: CSV, Markdown, figures 8-12."""
     from fmon import plots
     from fmon.sim import experiments as ex
 
+    out = out or Path("out/experiments-paper" if paper else "out/experiments")
     names = tuple(only) if only else ex.EXPERIMENTS
     for name in names:
         load_mission(name)  # fail early, one line, on a bad name
@@ -197,7 +203,7 @@ def experiments(
             err=True,
         )
 
-    runs = ex.run_all(names, reps, workers, duration, tick)
+    runs = ex.run_all(names, reps, workers, duration, tick, paper)
     rows = ex.summary_rows(runs)
     try:
         table = ex.write_csv(rows, out / "summary.csv")

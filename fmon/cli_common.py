@@ -19,6 +19,13 @@ MissionOpt = Annotated[
     str, typer.Option("--mission", "-m", help="Bundled mission name or path to a .toml file.")
 ]
 SeedOpt = Annotated[int | None, typer.Option(help="Random seed (default: the mission's).")]
+PaperOpt = Annotated[
+    bool,
+    typer.Option(
+        "--paper",
+        help="Fly the paper as written: every beyond-the-paper option off (docs/results).",
+    ),
+]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 ZenohOpt = Annotated[
     list[str] | None,
@@ -49,11 +56,19 @@ def parse_losses(items: list[str] | None, n: int) -> dict[int, float]:
     return lost
 
 
-def load_mission(name: str) -> mission_mod.Mission:
+def load_mission(name: str, paper: bool = False) -> mission_mod.Mission:
+    """The mission, in the paper's profile if ``paper``; one error line if it is bad."""
     try:
-        return mission_mod.load(name)
+        m = mission_mod.load(name)
     except mission_mod.MissionError as err:
         raise fail(str(err), EXIT_BAD_INPUT) from None
+    return mission_mod.paper_profile(m) if paper else m
+
+
+def run_stem(m: mission_mod.Mission, n: int, seed: int) -> str:
+    """The file stem of a run's outputs: mission, team, seed, and the profile if not fmon's."""
+    profile = "" if m.mission.profile == "fmon" else f"_{m.mission.profile}"
+    return f"{m.name}{profile}_{n}uav_seed{seed}"
 
 
 def write_series(path: Path, series: list[dict[str, float]]) -> None:
@@ -99,7 +114,8 @@ def report(m, n: int, seed: int, engine_name: str, stem: str, result, out: Path,
         raise fail(f"cannot write to {out}: {err}") from None
     if json_out:
         record = {
-            "mission": m.name, "uavs": n, "seed": seed, "engine": engine_name,
+            "mission": m.name, "profile": m.mission.profile, "uavs": n, "seed": seed,
+            "engine": engine_name,
             "sim_seconds": result.sim_seconds, "wall_seconds": round(result.wall_seconds, 3),
             "metrics": result.final, "series": str(series),
         }  # fmt: skip

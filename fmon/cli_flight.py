@@ -17,6 +17,7 @@ from fmon.cli_common import (
     EXIT_BAD_INPUT,
     JsonOpt,
     MissionOpt,
+    PaperOpt,
     SeedOpt,
     ZenohOpt,
     fail,
@@ -240,13 +241,14 @@ def groundbase_start(
         float | None, typer.Option(min=0.1, help="Stop after this much mission time.")
     ] = None,
     quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
+    paper: PaperOpt = False,
 ) -> None:
     """Issue the mission and the first fire map over Zenoh; show a live table; record all."""
     from fmon.groundbase.base import GroundBase
     from fmon.groundbase.monitor import live_table
     from fmon.ports import zenoh_mesh as mesh_mod
 
-    m = load_mission(mission)
+    m = load_mission(mission, paper)
     mid = mission_id or m.name
     if not re.fullmatch(r"[\w.-]{1,64}", mid):
         raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)

@@ -59,6 +59,8 @@ class MissionInfo(_Section, kw_only=True):
     duration_s: Positive = 1200.0  #: mission length, simulated seconds
     fire_updates: Annotated[int, msgspec.Meta(ge=0)] = 190  #: true-fire steps in duration_s
     seed: Annotated[int, msgspec.Meta(ge=0)] = 0  #: default seed of a run
+    #: "fmon": fmon's defaults; "paper": every beyond-the-paper option off (paper_profile)
+    profile: Literal["fmon", "paper"] = "fmon"
 
 
 class Area(_Section, kw_only=True):
@@ -149,6 +151,8 @@ class Formation(_Section, kw_only=True):
     minimum_test: Literal["realised", "paper"] = "realised"  #: local-minimum test (placement.py)
     #: a formed VA never enters the augmentation map: a hard constraint beside eq. 9
     fire_constraint: bool = True
+    #: "away from fire" (eq. 9) down the fire-count gradient, or from the fire's centre
+    away_from: Literal["gradient", "centre"] = "gradient"
     va_tau_s: Annotated[float, msgspec.Meta(ge=0, le=60)] = 0.0  #: VA velocity lag; 0 = paper
     reinit_distance_m: Positive = 450.0  #: UAV-VA distance that re-initialises the VA
     #: extra width of each UAV's augmentation map: absorbs the lag of its fire map behind a
@@ -187,6 +191,8 @@ class Guidance(_Section, kw_only=True):
     neighbour_timeout_s: Positive = 3.0  #: a peer silent this long is dropped
     heat_limit_c: Positive = 80.0  #: thermometer reading that makes a UAV climb
     heat_climb_m: Positive = 60.0  #: how much higher it goes while too hot
+    #: no turn onto an arc over known fire; off station, the way back over least fire
+    fire_safe_turns: bool = True
 
 
 class Modules(_Section, kw_only=True):
@@ -305,7 +311,7 @@ class Mission(_Section, kw_only=True):
                 comm_radius_m=u.comm_radius_m, r_cov_m=self.r_cov_m,
                 reinit_distance_m=f.reinit_distance_m, adaptive_spacing=f.adaptive_spacing,
                 realised_minima=f.minimum_test == "realised", va_tau_s=f.va_tau_s,
-                fire_constraint=f.fire_constraint,
+                fire_constraint=f.fire_constraint, fire_gradient=f.away_from == "gradient",
                 refine=f.refine, refine_after_s=f.refine_after_s,
             ),
             guidance=GuidanceConfig(
@@ -314,6 +320,7 @@ class Mission(_Section, kw_only=True):
                 neighbour_timeout_s=g.neighbour_timeout_s, safety_radius_m=u.safety_radius_m,
                 rvo_horizon_s=g.rvo_horizon_s, rvo_margin=g.rvo_margin,
                 heat_limit_c=g.heat_limit_c, heat_climb_m=g.heat_climb_m,
+                fire_safe_turns=g.fire_safe_turns,
             ),
             limits=self.plane_params,
             modules=ModuleSwitches(
@@ -374,6 +381,33 @@ def _check(m: Mission) -> None:
             f"plane: at v_max {m.plane.v_max_m_s:g} m/s and {m.plane.max_bank_deg:g} deg bank "
             f"the turn radius exceeds uav.loiter_radius_m {m.uav.loiter_radius_m:g}"
         )
+
+
+#: every beyond-the-paper default, per section, at the paper's value (``paper_profile``)
+PAPER = {
+    "formation": {
+        "adaptive_spacing": False, "minimum_test": "paper", "va_tau_s": 0.0,
+        "fire_margin_m": 0.0, "refine": False, "fire_constraint": False, "away_from": "centre",
+    },
+    "guidance": {"fire_safe_turns": False},
+    "mission": {"profile": "paper"},
+}  # fmt: skip
+
+
+def paper_profile(m: Mission) -> Mission:
+    """The mission as the paper writes it: every beyond-the-paper option off (``PAPER``).
+
+    Kept, because the paper cannot be flown without a reading of them (each documented
+    where it is made): forces as velocities clipped to vel_max and eq. 7's relative deficit
+    (core/placement.py), the fire spread that keeps a front burning (core/fire_spread.py),
+    the camera angle of the paper's own geometry (core/sensing.py), and conflicts resolved
+    by turn arcs a fixed wing can fly (core/avoidance.py: the paper's jump to a heading
+    outside the cones is not flyable).
+    """
+    sections = {
+        name: msgspec.structs.replace(getattr(m, name), **values) for name, values in PAPER.items()
+    }
+    return msgspec.structs.replace(m, **sections)
 
 
 _PLACE = re.compile(r"^(?P<what>.*?)(?: - at `\$(?P<where>[^`]*)`)?$")

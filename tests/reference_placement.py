@@ -83,9 +83,10 @@ class FireField(Protocol):
     def toward_fire(self, points: Points) -> Points: ...
 
 
-def away_from_fire(q: Points, centre: Points, field: FireField) -> Points:
-    """Unit vectors away from fire: down the fire-count gradient, else away from the centre."""
-    toward = field.toward_fire(q)
+def away_from_fire(q: Points, centre: Points, field: FireField, gradient: bool = True) -> Points:
+    """Unit vectors away from fire: down the fire-count gradient (``gradient``), else away
+    from the centre."""
+    toward = field.toward_fire(q) if gradient else np.zeros_like(q)
     fallback, _ = _unit(q - centre)
     flat = np.linalg.norm(toward, axis=-1) < 0.5
     return np.where(flat[..., None], fallback, -toward)
@@ -193,6 +194,7 @@ def place(
     tau_s: float = 0.0,
     sources: Points | None = None,
     constrained: bool = True,
+    gradient: bool = True,
 ) -> tuple[Points, Points, npt.NDArray[np.bool_]]:
     """One placement step for every VA (eq. 10-13 and the constraint).
 
@@ -205,7 +207,7 @@ def place(
     attraction from one second to the next: a fixed-wing plane cannot follow that.
     ``sources`` as in ``formation_force``: a brain moves its own VA pushed by its neighbours'.
     """
-    away = away_from_fire(q, centre, field)
+    away = away_from_fire(q, centre, field, gradient)
     in_aug = field.in_augmentation(q)
     forces = resultant(
         q, centre, in_area, in_aug, linked, d, k, vel_max, away, sources, constrained

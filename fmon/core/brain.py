@@ -207,8 +207,9 @@ class Brain:
                 self.va, self.va_vel = va, (va - self.va) / dt
                 return
         rules = placement.PlacementRules(
-            d, f.vel_max_m_s, dt, f.realised_minima, f.va_tau_s, f.fire_constraint
-        )
+            d, f.vel_max_m_s, dt, f.realised_minima, f.va_tau_s, f.fire_constraint,
+            f.fire_gradient,
+        )  # fmt: skip
         placed = placement.place_one(
             q, centre, in_area, others, f.constants, rules, self.maps, tuple(self.va_vel.tolist())
         )
@@ -257,10 +258,12 @@ class Brain:
         else:
             thrust = guidance.THRUST_NOMINAL
         omega = guidance.turn_rate(demand, yaw, g.heading_gain, omega_max)
-        omega = avoidance.fire_safe_turn(
-            east, north, yaw, speed, omega, omega_max, self.maps.fire, self.cfg.maps.grid.cell_m,
-            *self.maps.fire_clearance(), self._fire_goal(east, north, va_e, va_n),
-        )  # fmt: skip
+        if g.fire_safe_turns:
+            omega = avoidance.fire_safe_turn(
+                east, north, yaw, speed, omega, omega_max, self.maps.fire,
+                self.cfg.maps.grid.cell_m, *self.maps.fire_clearance(),
+                self._fire_goal(east, north, va_e, va_n),
+            )  # fmt: skip
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
         neighbours = self._extrapolated(near, obs.t)
         conflicts = avoidance.rvo_conflicts(
@@ -307,7 +310,8 @@ class Brain:
         choice = avoidance.resolve_turn(
             pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max, neighbours,
             g.rvo_margin * 2.0 * g.safety_radius_m, g.rvo_horizon_s,
-            self._avoid_omega if holding else None, self.maps.fire, self.cfg.maps.grid.cell_m,
+            self._avoid_omega if holding else None,
+            self.maps.fire if g.fire_safe_turns else None, self.cfg.maps.grid.cell_m,
         )  # fmt: skip
         self._avoid_omega = choice.omega if choice.omega != omega else None
         return choice.omega

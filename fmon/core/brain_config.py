@@ -30,6 +30,7 @@ class FormationConfig:
     adaptive_spacing: bool  #: stretch d so the team rings the fire (placement.py)
     realised_minima: bool  #: local minima also judged on the realised velocity
     fire_constraint: bool  #: a formed VA never enters the augmentation map (placement.py)
+    fire_gradient: bool  #: "away from fire" down the fire-count gradient (placement.py)
     va_tau_s: float  #: VA velocity lag; 0 = the paper's
     refine: bool  #: coverage refinement (refinement.py)
     refine_after_s: float  #: seconds in the VA area before refinement starts
@@ -50,6 +51,7 @@ class GuidanceConfig:
     rvo_margin: float  #: disc inflation when choosing an avoiding turn
     heat_limit_c: float  #: thermometer reading that makes a UAV climb
     heat_climb_m: float  #: how much higher it goes while too hot
+    fire_safe_turns: bool  #: no turn onto an arc over known fire (avoidance.py)
 
 
 @dataclass(frozen=True, slots=True)

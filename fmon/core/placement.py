@@ -16,10 +16,6 @@ Readings of the paper (its figures are missing; each choice is the one that serv
 * Eq. 7, ``c3 pow(d_ij - d, e3)``, is negative inside ``d`` and undefined for a fractional
   ``e3``; we use the relative deficit ``c3 ((d - d_ij) / d)^e3`` along ``n_ji`` (repulsive),
   which keeps the constants scale-free across mission sizes.
-* "Away from the fire" (eq. 9, and the constraint below) is down the gradient of the number
-  of fire cells within the VA-area kernel, where that gradient exists, else away from the
-  fire's centre of gravity as in the paper. For a round fire the two agree; for a ragged
-  one the centre direction often runs ALONG the fire's edge.
 * Eq. 5 uses ``c1`` while the VA is within ``d_mon + r_cov`` of fire, fire cells included
   (the VA-area map leaves fire cells out only so that VAs are not placed there; a VA the
   fire has overtaken must not be pulled inward harder), and ``c2`` when farther out.
@@ -42,6 +38,11 @@ Beyond the paper, each behind a switch that the paper profile turns off
 * ``tau_s`` (``[formation] va_tau_s``): the commanded velocity follows the forces through a
   first-order lag, so a VA never jumps between escape and attraction from one second to
   the next (0, the paper's: no lag).
+* ``fire_gradient`` (``[formation] away_from = "gradient"``): "away from the fire" (eq. 9,
+  and the constraint) is down the gradient of the number of fire cells within the VA-area
+  kernel, where that gradient exists, else away from the fire's centre of gravity as in
+  the paper. For a round fire the two agree; for a ragged one the centre direction often
+  runs ALONG the fire's edge, and a VA the fire overtook slid inside the augmentation map.
 * ``adaptive_lattice_distance``: the lattice spacing stretched so a few UAVs ring a large
   fire (``[formation] adaptive_spacing``).
 """
@@ -91,6 +92,7 @@ class PlacementRules(NamedTuple):
     realised_minima: bool = True
     tau_s: float = 0.0
     fire_constraint: bool = True
+    fire_gradient: bool = True  #: "away from fire" down the fire-count gradient
 
 
 class FireField(Protocol):
@@ -195,9 +197,10 @@ def _escape(qe, qn, ce, cn, c5) -> tuple[float, float]:
 
 
 @_jit
-def _away(qe, qn, ce, cn, counts, cell_m) -> tuple[float, float]:
-    """Unit vector away from fire: down the fire-count gradient, else away from the centre."""
-    te, tn = _toward_fire_at(counts, cell_m, qe, qn)
+def _away(qe, qn, ce, cn, counts, cell_m, gradient) -> tuple[float, float]:
+    """Unit vector away from fire: down the fire-count gradient (``gradient``) where it
+    exists, else away from the fire's centre."""
+    te, tn = _toward_fire_at(counts, cell_m, qe, qn) if gradient else (0.0, 0.0)
     if _norm(te, tn) < 0.5:
         return _unit(qe - ce, qn - cn)
     return -te, -tn
@@ -228,11 +231,11 @@ def _move(qe, qn, ve, vn, ae, an, dt, aug, cell_m, constrained) -> tuple[float, 
 
 @_jit
 def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, counts, cell_m,
-          realised, ve0, vn0, tau, constrained):  # fmt: skip
+          realised, ve0, vn0, tau, constrained, gradient):  # fmt: skip
     """One placement step of one VA (eq. 10-13): new position, realised velocity, whether
     it was in a local minimum. ``k`` holds c1..c5, e3, t1, t2."""
     c1, c2, c3, c4, c5, e3, t1, t2 = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]
-    ae, an = _away(qe, qn, ce, cn, counts, cell_m)
+    ae, an = _away(qe, qn, ce, cn, counts, cell_m, gradient)
     in_aug = _augmented_at(aug, cell_m, qe, qn)
     ffe, ffn = _formation_force(qe, qn, src, split, d, c3, e3)
     ue, un = _unit(ce - qe, cn - qn)
@@ -274,7 +277,7 @@ def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, counts, c
 
 @_jit
 def _step_batch(q, centre, in_area, linked, k, d, vel_max, dt, aug, counts, cell_m, realised,
-                velocity, tau, constrained):  # fmt: skip
+                velocity, tau, constrained, gradient):  # fmt: skip
     """``_step`` for every VA of a (P, N, 2) batch, each pushed by the linked VAs of its own
     row at their positions before the step; two on one point split by index."""
     p_n, n = q.shape[0], q.shape[1]
@@ -293,7 +296,8 @@ def _step_batch(q, centre, in_area, linked, k, d, vel_max, dt, aug, counts, cell
                     m += 1
             r = _step(q[p, i, 0], q[p, i, 1], centre[p, i, 0], centre[p, i, 1], in_area[p, i],
                       src[:m], split[:m], k[p], d, vel_max, dt, aug, counts, cell_m, realised,
-                      velocity[p, i, 0], velocity[p, i, 1], tau, constrained)  # fmt: skip
+                      velocity[p, i, 0], velocity[p, i, 1], tau, constrained,
+                      gradient)  # fmt: skip
             moved[p, i, 0], moved[p, i, 1], vel[p, i, 0], vel[p, i, 1], stuck[p, i] = r
     return moved, vel, stuck
 
@@ -318,7 +322,7 @@ def place_one(
         q[0], q[1], centre[0], centre[1], in_area, src, np.full(len(src), -1.0),
         k.as_array(), rules.d_m, rules.vel_max_m_s, rules.dt_s, field.augmentation,
         field.va_counts, field.grid.cell_m, rules.realised_minima, velocity[0], velocity[1],
-        rules.tau_s, rules.fire_constraint,
+        rules.tau_s, rules.fire_constraint, rules.fire_gradient,
     )  # fmt: skip
     return Placed((me, mn), (ve, vn), stuck)
 
@@ -343,6 +347,6 @@ def place(
         qb, cb, ab, np.ascontiguousarray(linked, dtype=np.bool_), ks, rules.d_m,
         rules.vel_max_m_s, rules.dt_s, field.augmentation, field.va_counts, field.grid.cell_m,
         rules.realised_minima, np.ascontiguousarray(vb, dtype=np.float64), rules.tau_s,
-        rules.fire_constraint,
+        rules.fire_constraint, rules.fire_gradient,
     )  # fmt: skip
     return (moved, vel, stuck) if batch else (moved[0], vel[0], stuck[0])

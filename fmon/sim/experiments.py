@@ -33,21 +33,26 @@ class RunSummary:
     wall_seconds: float
 
 
-def run_one(experiment: str, seed: int, duration_s: float | None = None) -> RunSummary:
+def run_one(
+    experiment: str, seed: int, duration_s: float | None = None, paper: bool = False
+) -> RunSummary:
+    """One repetition of an experiment, in fmon's profile or the paper's."""
     m = mission_mod.load(experiment)
+    if paper:
+        m = mission_mod.paper_profile(m)
     r = Engine(m, seed=seed, duration_s=duration_s).run()
     return RunSummary(experiment, seed, r.final, r.averaged(), r.stats, r.series, r.wall_seconds)
 
 
 def run_all(
     experiments: tuple[str, ...], reps: int, workers: int, duration_s: float | None = None,
-    progress: Callable[[RunSummary], None] | None = None,
+    progress: Callable[[RunSummary], None] | None = None, paper: bool = False,
 ) -> list[RunSummary]:  # fmt: skip
     """Every experiment x repetition, in ``workers`` processes; results in a stable order."""
     jobs = [(e, s) for e in experiments for s in range(reps)]
     out: dict[tuple[str, int], RunSummary] = {}
     with cf.ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_one, e, s, duration_s): (e, s) for e, s in jobs}
+        futures = {pool.submit(run_one, e, s, duration_s, paper): (e, s) for e, s in jobs}
         for fut in cf.as_completed(futures):
             res = fut.result()
             out[futures[fut]] = res

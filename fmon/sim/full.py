@@ -225,8 +225,10 @@ def run_full(
     sup = Supervisor(out)
     wall0 = time.monotonic()
     try:
+        profile = ["--paper"] if m.mission.profile == "paper" else []
         base, _, stack = start_stack(sup, mission_arg, mission_id, uavs, log_path, duration_s,
-                                  "--seed", str(seed), "--speed", str(speed))  # fmt: skip
+                                  "--seed", str(seed), "--speed", str(speed),
+                                  *profile)  # fmt: skip
         agents = [
             sup.start(f"agent-{k}", stack.agent_args(k, "--stats", str(out / f"agent-{k}.json")),
                       tier=2)
