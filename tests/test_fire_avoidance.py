@@ -12,6 +12,8 @@ from hypothesis import strategies as st
 
 from fmon import mission
 from fmon.core import guidance
+from fmon.core.aircraft import Pose
+from fmon.core.avoidance import FireGrid
 from fmon.core.grid import Grid
 
 M = mission.load("exp1")
@@ -46,9 +48,11 @@ def test_fire_safe_turn_keeps_a_clear_arc_and_turns_away_from_fire() -> None:
     fire[:, 60:] = True  # a fire wall east of x = 600 m
     omega_max = 0.3
     # heading west, away from the fire: the desired turn rate stands
-    assert fire_safe_turn(500.0, 500.0, math.pi, 20.0, 0.05, omega_max, fire, 10.0) == 0.05
+    wall = FireGrid(fire, 10.0)
+    west = Pose(500.0, 500.0, 300.0, math.pi, 20.0)
+    assert fire_safe_turn(west, 0.05, omega_max, wall) == 0.05
     # heading east at it, 110 m short (turn radius 67 m): a hard turn that stays off it
-    omega = fire_safe_turn(490.0, 500.0, 0.0, 20.0, 0.0, omega_max, fire, 10.0)
+    omega = fire_safe_turn(Pose(490.0, 500.0, 300.0, 0.0, 20.0), 0.0, omega_max, wall)
     assert abs(omega) > 0.5 * omega_max
     for t in (2.0, 4.0, 6.0, 8.0):
         assert 490.0 + 20.0 / omega * math.sin(omega * t) < 600.0
@@ -117,7 +121,7 @@ def test_augmentation_shortcut_gives_the_arcs_answer(east, north, yaw, speed, om
     fire[r - 5 : r + 5, c - 5 : c + 5] = rng.random((10, 10)) < 0.6
     radii = MapRadii.from_metres(grid.cell_m, 150.0, 100.0, 300.0, 20.0)
     maps = FireMaps(grid, radii, fire)
-    args = (east, north, yaw, speed, omega, 0.5, maps.fire, grid.cell_m)
+    args = (Pose(east, north, 300.0, yaw, speed), omega, 0.5, FireGrid(maps.fire, grid.cell_m))
     assert fire_safe_turn(*args, *maps.fire_clearance()) == fire_safe_turn(*args)
     arc = (east, north, yaw, speed, omega, maps.fire, grid.cell_m)
     assert _arc_clear(*arc, *maps.fire_clearance()) == _arc_clear(*arc)
@@ -140,7 +144,7 @@ def test_a_uav_off_station_over_a_bay_in_the_fire_flies_out_to_its_va(goal: bool
         bearing = math.atan2(va[1] - north, va[0] - east)
         demand = max(-omega_max, min(omega_max, guidance.wrap(bearing - yaw)))
         omega = fire_safe_turn(
-            east, north, yaw, speed, demand, omega_max, fire, cell,
+            Pose(east, north, 300.0, yaw, speed), demand, omega_max, FireGrid(fire, cell),
             goal=va if goal else None,
         )  # fmt: skip
         yaw += omega * 0.1

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from fmon import mission
 from fmon.core import aircraft, guidance
+from fmon.core.avoidance import FireGrid
 from fmon.core.brain import Brain, Observation, Pose
 
 # VAs pinned where a test puts them: no re-initialisation however far the UAV is (sec. 5.2).
@@ -212,9 +213,11 @@ def test_turn_resolution_keeps_the_nearest_safe_turn_rate(
     fire = rng.random((100, 100)) < 0.3 if with_fire else None
     args = (500.0, 500.0, yaw, 20.0)
     omega_max, clearance, horizon = 0.4, 66.0, 12.0
+    grid = None if fire is None else FireGrid(fire, 10.0)
     choice = resolve_turn(
-        *args, omega_des, omega_max, neighbours, clearance, horizon, hold, fire, 10.0
-    )
+        Pose(args[0], args[1], 300.0, *args[2:]), omega_des, omega_max, neighbours, clearance,
+        horizon, hold, grid,
+    )  # fmt: skip
 
     def gap(w: float) -> float:
         return _closest_by_brute_force(*args, w, neighbours, horizon)
@@ -248,7 +251,9 @@ def test_holding_a_manoeuvre_after_the_neighbour_has_gone_flies_on() -> None:
     from fmon.core.avoidance import resolve_turn
     from fmon.core.messages import UavState
 
-    assert resolve_turn(0.0, 0.0, 0.0, 20.0, 0.1, 0.4, [], 66.0, 12.0, 0.2).omega == 0.1
+    assert (
+        resolve_turn(Pose(0.0, 0.0, 300.0, 0.0, 20.0), 0.1, 0.4, [], 66.0, 12.0, 0.2).omega == 0.1
+    )
     brain = Brain(0, CFG, NO_FIRE, Pose(2000.0, 2000.0, 300.0, 0.0, 20.0))
     head_on = UavState(uav=1, seq=1, t=0.0, east_m=2100.0, north_m=2000.0, alt_m=300.0,
                        yaw_rad=3.14159, speed_m_s=20.0, vel_east_m_s=-20.0, vel_north_m_s=0.0,

@@ -15,11 +15,24 @@ All arrays are shape (N,): one entry per plane, stepped together. Pure: numpy on
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 G = 9.81
+
+
+class Pose(NamedTuple):
+    """Where a UAV is and how fast it goes (paper frame: yaw anticlockwise from east)."""
+
+    east_m: float
+    north_m: float
+    alt_m: float  #: above home
+    yaw_rad: float
+    speed_m_s: float
+
+
 Vec = npt.NDArray[np.float64]
 
 

@@ -38,6 +38,8 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from fmon.core.aircraft import Pose
+
 
 class Neighbour(NamedTuple):
     """What a UAV knows of another from its last state message (a NamedTuple: a few are
@@ -66,16 +68,25 @@ def _contact_within(
     return disc >= 0.0 and (b - math.sqrt(disc)) / a <= horizon
 
 
+class FireGrid(NamedTuple):
+    """A fire map and the size of its cells, for the checks of arcs against fire."""
+
+    fire: npt.NDArray[np.bool_]
+    cell_m: float
+
+
 def rvo_conflicts(
-    east: float, north: float, vel_east: float, vel_north: float,
-    yaw_des: float, speed_des: float, neighbours: list[Neighbour],
+    pose: Pose, yaw_des: float, speed_des: float, neighbours: list[Neighbour],
     safety_radius_m: float, horizon_s: float,
 ) -> tuple[int, ...]:  # fmt: skip
     """Neighbours whose reciprocal velocity obstacle holds the desired velocity (sec. 5.3.3).
 
-    ``2 v' - v_i - v_j`` brings the safety discs (centres within 2 r_s) into contact within
-    ``horizon_s``: the paper's conflict, counted by the metrics.
+    ``2 v' - v_i - v_j`` (``v_i`` the UAV's velocity now, along its yaw) brings the safety
+    discs (centres within 2 r_s) into contact within ``horizon_s``: the paper's conflict,
+    counted by the metrics.
     """
+    east, north, _, yaw, speed = pose
+    vel_east, vel_north = speed * math.cos(yaw), speed * math.sin(yaw)
     radius = 2.0 * safety_radius_m
     vx, vy = speed_des * math.cos(yaw_des), speed_des * math.sin(yaw_des)
     # a list comprehension into tuple(): cheaper than a generator (every step, every UAV)
@@ -134,10 +145,9 @@ class TurnChoice:
 
 
 def resolve_turn(
-    east: float, north: float, yaw: float, speed: float, omega_des: float, omega_max: float,
-    neighbours: list[Neighbour], clearance_m: float, horizon_s: float,
-    hold_omega: float | None = None, fire: npt.NDArray[np.bool_] | None = None,
-    cell_m: float = 0.0,
+    pose: Pose, omega_des: float, omega_max: float, neighbours: list[Neighbour],
+    clearance_m: float, horizon_s: float, hold_omega: float | None = None,
+    fire_grid: FireGrid | None = None,
 ) -> TurnChoice:  # fmt: skip
     """Conflict resolution for a fixed wing: the reachable turn rate nearest the desired one
     (the module's note says why not the paper's heading outside the cones).
@@ -145,13 +155,15 @@ def resolve_turn(
     Each candidate turn rate in [-omega_max, omega_max] is flown forward as an arc over the
     horizon against every neighbour's own arc (its estimated turn rate); the UAV keeps the
     candidate nearest ``omega_des`` whose closest approach stays above ``clearance_m``
-    (``_nearest_safe``; ``fire``, the UAV's fire map in cells of ``cell_m``, ranks them by
-    fire crossed). The desired rate, then ``hold_omega`` (the last choice, kept while safe
-    and, given ``fire``, off it) are tried before the sampled ones (94% of calls in the
-    64-UAV benchmark stop there; a candidate's clearance is the same in either batch).
+    (``_nearest_safe``; ``fire_grid``, the UAV's fire map, ranks them by fire crossed). The
+    desired rate, then ``hold_omega`` (the last choice, kept while safe and, given a fire
+    map, off it) are tried before the sampled ones (most calls stop there; a candidate's
+    clearance is the same in either batch).
     """
     if not neighbours:  # e.g. holding a manoeuvre after the neighbour has left d_n
         return TurnChoice(omega_des, math.inf)
+    east, north, _, yaw, speed = pose
+    fire, cell_m = fire_grid if fire_grid is not None else (None, 0.0)
     t = _horizon_times(horizon_s)
     first = [omega_des] if hold_omega is None else [omega_des, hold_omega]
     # one _arcs call for the first candidates and the neighbours: (east, north, yaw, v, omega)
@@ -266,8 +278,7 @@ def _arc_clear(
 
 
 def fire_safe_turn(
-    east: float, north: float, yaw: float, speed: float, omega_des: float, omega_max: float,
-    fire: npt.NDArray[np.bool_], cell_m: float,
+    pose: Pose, omega_des: float, omega_max: float, fire_grid: FireGrid,
     aug: npt.NDArray[np.bool_] | None = None, aug_clear_m: float = 0.0,
     goal: tuple[float, float] | None = None,
 ) -> float:  # fmt: skip
@@ -276,8 +287,8 @@ def fire_safe_turn(
     Loitering over a VA outside the augmentation map never crosses fire, but a UAV joining
     its circle can cut across the fire's edge (1-4 s per run in the experiments). Each
     candidate turn rate is flown forward as an arc and checked at ``FIRE_LOOKAHEAD_S``
-    against the ``fire`` map (cells of ``cell_m``); with every candidate over fire, the one
-    over it least.
+    against the fire map of ``fire_grid``; with every candidate over fire, the one over it
+    least.
 
     ``goal`` (beyond the paper): a UAV off station in the augmentation map flies instead the
     arc whose end is nearest ``goal`` (its VA), each metre it would fly over fire counting a
@@ -289,6 +300,8 @@ def fire_safe_turn(
     its False cells are from any fire; they let the check of the desired arc skip the
     look-ups that cannot meet fire (``_arc_clear``). The same answer as without them.
     """
+    east, north, _, yaw, speed = pose
+    fire, cell_m = fire_grid
     if _arc_clear(east, north, yaw, speed, omega_des, fire, cell_m, aug, aug_clear_m):
         return omega_des  # the common case, without numpy
     cand = _TURN_STEPS * omega_max

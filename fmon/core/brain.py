@@ -23,20 +23,11 @@ import numpy as np
 import numpy.typing as npt
 
 from fmon.core import avoidance, guidance, placement, refinement
+from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
 from fmon.core.fire_map import FireMaps
 from fmon.core.map_sync import MapSync
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
-
-
-class Pose(NamedTuple):
-    """Where the UAV is, from its autopilot (paper frame)."""
-
-    east_m: float
-    north_m: float
-    alt_m: float
-    yaw_rad: float
-    speed_m_s: float
 
 
 @dataclass(slots=True)
@@ -108,6 +99,7 @@ class Brain:
         #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
         self._seen_t = np.full(cfg.maps.grid.size, -np.inf, dtype=np.float64)
         self._sync = MapSync(uav, self.maps, self._seen_t)  #: snapshots and repair
+        self._fire_grid = avoidance.FireGrid(self.maps.fire, cfg.maps.grid.cell_m)
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -248,10 +240,8 @@ class Brain:
         va_e, va_n = self.va.tolist()
         near = self._neighbours_within(pose, g.neighbour_radius_m)
         omega_max = guidance.max_turn_rate(speed, plane.max_bank_rad)
-        demand = guidance.follow_va(
-            east, north, yaw, speed, va_e, va_n, *self.va_vel.tolist(),
-            g.loiter_radius_m, speed / omega_max,
-        )  # fmt: skip
+        va = guidance.VaMotion(va_e, va_n, *self.va_vel.tolist())
+        demand = guidance.follow_va(pose, va, g.loiter_radius_m, speed / omega_max)
         if self.cfg.modules.synchronisation:
             phase = guidance.polar_angle(east, north, va_e, va_n)
             thrust = guidance.sync_thrust(phase, [s.phase_rad for s in near])
@@ -260,16 +250,14 @@ class Brain:
         omega = guidance.turn_rate(demand, yaw, g.heading_gain, omega_max)
         if g.fire_safe_turns:
             omega = avoidance.fire_safe_turn(
-                east, north, yaw, speed, omega, omega_max, self.maps.fire,
-                self.cfg.maps.grid.cell_m, *self.maps.fire_clearance(),
+                pose, omega, omega_max, self._fire_grid, *self.maps.fire_clearance(),
                 self._fire_goal(east, north, va_e, va_n),
             )  # fmt: skip
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
         neighbours = self._extrapolated(near, obs.t)
         conflicts = avoidance.rvo_conflicts(
-            east, north, speed * math.cos(yaw), speed * math.sin(yaw),
-            yaw_des, plane.steady_speed_scalar(thrust), neighbours,
-            g.safety_radius_m, g.rvo_horizon_s,
+            pose, yaw_des, plane.steady_speed_scalar(thrust), neighbours, g.safety_radius_m,
+            g.rvo_horizon_s,
         )  # fmt: skip
         yaw_cmd = yaw_des
         if self.cfg.modules.collision_avoidance:
@@ -281,9 +269,8 @@ class Brain:
             obs.heat_c, g.heat_limit_c, alt, g.alt_m, g.heat_climb_m, self.alt_target_m
         )
         command = guidance.attitude_command(
-            omega, speed, alt, self.alt_target_m, yaw_cmd, thrust,
-            plane.max_bank_rad, plane.max_pitch_rad, plane.max_climb_m_s, g.altitude_gain,
-        )  # fmt: skip
+            omega, pose, self.alt_target_m, yaw_cmd, thrust, plane, g.altitude_gain
+        )
         return command, conflicts, yaw_des
 
     def _fire_goal(
@@ -308,10 +295,9 @@ class Brain:
             self._avoid_until = t + AVOID_HOLD_S
         g = self.cfg.guidance
         choice = avoidance.resolve_turn(
-            pose.east_m, pose.north_m, pose.yaw_rad, pose.speed_m_s, omega, omega_max, neighbours,
-            g.rvo_margin * 2.0 * g.safety_radius_m, g.rvo_horizon_s,
-            self._avoid_omega if holding else None,
-            self.maps.fire if g.fire_safe_turns else None, self.cfg.maps.grid.cell_m,
+            pose, omega, omega_max, neighbours, g.rvo_margin * 2.0 * g.safety_radius_m,
+            g.rvo_horizon_s, self._avoid_omega if holding else None,
+            self._fire_grid if g.fire_safe_turns else None,
         )  # fmt: skip
         self._avoid_omega = choice.omega if choice.omega != omega else None
         return choice.omega

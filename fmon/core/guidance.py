@@ -35,7 +35,8 @@ import math
 from collections.abc import Iterable
 from typing import NamedTuple
 
-G = 9.81
+from fmon.core.aircraft import G, PlaneParams, Pose
+
 THRUST_MAX = 1.0
 THRUST_NOMINAL = 0.7 * THRUST_MAX
 
@@ -63,11 +64,20 @@ class TurnDemand(NamedTuple):
     hard_right: bool  #: True while turning right at full rate (VA not on the left)
 
 
-def follow_va(
-    x: float, y: float, yaw: float, speed: float,
-    va_x: float, va_y: float, va_vx: float, va_vy: float, r_l: float, min_turn_radius: float,
-) -> TurnDemand:  # fmt: skip
-    """Desired heading and turn-rate feed-forward to loiter anticlockwise over the VA."""
+class VaMotion(NamedTuple):
+    """Where a virtual agent is and how it moves."""
+
+    east_m: float
+    north_m: float
+    vel_east_m_s: float
+    vel_north_m_s: float
+
+
+def follow_va(pose: Pose, va: VaMotion, r_l: float, min_turn_radius: float) -> TurnDemand:
+    """Desired heading and turn-rate feed-forward to loiter anticlockwise over the VA
+    (eq. 14-15)."""
+    x, y, _, yaw, speed = pose
+    va_x, va_y, va_vx, va_vy = va
     px, py = x - va_x, y - va_y
     d = math.hypot(px, py)
     if d > 2.0 * min_turn_radius and va_on_left(x, y, yaw, va_x, va_y) <= 0.0:
@@ -122,11 +132,15 @@ class AttitudeCommand(NamedTuple):
 
 
 def attitude_command(
-    omega: float, speed: float, alt: float, alt_target: float, yaw_cmd: float, thrust: float,
-    max_bank_rad: float, max_pitch_rad: float, max_climb: float, altitude_gain: float,
+    omega: float, pose: Pose, alt_target: float, yaw_cmd: float, thrust: float,
+    limits: PlaneParams, altitude_gain: float,
 ) -> AttitudeCommand:  # fmt: skip
-    """Coordinated-turn bank for ``omega`` and pitch for the climb that closes the altitude."""
-    v = max(speed, 1.0)
+    """Coordinated-turn bank for ``omega`` and pitch for the climb that closes the altitude,
+    within the plane's bank, pitch and climb limits."""
+    alt = pose.alt_m
+    max_bank_rad, max_pitch_rad = limits.max_bank_rad, limits.max_pitch_rad
+    max_climb = limits.max_climb_m_s
+    v = max(pose.speed_m_s, 1.0)
     # Anticlockwise turn (omega > 0) is a LEFT bank: roll is negative in the aircraft frame.
     roll = -math.atan(omega * v / G)
     roll = max(-max_bank_rad, min(max_bank_rad, roll))

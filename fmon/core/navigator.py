@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from fmon.core.aircraft import PlaneParams
+from fmon.core.aircraft import PlaneParams, Pose
 from fmon.core.guidance import attitude_command, max_turn_rate, wrap
 
 #: Heading error -> turn rate gain (1/s) of the circle follower.
@@ -49,10 +49,10 @@ def loiter_heading(east: float, north: float, c: Circle) -> float:
 
 
 def loiter_command(
-    east: float, north: float, alt: float, yaw: float, speed: float, c: Circle,
-    thrust: float, p: PlaneParams,
-) -> tuple[float, float, float]:  # fmt: skip
+    pose: Pose, c: Circle, thrust: float, p: PlaneParams
+) -> tuple[float, float, float]:
     """(roll, pitch, thrust) that fly the plane onto the loiter circle ``c``."""
+    east, north, _, yaw, speed = pose
     v = max(speed, 1.0)
     omega_max = max_turn_rate(v, p.max_bank_rad)
     de, dn = east - c.east_m, north - c.north_m
@@ -60,10 +60,7 @@ def loiter_command(
     feed_forward = -v / c.radius_m if near else 0.0  # clockwise: yaw decreases
     error = wrap(loiter_heading(east, north, c) - yaw)
     omega = max(-omega_max, min(omega_max, feed_forward + HEADING_GAIN * error))
-    cmd = attitude_command(
-        omega, v, alt, c.alt_m, yaw, thrust, p.max_bank_rad, p.max_pitch_rad,
-        p.max_climb_m_s, ALTITUDE_GAIN,
-    )  # fmt: skip
+    cmd = attitude_command(omega, pose, c.alt_m, yaw, thrust, p, ALTITUDE_GAIN)
     return cmd.roll_rad, cmd.pitch_rad, thrust
 
 

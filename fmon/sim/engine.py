@@ -232,7 +232,7 @@ class Engine:
             if self.gone[i]:  # its plane flies on wings level, or in Hold (lost_hold)
                 if i in self._holds:
                     roll[i], pitch[i], thrust[i] = navigator.loiter_command(
-                        *poses[i], self._holds[i], THRUST_NOMINAL, self.plane
+                        poses[i], self._holds[i], THRUST_NOMINAL, self.plane
                     )
                 continue
             pose = poses[i]

@@ -34,7 +34,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from fmon.core import navigator
-from fmon.core.aircraft import PlaneParams, PlaneStates
+from fmon.core.aircraft import PlaneParams, PlaneStates, Pose
 from fmon.core.geo import GeoOrigin
 from fmon.simplane import px4_params, px4_telemetry
 from fmon.simplane.battery import Battery
@@ -161,13 +161,12 @@ class EmulatedPx4:
         """(roll, pitch, thrust) for the next physics step, from the mode."""
         if not self.in_air:
             return 0.0, 0.0, 0.0
-        east, north, alt, yaw, speed = self._pose()
+        pose = Pose(*self._pose())
         if self.mode is Mode.OFFBOARD and self.setpoint is not None:
             return self.setpoint
-        if self.mode is Mode.TAKEOFF and alt < min(15.0, 0.5 * self.circle.alt_m):
-            return navigator.climb_out_command(alt, self.circle.alt_m, self.plane)
-        return navigator.loiter_command(east, north, alt, yaw, speed, self.circle,
-                                        self.trim_thrust, self.plane)  # fmt: skip
+        if self.mode is Mode.TAKEOFF and pose.alt_m < min(15.0, 0.5 * self.circle.alt_m):
+            return navigator.climb_out_command(pose.alt_m, self.circle.alt_m, self.plane)
+        return navigator.loiter_command(pose, self.circle, self.trim_thrust, self.plane)
 
     def after_step(self, t: float, dt: float, alt_before: float, thrust: float) -> list[bytes]:
         """Bookkeeping after the fleet moved: ground contact, battery, failsafes."""
