@@ -115,7 +115,7 @@ class Uav(_Section, kw_only=True):
     comm_radius_m: Positive = 1500.0  #: r_com, VAs that exert formation force (eq. 6)
     #: horizontal camera angle. The paper's text says 1.047 rad but its footprint of
     #: 305.65 m at 300 m (and r_cov 302.8 m) follows from eq. 3 only for 0.94231 rad; we keep
-    #: the paper's geometry. See fmon/simplane/camera.py.
+    #: the paper's geometry. See fmon/core/sensing.py.
     camera_hfov_rad: Annotated[float, msgspec.Meta(gt=0, lt=math.pi)] = 0.94231
 
 
@@ -131,7 +131,7 @@ class Formation(_Section, kw_only=True):
 
     Forces are velocities in m/s (eq. 12 adds them to the VA position every ``step_s``); the
     GA of sec. 5.2.6 bounds each constant to (0, 20). The defaults are hand-picked from a
-    coarse sweep with fmon.sim.placement_sim (exp1, exp2_1, exp3, seeds 0-1).
+    coarse sweep with fmon.sim.placement_sim; the bundled missions take ``fmon tune``'s.
     ``constants = "FILE"`` takes the eight constants from FILE's ``[formation]`` table (a
     ``fmon tune`` output), resolved next to the mission file; keys given here win.
     """

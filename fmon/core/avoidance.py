@@ -13,7 +13,7 @@ Resolution departs from the paper, which flies the heading nearest the desired o
 every RVO cone. That assumes the velocity can jump to a new heading; a fixed wing needs
 seconds to turn, and in the 8-UAV runs two planes crossing in a crowd met while both were
 "avoiding", choosing cone edges they could not reach in time and flipping sides
-(``resolve_turn``, measured: collisions per exp2_1 run 1.7 -> see the issue note). Instead
+(``resolve_turn``; docs/results/readings.md). Instead
 the UAV samples turn rates it can fly, predicts each as an arc over the horizon against
 each neighbour's own predicted arc, and flies the one nearest its desired turn rate whose
 closest approach keeps ``margin * 2 r_s`` -- holding that choice for a few seconds after
@@ -209,9 +209,7 @@ def _nearest_safe(
     """Index of the turn rate to fly among ``cand``: of the ``safe`` ones, those crossing
     the fewest fire cells (``hits``), then the one nearest ``omega_des``, ties to the right
     (clockwise) turn; with none safe, the largest ``closest`` approach. Collisions come
-    first: a turn over fire is taken when it is the only safe one (exp5's unsynchronised
-    UAVs meeting by the fire's edge: 0.7 s over fire per run either way; exp2_1 0.3 -> 0 s
-    with the fire rule)."""
+    first: a turn over fire is taken when it is the only safe one."""
     if not safe.any():
         return int(np.argmax(closest))
     # |difference| < 2 omega_max, far below the 1e3 a fire hit adds
@@ -285,7 +283,7 @@ def fire_safe_turn(
     """The turn rate nearest ``omega_des`` whose arc stays off the fire for a few seconds.
 
     Loitering over a VA outside the augmentation map never crosses fire, but a UAV joining
-    its circle can cut across the fire's edge (1-4 s per run in the experiments). Each
+    its circle can cut across the fire's edge. Each
     candidate turn rate is flown forward as an arc and checked at ``FIRE_LOOKAHEAD_S``
     against the fire map of ``fire_grid``; with every candidate over fire, the one over it
     least.

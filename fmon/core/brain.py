@@ -277,8 +277,8 @@ class Brain:
         self, east: float, north: float, va_e: float, va_n: float
     ) -> tuple[float, float] | None:
         """The VA, for ``avoidance.fire_safe_turn``, while the UAV is off station inside the
-        augmentation map (a manoeuvre or the arrival took it by the fire). OFF_STATION r_l:
-        1.2 and 1.5 measured alike; at 2, exp5's UAVs were over fire 4.7 s per run, not 0.7."""
+        augmentation map (a manoeuvre or the arrival took it by the fire); OFF_STATION r_l
+        from its VA (docs/results/readings.md)."""
         if math.hypot(east - va_e, north - va_n) <= OFF_STATION * self.cfg.guidance.loiter_radius_m:
             return None  # on station: the common case, one hypot
         return (va_e, va_n) if self.maps.augmented_at(east, north) else None

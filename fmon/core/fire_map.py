@@ -158,8 +158,8 @@ class FireMaps:
     def __init__(
         self, grid: Grid, radii: MapRadii, fire: BoolMap | None = None, priority: bool = True
     ) -> None:
-        """``priority=False`` leaves out the priority map and its two kernels: ~10% of the
-        work of every update (exp2_1), for a UAV that does not refine (``brain.own_maps``)."""
+        """``priority=False`` leaves out the priority map and its two kernels (a share of
+        the work of every update), for a UAV that does not refine (``brain.own_maps``)."""
         self.grid = grid
         self.kernels = Kernels(radii)
         self._fire = np.zeros(grid.shape, dtype=bool) if fire is None else fire.astype(bool)

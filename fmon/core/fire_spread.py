@@ -23,24 +23,17 @@ neighbours is burnable it goes out after ``burn_steps`` updates (which then only
 long the plume lasts behind the front, ``camera.thermometer``). It is what spreading from
 every on-fire cell gives, as the fire maps treat burning and burned alike (sec. 3.4).
 
-Why (sessions 1-7 used the other reading, ``front_burns = false``: every cell burns
-``burn_steps = 65`` updates, then goes out whatever is left beside it). That fits table 2's
-three growth curves within 1% with two calibrated constants, but a cell escapes each
-burning side neighbour with 0.99^65 = 0.52 at p 0.01: ~5% of the cells inside the burned
-area never burn (enclosed unburned cells at the end of exp2, seeds 0-2: 356, 385, 640).
-Those pockets are monitoring area of priority 1 (sec. 3.4) out of every camera's reach,
-so no placement can reach the coverage the paper reports (exp2_1 ~100%: the best
-reachable was 0.944; exp2 0.62 against 0.67). A front that burns leaves no pocket for
-good, only cells the passing front has not yet reached (10, 13, 16), and the same
-missions then reach the paper's coverage (docs/results/experiments.md).
+Why not a fixed burning time (``front_burns = false``: every cell burns ``burn_steps``
+updates, then goes out whatever is left beside it): at a small p a cell can outlast all of
+its burning neighbours unlit, so the burned area keeps unburned pockets. They are
+monitoring area of priority 1 (sec. 3.4) out of every camera's reach, and no placement
+can then reach the coverage the paper reports. A front that burns leaves no pocket, only
+cells the passing front has not reached yet (docs/results/readings.md has the figures).
 
 Calibration: one constant, diagonal neighbours igniting with ``p_spread * 0.05``
 (``diagonal_factor``; 0 is the von Neumann neighbourhood, 1 the full Moore one). Growth is
-then nearly linear in p, where table 2's is not (per front cell, exp3's fire at p 0.025
-grows ~3x as fast as exp1's and exp2's at p 0.01, not 2.5x): no factor fits all three,
-and 0.05 splits the error. ``benchmarks/fire_growth.py``, 190 updates, mean of seeds
-0-2: exp1 460 -> 849 (+6%), exp2 2600 -> 3520 (+4%), exp3 1000 -> 2739 (-10%: exp3's fire
-ends smaller than the paper's, which favours exp3's coverage; reported with it).
+then nearly linear in p, where table 2's is not: no factor fits all three growth curves,
+and 0.05 splits the error (``benchmarks/fire_growth.py``; docs/results/readings.md).
 
 The Alexandridis law keeps its own constants (p_h = 0.58 is meant for cells that burn one
 step): use it with ``burn_steps = 1`` and ``front_burns = false``.

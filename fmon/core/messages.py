@@ -198,8 +198,8 @@ def map_digest(fire: npt.NDArray[np.bool_]) -> str:
 def bits_digest(bits: bytes) -> str:
     """``map_digest`` of a map already packed with ``pack_map``.
 
-    The last answer is kept: a team's maps usually agree, and comparing a 1302^2 map
-    (212 KB) with the last one costs ~4 us against ~350 us for hashing it again."""
+    The last answer is kept: a team's maps usually agree, and comparing a map's bits with
+    the last ones costs a small fraction of hashing them again."""
     global _last_digest
     last_bits, digest = _last_digest  # one read: another thread may replace the pair
     if bits != last_bits:

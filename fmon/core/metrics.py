@@ -44,7 +44,7 @@ class MonitoringArea:
         if self.total <= 0:
             return 0.0 if covered.ndim == 1 else np.zeros(covered.shape[:-1])
         # einsum, not ``@``: a matrix product wakes BLAS's thread pool, whose threads then
-        # spin on the other core (measured: the offline engine used 2.1 cores, 11% slower)
+        # spin on the other core and slow the offline engine down
         out = np.einsum("...c,c->...", covered, self.weight) / self.total
         return float(out) if covered.ndim == 1 else out
 

@@ -4,8 +4,7 @@ An extension of the paper (``[formation] refine``, on by default). The virtual f
 sec. 5.2 spread the VAs at the lattice spacing (eq. 6-8) around the fire's centre of
 gravity (eq. 5). They never look at the coverage itself: the formation settles wherever
 the spacing balances the pull to the centre -- rotated by chance, blind to the fire's bays
-and bulges. On the final fire of exp2 (seed 0) moving each of the four settled VAs by about
-100 m raises the VA coverage from 0.573 to 0.627.
+and bulges, where moving a settled VA by a fraction of r_cov can gain coverage.
 
 Once the forces have spread the team (its VA has stayed inside the VA area for
 ``[formation] refine_after_s``), a brain tries, each placement step, ``candidates`` around
@@ -17,20 +16,18 @@ their state messages; no new message), that maximises the team's union. A climb 
 ``MIN_GAIN``; otherwise the brain looks again ``RETRY_S`` later, the VA holds still until
 ``HOLD_S`` after its last climb, and then the forces move it again, as they do whenever it
 lies inside its augmentation map (eq. 9, the way out of the fire). It looks only while its
-UAV is within ``UAV_NEAR`` r_l of the VA: climbs chain at up to vel_max, and one such
-chain (exp2_1 seed 5) took a VA 390 m in 30 s, its UAV 236 m behind, next to cells no
-camera had seen, one of them on fire (17 s inside the TRUE augmentation map).
+UAV is within ``UAV_NEAR`` r_l of the VA: climbs chain at up to vel_max, and a chain can
+otherwise take a VA far ahead of its UAV, next to cells no camera has seen yet.
 
-Why the forces keep the VA when the gain is small (measured, 3 seeds): climbing for every
-gain, however small, lets VAs drift apart to grab the last cells at the outer edge of the
-monitoring area once coverage is complete; on exp3_1 (fast fire, coverage ~1.0) the fire
-edge then lies under fewer discs, is revisited less often, and the fire-representation
-inaccuracy rose from 26.1 to 33 cells (over 1% of the fire). With ``MIN_GAIN`` the forces
-keep such a team on the fire edge (25.8 cells). Without the hold, forces and climbs undo
-each other every step (VAs dithered at ~4 m/s instead of ~1).
+Why the forces keep the VA when the gain is small: climbing for every gain, however small,
+lets VAs drift apart to grab the last cells at the outer edge of the monitoring area once
+coverage is complete; the fire edge then lies under fewer discs, is revisited less often,
+and the fire-representation inaccuracy rises. With ``MIN_GAIN`` the forces keep such a
+team on the fire edge. Without the hold, forces and climbs undo each other every step (a
+dither). The figures behind these choices: docs/results/readings.md.
 
 The disc sums are the metric's (cell centres within r_cov of the point), taken row by row
-from prefix sums over a window of the priority map: all 33 candidates in ~35 us.
+from prefix sums over a window of the priority map.
 """
 
 from __future__ import annotations
@@ -55,11 +52,10 @@ MIN_GAIN = 0.5
 #: would pull it back to the lattice spacing, and the next climb undo that: a dither)
 HOLD_S = 30.0
 #: a VA that found no climb looks again this much later (a climb is tried again next step):
-#: most looks find nothing once the team is formed, and each costs ~100 us
+#: most looks find nothing once the team is formed
 RETRY_S = 5.0
-#: a VA climbs only while its UAV is within this many r_l of it (1.2: one VA episode after
-#: formation left in seeds 0-6 of exp2_1, exp3_1, exp5; 1.5: seeds 0-2 and 5 of exp5 still
-#: 3.25 s per run inside the augmentation map)
+#: a VA climbs only while its UAV is within this many r_l of it (a wider leash let VAs
+#: climb into the true augmentation map ahead of their UAVs: docs/results/readings.md)
 UAV_NEAR = 1.2
 
 

@@ -1,6 +1,6 @@
 """A mission log -> the offline engine's per-second metrics, tracks and figures.
 
-The six metrics of ``sim/metrics.py`` computed from what the ground base recorded, once per
+The six metrics of ``core/metrics.py`` computed from what the ground base recorded, once per
 second of mission time, each message taken at its own (sender's) mission time:
 
 - VA coverage: the latest VA of every UAV (``state``) on the monitoring area of the latest
