@@ -162,7 +162,7 @@ def autopilot_check(
     """
     import asyncio
 
-    from fmon.ports import mavsdk_autopilot
+    from fmon.ports import mavsdk_autopilot, preflight
 
     mavsdk_autopilot.route_mavsdk_logs()
     try:
@@ -171,7 +171,7 @@ def autopilot_check(
         raise fail(str(err), EXIT_BAD_INPUT) from None
     except mavsdk_autopilot.AutopilotError as err:
         raise fail(str(err)) from None
-    typer.echo(json.dumps(snap.as_dict()) if json_out else mavsdk_autopilot.describe(snap))
+    typer.echo(json.dumps(snap.as_dict()) if json_out else preflight.describe(snap))
     raise typer.Exit(0 if not snap.problems() else 1)
 
 

@@ -80,13 +80,31 @@ class FireField(Protocol):
 
     def in_augmentation(self, points: Points) -> npt.NDArray[np.bool_]: ...
 
-    def toward_fire(self, points: Points) -> Points: ...
+    @property
+    def va_counts(self) -> npt.NDArray[np.integer]: ...
+
+
+def toward_fire(field: FireField, points: Points) -> Points:
+    """(N, 2) unit vectors up the gradient of the fire-cell count within the VA-area kernel
+    (central differences, clamped a cell inside the grid); zero where it is flat or outside."""
+    counts = field.va_counts
+    rows, cols = counts.shape
+    cell = field.grid.cell_m
+    r = np.floor(points[..., 1] / cell).astype(np.int64)
+    c = np.floor(points[..., 0] / cell).astype(np.int64)
+    inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+    r, c = np.clip(r, 1, rows - 2), np.clip(c, 1, cols - 2)
+    g_east = (counts[r, c + 1] - counts[r, c - 1]).astype(np.float64)
+    g_north = (counts[r + 1, c] - counts[r - 1, c]).astype(np.float64)
+    g = np.stack([g_east, g_north], axis=-1) * inside[..., None]
+    norm = np.linalg.norm(g, axis=-1, keepdims=True)
+    return np.where(norm > 0, g / np.maximum(norm, 1e-12), 0.0)
 
 
 def away_from_fire(q: Points, centre: Points, field: FireField, gradient: bool = True) -> Points:
     """Unit vectors away from fire: down the fire-count gradient (``gradient``), else away
     from the centre."""
-    toward = field.toward_fire(q) if gradient else np.zeros_like(q)
+    toward = toward_fire(field, q) if gradient else np.zeros_like(q)
     fallback, _ = _unit(q - centre)
     flat = np.linalg.norm(toward, axis=-1) < 0.5
     return np.where(flat[..., None], fallback, -toward)

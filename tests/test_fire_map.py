@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fmon import mission
+from fmon.core import placement
 from fmon.core.fire_map import (
     NEAR_PRIORITY,
     RING_PRIORITY,
@@ -112,7 +113,8 @@ def test_counts_use_int16_only_where_every_count_fits() -> None:
     maps = FireMaps(Grid(230, 230, 10.0), MapRadii(3.0, 110.0, 4.0), priority=False)
     maps.apply(np.arange(230 * 230))
     assert maps.within_va_reach(np.array([[1150.0, 1150.0]])).all()
-    assert maps.toward_fire_at(1150.0, 1150.0) == (0.0, 0.0)  # flat: fire all around
+    flat = placement._toward_fire_at(maps.va_counts, 10.0, 1150.0, 1150.0)
+    assert flat == (0.0, 0.0)  # flat: fire all around
 
 
 def test_apply_is_idempotent_and_reports_changes() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -197,7 +198,7 @@ def test_experiments_fly_the_shipped_tuned_constants() -> None:
     path = mission.bundled_dir() / "constants" / "tuned.toml"
     text = path.read_text()
     assert text.startswith("# fmon tune: GA of sec. 5.2.6, population 50, 200 generations")
-    table = mission.tomllib.loads(text)["formation"]
+    table = tomllib.loads(text)["formation"]
     assert set(table) == set(mission.GENES)
     assert all(0.0 < v < 20.0 for v in table.values())
     for name in EXPERIMENTS:

@@ -103,7 +103,7 @@ def test_point_queries_match_the_array_queries() -> None:
     maps = MAPS[0]
     points = rng.uniform(-30, 830, (500, 2))
     aug, reach, toward = (maps.in_augmentation(points), maps.within_va_reach(points),
-                          maps.toward_fire(points))  # fmt: skip
+                          ref.toward_fire(maps, points))  # fmt: skip
     assert aug.any()
     assert not aug.all()
     assert reach.any()
@@ -111,7 +111,7 @@ def test_point_queries_match_the_array_queries() -> None:
     for p, a, r, t in zip(points, aug, reach, toward, strict=True):
         assert maps.augmented_at(*p) == a
         assert maps.va_reach_at(*p) == r
-        assert maps.toward_fire_at(*p) == tuple(t)
+        assert placement._toward_fire_at(maps.va_counts, maps.grid.cell_m, *p) == tuple(t)
 
 
 def _far_brain(east_m: float) -> tuple[Brain, Observation]:

@@ -100,6 +100,7 @@ class Brain:
         self._seen_t = np.full(cfg.maps.grid.size, -np.inf, dtype=np.float64)
         self._sync = MapSync(uav, self.maps, self._seen_t)  #: snapshots and repair
         self._fire_grid = avoidance.FireGrid(self.maps.fire, cfg.maps.grid.cell_m)
+        placement.warm_up(self.maps)  # before any flight depends on the first placement
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:

@@ -27,7 +27,6 @@ Pure: numpy and OpenCV arithmetic only.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
@@ -219,7 +218,7 @@ class FireMaps:
     @property
     def va_area(self) -> BoolMap:
         """Derived from the VA-area counts on each access (a whole-grid pass: not for a
-        control loop; placement asks ``va_reach_at`` / ``within_va_reach``)."""
+        control loop; the brain asks ``va_reach_at``, the GA ``within_va_reach``)."""
         return _readonly(_va_area(self._fire, self._counts))
 
     @property
@@ -264,22 +263,7 @@ class FireMaps:
         """Whether each point is within (d_mon + r_cov) of fire, fire cells included."""
         return self._sample(self._counts["va_area"], points) > 0
 
-    def toward_fire(self, points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        """(N, 2) unit vectors up the gradient of the fire-cell count within the VA-area
-        kernel: towards the bulk of nearby fire. Zero where the count is flat (no fire
-        within reach, or deep inside a large fire)."""
-        counts = self._counts["va_area"]
-        rows, cols = self.grid.cell_of(points[..., 0], points[..., 1])
-        r = np.clip(rows, 1, self.grid.rows - 2)
-        c = np.clip(cols, 1, self.grid.cols - 2)
-        inside = self.grid.inside(rows, cols)
-        g_east = (counts[r, c + 1] - counts[r, c - 1]).astype(np.float64)
-        g_north = (counts[r + 1, c] - counts[r - 1, c]).astype(np.float64)
-        g = np.stack([g_east, g_north], axis=-1) * inside[..., None]
-        norm = np.linalg.norm(g, axis=-1, keepdims=True)
-        return np.where(norm > 0, g / np.maximum(norm, 1e-12), 0.0)
-
-    # Point queries for one VA (``placement_one``): the same cells and arithmetic as above.
+    # Point queries for one point (the brain): the same cells as the array queries above.
     def _cell(self, east_m: float, north_m: float) -> tuple[int, int] | None:
         r, c = self.grid.cell_of_point(east_m, north_m)
         return (r, c) if 0 <= r < self.grid.rows and 0 <= c < self.grid.cols else None
@@ -299,21 +283,6 @@ class FireMaps:
         """``within_va_reach`` of one point."""
         cell = self._cell(east_m, north_m)
         return cell is not None and bool(self._counts["va_area"][cell] > 0)
-
-    def toward_fire_at(self, east_m: float, north_m: float) -> tuple[float, float]:
-        """``toward_fire`` of one point."""
-        cell = self._cell(east_m, north_m)
-        if cell is None:
-            return 0.0, 0.0
-        counts = self._counts["va_area"]
-        r = min(max(cell[0], 1), self.grid.rows - 2)
-        c = min(max(cell[1], 1), self.grid.cols - 2)
-        g_east = float(counts[r, c + 1] - counts[r, c - 1])
-        g_north = float(counts[r + 1, c] - counts[r - 1, c])
-        norm = math.sqrt(g_east * g_east + g_north * g_north)
-        if norm > 0:
-            return g_east / max(norm, 1e-12), g_north / max(norm, 1e-12)
-        return 0.0, 0.0
 
     def apply(
         self, on_ids: npt.ArrayLike = (), off_ids: npt.ArrayLike = ()

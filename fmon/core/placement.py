@@ -327,6 +327,14 @@ def place_one(
     return Placed((me, mn), (ve, vn), stuck)
 
 
+def warm_up(field: FireField) -> None:
+    """Compile the step for ``field``'s array types now (or load it from numba's cache),
+    not at a flight's first placement: a first compile takes seconds, far longer than an
+    autopilot in offboard waits for its next setpoint."""
+    place_one((0.0, 0.0), (1.0, 1.0), False, [], FormationConstants(*[1.0] * 8),
+              PlacementRules(1.0, 1.0, 1.0), field)  # fmt: skip
+
+
 def place(
     q: Points, centre: Points, in_area: npt.NDArray[np.bool_], linked: npt.NDArray[np.bool_],
     k: FormationConstants | npt.NDArray[np.float64], rules: PlacementRules, field: FireField,

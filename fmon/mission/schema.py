@@ -1,20 +1,9 @@
-"""Mission files (TOML) -> validated, frozen configuration (paper tables 1 and 2).
-
-A mission file has the sections ``[mission]``, ``[area]``, ``[fire]``, ``[team]``, ``[uav]``,
-``[monitoring]``, ``[modules]``, ``[formation]``, ``[plane]`` and ``[guidance]``; see
-``missions/exp1.toml`` for a commented example.
-``load(path_or_name)`` accepts a path to a ``.toml`` file or the name of a bundled mission
-(``"exp1"``, ``"small"``...). Any defect raises ``MissionError`` whose message is ONE line
-naming the file, the key and why; the CLI prints it and exits with code 2.
-"""
+"""The mission file's sections as validated, frozen msgspec Structs (paper tables 1 and 2),
+and the core's resolved configurations derived from them (docs/architecture.md)."""
 
 from __future__ import annotations
 
 import math
-import re
-import tomllib
-from importlib import resources
-from pathlib import Path
 from typing import Annotated, Literal
 
 import msgspec
@@ -41,10 +30,6 @@ NonNegative = Annotated[float, msgspec.Meta(ge=0)]
 Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
 Factor = Annotated[float, msgspec.Meta(ge=-1, le=1)]
 Degrees = Annotated[float, msgspec.Meta(ge=-360, le=360)]
-
-
-class MissionError(ValueError):
-    """A mission file that cannot be used; the message is one line for the user."""
 
 
 class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -381,130 +366,3 @@ def _check(m: Mission) -> None:
             f"plane: at v_max {m.plane.v_max_m_s:g} m/s and {m.plane.max_bank_deg:g} deg bank "
             f"the turn radius exceeds uav.loiter_radius_m {m.uav.loiter_radius_m:g}"
         )
-
-
-#: every beyond-the-paper default, per section, at the paper's value (``paper_profile``)
-PAPER = {
-    "formation": {
-        "adaptive_spacing": False, "minimum_test": "paper", "va_tau_s": 0.0,
-        "fire_margin_m": 0.0, "refine": False, "fire_constraint": False, "away_from": "centre",
-    },
-    "guidance": {"fire_safe_turns": False},
-    "mission": {"profile": "paper"},
-}  # fmt: skip
-
-
-def paper_profile(m: Mission) -> Mission:
-    """The mission as the paper writes it: every beyond-the-paper option off (``PAPER``).
-
-    Kept, because the paper cannot be flown without a reading of them (each documented
-    where it is made): forces as velocities clipped to vel_max and eq. 7's relative deficit
-    (core/placement.py), the fire spread that keeps a front burning (core/fire_spread.py),
-    the camera angle of the paper's own geometry (core/sensing.py), and conflicts resolved
-    by turn arcs a fixed wing can fly (core/avoidance.py: the paper's jump to a heading
-    outside the cones is not flyable).
-    """
-    sections = {
-        name: msgspec.structs.replace(getattr(m, name), **values) for name, values in PAPER.items()
-    }
-    return msgspec.structs.replace(m, **sections)
-
-
-_PLACE = re.compile(r"^(?P<what>.*?)(?: - at `\$(?P<where>[^`]*)`)?$")
-_FIELD = re.compile(r"^Object (?P<kind>missing required|contains unknown) field `(?P<key>[^`]*)`$")
-
-
-def _one_line(source: str, err: Exception) -> str:
-    """'file: [section] key: why' from a msgspec ValidationError."""
-    match = _PLACE.match(str(err).replace("\n", " "))
-    what = match.group("what") if match else str(err)
-    parts = [p for p in ((match.group("where") or "") if match else "").split(".") if p]
-    field = _FIELD.match(what)
-    if field:  # name the key itself, not its parent table
-        parts.append(field.group("key"))
-        what = "missing" if field.group("kind") == "missing required" else "unknown"
-        what += " section" if len(parts) == 1 else " key"
-    if not parts:
-        return f"{source}: {what}"
-    section, keys = parts[0], ".".join(parts[1:])
-    return f"{source}: [{section}]{' ' + keys if keys else ''}: {what}"
-
-
-def bundled_dir() -> Path:
-    """Where the missions shipped with fmon live."""
-    return Path(str(resources.files("fmon.missions")))
-
-
-def bundled_names() -> list[str]:
-    return sorted(p.stem for p in bundled_dir().glob("*.toml"))
-
-
-def resolve(path_or_name: str | Path) -> Path:
-    """A mission file path from a path, or from the name of a bundled mission."""
-    text = str(path_or_name)
-    if text.endswith(".toml") or "/" in text or Path(text).exists():
-        return Path(text)
-    path = bundled_dir() / f"{text}.toml"
-    if not path.exists():
-        known = ", ".join(bundled_names())
-        raise MissionError(f"{text}: no such mission (bundled: {known})")
-    return path
-
-
-GENES = ("c1", "c2", "c3", "c4", "c5", "e3", "t1", "t2")
-
-
-def _merge_constants(raw: dict, source: str) -> None:
-    """Fill ``[formation]`` c1..t2 from the file its ``constants`` key names."""
-    formation = raw.get("formation")
-    if not isinstance(formation, dict) or not formation.get("constants"):
-        return
-    name = formation["constants"]
-    if not isinstance(name, str):
-        raise MissionError(f"{source}: [formation] constants: expected a file name")
-    path = Path(source).parent / name
-    try:
-        table = tomllib.loads(path.read_text(encoding="utf-8")).get("formation", {})
-    except (OSError, UnicodeDecodeError) as err:
-        raise MissionError(f"{source}: [formation] constants: cannot read {path}: {err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise MissionError(
-            f"{source}: [formation] constants: {path}: not valid TOML: {err}"
-        ) from None
-    unknown = sorted(set(table) - set(GENES))
-    if unknown:
-        raise MissionError(f"{source}: [formation] constants: {path}: unknown key `{unknown[0]}`")
-    for gene in GENES:
-        if gene in table:
-            formation.setdefault(gene, table[gene])
-
-
-def parse(text: str, source: str = "<mission>") -> Mission:
-    """Validate a mission given as TOML text (``source`` locates referenced files)."""
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise MissionError(f"{source}: not valid TOML: {err}") from None
-    _merge_constants(raw, source)
-    try:
-        mission = msgspec.convert(raw, type=Mission)
-    except msgspec.ValidationError as err:
-        raise MissionError(_one_line(source, err)) from None
-    if not mission.mission.name:
-        stem = Path(source).stem if source != "<mission>" else "mission"
-        mission = msgspec.structs.replace(
-            mission, mission=msgspec.structs.replace(mission.mission, name=stem)
-        )
-    return mission
-
-
-def load(path_or_name: str | Path) -> Mission:
-    """Load and validate a mission file or a bundled mission by name."""
-    path = resolve(path_or_name)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MissionError(f"{path}: no such mission file") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise MissionError(f"{path}: cannot read: {err}") from None
-    return parse(text, str(path))

@@ -1,0 +1,117 @@
+"""Mission files (TOML) -> a validated ``Mission``: by path or bundled name, with the
+formation constants a mission points at; every defect ONE line (``MissionError``)."""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import msgspec
+
+from fmon.mission.schema import Mission
+
+
+class MissionError(ValueError):
+    """A mission file that cannot be used; the message is one line for the user."""
+
+
+_PLACE = re.compile(r"^(?P<what>.*?)(?: - at `\$(?P<where>[^`]*)`)?$")
+_FIELD = re.compile(r"^Object (?P<kind>missing required|contains unknown) field `(?P<key>[^`]*)`$")
+
+
+def _one_line(source: str, err: Exception) -> str:
+    """'file: [section] key: why' from a msgspec ValidationError."""
+    match = _PLACE.match(str(err).replace("\n", " "))
+    what = match.group("what") if match else str(err)
+    parts = [p for p in ((match.group("where") or "") if match else "").split(".") if p]
+    field = _FIELD.match(what)
+    if field:  # name the key itself, not its parent table
+        parts.append(field.group("key"))
+        what = "missing" if field.group("kind") == "missing required" else "unknown"
+        what += " section" if len(parts) == 1 else " key"
+    if not parts:
+        return f"{source}: {what}"
+    section, keys = parts[0], ".".join(parts[1:])
+    return f"{source}: [{section}]{' ' + keys if keys else ''}: {what}"
+
+
+def bundled_dir() -> Path:
+    """Where the missions shipped with fmon live."""
+    return Path(str(resources.files("fmon.missions")))
+
+
+def bundled_names() -> list[str]:
+    return sorted(p.stem for p in bundled_dir().glob("*.toml"))
+
+
+def resolve(path_or_name: str | Path) -> Path:
+    """A mission file path from a path, or from the name of a bundled mission."""
+    text = str(path_or_name)
+    if text.endswith(".toml") or "/" in text or Path(text).exists():
+        return Path(text)
+    path = bundled_dir() / f"{text}.toml"
+    if not path.exists():
+        known = ", ".join(bundled_names())
+        raise MissionError(f"{text}: no such mission (bundled: {known})")
+    return path
+
+
+GENES = ("c1", "c2", "c3", "c4", "c5", "e3", "t1", "t2")
+
+
+def _merge_constants(raw: dict, source: str) -> None:
+    """Fill ``[formation]`` c1..t2 from the file its ``constants`` key names."""
+    formation = raw.get("formation")
+    if not isinstance(formation, dict) or not formation.get("constants"):
+        return
+    name = formation["constants"]
+    if not isinstance(name, str):
+        raise MissionError(f"{source}: [formation] constants: expected a file name")
+    path = Path(source).parent / name
+    try:
+        table = tomllib.loads(path.read_text(encoding="utf-8")).get("formation", {})
+    except (OSError, UnicodeDecodeError) as err:
+        raise MissionError(f"{source}: [formation] constants: cannot read {path}: {err}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise MissionError(
+            f"{source}: [formation] constants: {path}: not valid TOML: {err}"
+        ) from None
+    unknown = sorted(set(table) - set(GENES))
+    if unknown:
+        raise MissionError(f"{source}: [formation] constants: {path}: unknown key `{unknown[0]}`")
+    for gene in GENES:
+        if gene in table:
+            formation.setdefault(gene, table[gene])
+
+
+def parse(text: str, source: str = "<mission>") -> Mission:
+    """Validate a mission given as TOML text (``source`` locates referenced files)."""
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise MissionError(f"{source}: not valid TOML: {err}") from None
+    _merge_constants(raw, source)
+    try:
+        mission = msgspec.convert(raw, type=Mission)
+    except msgspec.ValidationError as err:
+        raise MissionError(_one_line(source, err)) from None
+    if not mission.mission.name:
+        stem = Path(source).stem if source != "<mission>" else "mission"
+        mission = msgspec.structs.replace(
+            mission, mission=msgspec.structs.replace(mission.mission, name=stem)
+        )
+    return mission
+
+
+def load(path_or_name: str | Path) -> Mission:
+    """Load and validate a mission file or a bundled mission by name."""
+    path = resolve(path_or_name)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MissionError(f"{path}: no such mission file") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise MissionError(f"{path}: cannot read: {err}") from None
+    return parse(text, str(path))

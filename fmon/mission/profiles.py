@@ -1,0 +1,33 @@
+"""Profiles of a mission: fmon's defaults, or the paper as written."""
+
+from __future__ import annotations
+
+import msgspec
+
+from fmon.mission.schema import Mission
+
+#: every beyond-the-paper default, per section, at the paper's value (``paper_profile``)
+PAPER = {
+    "formation": {
+        "adaptive_spacing": False, "minimum_test": "paper", "va_tau_s": 0.0,
+        "fire_margin_m": 0.0, "refine": False, "fire_constraint": False, "away_from": "centre",
+    },
+    "guidance": {"fire_safe_turns": False},
+    "mission": {"profile": "paper"},
+}  # fmt: skip
+
+
+def paper_profile(m: Mission) -> Mission:
+    """The mission as the paper writes it: every beyond-the-paper option off (``PAPER``).
+
+    Kept, because the paper cannot be flown without a reading of them (each documented
+    where it is made): forces as velocities clipped to vel_max and eq. 7's relative deficit
+    (core/placement.py), the fire spread that keeps a front burning (core/fire_spread.py),
+    the camera angle of the paper's own geometry (core/sensing.py), and conflicts resolved
+    by turn arcs a fixed wing can fly (core/avoidance.py: the paper's jump to a heading
+    outside the cones is not flyable).
+    """
+    sections = {
+        name: msgspec.structs.replace(getattr(m, name), **values) for name, values in PAPER.items()
+    }
+    return msgspec.structs.replace(m, **sections)
