@@ -55,16 +55,15 @@ class PlaneParams:
     max_pitch_rad: float
     max_climb_m_s: float
 
-    def steady_speed(self, thrust: npt.ArrayLike) -> Vec:
-        """Speed the plane settles at for a thrust (0..1), clipped to [v_min, v_max]."""
-        span = 1.0 - self.thrust_at_v_min
-        frac = _clip((np.asarray(thrust, dtype=np.float64) - self.thrust_at_v_min) / span, 0.0, 1.0)
-        return self.v_min_m_s + frac * (self.v_max_m_s - self.v_min_m_s)
-
-    def steady_speed_scalar(self, thrust: float) -> float:
-        """``steady_speed`` for one plain float (the control hot path)."""
+    def steady_speed(self, thrust: float) -> float:
+        """Speed the plane settles at for a thrust (0..1), clipped to [v_min, v_max]: linear
+        from v_min at ``thrust_at_v_min`` to v_max at full thrust."""
         frac = (thrust - self.thrust_at_v_min) / (1.0 - self.thrust_at_v_min)
         return self.v_min_m_s + min(1.0, max(0.0, frac)) * (self.v_max_m_s - self.v_min_m_s)
+
+    def steady_speeds(self, thrust: Vec) -> Vec:
+        """``steady_speed`` of each plane's thrust (N,)."""
+        return np.fromiter(map(self.steady_speed, thrust.tolist()), np.float64, len(thrust))
 
     def thrust_for_speed(self, speed_m_s: npt.ArrayLike) -> Vec:
         """Inverse of ``steady_speed`` inside [v_min, v_max]."""
@@ -117,7 +116,7 @@ def step(
     pitch_cmd = _clip(pitch_cmd, -p.max_pitch_rad, p.max_pitch_rad)
     s.roll_rad = _track(s.roll_rad, roll_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
     s.pitch_rad = _track(s.pitch_rad, pitch_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
-    v_target = p.steady_speed(thrust)
+    v_target = p.steady_speeds(np.asarray(thrust, dtype=np.float64))
     s.speed_m_s = s.speed_m_s + (v_target - s.speed_m_s) * min(1.0, dt / p.speed_tau_s)
     s.speed_m_s = _clip(s.speed_m_s, p.v_min_m_s, p.v_max_m_s)
     # Aircraft roll is positive right wing down: a right (clockwise) turn, so the paper's

@@ -257,7 +257,7 @@ class Brain:
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
         neighbours = self._extrapolated(near, obs.t)
         conflicts = avoidance.rvo_conflicts(
-            pose, yaw_des, plane.steady_speed_scalar(thrust), neighbours, g.safety_radius_m,
+            pose, yaw_des, plane.steady_speed(thrust), neighbours, g.safety_radius_m,
             g.rvo_horizon_s,
         )  # fmt: skip
         yaw_cmd = yaw_des
