@@ -128,3 +128,23 @@ def test_an_agent_that_cannot_take_off_ends_with_one_line() -> None:
     agent, _, _, _ = _agent(30.0, {"armable": False})
     with pytest.raises(AgentError, match=r"^uav 0: armable not reached within 60 s$"):
         asyncio.run(agent.fly())
+
+
+def test_telemetry_becomes_the_brains_pose_in_the_paper_frame() -> None:
+    """``pose_of``: local metres of the mission origin, the course as yaw in flight, the
+    attitude's heading when slow (PX4's heading is clockwise from north)."""
+    from fmon.core.geo import GeoOrigin
+    from fmon.ports.mavsdk_autopilot import pose_of
+
+    origin = GeoOrigin(47.0, 8.0)
+    lat, lon = origin.to_geo(300.0, 400.0)
+    flying = pose_of(origin, lat, lon, 120.0, 10.0, 10.0, 270.0)  # north-east at 14 m/s
+    assert flying.east_m == pytest.approx(300.0, abs=0.01)
+    assert flying.north_m == pytest.approx(400.0, abs=0.01)
+    assert flying.alt_m == 120.0
+    assert flying.speed_m_s == pytest.approx(14.142, abs=1e-3)
+    assert flying.yaw_rad == pytest.approx(0.25 * 3.141592653589793)  # the course, not 270
+    slow = pose_of(origin, lat, lon, 0.0, 0.5, 0.0, 90.0)  # heading east, barely moving
+    assert slow.yaw_rad == pytest.approx(0.0, abs=1e-9)
+    unknown = pose_of(origin, lat, lon, 0.0, 0.0, 1.0, None)  # no attitude yet: the course
+    assert unknown.yaw_rad == pytest.approx(0.0, abs=1e-9)
