@@ -98,9 +98,10 @@ def test_sim_json_csv_and_figures(tmp_path: Path) -> None:
                        "--seed", "2", "--out", str(out), "--json"])  # fmt: skip
     assert result.returncode == 0, result.stderr
     record = json.loads(result.stdout)
-    assert set(record) == {"mission", "uavs", "seed", "engine", "sim_seconds", "wall_seconds",
-                           "metrics", "series"}  # fmt: skip
+    assert set(record) == {"mission", "profile", "uavs", "seed", "engine", "sim_seconds",
+                           "wall_seconds", "metrics", "series"}  # fmt: skip
     assert (record["mission"], record["uavs"], record["seed"]) == ("small", 3, 2)
+    assert record["profile"] == "fmon"
     assert record["engine"] == "offline"
     assert record["sim_seconds"] == pytest.approx(30.0)
     assert set(record["metrics"]) == set(METRIC_NAMES)
