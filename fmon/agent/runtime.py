@@ -36,6 +36,7 @@ from fmon.agent.flight import (
 )
 from fmon.agent.loop_stats import GcWatch, PeriodStats, settle_memory
 from fmon.core import messages
+from fmon.core.admission import Gate
 from fmon.core.brain import Brain
 from fmon.core.cadence import observe
 from fmon.mission import Mission
@@ -98,7 +99,11 @@ class Agent:
             raise AgentError(f"uav {self.uav}: {err}") from None
         pose = self.ap.status.pose
         assert pose is not None  # take_off waited for it
-        self.brain = Brain(self.uav, self.cfg, self.fire0, pose)
+        # sequence numbers from the mission clock (ms): a restarted agent is not taken for
+        # a replay of its earlier run by its peers' admission
+        self.brain = Brain(
+            self.uav, self.cfg, self.fire0, pose, seq_start=int(self.clock.now() * 1e3)
+        )
         settle_memory()
         self.gc.pauses.clear()  # report the collections of the flight, not of start-up
         try:
@@ -199,8 +204,8 @@ async def run(opts: AgentOptions) -> dict[str, object]:
         except AutopilotError as err:
             raise AgentError(f"uav {opts.uav}: {err}") from None
         ap = await stack.enter_async_context(MavsdkAutopilot(link, m.origin))
-        peers = PeerMesh(session, opts.uav)
         clock = WallClock(announce.start_unix_s, announce.time_scale)
+        peers = PeerMesh(session, opts.uav, Gate(m.admission(announce.uavs)), clock)
         agent = Agent(opts.uav, m, announce, ap, peers, clock, stop)
         try:
             await agent.fly()

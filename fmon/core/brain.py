@@ -66,11 +66,14 @@ class Brain:
     """The decision-making of one UAV."""
 
     def __init__(
-        self, uav: int, cfg: BrainConfig, fire: npt.NDArray[np.bool_] | FireMaps, pose: Pose
-    ) -> None:
+        self, uav: int, cfg: BrainConfig, fire: npt.NDArray[np.bool_] | FireMaps, pose: Pose,
+        seq_start: int = 0,
+    ) -> None:  # fmt: skip
         """``fire``: the mission's first fire map, or maps built from it with the mission's
         ``brain_radii`` (copied: a team's brains then share one build of the kernels), with
-        a priority map when ``formation.refine`` needs one (``own_maps``)."""
+        a priority map when ``formation.refine`` needs one (``own_maps``). ``seq_start``: the
+        first sequence number of its messages (an agent starts from its mission clock, so a
+        restarted one is not taken for a replay of its earlier run)."""
         self.uav = uav
         self.cfg = cfg
         f = cfg.formation
@@ -89,8 +92,9 @@ class Brain:
         self._next_place_t = -math.inf
         #: coverage refinement's timing (None: the paper's forces throughout)
         self._climber = refinement.Climber(f.refine_after_s) if f.refine else None
-        self._seq = 0
+        self._seq = seq_start
         self._neighbours: dict[int, UavState] = {}
+        self._heard: dict[int, float] = {}  #: when each neighbour's newest state arrived
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
         #: per neighbour, the state before its newest one (their yaws give its turn rate)
         self._previous: dict[int, UavState] = {}
@@ -98,7 +102,8 @@ class Brain:
         self._next_sweep_t = -math.inf
         #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
         self._seen_t = np.full(cfg.maps.grid.size, -np.inf, dtype=np.float64)
-        self._sync = MapSync(uav, self.maps, self._seen_t)  #: snapshots and repair
+        #: snapshots and repair
+        self._sync = MapSync(uav, self.maps, self._seen_t, cfg.maps.max_repair_cells)
         self._fire_grid = avoidance.FireGrid(self.maps.fire, cfg.maps.grid.cell_m)
         placement.warm_up(self.maps)  # before any flight depends on the first placement
 
@@ -111,22 +116,26 @@ class Brain:
                 self.maps.apply(delta.on, delta.off)
             except ValueError:
                 continue  # ids outside this mission's grid: a message for another mission
-        neighbours, previous, me = self._neighbours, self._previous, self.uav
+        neighbours, previous, heard, me = self._neighbours, self._previous, self._heard, self.uav
         for state in obs.states:
             old = neighbours.get(state.uav)
-            if state.uav != me and (old is None or state.seq > old.seq):
+            # the newest by its time, not its sequence number: an agent that restarts counts
+            # from a new start, and the mesh's admission bounds a sender's time by ours
+            if state.uav != me and (old is None or state.t > old.t):
                 neighbours[state.uav] = state
-                if old is not None and state.t > old.t:
+                heard[state.uav] = obs.t
+                if old is not None:
                     previous[state.uav] = old  # the turn rate is worked out when used
                 else:
-                    previous.pop(state.uav, None)  # its first, or its clock went back
+                    previous.pop(state.uav, None)
         for snap in obs.snapshots:
             self._sync.repair(snap)
         if obs.t >= self._next_sweep_t:  # drop silent neighbours, once a second
             self._next_sweep_t = obs.t + 1.0
+            # silent by the time of receipt: a sender's own clock cannot keep it alive
             timeout = self.cfg.guidance.neighbour_timeout_s
-            for uav in [u for u, s in self._neighbours.items() if obs.t - s.t > timeout]:
-                del self._neighbours[uav]
+            for uav in [u for u, at in heard.items() if obs.t - at > timeout]:
+                del self._neighbours[uav], heard[uav]
 
     def snapshot(self, t: float) -> MapSnapshot:
         """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""

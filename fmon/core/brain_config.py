@@ -69,6 +69,7 @@ class MapConfig:
     grid: Grid
     radii: MapRadii  #: the UAV's radii (its augmentation map may be widened)
     priority: bool  #: keep the monitoring-priority map (coverage refinement needs it)
+    max_repair_cells: int  #: the most cells one peer's snapshot may add (map_sync.py)
 
 
 @dataclass(frozen=True, slots=True)

@@ -4,7 +4,10 @@ The paper (sec. 7) notes that its delta-only update "is not equipped to deal wit
 fire update messages and suggests transmitting the whole fire map periodically. Each UAV
 sends its map as ``pack_map`` bits every ``cadence.MAP_PERIOD_S``; a peer's snapshot adds
 the cells on fire there and not here, unless this UAV's own camera saw them after the
-snapshot was taken. Pure: no I/O.
+snapshot was taken. A snapshot adds only cells inside this UAV's augmentation map (fire
+spreads from its front: a missed delta lies next to the fire it knows) and at most
+``max_cells`` of them, so one peer's lie moves a map by a bounded amount per snapshot
+(docs/security.md). Pure: no I/O.
 """
 
 from __future__ import annotations
@@ -20,9 +23,13 @@ class MapSync:
     """One UAV's side of the snapshots: its own, packed once per map version, and the
     repair of its map from its peers'."""
 
-    def __init__(self, uav: int, maps: FireMaps, seen_t: npt.NDArray[np.float64]) -> None:
-        """``seen_t``: when this UAV's camera last saw each cell (kept by the brain)."""
-        self.uav, self.maps, self._seen_t = uav, maps, seen_t
+    def __init__(
+        self, uav: int, maps: FireMaps, seen_t: npt.NDArray[np.float64], max_cells: int
+    ) -> None:
+        """``seen_t``: when this UAV's camera last saw each cell (kept by the brain);
+        ``max_cells``: the most cells one snapshot may add."""
+        self.uav, self.maps, self._seen_t, self.max_cells = uav, maps, seen_t, max_cells
+        self.refused = 0  #: cells peers' snapshots offered beyond the bounds
         self.repaired = 0  #: cells added from peers' snapshots (deltas this UAV missed)
         #: ``pack_map`` of the fire map at ``_packed_version``, and its digest once a
         #: snapshot has needed it (None until then)
@@ -51,6 +58,9 @@ class MapSync:
         except MessageError:
             return  # a map for another grid: another mission's message
         ids = ids[self._seen_t[ids] < snap.t]
+        near = ids[self.maps.augmentation.reshape(-1)[ids]][: self.max_cells]
+        self.refused += int(ids.size - near.size)
+        ids = near
         if ids.size:
             self.repaired += int(self.maps.apply(ids, ())[0].size)
 

@@ -9,6 +9,7 @@ from typing import Annotated, Literal
 import msgspec
 
 from fmon.core import launch
+from fmon.core.admission import AdmissionRules
 from fmon.core.aircraft import PlaneParams
 from fmon.core.brain_config import (
     BrainConfig,
@@ -286,6 +287,22 @@ class Mission(_Section, kw_only=True):
         g = self.guidance
         return Cadence.of(g.control_hz, g.sense_hz, g.state_hz)
 
+    def admission(self, team: int | None = None) -> AdmissionRules:
+        """The bounds of the mesh's admission checks (``core.admission``). A fire delta holds
+        what one camera frame saw change: at most twice the cells of the footprint at the
+        highest a UAV flies (the mission altitude plus a heat climb)."""
+        width = footprint_width_m(self.uav.alt_m + self.guidance.heat_climb_m,
+                                  self.uav.camera_hfov_rad)  # fmt: skip
+        side = math.ceil(width / self.area.cell_m) + 1
+        g = self.guidance
+        per_s = g.state_hz + g.sense_hz + 1.0  # states, deltas, snapshots and margin
+        return AdmissionRules(
+            team=team or self.team.uavs,
+            max_delta_cells=2 * side * side,
+            rate_per_s=4.0 * per_s,
+            burst=8.0 * per_s,
+        )
+
     def brain_config(self, team: int | None = None) -> BrainConfig:
         """What a brain reads (``team``: the team size, default the mission's)."""
         f, u, g = self.formation, self.uav, self.guidance
@@ -312,7 +329,10 @@ class Mission(_Section, kw_only=True):
                 collision_avoidance=self.modules.collision_avoidance,
                 synchronisation=self.modules.synchronisation,
             ),
-            maps=MapConfig(self.grid, self.brain_radii, priority=f.refine),
+            maps=MapConfig(
+                self.grid, self.brain_radii, priority=f.refine,
+                max_repair_cells=self.admission().max_delta_cells,
+            ),
             team=team or self.team.uavs,
         )  # fmt: skip
 

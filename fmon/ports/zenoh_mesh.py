@@ -19,6 +19,7 @@ import collections
 import contextlib
 import json
 import logging
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -27,9 +28,10 @@ import msgspec
 import zenoh
 
 from fmon.core import messages
+from fmon.core.admission import Gate
 from fmon.core.cadence import Inbox
 from fmon.mission import Mission
-from fmon.ports.protocols import PeerMessage
+from fmon.ports.protocols import Clock, PeerMessage
 
 log = logging.getLogger("fmon.mesh")
 
@@ -146,56 +148,84 @@ KIND = {messages.FireDelta: "fire", messages.UavState: "state", messages.MapSnap
 MAX_PENDING = 20_000  #: samples held between two drains; beyond it the oldest are dropped
 
 
+#: the message type filed under each key kind a UAV listens to, and the inbox list it joins
+_FILED = {
+    "fire": (messages.FireDelta, "fire"), "state": (messages.UavState, "states"),
+    "map": (messages.MapSnapshot, "maps"), "sense": (messages.Sense, "sense"),
+}  # fmt: skip
+LOG_EVERY_S = 10.0  #: wall seconds between two log lines of refusals
+
+
+def uav_of(k: str) -> int | None:
+    """The UAV a key names: ``fmon/<mission>/<kind>/<uav>`` -> ``uav``; None without one
+    (``truth``, ``mission``) or when it is not a number."""
+    parts = k.split("/")
+    if len(parts) < 4 or not parts[3].isdigit() or len(parts[3]) > 3:
+        return None
+    return int(parts[3])
+
+
 class PeerMesh:
     """One UAV's ``Mesh`` port on Zenoh.
 
     Publishes the UAV's messages on its own keys (``fire/<uav>``, ``state/<uav>``,
     ``map/<uav>``); files the team's fire deltas, states and map snapshots, and this UAV's
     camera frames (``sense/<uav>``). Zenoh's threads only append ``(key, payload)`` to a
-    bounded deque; ``drain`` decodes and validates on the caller's thread, where a bad
-    payload is a counted, logged rejection.
+    bounded deque (the oldest dropped beyond ``max_pending``); ``drain`` decodes on the
+    caller's thread and passes every message through the admission ``gate``
+    (``core.admission``) on the mission ``clock``. A bad payload or a refused message is
+    counted by cause and logged every ``LOG_EVERY_S``, never per message.
     """
 
-    def __init__(self, mesh: Mesh, uav: int, max_pending: int = MAX_PENDING) -> None:
-        self.mesh, self.uav = mesh, uav
+    def __init__(
+        self, mesh: Mesh, uav: int, gate: Gate, clock: Clock, max_pending: int = MAX_PENDING
+    ) -> None:
+        self.mesh, self.uav, self.gate, self.clock = mesh, uav, gate, clock
         self._pending: collections.deque[tuple[str, bytes]] = collections.deque(maxlen=max_pending)
-        self.rejected = 0
-        self._own_sense = f"/sense/{uav}"
+        self.malformed = 0  #: payloads that did not decode
+        self._logged_at = -math.inf
+        self._own = {f"/{kind}/{uav}" for kind in ("fire", "state", "map")}
         for pattern in ("fire/*", "state/*", "map/*", f"sense/{uav}"):
             mesh.subscribe(pattern, lambda k, payload: self._pending.append((k, payload)))
+
+    @property
+    def rejected(self) -> int:
+        """Payloads that did not decode plus messages the gate refused."""
+        return self.malformed + sum(self.gate.refused.values())
 
     def publish(self, msg: PeerMessage) -> None:
         self.mesh.put(messages.encode(msg), KIND[type(msg)], self.uav)
 
     def drain(self) -> Inbox:
         box = Inbox()
-        pending = self._pending
+        pending, now = self._pending, self.clock.now()
         for _ in range(len(pending)):
             k, payload = pending.popleft()
+            if any(k.endswith(own) for own in self._own):
+                continue  # this UAV's own messages, back from the mesh
+            kind = kind_of(k)
+            filed = _FILED.get(kind)
+            if filed is None:
+                continue
             try:
-                self._file(box, kind_of(k), k, payload)
-            except messages.MessageError as err:
-                self.rejected += 1
-                if self.rejected <= 10 or self.rejected % 100 == 0:
-                    log.warning("uav %d: rejected %s (%d so far): %s", self.uav, k,
-                                self.rejected, err)  # fmt: skip
+                msg = messages.decode(payload, filed[0])
+            except messages.MessageError:
+                self.malformed += 1
+                continue
+            if self.gate.admit(kind, uav_of(k), msg, now) is None:
+                if kind == "sense":
+                    box.sense = msg
+                else:
+                    getattr(box, filed[1]).append(msg)
+        self._log_refusals()
         return box
 
-    def _file(self, box: Inbox, kind: str, k: str, payload: bytes) -> None:
-        if kind == "fire":
-            delta = messages.decode(payload, messages.FireDelta)
-            if delta.uav != self.uav:
-                box.fire.append(delta)
-        elif kind == "state":
-            state = messages.decode(payload, messages.UavState)
-            if state.uav != self.uav:
-                box.states.append(state)
-        elif kind == "map":
-            snap = messages.decode(payload, messages.MapSnapshot)
-            if snap.uav != self.uav:
-                box.maps.append(snap)
-        elif kind == "sense" and k.endswith(self._own_sense):
-            box.sense = messages.decode(payload, messages.Sense)
+    def _log_refusals(self) -> None:
+        wall = time.monotonic()
+        if self.rejected and wall - self._logged_at >= LOG_EVERY_S:
+            self._logged_at = wall
+            log.warning("uav %d: mesh %s, malformed %d", self.uav, self.gate.summary(),
+                        self.malformed)  # fmt: skip
 
 
 def decode_mission(payload: bytes) -> tuple[messages.MissionAnnounce, Mission]:

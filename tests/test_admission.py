@@ -1,0 +1,120 @@
+"""What a UAV admits from the mesh (core.admission), and how its brain keeps neighbours."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fmon import mission
+from fmon.core import admission
+from fmon.core.admission import AdmissionRules, Gate
+from fmon.core.brain import Brain, Observation, Pose
+from fmon.core.messages import FireDelta, MapSnapshot, UavState
+
+SMALL = mission.load("small")
+
+
+def _state(uav: int, seq: int, t: float, east: float = 1000.0) -> UavState:
+    return UavState(uav=uav, seq=seq, t=t, east_m=east, north_m=1000.0, alt_m=300.0,
+                    yaw_rad=0.0, speed_m_s=20.0, vel_east_m_s=20.0, vel_north_m_s=0.0,
+                    va_east_m=east, va_north_m=1150.0, phase_rad=0.0)  # fmt: skip
+
+
+def _gate(**kw) -> Gate:
+    return Gate(AdmissionRules(**{"team": 3, "max_delta_cells": 100, **kw}))
+
+
+def test_a_well_behaved_team_is_admitted_whole() -> None:
+    gate = _gate()
+    for k in range(50):
+        t = 0.2 * k
+        for uav in range(3):
+            assert gate.admit("state", uav, _state(uav, k + 1, t), t) is None
+    assert gate.admitted == 150
+    assert not gate.refused
+
+
+@pytest.mark.parametrize(
+    ("key_uav", "msg", "cause"),
+    [
+        (1, _state(2, 1, 10.0), admission.SENDER),  # uav 2's state on uav 1's key
+        (5, _state(5, 1, 10.0), admission.TEAM),  # beyond the team
+        (1, _state(1, 1, 10.0 + 2.5), admission.FUTURE),  # stamped in the future
+        (1, _state(1, 1, -5.0), admission.PAST),
+        (1, FireDelta(uav=1, seq=1, t=10.0, on=list(range(101))), admission.OVERSIZE),
+    ],
+)
+def test_each_lie_is_refused_for_its_cause(key_uav, msg, cause) -> None:
+    gate = _gate()
+    assert gate.admit("state", key_uav, msg, 10.0) == cause
+    assert gate.refused == {cause: 1}
+    assert cause in gate.summary()
+
+
+def test_a_replayed_or_reordered_old_message_is_refused_per_kind() -> None:
+    gate = _gate()
+    assert gate.admit("state", 1, _state(1, 7, 1.0), 1.0) is None
+    assert gate.admit("state", 1, _state(1, 7, 1.0), 1.1) == admission.REPLAY
+    assert gate.admit("state", 1, _state(1, 3, 0.5), 1.1) == admission.REPLAY
+    delta = FireDelta(uav=1, seq=5, t=1.0, on=[1, 2])  # another kind has its own count
+    assert gate.admit("fire", 1, delta, 1.1) is None
+
+
+def test_a_flood_from_one_sender_is_cut_and_the_others_are_served() -> None:
+    gate = _gate(rate_per_s=10.0, burst=20.0)
+    flooded = sum(gate.admit("state", 0, _state(0, s, 0.0), 0.0) is None for s in range(1, 1001))
+    assert flooded == 20  # the burst, then nothing within the same instant
+    assert gate.refused[admission.RATE] == 980
+    assert gate.admit("state", 1, _state(1, 1, 0.0), 0.0) is None  # another sender: served
+    later = sum(gate.admit("state", 0, _state(0, s, 1.0), 1.0) is None for s in range(2000, 2100))
+    assert later == 10  # one second later: rate_per_s more
+
+
+def test_the_missions_bounds_admit_what_a_camera_frame_changes() -> None:
+    rules = SMALL.admission()
+    assert rules.team == SMALL.team.uavs
+    width = 2 * SMALL.r_cov_m  # the footprint is wider than the coverage disc
+    assert rules.max_delta_cells > (width / SMALL.area.cell_m) ** 2
+    assert rules.max_delta_cells < SMALL.grid.size / 4  # and far from the whole map
+
+
+def test_neighbours_are_dropped_by_the_time_their_states_arrived() -> None:
+    """A state stamped in the future cannot keep a silent neighbour alive, and a newer state
+    with a smaller sequence number (a restarted agent) is taken."""
+    cfg = SMALL.brain_config(3)
+    brain = Brain(0, cfg, np.zeros(SMALL.grid.shape, bool), Pose(500.0, 500.0, 300.0, 0.0, 20))
+    pose = Pose(500.0, 500.0, 300.0, 0.0, 20.0)
+    brain._take_messages(Observation(t=10.0, pose=pose, states=[_state(1, 900, 11.9)]))
+    assert 1 in brain.neighbours
+    brain._take_messages(Observation(t=11.0, pose=pose, states=[_state(1, 5, 12.0, 1100.0)]))
+    assert brain.neighbours[1].east_m == 1100.0  # newer by time: a restart's low seq is fine
+    timeout = cfg.guidance.neighbour_timeout_s
+    brain._take_messages(Observation(t=11.0 + timeout + 1.1, pose=pose))
+    assert 1 not in brain.neighbours  # silent since it arrived at 11 s, whatever it claimed
+
+
+def test_a_snapshot_from_the_future_is_refused() -> None:
+    gate = Gate(SMALL.admission())
+    snap = MapSnapshot(uav=1, seq=1, t=500.0, bits=b"", cells=0, digest="0" * 16)
+    assert gate.admit("map", 1, snap, 100.0) == admission.FUTURE
+
+
+def test_a_lying_snapshot_moves_a_map_by_a_bounded_amount() -> None:
+    """A peer claims the whole area is on fire: the map takes at most ``max_repair_cells``,
+    all of them next to the fire it knew (inside its augmentation map)."""
+    from conftest import disc_fire
+
+    from fmon.core.messages import bits_digest, pack_map
+
+    cfg = SMALL.brain_config(3)
+    fire = disc_fire(SMALL, 8.0)
+    brain = Brain(0, cfg, fire, Pose(100.0, 100.0, 300.0, 0.0, 20.0))
+    aug_before = brain.maps.augmentation.copy()
+    lie = np.ones(SMALL.grid.shape, dtype=bool)
+    bits = pack_map(lie)
+    brain._sync.repair(MapSnapshot(uav=1, seq=1, t=1.0, bits=bits, cells=int(lie.sum()),
+                                   digest=bits_digest(bits)))  # fmt: skip
+    added = brain.maps.fire & ~fire
+    assert 0 < added.sum() <= cfg.maps.max_repair_cells
+    assert aug_before[added].all()
+    assert brain._sync.refused == lie.sum() - fire.sum() - added.sum()
