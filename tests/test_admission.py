@@ -118,3 +118,60 @@ def test_a_lying_snapshot_moves_a_map_by_a_bounded_amount() -> None:
     assert 0 < added.sum() <= cfg.maps.max_repair_cells
     assert aug_before[added].all()
     assert brain._sync.refused == lie.sum() - fire.sum() - added.sum()
+
+
+def _log_with_lies(path, m) -> float:
+    """A mission log: the announcement, a UAV's honest states, and lies among them."""
+    from fmon.core import messages
+    from fmon.groundbase.base import announcement
+    from fmon.groundbase.log import MissionLog
+
+    start = 1_000_000.0
+    ann = announcement(m, "lies", 0, 2, 1.0, start_unix_s=start)
+    log = MissionLog(path)
+    log.write(start, "fmon/lies/mission", messages.encode(ann))
+    bad_bits = messages.Truth(uav=messages.WORLD, seq=1, t=5.0, bits=b"\x00" * 17,
+                              fire_updates=0, collisions=999, min_separation_m=1.0)  # fmt: skip
+    future = messages.Truth(uav=messages.WORLD, seq=2, t=500.0, bits=ann.fire_bits,
+                            fire_updates=0, collisions=999, min_separation_m=1.0)  # fmt: skip
+    for k in range(1, 60):
+        t = float(k)
+        log.write(start + t, "fmon/lies/state/0", messages.encode(_state(0, k, t)))
+        if k == 5:
+            log.write(start + t, "fmon/lies/truth", messages.encode(bad_bits))
+            log.write(start + t, "fmon/lies/truth", messages.encode(future))
+            log.write(start + t, "fmon/lies/state/1", messages.encode(_state(0, 1, t)))  # spoof
+            log.write(start + t, "fmon/lies/map/1", b"\x93garbage")
+    log.close()
+    return start
+
+
+def test_replay_skips_and_counts_what_it_cannot_use(tmp_path) -> None:
+    from fmon.groundbase.replay import replay
+
+    path = tmp_path / "lies.fmonlog"
+    _log_with_lies(path, SMALL)
+    result = replay(path, 60.0)  # no traceback
+    assert result.stats["records_skipped"] == 4
+    assert result.final["collisions"] == 0.0  # neither lie reached the metrics
+
+
+def test_the_ground_base_table_survives_a_map_that_does_not_fit() -> None:
+    import time
+
+    from fmon.core import messages
+    from fmon.groundbase.base import Watch
+    from fmon.ports.fakes import ManualClock
+
+    clock = ManualClock(t=10.0)
+    watch = Watch(1.0, Gate(SMALL.admission(2)), clock, SMALL.grid.shape)
+    short = messages.Truth(uav=messages.WORLD, seq=1, t=9.0, bits=b"\x00" * 17, fire_updates=0,
+                           collisions=999, min_separation_m=1.0)  # fmt: skip
+    assert not watch.see("fmon/x/truth", messages.encode(short))
+    assert watch.see("fmon/x/state/0", messages.encode(_state(0, 1, 9.5)))
+    assert not watch.see("fmon/x/state/7", messages.encode(_state(7, 1, 9.5)))  # not a member
+    assert watch.truth is None
+    assert watch.fire_cells(SMALL) is None  # nothing to show yet, and no traceback
+    assert watch.rejected == 2
+    assert [row[0] for row in watch.rows()] == ["0"]
+    assert watch.states[0][0] <= time.monotonic()

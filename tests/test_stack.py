@@ -60,7 +60,7 @@ def test_one_agent_flies_one_simplane_from_takeoff_to_a_loiter_over_its_va(tmp_p
         sup.stop_all()
     agent_log = (tmp_path / "agent.log").read_text()
     assert "taking off" in agent_log
-    assert "rejected fmon/one/fire/7" in agent_log
+    assert "malformed" in agent_log  # the garbage, counted and logged
     assert json.loads((tmp_path / "a.json").read_text())["rejected"] >= 5
     states = []
     for _, k, payload in mission_log.read(log_path):

@@ -21,10 +21,13 @@ import msgspec
 import numpy as np
 
 from fmon.core import fire_spread, messages, metrics
+from fmon.core.admission import Gate
 from fmon.core.fire_map import FireMaps
 from fmon.groundbase.log import MissionLog
 from fmon.mission import Mission
-from fmon.ports.zenoh_mesh import Mesh, kind_of
+from fmon.ports.clock import WallClock
+from fmon.ports.protocols import Clock
+from fmon.ports.zenoh_mesh import Mesh, kind_of, uav_of
 
 
 def announcement(
@@ -48,32 +51,62 @@ def announcement(
 SILENT_AFTER_S = 10.0
 
 
+#: the message type of each key kind the ground base checks (the mission is its own)
+CHECKED = {
+    "fire": messages.FireDelta, "state": messages.UavState, "map": messages.MapSnapshot,
+    "sense": messages.Sense, "truth": messages.Truth,
+}  # fmt: skip
+#: bytes of refused records the mission log keeps (then it counts them only): a flood
+#: cannot fill the disk
+REFUSED_LOG_QUOTA_BYTES = 1 << 20
+
+
 @dataclass(slots=True)
 class Watch:
-    """The latest of everything, for the live table (updated from Zenoh threads)."""
+    """The latest of everything, for the live table (updated from Zenoh threads).
+
+    With a ``gate`` (and the mission ``clock`` and ``grid_shape`` it judges by) every
+    message passes the admission checks of ``core.admission`` and a whole-map payload must
+    fit the grid; what fails is counted, never kept."""
 
     time_scale: float = 1.0  #: mission seconds per wall second
+    gate: Gate | None = None
+    clock: Clock | None = None
+    grid_shape: tuple[int, int] | None = None
     states: dict[int, tuple[float, messages.UavState]] = field(default_factory=dict)
     truth: messages.Truth | None = None
     messages: int = 0
-    rejected: int = 0
+    rejected: int = 0  #: malformed or refused
     lock: threading.Lock = field(default_factory=threading.Lock)
     _area: tuple[int, int, metrics.MonitoringArea] | None = None  #: (fire_updates, cells, area)
 
-    def see(self, key: str, payload: bytes) -> None:
+    def see(self, key: str, payload: bytes) -> bool:
+        """Take one record off the mesh; whether it was admitted (the mission's own
+        announcement and kinds the table does not read count as admitted)."""
         kind = kind_of(key)
-        try:
+        with self.lock:
+            self.messages += 1
+            typ = CHECKED.get(kind)
+            if typ is None:
+                return True
+            try:
+                msg = messages.decode(payload, typ)
+                if self.grid_shape is not None and kind in ("truth", "map"):
+                    messages.unpack_map(msg.bits, self.grid_shape)  # fits the grid
+            except messages.MessageError:
+                self.rejected += 1
+                return False
+            gate, clock = self.gate, self.clock
+            if gate is not None and clock is not None and gate.admit(
+                kind, uav_of(key), msg, clock.now()
+            ) is not None:  # fmt: skip
+                self.rejected += 1
+                return False
             if kind == "state":
-                s = messages.decode(payload, messages.UavState)
-                with self.lock:
-                    self.states[s.uav] = (time.monotonic(), s)
+                self.states[msg.uav] = (time.monotonic(), msg)
             elif kind == "truth":
-                truth = messages.decode(payload, messages.Truth)
-                with self.lock:
-                    self.truth = truth
-        except messages.MessageError:
-            self.rejected += 1
-        self.messages += 1
+                self.truth = msg
+            return True
 
     def rows(self) -> list[tuple[str, ...]]:
         """UAV, mode, position, VA, altitude, thrust, age of the last state (s)."""
@@ -134,11 +167,18 @@ class GroundBase:
         except OSError:
             self.mesh.close()
             raise
-        self.watch = Watch(time_scale)
+        clock = WallClock(self.announce.start_unix_s, time_scale)
+        self.watch = Watch(time_scale, Gate(m.admission(uavs)), clock, m.grid.shape)
+        self.refused_bytes = 0  #: of refused records written to the log
+        self.unlogged = 0  #: refused records past the quota, counted only
 
         def record(key: str, payload: bytes) -> None:
+            if not self.watch.see(key, payload):
+                if self.refused_bytes + len(payload) > REFUSED_LOG_QUOTA_BYTES:
+                    self.unlogged += 1
+                    return
+                self.refused_bytes += len(payload)
             self.log.write(time.time(), key, payload)
-            self.watch.see(key, payload)
 
         self.mesh.subscribe("**", record)
         self.mesh.serve("mission", lambda: self.payload)

@@ -10,9 +10,11 @@ from rich.console import Console
 from rich.live import Live
 from rich.table import Table
 
+from fmon.core.admission import Gate
 from fmon.groundbase.base import GroundBase, Watch
 from fmon.mission import Mission
 from fmon.ports import zenoh_mesh as mesh_mod
+from fmon.ports.clock import WallClock
 
 COLUMNS = ("UAV", "mode", "east north (m)", "VA east north (m)", "alt (m)", "thrust", "age (s)")
 
@@ -48,7 +50,8 @@ def monitor(mission_id: str, connect: list[str], stop: threading.Event) -> None:
     mesh = mesh_mod.Mesh(mission_id, connect, [])
     try:
         announce, m = mesh_mod.wait_for_mission(mesh, 30.0, stop.is_set)
-        watch = Watch(announce.time_scale)
+        clock = WallClock(announce.start_unix_s, announce.time_scale)
+        watch = Watch(announce.time_scale, Gate(m.admission(announce.uavs)), clock, m.grid.shape)
         mesh.subscribe("**", watch.see)
         title = f"fmon monitor: {mission_id}"
         with Live(console=Console(), auto_refresh=False) as live:

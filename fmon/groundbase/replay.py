@@ -19,48 +19,69 @@ frames and map count no more (the offline engine's ``lost`` UAVs, seen from the 
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
 import numpy.typing as npt
 
 from fmon.core import messages, metrics
+from fmon.core.admission import Gate
 from fmon.core.fire_map import FireMaps
 from fmon.core.fire_spread import CellState
 from fmon.core.run_result import RunResult
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import SILENT_AFTER_S
 from fmon.mission import Mission
-from fmon.ports.zenoh_mesh import decode_mission, kind_of
+from fmon.ports.zenoh_mesh import decode_mission, kind_of, uav_of
 
 
 class ReplayError(ValueError):
     """A log that cannot be replayed; one line."""
 
 
+#: the message each key kind of the log is replayed as
+REPLAYED = {
+    "state": messages.UavState, "sense": messages.Sense, "truth": messages.Truth,
+    "map": messages.MapSnapshot,
+}  # fmt: skip
+
+
 def _decoded(path: Path):
-    """(t, kind, uav, message) of every valid record, plus the announcement."""
+    """The announcement, its mission, (kind, message) of every record the ground base would
+    admit, time-ordered, and how many records were skipped: malformed, refused by the
+    admission checks at the time they arrived (``core.admission``), or whole maps that do
+    not fit the grid. A bad record never stops a replay."""
+    records = list(mission_log.read(path))
     announce = m = None
-    out = []
-    for _, k, payload in mission_log.read(path):
-        kind = kind_of(k)
-        try:
-            if kind == "mission" and announce is None:
+    for _, k, payload in records:
+        if kind_of(k) == "mission":
+            with contextlib.suppress(messages.MessageError):
                 announce, m = decode_mission(payload)
-            elif kind == "state":
-                out.append(("state", messages.decode(payload, messages.UavState)))
-            elif kind == "sense":
-                out.append(("sense", messages.decode(payload, messages.Sense)))
-            elif kind == "truth":
-                out.append(("truth", messages.decode(payload, messages.Truth)))
-            elif kind == "map":
-                out.append(("map", messages.decode(payload, messages.MapSnapshot)))
-        except messages.MessageError:
-            continue  # the agents rejected these too
+                break
     if announce is None or m is None:
         raise ReplayError(f"{path}: no mission announcement in the log")
+    gate = Gate(m.admission(announce.uavs))
+    out, skipped = [], 0
+    for received, k, payload in records:
+        kind = kind_of(k)
+        typ = REPLAYED.get(kind)
+        if typ is None:
+            continue
+        try:
+            msg = messages.decode(payload, typ)
+            if kind in ("truth", "map"):
+                messages.unpack_map(msg.bits, m.grid.shape)
+        except messages.MessageError:
+            skipped += 1
+            continue
+        now = (received - announce.start_unix_s) * announce.time_scale
+        if gate.admit(kind, uav_of(k), msg, now) is not None:
+            skipped += 1
+            continue
+        out.append((kind, msg))
     out.sort(key=lambda rec: rec[1].t)
-    return announce, m, out
+    return announce, m, out, skipped
 
 
 def replay(path: str | Path, duration_s: float | None = None) -> RunResult:
@@ -144,7 +165,7 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
     """The recorded mission and its metrics (``replay``)."""
     path = Path(path)
     try:
-        announce, m, records = _decoded(path)
+        announce, m, records, skipped = _decoded(path)
     except OSError as err:
         raise ReplayError(f"{path}: cannot read: {err}") from None
     fire = messages.unpack_map(announce.fire_bits, m.grid.shape)
@@ -168,5 +189,5 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
         mission=m.name, uavs=announce.uavs, seed=announce.seed, sim_seconds=float(end),
         wall_seconds=0.0, series=series, tracks={k: np.array(v) for k, v in tracks.items()},
         fire_start=_cell_states(fire), fire_end=_cell_states(now.truth.fire),
-        stats={"collisions": float(now.collisions)},
+        stats={"collisions": float(now.collisions), "records_skipped": float(skipped)},
     )  # fmt: skip
