@@ -269,7 +269,8 @@ def test_holding_a_manoeuvre_after_the_neighbour_has_gone_flies_on() -> None:
 
 def test_neighbour_turn_rate_from_its_last_two_states_and_a_clock_going_back() -> None:
     """Dead reckoning turns a neighbour at the rate its last two states show; a state whose
-    clock went back (same time, newer seq) leaves no rate to divide by zero over."""
+    time went back (an older sample under a newer seq) changes nothing: states are taken by
+    their time, so the two a rate comes from are always apart in time."""
     from fmon.core.messages import UavState
 
     def state(seq: int, t: float, yaw: float) -> UavState:
@@ -285,7 +286,10 @@ def test_neighbour_turn_rate_from_its_last_two_states_and_a_clock_going_back() -
     assert nb.turn_rate_rad_s == pytest.approx((2 * math.pi - 6.2) / 0.5)
     brain.step(Observation(t=0.6, pose=pose, states=[state(3, 0.0, 0.0)]))  # clock went back
     (nb,) = brain._extrapolated(list(brain._neighbours.values()), 0.6)
-    assert nb.turn_rate_rad_s == 0.0
-    brain.step(Observation(t=0.7, pose=pose, states=[state(4, 0.2, 0.1)]))
-    (nb,) = brain._extrapolated(list(brain._neighbours.values()), 0.7)
-    assert nb.turn_rate_rad_s == pytest.approx(0.1 / 0.2)
+    assert nb.turn_rate_rad_s == pytest.approx((2 * math.pi - 6.2) / 0.5)  # as it was
+    assert brain.neighbours[1].seq == 2
+    # its agent restarted: sequence numbers from 1 again, a newer time: taken, and the rate
+    # comes from it and the state before
+    brain.step(Observation(t=1.0, pose=pose, states=[state(1, 0.9, -3.0)]))
+    (nb,) = brain._extrapolated(list(brain._neighbours.values()), 1.0)
+    assert nb.turn_rate_rad_s == pytest.approx(0.1 / 0.4)
