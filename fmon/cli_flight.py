@@ -150,7 +150,7 @@ autopilot_app = typer.Typer(help="The autopilot link (MAVSDK): pre-flight checks
 def autopilot_check(
     url: Annotated[
         str, typer.Option(help="MAVSDK connection URL of the autopilot.")
-    ] = "udpin://0.0.0.0:14540",
+    ] = "udpin://127.0.0.1:14540",
     timeout: Annotated[
         float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for the autopilot.")
     ] = 10.0,
@@ -180,7 +180,11 @@ def agent(
     uav: Annotated[int, typer.Option(min=0, max=255, help="This aircraft's UAV index (0-based).")],
     mission_id: Annotated[str, typer.Option(help="Mission id the ground base serves.")],
     autopilot: Annotated[
-        str | None, typer.Option(help="MAVSDK URL (default udpin://0.0.0.0:<14540 + uav>).")
+        str | None,
+        typer.Option(
+            help="MAVSDK URL (default udpin://127.0.0.1:<14540 + uav>, loopback only; "
+            "serial:///dev/ttyUSB0:57600 for a radio)."
+        ),
     ] = None,
     zenoh: ZenohOpt = None,
     listen: Annotated[
@@ -208,7 +212,7 @@ def agent(
     autopilot_mod.route_mavsdk_logs()
     opts = runtime.AgentOptions(
         uav=uav, mission_id=mission_id,
-        autopilot_url=autopilot or f"udpin://0.0.0.0:{14540 + uav}",
+        autopilot_url=autopilot or f"udpin://127.0.0.1:{14540 + uav}",
         zenoh_connect=tuple(zenoh or [mesh_mod.DEFAULT_ENDPOINT]), zenoh_listen=tuple(listen or []),
         mission_timeout_s=mission_timeout, autopilot_timeout_s=autopilot_timeout,
         stats_path=str(stats) if stats else None,

@@ -177,3 +177,26 @@ def test_catching_up_after_a_stall_stops_at_the_duration(monkeypatch):
         monkeypatch.setattr(planes, "_receive", receive)
         planes.run(threading.Event(), duration_s=1.37)
     assert planes.t == pytest.approx(1.36, abs=1e-6)  # the last whole physics step
+
+
+def test_only_trusted_systems_are_obeyed_and_only_a_ground_station_forces_a_disarm_aloft():
+    """A COMMAND_LONG from a stranger's system id is ignored (no ACK, no effect); a forced
+    disarm in the air is refused from the agent's MAVSDK and obeyed from a ground station."""
+    plane = make_plane(gps_fix_after_s=0.0)
+    command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    command(plane, mavlink.MAV_CMD_NAV_TAKEOFF)
+    fly(plane, 30.0)
+    assert plane.in_air
+    stranger = mavlink.MAVLink(None, srcSystem=99, srcComponent=1)
+    disarm = stranger.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                          0, 21196, 0, 0, 0, 0, 0)  # fmt: skip
+    assert plane.receive(disarm.pack(stranger)) == []  # not even an answer
+    assert plane.armed
+    assert command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == (
+        mavlink.MAV_RESULT_DENIED
+    )  # the agent (system 245) may not force it
+    assert plane.armed
+    qgc = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    replies = PARSER.parse_buffer(b"".join(plane.receive(disarm.pack(qgc)))) or []
+    assert ack(replies) == mavlink.MAV_RESULT_ACCEPTED
+    assert not plane.armed

@@ -188,7 +188,7 @@ def _raw_link(port: int) -> tuple[socket.socket, mavlink.MAVLink]:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.2)
-    return sock, mavlink.MAVLink(None, srcSystem=250, srcComponent=190)
+    return sock, mavlink.MAVLink(None, srcSystem=255, srcComponent=190)  # as QGroundControl
 
 
 def _ack_for(sock: socket.socket, mav: mavlink.MAVLink, command: int, timeout_s: float = 3.0):

@@ -102,7 +102,7 @@ class AutopilotLink:
             reason = str(err).removeprefix("Connection failed: ")
             if "URL_INVALID" in reason:
                 raise BadUrlError(
-                    f"invalid autopilot URL {self.url!r} (e.g. udpin://0.0.0.0:14540)"
+                    f"invalid autopilot URL {self.url!r} (e.g. udpin://127.0.0.1:14540)"
                 ) from None
             if "BIND" in reason:
                 raise AutopilotError(f"cannot listen on {self.url}: port in use") from None

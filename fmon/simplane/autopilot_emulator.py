@@ -18,8 +18,11 @@ PX4 behaviour kept:
   and left for Hold once setpoints stop for ``COM_OF_LOSS_T`` (1 s); in offboard roll,
   pitch and thrust drive ``kinematics.py`` and the setpoint's yaw is ignored;
 - every other command is ACKed UNSUPPORTED; malformed messages and messages for another
-  system are dropped with a (rate-limited) log line; the battery drains with time and
-  thrust, and a critical battery in the air triggers RTL.
+  system are dropped with a (rate-limited) log line;
+- beyond PX4's defaults (docs/security.md): only trusted system ids are obeyed (the agent's
+  MAVSDK, a ground station, the plane's own companion computer; ``trusted_sysids``), and a
+  forced disarm in the air only from a ground station (``gcs_sysids``);
+- the battery drains with time and thrust, and a critical battery in the air triggers RTL.
 
 Time is the plane's own clock ``t`` (seconds since boot, what ``time_boot_ms`` carries). The
 server (``server.py``) advances it, possibly faster than real time.
@@ -44,6 +47,9 @@ log = logging.getLogger("fmon.simplane")
 
 M = mavlink
 FORCE_MAGIC = 21196  #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces it
+MAVSDK_GCS_SYSID = 245  #: the system id MAVSDK takes as a ground station (the agent today)
+GCS_SYSID = 255  #: QGroundControl's system id
+TRUSTED_SYSIDS = frozenset({MAVSDK_GCS_SYSID, GCS_SYSID})  #: obeyed by default (+ its own)
 SETPOINT_FRESH_S = 0.5  #: OFFBOARD needs a setpoint this recent
 
 
@@ -93,8 +99,14 @@ class EmulatedPx4:
         self, sysid: int, index: int, states: PlaneStates, home_m: tuple[float, float],
         geo: GeoOrigin, plane: PlaneParams, loiter_radius_m: float, *,
         gps_fix_after_s: float = 2.0, battery_mah: float = 16000.0,
+        trusted_sysids: frozenset[int] = TRUSTED_SYSIDS,
+        gcs_sysids: frozenset[int] = frozenset({GCS_SYSID}),
     ) -> None:  # fmt: skip
         self.sysid, self.index, self.states = sysid, index, states
+        #: system ids whose messages it obeys: the given ones and its own (a companion
+        #: computer on board speaks as the vehicle)
+        self.trusted = trusted_sysids | {sysid}
+        self.gcs = gcs_sysids  #: system ids that may force a disarm in the air
         self.home_m, self.geo, self.plane = home_m, geo, plane
         self.gps_fix_after_s = gps_fix_after_s
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=1)
@@ -226,6 +238,10 @@ class EmulatedPx4:
             handler = _HANDLERS.get(kind)
             if handler is None:
                 continue
+            if msg.get_srcSystem() not in self.trusted:
+                self.log.warning("untrusted", f"{kind} from untrusted system "
+                                 f"{msg.get_srcSystem()} ignored")  # fmt: skip
+                continue
             try:
                 out += handler(self, msg)
             except (ValueError, TypeError, OverflowError, IndexError, KeyError) as err:
@@ -286,7 +302,7 @@ class EmulatedPx4:
             self.landed_t = 0.0
             log.info("plane %d: armed", self.sysid)
             return [self._ack(msg, M.MAV_RESULT_ACCEPTED), self._heartbeat()]
-        if self.in_air and not force:
+        if self.in_air and not (force and msg.get_srcSystem() in self.gcs):
             return self._deny(msg, M.MAV_RESULT_DENIED, "Disarming denied: in air")
         if self.in_air:
             log.warning("plane %d: forced disarm in the air: the plane goes down", self.sysid)

@@ -2,7 +2,7 @@
 
 Plane ``k`` (0-based, MAVLink system id ``k + 1``) sends to UDP ``base_port + k`` on
 ``host`` from its own socket and answers on that socket, so an agent (or any MAVSDK
-client) listens with ``udpin://0.0.0.0:<base_port + k>`` exactly as for PX4 SITL instance
+client) listens with ``udpin://127.0.0.1:<base_port + k>`` exactly as for PX4 SITL instance
 ``k``. Homes are the mission's start line (``Mission.start_line``) at its geographic origin.
 
 Time. The planes share one clock, their time since boot, which is what every message's
