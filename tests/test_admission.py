@@ -21,7 +21,8 @@ def _state(uav: int, seq: int, t: float, east: float = 1000.0) -> UavState:
 
 
 def _gate(**kw) -> Gate:
-    return Gate(AdmissionRules(**{"team": 3, "max_delta_cells": 100, **kw}))
+    rules = {"team": 3, "max_delta_cells": 100, "delta_side_cells": 20, "grid_cols": 100}
+    return Gate(AdmissionRules(**{**rules, **kw}))
 
 
 def test_a_well_behaved_team_is_admitted_whole() -> None:
@@ -42,6 +43,8 @@ def test_a_well_behaved_team_is_admitted_whole() -> None:
         (1, _state(1, 1, 10.0 + 2.5), admission.FUTURE),  # stamped in the future
         (1, _state(1, 1, -5.0), admission.PAST),
         (1, FireDelta(uav=1, seq=1, t=10.0, on=list(range(101))), admission.OVERSIZE),
+        (1, FireDelta(uav=1, seq=1, t=10.0, on=[0, 5000]), admission.OVERSIZE),  # 50 rows apart
+        (1, FireDelta(uav=1, seq=1, t=10.0, on=[0, 25]), admission.OVERSIZE),  # 25 cols apart
     ],
 )
 def test_each_lie_is_refused_for_its_cause(key_uav, msg, cause) -> None:
@@ -61,7 +64,7 @@ def test_a_replayed_or_reordered_old_message_is_refused_per_kind() -> None:
 
 
 def test_a_flood_from_one_sender_is_cut_and_the_others_are_served() -> None:
-    gate = _gate(rate_per_s=10.0, burst=20.0)
+    gate = _gate(rates_per_s=(("state", 10.0),))  # bursts of twice the rate
     flooded = sum(gate.admit("state", 0, _state(0, s, 0.0), 0.0) is None for s in range(1, 1001))
     assert flooded == 20  # the burst, then nothing within the same instant
     assert gate.refused[admission.RATE] == 980
@@ -76,6 +79,8 @@ def test_the_missions_bounds_admit_what_a_camera_frame_changes() -> None:
     width = 2 * SMALL.r_cov_m  # the footprint is wider than the coverage disc
     assert rules.max_delta_cells > (width / SMALL.area.cell_m) ** 2
     assert rules.max_delta_cells < SMALL.grid.size / 4  # and far from the whole map
+    assert rules.delta_side_cells**2 == rules.max_delta_cells
+    assert dict(rules.rates_per_s)["fire"] == 2 * SMALL.guidance.sense_hz
 
 
 def test_neighbours_are_dropped_by_the_time_their_states_arrived() -> None:

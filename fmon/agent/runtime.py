@@ -156,12 +156,15 @@ class Agent:
         if self.cadence.map_due(k):
             self.mesh.publish(self.brain.snapshot(t))
 
-    def report(self, rejected: int) -> dict[str, object]:
+    def report(self, rejected: int, refused: dict[str, int]) -> dict[str, object]:
+        """The run's figures: control period, GC, CPU, and what the mesh port turned away
+        (``rejected`` in all, ``refused`` by the admission gate per cause)."""
         usage = resource.getrusage(resource.RUSAGE_SELF)
         nominal = self.cadence.dt_s / self.clock.time_scale
         return {
             "uav": self.uav, "control": self.stats.summary(nominal), "gc": self.gc.summary(),
             "cpu_s": round(usage.ru_utime + usage.ru_stime, 3), "rejected": rejected,
+            "refused": refused,
         }  # fmt: skip
 
 
@@ -212,7 +215,7 @@ async def run(opts: AgentOptions) -> dict[str, object]:
         finally:
             if agent.armed:
                 await ap.land_safely()
-        report = agent.report(peers.rejected)
+        report = agent.report(peers.rejected, dict(peers.gate.refused))
         agent.gc.close()
         log.info("uav %d: report %s", opts.uav, report)
         if opts.stats_path:

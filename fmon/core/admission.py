@@ -11,10 +11,11 @@ A message is admitted only if
   stamped in the future would beat every camera), not before the mission;
 - it is newer than the last one of its kind from that sender (``seq`` strictly increasing:
   a replay of an old message is refused);
-- a fire delta holds at most ``max_delta_cells`` cells (a camera frame's worth, with
-  headroom): one lie cannot paint the whole map;
-- the sender stays under ``rate_per_s`` messages per mission second (a token bucket of
-  ``burst`` messages): a flood from one key is cut, the others are served.
+- a fire delta holds at most ``max_delta_cells`` cells, all within a square of
+  ``delta_side_cells`` (what one camera frame can see change): one lie cannot paint the map;
+- the sender stays under its rate for that kind of message (``rates_per_s``: a token
+  bucket per sender and kind, mission time): a flood from one key is cut, the others are
+  served, and a member's deltas come no faster than its camera's frames.
 
 Every refusal is counted by cause; the caller logs the counts now and then, not per message.
 Pure: time comes in as an argument.
@@ -39,9 +40,15 @@ class AdmissionRules:
 
     team: int  #: UAV ids 0..team-1
     max_delta_cells: int  #: cells one fire delta may set or clear
+    delta_side_cells: int  #: side of the square all of one delta's cells must fit in
+    grid_cols: int  #: to read a cell id's row and column
+    #: messages per mission second one sender may keep up, by kind (others: ``rate_per_s``)
+    rates_per_s: tuple[tuple[str, float], ...] = ()
+    rate_per_s: float = 10.0
     max_skew_s: float = 2.0  #: how far a sender's clock may run ahead of ours, mission s
-    rate_per_s: float = 40.0  #: messages per mission second one sender may keep up
-    burst: float = 80.0  #: messages one sender may send at once
+
+    def rate(self, kind: str) -> float:
+        return dict(self.rates_per_s).get(kind, self.rate_per_s)
 
 
 @dataclass
@@ -53,7 +60,7 @@ class Gate:
     refused: Counter[str] = field(default_factory=Counter)
     admitted: int = 0
     _last_seq: dict[tuple[str, int], int] = field(default_factory=dict)
-    _bucket: dict[int, tuple[float, float]] = field(default_factory=dict)  #: level, time
+    _bucket: dict[tuple[str, int], tuple[float, float]] = field(default_factory=dict)
 
     def admit(self, kind: str, key_uav: int | None, msg: object, now: float) -> str | None:
         """Whether ``msg`` (decoded, of ``kind``, received on a key naming ``key_uav``, or
@@ -77,9 +84,9 @@ class Gate:
             return FUTURE
         if t < -r.max_skew_s:
             return PAST
-        if isinstance(msg, FireDelta) and len(msg.on) + len(msg.off) > r.max_delta_cells:
+        if isinstance(msg, FireDelta) and not self._delta_fits(msg):
             return OVERSIZE
-        if not self._take_token(uav, now):
+        if not self._take_token(kind, uav, now):
             return RATE
         last = self._last_seq.get((kind, uav))
         if last is not None and seq <= last:
@@ -87,14 +94,29 @@ class Gate:
         self._last_seq[(kind, uav)] = seq
         return None
 
-    def _take_token(self, sender: int, now: float) -> bool:
+    def _delta_fits(self, delta: FireDelta) -> bool:
         r = self.rules
-        level, at = self._bucket.get(sender, (r.burst, now))
-        level = min(r.burst, level + max(0.0, now - at) * r.rate_per_s)
-        if level < 1.0:
-            self._bucket[sender] = (level, now)
+        ids = [*delta.on, *delta.off]
+        if len(ids) > r.max_delta_cells:
             return False
-        self._bucket[sender] = (level - 1.0, now)
+        if not ids:
+            return True
+        rows = [i // r.grid_cols for i in ids]
+        cols = [i % r.grid_cols for i in ids]
+        side = r.delta_side_cells
+        return max(rows) - min(rows) < side and max(cols) - min(cols) < side
+
+    def _take_token(self, kind: str, sender: int, now: float) -> bool:
+        """A token bucket per sender and kind: ``rate`` a second, bursts of twice that
+        (and at least 4)."""
+        rate = self.rules.rate(kind)
+        burst = max(4.0, 2.0 * rate)
+        level, at = self._bucket.get((kind, sender), (burst, now))
+        level = min(burst, level + max(0.0, now - at) * rate)
+        if level < 1.0:
+            self._bucket[(kind, sender)] = (level, now)
+            return False
+        self._bucket[(kind, sender)] = (level - 1.0, now)
         return True
 
     def summary(self) -> str:

@@ -18,7 +18,7 @@ from fmon.core.brain_config import (
     MapConfig,
     ModuleSwitches,
 )
-from fmon.core.cadence import Cadence
+from fmon.core.cadence import MAP_PERIOD_S, Cadence
 from fmon.core.fire_map import MapRadii
 from fmon.core.fire_spread import FireStart, SpreadLaw
 from fmon.core.geo import GeoOrigin
@@ -289,19 +289,20 @@ class Mission(_Section, kw_only=True):
 
     def admission(self, team: int | None = None) -> AdmissionRules:
         """The bounds of the mesh's admission checks (``core.admission``). A fire delta holds
-        what one camera frame saw change: at most twice the cells of the footprint at the
-        highest a UAV flies (the mission altitude plus a heat climb)."""
+        what one camera frame saw change: cells within the square that bounds the footprint
+        at the highest a UAV flies (the mission altitude plus a heat climb), at any yaw."""
         width = footprint_width_m(self.uav.alt_m + self.guidance.heat_climb_m,
                                   self.uav.camera_hfov_rad)  # fmt: skip
-        side = math.ceil(width / self.area.cell_m) + 1
+        side = math.ceil(math.sqrt(2.0) * width / self.area.cell_m) + 2
         g = self.guidance
-        per_s = g.state_hz + g.sense_hz + 1.0  # states, deltas, snapshots and margin
+        rates = (  # twice (states: four times) what an honest sender needs
+            ("state", 4.0 * g.state_hz), ("fire", 2.0 * g.sense_hz), ("sense", 2.0 * g.sense_hz),
+            ("map", 2.0 / MAP_PERIOD_S), ("truth", 2.0),
+        )  # fmt: skip
         return AdmissionRules(
-            team=team or self.team.uavs,
-            max_delta_cells=2 * side * side,
-            rate_per_s=4.0 * per_s,
-            burst=8.0 * per_s,
-        )
+            team=team or self.team.uavs, max_delta_cells=side * side, delta_side_cells=side,
+            grid_cols=self.area.cols, rates_per_s=rates,
+        )  # fmt: skip
 
     def brain_config(self, team: int | None = None) -> BrainConfig:
         """What a brain reads (``team``: the team size, default the mission's)."""
