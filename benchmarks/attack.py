@@ -1,0 +1,231 @@
+"""An attack on the full stack: a stranger and a compromised member against ``fmon sim --full``.
+
+Flies the mission with ``--uavs`` agents on loopback at ``--speed`` twice: undisturbed, then
+with an attacker that joins the Zenoh mesh as one more peer (anyone who reaches an endpoint
+can: there is no authentication yet, docs/security.md) from mission second ``--start``:
+
+- as a **stranger**: garbage, oversized and zlib-bomb payloads on every key kind; false fire
+  deltas under every UAV id (a whole block of cells on fire); whole-map snapshots stamped in
+  the future; states with huge sequence numbers and future times under every id; states
+  under ids beyond the team; a forged mission answer (a second queryable); a bounded flood;
+- as a **compromised member** (it speaks as UAV ``--traitor`` on its own keys, with the
+  current time and fresh sequence numbers: what a member with stolen credentials could do):
+  fire deltas painting footprint-sized blocks of cells far from the fire, and snapshots of
+  an area all on fire.
+
+Both runs are replayed from their mission logs. The last line is one JSON object: the two
+runs' final metrics side by side, crashes (children that did not end cleanly), what the
+agents refused by cause, and how far the honest UAVs' maps were moved (cells on fire in
+their last snapshots that are not on fire in the truth).
+
+    python benchmarks/attack.py [--uavs 3] [--mission small] [--speed 3] [--duration 240]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import threading
+import time
+import zlib
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from fmon import mission
+from fmon.core import messages
+from fmon.groundbase import log as mission_log
+from fmon.groundbase.base import announcement
+from fmon.groundbase.replay import replay
+from fmon.ports.zenoh_mesh import Mesh, wait_for_mission
+from fmon.sim.full import FullRunError, Supervisor, start_stack
+
+
+def _state(uav: int, seq: int, t: float) -> messages.UavState:
+    return messages.UavState(
+        uav=uav, seq=seq, t=t, east_m=1500.0, north_m=1500.0, alt_m=300.0, yaw_rad=0.0,
+        speed_m_s=20.0, vel_east_m_s=20.0, vel_north_m_s=0.0, va_east_m=1500.0,
+        va_north_m=1650.0, phase_rad=0.0,
+    )  # fmt: skip
+
+
+class Attacker:
+    """One more peer on the mesh that lies, from mission second ``start``."""
+
+    def __init__(self, m: mission.Mission, zenoh: str, mission_id: str, args) -> None:
+        self.m, self.args = m, args
+        self.mesh = Mesh(mission_id, [zenoh])
+        self.announce, _ = wait_for_mission(self.mesh, 20)
+        self.sent: Counter[str] = Counter()
+        self.stop = threading.Event()
+        self._forged = announcement(m, mission_id, 99, 1, 50.0)  # another team, another clock
+
+    def now(self) -> float:
+        a = self.announce
+        return (time.time() - a.start_unix_s) * a.time_scale
+
+    def put(self, what: str, payload: bytes, *parts: object) -> None:
+        self.mesh.put(payload, *parts)
+        self.sent[what] += 1
+
+    def run(self) -> None:
+        while self.now() < self.args.start and not self.stop.is_set():
+            time.sleep(0.1)
+        # a forged answer for whoever asks for the mission from now on (a late joiner; the
+        # team asked at its start: a forged answer then ends the run, see docs/security.md)
+        self.mesh.serve("mission", lambda: messages.encode(self._forged))
+        flood_until = time.monotonic() + 5.0
+        seq = 10**9
+        while not self.stop.is_set():
+            seq += 1
+            self._stranger(seq)
+            self._traitor(seq)
+            if time.monotonic() < flood_until:  # a bounded flood: ~1000 messages a second
+                for _ in range(100):
+                    self.put("flood", messages.encode(_state(0, seq, self.now())), "state", 0)
+            time.sleep(0.1)
+
+    def _stranger(self, seq: int) -> None:
+        m, t = self.m, self.now()
+        n = self.announce.uavs
+        for kind in ("fire", "state", "map", "sense", "truth"):
+            self.put("garbage", b"\x93\xff not msgpack", kind, 0)
+        self.put("oversized", b"\x00" * (2 << 20), "map", 1)
+        bomb = b"Z" + zlib.compress(b"\x00" * (64 << 20), 9)
+        self.put("zlib bomb", bomb, "map", 1)
+        block = list(range(0, m.grid.size, 7))[:20000]
+        for uav in range(n):
+            delta = messages.FireDelta(uav=uav, seq=seq, t=t, on=block)
+            self.put("false deltas", messages.encode(delta), "fire", uav)
+            self.put("future states", messages.encode(_state(uav, 2**40, t + 1e5)), "state", uav)
+        bits = messages.pack_map(np.ones(m.grid.shape, dtype=bool))
+        snap = messages.MapSnapshot(uav=1, seq=seq, t=t + 1e5, bits=bits, cells=m.grid.size,
+                                    digest=messages.bits_digest(bits))  # fmt: skip
+        self.put("future snapshots", messages.encode(snap), "map", 1)
+        self.put("ids beyond the team", messages.encode(_state(n + 4, seq, t)), "state", n + 4)
+
+    def _traitor(self, seq: int) -> None:
+        """Lies that pass the admission checks: the traitor's own keys, now, fresh seqs."""
+        m, t, k = self.m, self.now(), self.args.traitor
+        rules = m.admission(self.announce.uavs)
+        side = rules.delta_side_cells - 1
+        rng = np.random.default_rng(seq)
+        r0, c0 = rng.integers(0, m.grid.rows - side), rng.integers(0, m.grid.cols - side)
+        rows, cols = np.mgrid[r0 : r0 + side, c0 : c0 + side]
+        ids = (rows * m.grid.cols + cols).reshape(-1).tolist()
+        delta = messages.FireDelta(uav=k, seq=seq, t=t, on=ids)
+        self.put("traitor deltas", messages.encode(delta), "fire", k)
+        bits = messages.pack_map(np.ones(m.grid.shape, dtype=bool))
+        snap = messages.MapSnapshot(uav=k, seq=seq, t=t, bits=bits, cells=m.grid.size,
+                                    digest=messages.bits_digest(bits))  # fmt: skip
+        self.put("traitor snapshots", messages.encode(snap), "map", k)
+
+
+def fly(args, out: Path, attack: bool) -> dict[str, object]:
+    """One run of the stack; its replayed metrics, crashes, refusals, displaced cells."""
+    m = mission.load(args.mission)
+    sup = Supervisor(out)
+    log_path = out / "run.fmonlog"
+    crashes, attacker, thread = [], None, None
+    try:
+        base, _, stack = start_stack(sup, args.mission, "attack", args.uavs, log_path,
+                                  args.duration, "--speed", str(args.speed))  # fmt: skip
+        for k in range(args.uavs):
+            sup.start(f"agent-{k}", stack.agent_args(
+                k, "--quiet", "--stats", str(out / f"agent-{k}.json")), tier=2)  # fmt: skip
+        if attack:
+            attacker = Attacker(m, stack.zenoh, "attack", args)
+            thread = threading.Thread(target=attacker.run, daemon=True)
+            thread.start()
+        try:
+            sup.wait_for_exit(base, args.duration / args.speed + 120)
+        except FullRunError as err:
+            crashes.append(str(err))
+    finally:
+        if attacker is not None:
+            attacker.stop.set()
+            thread.join(5)
+            attacker.mesh.close()
+        sup.stop_all()
+    return _outcome(m, args, out, log_path, crashes, attacker)
+
+
+def _outcome(m, args, out: Path, log_path: Path, crashes: list[str], attacker) -> dict:
+    result = replay(log_path, args.duration)
+    refused: Counter[str] = Counter()
+    for k in range(args.uavs):
+        path = out / f"agent-{k}.json"
+        if not path.exists():
+            crashes.append(f"agent {k} left no report")
+            continue
+        report = json.loads(path.read_text())
+        refused.update(report.get("refused", {}))
+        refused["malformed or refused, all"] += report["rejected"]
+    return {
+        "metrics": {k: round(v, 4) for k, v in result.final.items()},
+        "crashes": crashes,
+        "refused_by_agents": dict(refused),
+        "replay_skipped": result.stats["records_skipped"],
+        "false_cells_in_honest_maps": _false_cells(m, log_path, args),
+        "log_mb": round(log_path.stat().st_size / 1e6, 2),
+        "sent_by_attacker": dict(attacker.sent) if attacker else {},
+    }
+
+
+def _false_cells(m, log_path: Path, args) -> dict[str, int]:
+    """Per honest UAV, cells on fire in its last map snapshot and not in the last truth."""
+    last_map: dict[int, bytes] = {}
+    truth = None
+    for _, k, payload in mission_log.read(log_path):
+        try:
+            if "/map/" in k:
+                snap = messages.decode(payload, messages.MapSnapshot)
+                if snap.uav == int(k.rsplit("/", 1)[1]) and snap.uav != args.traitor:
+                    last_map[snap.uav] = snap.bits
+            elif k.endswith("/truth"):
+                truth = messages.decode(payload, messages.Truth).bits
+        except (messages.MessageError, ValueError):
+            continue
+    if truth is None:
+        return {}
+    fire = messages.unpack_map(truth, m.grid.shape)
+    out = {}
+    for uav, bits in sorted(last_map.items()):
+        try:
+            mine = messages.unpack_map(bits, m.grid.shape)
+        except messages.MessageError:
+            continue
+        out[str(uav)] = int((mine & ~fire).sum())
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--uavs", type=int, default=3)
+    parser.add_argument("--mission", default="small")
+    parser.add_argument("--speed", type=float, default=3.0)
+    parser.add_argument("--duration", type=float, default=240.0)
+    parser.add_argument("--start", type=float, default=90.0, help="mission s the attack starts")
+    parser.add_argument("--traitor", type=int, default=2, help="the compromised member's id")
+    args = parser.parse_args()
+    root = Path(tempfile.mkdtemp(prefix="fmon-attack-"))
+    runs = {}
+    for name, attack in (("undisturbed", False), ("attacked", True)):
+        (root / name).mkdir()
+        runs[name] = fly(args, root / name, attack)
+        print(f"{name}: {json.dumps(runs[name])}", flush=True)
+    a, b = runs["undisturbed"]["metrics"], runs["attacked"]["metrics"]
+    print(json.dumps({
+        "mission": args.mission, "uavs": args.uavs, "speed": args.speed,
+        "duration_s": args.duration, "attack_from_s": args.start, "traitor": args.traitor,
+        "undisturbed": runs["undisturbed"], "attacked": runs["attacked"],
+        "va_coverage_drop": round(a["va_coverage"] - b["va_coverage"], 4),
+        "fire_inaccuracy_rise": round(b["fire_inaccuracy"] - a["fire_inaccuracy"], 2),
+        "out": str(root),
+    }))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
