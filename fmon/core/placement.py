@@ -277,13 +277,12 @@ def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, counts, c
 
 @_jit
 def _step_batch(q, centre, in_area, linked, k, d, vel_max, dt, aug, counts, cell_m, realised,
-                velocity, tau, constrained, gradient):  # fmt: skip
+                velocity, tau, constrained, gradient, moved, vel, stuck):  # fmt: skip
     """``_step`` for every VA of a (P, N, 2) batch, each pushed by the linked VAs of its own
-    row at their positions before the step; two on one point split by index."""
+    row at their positions before the step; two on one point split by index. Writes into
+    ``moved``, ``vel`` (P, N, 2) and ``stuck`` (P, N): returning new arrays would box them
+    through numba's unpickler on every call, where a Ctrl-C turns into a SystemError."""
     p_n, n = q.shape[0], q.shape[1]
-    moved = np.empty_like(q)
-    vel = np.empty_like(q)
-    stuck = np.empty((p_n, n), dtype=np.bool_)
     src = np.empty((n, 2))
     split = np.empty(n)
     for p in range(p_n):
@@ -299,7 +298,6 @@ def _step_batch(q, centre, in_area, linked, k, d, vel_max, dt, aug, counts, cell
                       velocity[p, i, 0], velocity[p, i, 1], tau, constrained,
                       gradient)  # fmt: skip
             moved[p, i, 0], moved[p, i, 1], vel[p, i, 0], vel[p, i, 1], stuck[p, i] = r
-    return moved, vel, stuck
 
 
 # -- the Python entry points ------------------------------------------------------------
@@ -351,10 +349,12 @@ def place(
     cb = np.ascontiguousarray(np.broadcast_to(centre, shape), dtype=np.float64)
     ab = np.ascontiguousarray(np.broadcast_to(in_area, shape[:2]), dtype=np.bool_)
     vb = np.zeros(shape) if velocity is None else np.broadcast_to(velocity, shape)
-    moved, vel, stuck = _step_batch(
+    moved, vel = np.empty(shape), np.empty(shape)
+    stuck = np.empty(shape[:2], dtype=np.bool_)
+    _step_batch(
         qb, cb, ab, np.ascontiguousarray(linked, dtype=np.bool_), ks, rules.d_m,
         rules.vel_max_m_s, rules.dt_s, field.augmentation, field.va_counts, field.grid.cell_m,
         rules.realised_minima, np.ascontiguousarray(vb, dtype=np.float64), rules.tau_s,
-        rules.fire_constraint, rules.fire_gradient,
+        rules.fire_constraint, rules.fire_gradient, moved, vel, stuck,
     )  # fmt: skip
     return (moved, vel, stuck) if batch else (moved[0], vel[0], stuck[0])
