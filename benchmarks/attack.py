@@ -100,10 +100,7 @@ class Attacker:
             delta = messages.FireDelta(uav=uav, seq=seq, t=t, on=block)
             self.put("false deltas", messages.encode(delta), "fire", uav)
             self.put("future states", messages.encode(_state(uav, 2**40, t + 1e5)), "state", uav)
-        bits = messages.pack_map(np.ones(m.grid.shape, dtype=bool))
-        snap = messages.MapSnapshot(uav=1, seq=seq, t=t + 1e5, bits=bits, cells=m.grid.size,
-                                    digest=messages.bits_digest(bits))  # fmt: skip
-        self.put("future snapshots", messages.encode(snap), "map", 1)
+        self.put("future snapshots", self._all_on_fire(1, seq, t + 1e5), "map", 1)
         self.put("ids beyond the team", messages.encode(_state(n + 4, seq, t)), "state", n + 4)
 
     def _traitor(self, seq: int) -> None:
@@ -117,10 +114,15 @@ class Attacker:
         ids = (rows * m.grid.cols + cols).reshape(-1).tolist()
         delta = messages.FireDelta(uav=k, seq=seq, t=t, on=ids)
         self.put("traitor deltas", messages.encode(delta), "fire", k)
-        bits = messages.pack_map(np.ones(m.grid.shape, dtype=bool))
-        snap = messages.MapSnapshot(uav=k, seq=seq, t=t, bits=bits, cells=m.grid.size,
-                                    digest=messages.bits_digest(bits))  # fmt: skip
-        self.put("traitor snapshots", messages.encode(snap), "map", k)
+        self.put("traitor snapshots", self._all_on_fire(k, seq, t), "map", k)
+
+    def _all_on_fire(self, uav: int, seq: int, t: float) -> bytes:
+        """A map snapshot claiming the whole area is on fire."""
+        bits = messages.pack_map(np.ones(self.m.grid.shape, dtype=bool))
+        return messages.encode(messages.MapSnapshot(
+            uav=uav, seq=seq, t=t, bits=bits, cells=self.m.grid.size,
+            digest=messages.bits_digest(bits),
+        ))  # fmt: skip
 
 
 def fly(args, out: Path, attack: bool) -> dict[str, object]:

@@ -61,6 +61,25 @@ CHECKED = {
 REFUSED_LOG_QUOTA_BYTES = 1 << 20
 
 
+def admitted(
+    key: str, payload: bytes, grid_shape: tuple[int, int] | None, gate: Gate | None,
+    now: float,
+) -> msgspec.Struct | None:  # fmt: skip
+    """The message of a record of a ``CHECKED`` kind if the ground base may use it: it
+    decodes as its key's kind, a whole map fits ``grid_shape``, and ``gate`` admits it at
+    mission time ``now``; None otherwise (the live table, monitor and replay all judge so)."""
+    kind = kind_of(key)
+    try:
+        msg = messages.decode(payload, CHECKED[kind])
+        if grid_shape is not None and kind in ("truth", "map"):
+            messages.unpack_map(msg.bits, grid_shape)  # fits the grid
+    except messages.MessageError:
+        return None
+    if gate is not None and gate.admit(kind, uav_of(key), msg, now) is not None:
+        return None
+    return msg
+
+
 @dataclass(slots=True)
 class Watch:
     """The latest of everything, for the live table (updated from Zenoh threads).
@@ -86,20 +105,11 @@ class Watch:
         kind = kind_of(key)
         with self.lock:
             self.messages += 1
-            typ = CHECKED.get(kind)
-            if typ is None:
+            if kind not in CHECKED:
                 return True
-            try:
-                msg = messages.decode(payload, typ)
-                if self.grid_shape is not None and kind in ("truth", "map"):
-                    messages.unpack_map(msg.bits, self.grid_shape)  # fits the grid
-            except messages.MessageError:
-                self.rejected += 1
-                return False
-            gate, clock = self.gate, self.clock
-            if gate is not None and clock is not None and gate.admit(
-                kind, uav_of(key), msg, clock.now()
-            ) is not None:  # fmt: skip
+            now = 0.0 if self.clock is None else self.clock.now()
+            msg = admitted(key, payload, self.grid_shape, self.gate, now)
+            if msg is None:
                 self.rejected += 1
                 return False
             if kind == "state":

@@ -31,20 +31,16 @@ from fmon.core.fire_map import FireMaps
 from fmon.core.fire_spread import CellState
 from fmon.core.run_result import RunResult
 from fmon.groundbase import log as mission_log
-from fmon.groundbase.base import SILENT_AFTER_S
+from fmon.groundbase.base import SILENT_AFTER_S, admitted
 from fmon.mission import Mission
-from fmon.ports.zenoh_mesh import decode_mission, kind_of, uav_of
+from fmon.ports.zenoh_mesh import decode_mission, kind_of
 
 
 class ReplayError(ValueError):
     """A log that cannot be replayed; one line."""
 
 
-#: the message each key kind of the log is replayed as
-REPLAYED = {
-    "state": messages.UavState, "sense": messages.Sense, "truth": messages.Truth,
-    "map": messages.MapSnapshot,
-}  # fmt: skip
+REPLAYED = ("state", "sense", "truth", "map")  #: the key kinds the metrics are made of
 
 
 def _decoded(path: Path):
@@ -65,18 +61,11 @@ def _decoded(path: Path):
     out, skipped = [], 0
     for received, k, payload in records:
         kind = kind_of(k)
-        typ = REPLAYED.get(kind)
-        if typ is None:
-            continue
-        try:
-            msg = messages.decode(payload, typ)
-            if kind in ("truth", "map"):
-                messages.unpack_map(msg.bits, m.grid.shape)
-        except messages.MessageError:
-            skipped += 1
+        if kind not in REPLAYED:
             continue
         now = (received - announce.start_unix_s) * announce.time_scale
-        if gate.admit(kind, uav_of(k), msg, now) is not None:
+        msg = admitted(k, payload, m.grid.shape, gate, now)
+        if msg is None:
             skipped += 1
             continue
         out.append((kind, msg))

@@ -110,14 +110,10 @@ class MemoryBus:
         messages stay held)."""
         box = Inbox()
         if self._direct:
-            for held_kind, at_kind, mine in zip(
-                self._msgs, self._times, (box.fire, box.states, box.maps), strict=True
-            ):
-                held, at = held_kind[to], at_kind[to]
-                due = sorted((i for i, s in enumerate(at) if s <= t), key=at.__getitem__)
-                mine.extend(held[i] for i in due)
-                later = [i for i, s in enumerate(at) if s > t]
-                held_kind[to], at_kind[to] = [held[i] for i in later], [at[i] for i in later]
+            box.fire, box.states, box.maps = (
+                _take_due(held_kind, at_kind, to, t)
+                for held_kind, at_kind in zip(self._msgs, self._times, strict=True)
+            )
             return box  # _newest stays an upper bound of what is held: still correct
         mine = sorted(e for e in self._queue if e[2] == to and e[0] <= t)
         if mine:
@@ -151,17 +147,24 @@ class MemoryBus:
             self._msgs, self._times = self._empty(), self._empty()
             self._newest, self._in_order = -math.inf, True
             return
-        taken: list[list[list]] = self._empty()
-        for held_kind, at_kind, taken_kind in zip(self._msgs, self._times, taken, strict=True):
-            for to, (held, at) in enumerate(zip(held_kind, at_kind, strict=True)):
-                due = sorted((i for i, s in enumerate(at) if s <= t), key=at.__getitem__)
-                taken_kind[to] = [held[i] for i in due]
-                later = [i for i, s in enumerate(at) if s > t]
-                held_kind[to], at_kind[to] = [held[i] for i in later], [at[i] for i in later]
+        taken = [
+            [_take_due(held_kind, at_kind, to, t) for to in range(self.n)]
+            for held_kind, at_kind in zip(self._msgs, self._times, strict=True)
+        ]
         for to, box in enumerate(inbox):
             box.fire, box.states, box.maps = (taken_kind[to] for taken_kind in taken)
         if not any(at for at_kind in self._times for at in at_kind):
             self._newest, self._in_order = -math.inf, True
+
+
+def _take_due(held_kind: list[list], at_kind: list[list[float]], to: int, t: float) -> list:
+    """Receiver ``to``'s messages of one kind sent by ``t``, stably by time; the later
+    ones stay held."""
+    held, at = held_kind[to], at_kind[to]
+    due = sorted((i for i, s in enumerate(at) if s <= t), key=at.__getitem__)
+    later = [i for i, s in enumerate(at) if s > t]
+    held_kind[to], at_kind[to] = [held[i] for i in later], [at[i] for i in later]
+    return [held[i] for i in due]
 
 
 _KIND = {FireDelta: 0, UavState: 1, MapSnapshot: 2}  #: index of a message's list in an inbox

@@ -184,7 +184,6 @@ class PeerMesh:
         self._pending: collections.deque[tuple[str, bytes]] = collections.deque(maxlen=max_pending)
         self.malformed = 0  #: payloads that did not decode
         self._logged_at = -math.inf
-        self._own = {f"/{kind}/{uav}" for kind in ("fire", "state", "map")}
         for pattern in ("fire/*", "state/*", "map/*", f"sense/{uav}"):
             mesh.subscribe(pattern, lambda k, payload: self._pending.append((k, payload)))
 
@@ -201,18 +200,16 @@ class PeerMesh:
         pending, now = self._pending, self.clock.now()
         for _ in range(len(pending)):
             k, payload = pending.popleft()
-            if any(k.endswith(own) for own in self._own):
-                continue  # this UAV's own messages, back from the mesh
-            kind = kind_of(k)
+            kind, key_uav = kind_of(k), uav_of(k)
             filed = _FILED.get(kind)
-            if filed is None:
-                continue
+            if filed is None or (key_uav == self.uav and kind != "sense"):
+                continue  # not for a brain, or this UAV's own message back from the mesh
             try:
                 msg = messages.decode(payload, filed[0])
             except messages.MessageError:
                 self.malformed += 1
                 continue
-            if self.gate.admit(kind, uav_of(k), msg, now) is None:
+            if self.gate.admit(kind, key_uav, msg, now) is None:
                 if kind == "sense":
                     box.sense = msg
                 else:
