@@ -1,22 +1,22 @@
 """An attack on the full stack: a stranger and a compromised member against ``fmon sim --full``.
 
-Flies the mission with ``--uavs`` agents on loopback at ``--speed`` twice: undisturbed, then
-with an attacker that joins the Zenoh mesh as one more peer (anyone who reaches an endpoint
-can: there is no authentication yet, docs/security.md) from mission second ``--start``:
+Flies the mission with ``--uavs`` agents on loopback at ``--speed`` three times, each on the
+secure mesh ``fmon sim --full`` flies by default (docs/security.md): undisturbed, then with a
+stranger, then with a traitor, attacking from mission second ``--start``:
 
 - as a **stranger**: garbage, oversized and zlib-bomb payloads on every key kind; false fire
   deltas under every UAV id (a whole block of cells on fire); whole-map snapshots stamped in
   the future; states with huge sequence numbers and future times under every id; states
   under ids beyond the team; a forged mission answer (a second queryable); a bounded flood;
-- as a **compromised member** (it speaks as UAV ``--traitor`` on its own keys, with the
-  current time and fresh sequence numbers: what a member with stolen credentials could do):
-  fire deltas painting footprint-sized blocks of cells far from the fire, and snapshots of
-  an area all on fire.
+- as a **compromised member** (UAV ``--traitor``'s agent turned bad: its credentials, its
+  plane left on the ground): all of the above, plus, on its own keys with the current time
+  and fresh sequence numbers, states that fly it over blocks of cells far from the fire,
+  fire deltas painting footprint-sized blocks there, and snapshots of an area all on fire.
 
-Both runs are replayed from their mission logs. The last line is one JSON object: the two
-runs' final metrics side by side, crashes (children that did not end cleanly), what the
-agents refused by cause, and how far the honest UAVs' maps were moved (cells on fire in
-their last snapshots that are not on fire in the truth).
+Every run is replayed from its mission log. The last line is one JSON object: the runs'
+final metrics side by side, crashes (children that did not end cleanly), what the agents
+refused by cause, and how far the honest UAVs' maps were moved (cells on fire in their
+snapshots that are not on fire in the truth: the most at any time, and at the end).
 
     python benchmarks/attack.py [--uavs 3] [--mission small] [--speed 3] [--duration 240]
 """
@@ -32,6 +32,7 @@ import zlib
 from collections import Counter
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
 from fmon import mission
@@ -39,6 +40,7 @@ from fmon.core import messages
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import announcement
 from fmon.groundbase.replay import replay
+from fmon.ports.credentials import MONITOR, load, make_team, uav_name
 from fmon.ports.zenoh_mesh import Mesh, wait_for_mission
 from fmon.sim.full import FullRunError, Supervisor, start_stack
 
@@ -52,36 +54,43 @@ def _state(uav: int, seq: int, t: float) -> messages.UavState:
 
 
 class Attacker:
-    """One more peer on the mesh that lies, from mission second ``start``."""
+    """A peer that lies from mission second ``start``, on the sessions it could open.
 
-    def __init__(self, m: mission.Mission, zenoh: str, mission_id: str, args) -> None:
-        self.m, self.args = m, args
-        self.mesh = Mesh(mission_id, [zenoh])
-        self.announce, _ = wait_for_mission(self.mesh, 20)
+    ``stranger``: no credentials; it tries a plain TCP session to the TLS endpoint and a TLS
+    session with a certificate of another team's authority, and sends everything on both.
+    ``traitor``: UAV ``--traitor``'s own credentials (its agent turned bad, or its keys
+    stolen): the same payloads, now reaching the access rules and the admission checks,
+    plus the lies those cannot refuse (its own keys, the current time, fresh sequence
+    numbers). It knows the mission clock in both cases (the worst case: a listener that
+    learnt it from an earlier mission)."""
+
+    def __init__(self, m: mission.Mission, meshes: list[Mesh], announce, args) -> None:
+        self.m, self.args, self.meshes, self.announce = m, args, meshes, announce
         self.sent: Counter[str] = Counter()
         self.stop = threading.Event()
-        self._forged = announcement(m, mission_id, 99, 1, 50.0)  # another team, another clock
+        self._forged = announcement(m, announce.mission_id, 99, 1, 50.0)  # another clock
 
     def now(self) -> float:
         a = self.announce
         return (time.time() - a.start_unix_s) * a.time_scale
 
     def put(self, what: str, payload: bytes, *parts: object) -> None:
-        self.mesh.put(payload, *parts)
+        for mesh in self.meshes:
+            mesh.put(payload, *parts)
         self.sent[what] += 1
 
-    def run(self) -> None:
+    def run(self, traitor: bool) -> None:
+        for mesh in self.meshes:  # a forged answer for whoever asks for the mission
+            mesh.serve("mission", lambda: messages.encode(self._forged))
         while self.now() < self.args.start and not self.stop.is_set():
             time.sleep(0.1)
-        # a forged answer for whoever asks for the mission from now on (a late joiner; the
-        # team asked at its start: a forged answer then ends the run, see docs/security.md)
-        self.mesh.serve("mission", lambda: messages.encode(self._forged))
         flood_until = time.monotonic() + 5.0
         seq = 10**9
         while not self.stop.is_set():
             seq += 1
             self._stranger(seq)
-            self._traitor(seq)
+            if traitor:
+                self._traitor(seq)
             if time.monotonic() < flood_until:  # a bounded flood: ~1000 messages a second
                 for _ in range(100):
                     self.put("flood", messages.encode(_state(0, seq, self.now())), "state", 0)
@@ -104,7 +113,7 @@ class Attacker:
         self.put("ids beyond the team", messages.encode(_state(n + 4, seq, t)), "state", n + 4)
 
     def _traitor(self, seq: int) -> None:
-        """Lies that pass the admission checks: the traitor's own keys, now, fresh seqs."""
+        """Lies on the traitor's own keys that are well-formed, current and fresh."""
         m, t, k = self.m, self.now(), self.args.traitor
         rules = m.admission(self.announce.uavs)
         side = rules.delta_side_cells - 1
@@ -112,9 +121,14 @@ class Attacker:
         r0, c0 = rng.integers(0, m.grid.rows - side), rng.integers(0, m.grid.cols - side)
         rows, cols = np.mgrid[r0 : r0 + side, c0 : c0 + side]
         ids = (rows * m.grid.cols + cols).reshape(-1).tolist()
+        # it claims to fly over the block it paints (a state first, then the delta)
+        east, north = (float(v) for v in m.grid.cell_centre_m(r0 + side // 2, c0 + side // 2))
+        state = msgspec.structs.replace(_state(k, seq, t), east_m=east, north_m=north)
+        self.put("traitor states", messages.encode(state), "state", k)
         delta = messages.FireDelta(uav=k, seq=seq, t=t, on=ids)
         self.put("traitor deltas", messages.encode(delta), "fire", k)
         self.put("traitor snapshots", self._all_on_fire(k, seq, t), "map", k)
+        self.put("traitor future snapshots", self._all_on_fire(k, seq, t + 1e5), "map", k)
 
     def _all_on_fire(self, uav: int, seq: int, t: float) -> bytes:
         """A map snapshot claiming the whole area is on fire."""
@@ -125,21 +139,41 @@ class Attacker:
         ))  # fmt: skip
 
 
-def fly(args, out: Path, attack: bool) -> dict[str, object]:
-    """One run of the stack; its replayed metrics, crashes, refusals, displaced cells."""
+def _attacker_meshes(stack, who: str, traitor: int, scratch: Path) -> list[Mesh]:
+    """The sessions an attacker can open: a stranger's two, or the traitor's one."""
+    if who == "traitor":
+        return [Mesh(stack.mission_id, [stack.zenoh],
+                     creds=load(stack.team_dir / uav_name(traitor)))]  # fmt: skip
+    make_team(scratch / "other-team", 8, days=1.0)
+    plain = stack.zenoh.replace("tls/", "tcp/")
+    return [
+        Mesh(stack.mission_id, [plain]),
+        Mesh(stack.mission_id, [stack.zenoh], creds=load(scratch / "other-team" / "uav-0")),
+    ]
+
+
+def fly(args, out: Path, who: str | None) -> dict[str, object]:
+    """One run of the stack (``who`` attacks: None, stranger or traitor); its replayed
+    metrics, crashes, refusals, displaced cells."""
     m = mission.load(args.mission)
     sup = Supervisor(out)
     log_path = out / "run.fmonlog"
-    crashes, attacker, thread = [], None, None
+    crashes, attacker, thread, watcher = [], None, None, None
     try:
         base, _, stack = start_stack(sup, args.mission, "attack", args.uavs, log_path,
                                   args.duration, "--speed", str(args.speed))  # fmt: skip
         for k in range(args.uavs):
+            if who == "traitor" and k == args.traitor:
+                continue  # its agent is the attacker now
             sup.start(f"agent-{k}", stack.agent_args(
                 k, "--quiet", "--stats", str(out / f"agent-{k}.json")), tier=2)  # fmt: skip
-        if attack:
-            attacker = Attacker(m, stack.zenoh, "attack", args)
-            thread = threading.Thread(target=attacker.run, daemon=True)
+        if who is not None:
+            watcher = Mesh(stack.mission_id, [stack.zenoh], creds=load(stack.team_dir / MONITOR))
+            announce, _ = wait_for_mission(watcher, 20)
+            attacker = Attacker(
+                m, _attacker_meshes(stack, who, args.traitor, sup.scratch()), announce, args
+            )
+            thread = threading.Thread(target=attacker.run, args=(who == "traitor",), daemon=True)
             thread.start()
         try:
             sup.wait_for_exit(base, args.duration / args.speed + 120)
@@ -149,16 +183,21 @@ def fly(args, out: Path, attack: bool) -> dict[str, object]:
         if attacker is not None:
             attacker.stop.set()
             thread.join(5)
-            attacker.mesh.close()
+            for mesh in attacker.meshes:
+                mesh.close()
+        if watcher is not None:
+            watcher.close()
         sup.stop_all()
-    return _outcome(m, args, out, log_path, crashes, attacker)
+    return _outcome(m, args, out, log_path, crashes, attacker, who)
 
 
-def _outcome(m, args, out: Path, log_path: Path, crashes: list[str], attacker) -> dict:
+def _outcome(m, args, out: Path, log_path: Path, crashes: list[str], attacker, who) -> dict:
     result = replay(log_path, args.duration)
     refused: Counter[str] = Counter()
     for k in range(args.uavs):
         path = out / f"agent-{k}.json"
+        if who == "traitor" and k == args.traitor:
+            continue
         if not path.exists():
             crashes.append(f"agent {k} left no report")
             continue
@@ -176,30 +215,34 @@ def _outcome(m, args, out: Path, log_path: Path, crashes: list[str], attacker) -
     }
 
 
-def _false_cells(m, log_path: Path, args) -> dict[str, int]:
-    """Per honest UAV, cells on fire in its last map snapshot and not in the last truth."""
-    last_map: dict[int, bytes] = {}
-    truth = None
-    for _, k, payload in mission_log.read(log_path):
+def _false_cells(m, log_path: Path, args) -> dict[str, dict[str, int]]:
+    """Per honest UAV, cells on fire in its map snapshots that are not on fire in the next
+    truth record (the fire only grows): the most over the run, and in its last snapshot."""
+    snaps: list[tuple[int, int, bytes]] = []  # (record index, uav, bits)
+    truths: list[tuple[int, bytes]] = []
+    for i, (_, k, payload) in enumerate(mission_log.read(log_path)):
         try:
             if "/map/" in k:
                 snap = messages.decode(payload, messages.MapSnapshot)
                 if snap.uav == int(k.rsplit("/", 1)[1]) and snap.uav != args.traitor:
-                    last_map[snap.uav] = snap.bits
+                    snaps.append((i, snap.uav, snap.bits))
             elif k.endswith("/truth"):
-                truth = messages.decode(payload, messages.Truth).bits
+                truths.append((i, messages.decode(payload, messages.Truth).bits))
         except (messages.MessageError, ValueError):
             continue
-    if truth is None:
+    if not truths:
         return {}
-    fire = messages.unpack_map(truth, m.grid.shape)
-    out = {}
-    for uav, bits in sorted(last_map.items()):
+    at = [i for i, _ in truths]
+    out: dict[str, dict[str, int]] = {}
+    for i, uav, bits in snaps:
+        j = min(int(np.searchsorted(at, i)), len(truths) - 1)
         try:
             mine = messages.unpack_map(bits, m.grid.shape)
         except messages.MessageError:
             continue
-        out[str(uav)] = int((mine & ~fire).sum())
+        false = int((mine & ~messages.unpack_map(truths[j][1], m.grid.shape)).sum())
+        row = out.setdefault(str(uav), {"max": 0, "last": 0})
+        row["max"], row["last"] = max(row["max"], false), false
     return out
 
 
@@ -214,17 +257,24 @@ def main() -> None:
     args = parser.parse_args()
     root = Path(tempfile.mkdtemp(prefix="fmon-attack-"))
     runs = {}
-    for name, attack in (("undisturbed", False), ("attacked", True)):
+    for name in ("undisturbed", "stranger", "traitor"):
         (root / name).mkdir()
-        runs[name] = fly(args, root / name, attack)
+        runs[name] = fly(args, root / name, None if name == "undisturbed" else name)
         print(f"{name}: {json.dumps(runs[name])}", flush=True)
-    a, b = runs["undisturbed"]["metrics"], runs["attacked"]["metrics"]
+    a, s = runs["undisturbed"]["metrics"], runs["stranger"]["metrics"]
+    va_drop = round(a["va_coverage"] - s["va_coverage"], 4)
+    inacc_rise = round(s["fire_inaccuracy"] - a["fire_inaccuracy"], 2)
+    moved = [row["max"] for row in runs["traitor"]["false_cells_in_honest_maps"].values()]
+    base = [row["max"] for row in runs["undisturbed"]["false_cells_in_honest_maps"].values()]
     print(json.dumps({
         "mission": args.mission, "uavs": args.uavs, "speed": args.speed,
         "duration_s": args.duration, "attack_from_s": args.start, "traitor": args.traitor,
-        "undisturbed": runs["undisturbed"], "attacked": runs["attacked"],
-        "va_coverage_drop": round(a["va_coverage"] - b["va_coverage"], 4),
-        "fire_inaccuracy_rise": round(b["fire_inaccuracy"] - a["fire_inaccuracy"], 2),
+        **runs,
+        "crashes": sum(len(r["crashes"]) for r in runs.values()),
+        "stranger_va_coverage_drop": va_drop, "stranger_fire_inaccuracy_rise": inacc_rise,
+        "stranger_within_target": bool(abs(va_drop) <= 0.02 and inacc_rise <= 10),
+        "traitor_false_cells_max": max(moved, default=0),
+        "undisturbed_false_cells_max": max(base, default=0),
         "out": str(root),
     }))  # fmt: skip
 

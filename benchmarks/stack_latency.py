@@ -14,9 +14,13 @@ seconds at real time, and this process joins the mesh as one more peer. Reports:
   sleeps (a virtual machine's vCPUs held off by the host); then two bare sleepers beside
   the running stack. An agent cannot keep better time than a process that does nothing.
 
-The last line is one JSON object.
+The stack flies twice in one run, side by side: on the secure mesh (throw-away team
+credentials, mutual TLS, the access rules; the listening peer is the team's monitor) and on
+an open one (plain TCP, no rules), so the cost of the security is measured on the same
+machine under the same load. The last line is one JSON object: both runs and the ratios.
 
     python benchmarks/stack_latency.py [--uavs 8] [--duration 300] [--mission exp2_1]
+                                       [--modes secure,open]
 
 (The UAVs reach the exp2_1 fire after about two minutes; fire deltas flow from then on.)
 """
@@ -35,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from fmon.core import messages
+from fmon.ports.credentials import MONITOR, load
 from fmon.ports.zenoh_mesh import Mesh, wait_for_mission
 from fmon.sim.full import FullRunError, Supervisor, start_stack
 
@@ -76,18 +81,20 @@ def coincidence(
     }
 
 
-def fly(args: argparse.Namespace, out: Path) -> tuple[dict[str, list[float]], float]:
+def fly(args: argparse.Namespace, out: Path, secure: bool) -> tuple[dict[str, list[float]], float]:
     """Run the stack with ``args.uavs`` agents and two bare sleepers beside them: the
     latencies (seconds) of the fire deltas and states a listening peer received, and the
     wall seconds. Agents and sleepers leave their reports in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
     sup = Supervisor(out)
     latencies: dict[str, list[float]] = {"fire": [], "state": []}
     lock = threading.Lock()
     wall0 = time.monotonic()
     try:
         base, _, stack = start_stack(sup, args.mission, "bench", args.uavs, out / "bench.fmonlog",
-                                  args.duration)  # fmt: skip
-        peer = Mesh("bench", [stack.zenoh])
+                                  args.duration, secure=secure)  # fmt: skip
+        creds = load(stack.team_dir / MONITOR) if stack.team_dir else None
+        peer = Mesh("bench", [stack.zenoh], creds=creds)
         announce, _ = wait_for_mission(peer, 10)
 
         def recorder(kind: str, message: type[messages.FireDelta | messages.UavState]):
@@ -132,18 +139,36 @@ def main() -> None:
         default=60.0,
         help="how long the idle-machine sleepers run before the stack",
     )
+    parser.add_argument("--modes", default="secure,open",
+                        help="mesh modes to fly, in order: secure, open or both")  # fmt: skip
     args = parser.parse_args()
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    if not modes or set(modes) - {"secure", "open"}:
+        parser.error("--modes: secure, open or secure,open")
     out = Path(tempfile.mkdtemp(prefix="fmon-stack-"))
     floor = machine_floor(args.uavs, args.floor_seconds, out)
-    latencies, wall = fly(args, out)
-    report(args, out, floor, latencies, wall)
+    results = {}
+    for mode in modes:
+        latencies, wall = fly(args, out / mode, mode == "secure")
+        print(f"--- {mode} mesh: {wall:.0f} s wall")
+        results[mode] = report(args, out / mode, floor, latencies, wall)
+    record: dict[str, object] = dict(results)
+    if len(results) == 2:
+        s, o = results["secure"], results["open"]
+        record["secure_over_open"] = {
+            k: round(s[k] / o[k], 3) if o[k] else None
+            for k in ("wall_seconds", "period_p99_ms_worst_agent", "cpu_percent_per_agent",
+                      "fire_delta_latency_p50_ms", "fire_delta_latency_p99_ms",
+                      "state_latency_p50_ms", "state_latency_p99_ms")
+        }  # fmt: skip
+    print(json.dumps(record))
 
 
 def report(
     args: argparse.Namespace, out: Path, floor: dict, latencies: dict[str, list[float]],
     wall: float,
-) -> None:  # fmt: skip
-    """Print the agents', the mesh's and the sleepers' figures; the last line one JSON."""
+) -> dict[str, object]:  # fmt: skip
+    """Print the agents', the mesh's and the sleepers' figures; return them as a dict."""
     reports = [json.loads((out / f"agent-{k}.json").read_text()) for k in range(args.uavs)]
     nominal = reports[0]["control"]["nominal_ms"]
     p99 = [r["control"]["p99_ms"] for r in reports]
@@ -179,8 +204,9 @@ def report(
     )
     worst = max(p99)
     floor_worst = max(floor["idle_sleeper_period_p99_ms"])
-    print(json.dumps({
-        "uavs": args.uavs, "mission_seconds": args.duration, "nominal_period_ms": nominal,
+    return {
+        "uavs": args.uavs, "mission_seconds": args.duration, "wall_seconds": round(wall, 1),
+        "nominal_period_ms": nominal,
         "period_p50_ms": round(float(np.median(p50)), 2),
         "period_p99_ms_worst_agent": round(worst, 2),
         "period_p99_within_20pct": bool(worst <= 1.2 * nominal),
@@ -203,7 +229,7 @@ def report(
         "idle_machine_stall_max_ms": floor["spin"]["stall_max_ms"],
         "long_periods_shared_with_another_agent": f"{shared['shared']}/{shared['long']}",
         "long_periods_shared_with_a_bare_sleeper": f"{shared['with_sleeper']}/{shared['long']}",
-    }))  # fmt: skip
+    }  # fmt: skip
 
 
 if __name__ == "__main__":

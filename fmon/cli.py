@@ -127,20 +127,29 @@ def sim(
         typer.Option(help="Lost UAVs' planes fly on in Hold where they were, unseen by the team."),
     ] = False,
     paper: PaperOpt = False,
+    insecure: Annotated[
+        bool,
+        typer.Option(help="--full: an open mesh (no credentials, no TLS), to compare costs."),
+    ] = False,
     json_out: JsonOpt = False,
 ) -> None:
-    """Fly a whole mission offline (virtual clock) and report the paper's six metrics."""
+    """Fly a whole mission offline (virtual clock) and report the paper's six metrics.
+
+    --full flies the distributed stack with throw-away credentials: a secure mesh."""
     from fmon.sim.engine import Engine
 
     m = load_mission(mission, paper)
     lost = parse_losses(lose, uavs or m.team.uavs)
+    if insecure and not full:
+        raise fail("--insecure is --full's: the offline engine has no mesh", EXIT_BAD_INPUT)
     if full and lost_hold:
         raise fail("--lost-hold is the offline engine's: in --full a lost agent's plane "
                    "always holds, as PX4's does", EXIT_BAD_INPUT)  # fmt: skip
     if full:
         n = uavs or m.team.uavs
         seed = m.mission.seed if seed is None else seed
-        result = _fly_full(mission, m, n, seed, duration, speed, out, json_out, lost)
+        result = _fly_full(mission, m, n, seed, duration, speed, out, json_out, lost,
+                           not insecure)  # fmt: skip
         engine_name, stem = "full", f"{run_stem(m, n, seed)}_full"
     else:
         try:
@@ -156,15 +165,17 @@ def sim(
 
 def _fly_full(
     name: str, m, n: int, seed: int, duration: float | None, speed: float, out: Path,
-    json_out: bool, lost: dict[int, float],
+    json_out: bool, lost: dict[int, float], secure: bool,
 ):  # fmt: skip
     """``fmon sim --full``: the distributed stack on loopback; its run result."""
     from fmon.sim.full import FullRunError, run_full
 
     if not json_out:
-        typer.echo(f"{m.name}: full stack, {n} agents, time x{speed:g} ...", err=True)
+        mesh = "mutual TLS, throw-away credentials" if secure else "open mesh"
+        typer.echo(f"{m.name}: full stack, {n} agents, time x{speed:g}, {mesh} ...", err=True)
     try:
-        return run_full(name, m, n, seed, duration or m.mission.duration_s, speed, out, lost)
+        return run_full(name, m, n, seed, duration or m.mission.duration_s, speed, out, lost,
+                        secure)  # fmt: skip
     except FullRunError as err:
         raise fail(str(err)) from None
 

@@ -29,8 +29,47 @@ PaperOpt = Annotated[
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 ZenohOpt = Annotated[
     list[str] | None,
-    typer.Option(help="Zenoh endpoint to connect to (repeatable; default tcp/127.0.0.1:7447)."),
+    typer.Option(
+        help="Zenoh endpoint to connect to (repeatable; default tls/127.0.0.1:7447, "
+        "tcp/ with --insecure)."
+    ),
 ]
+
+
+CredentialsOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--credentials", envvar="FMON_CREDENTIALS",
+        help="This process's credentials (a member's folder made by `fmon keys`).",
+    ),
+]  # fmt: skip
+InsecureOpt = Annotated[
+    bool,
+    typer.Option("--insecure", help="No credentials: an open mesh anyone on the network can join."),
+]
+
+
+def member_credentials(path: Path | None, insecure: bool, name: str):
+    """The checked credentials of member ``name`` at ``path``; None with ``--insecure``; one
+    error line if neither or both are given, or the folder is not ``name``'s."""
+    if insecure:
+        if path is not None:
+            raise fail("--credentials and --insecure: choose one", EXIT_BAD_INPUT)
+        return None
+    if path is None:
+        raise fail("the mesh needs credentials: --credentials DIR (made by `fmon keys`), or "
+                   "--insecure for an open mesh anyone on the network can join",
+                   EXIT_BAD_INPUT)  # fmt: skip
+    from fmon.ports import credentials
+
+    try:
+        creds = credentials.load(path)
+    except credentials.CredentialError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    if creds.name != name:
+        raise fail(f"credentials {path} belong to {creds.name!r}; this process is {name!r}",
+                   EXIT_BAD_INPUT)  # fmt: skip
+    return creds
 
 
 def fail(message: str, code: int = 1) -> typer.Exit:

@@ -15,6 +15,8 @@ import typer
 
 from fmon.cli_common import (
     EXIT_BAD_INPUT,
+    CredentialsOpt,
+    InsecureOpt,
     JsonOpt,
     MissionOpt,
     PaperOpt,
@@ -23,6 +25,7 @@ from fmon.cli_common import (
     fail,
     load_mission,
     log_to_stderr,
+    member_credentials,
     report,
     stop_on_signals,
 )  # fmt: skip
@@ -71,17 +74,21 @@ def simplane(
         str | None, typer.Option(help="With --world: the ground base's mission id.")
     ] = None,
     zenoh: ZenohOpt = None,
+    credentials: CredentialsOpt = None,
+    insecure: InsecureOpt = False,
     quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
 ) -> None:
     """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it).
 
-    With --world the mission, team size and clock come from the ground base (--mission-id).
+    With --world the mission, team size and clock come from the ground base (--mission-id);
+    the world sim joins the mesh as the team's ``world`` member (--credentials).
     """
     log_to_stderr("warning" if quiet else "info")
     with contextlib.ExitStack() as stack:
         mesh = announce = None
         if world:
-            mesh, announce, m = _ground_base_mission(stack, mission_id or mission, zenoh)
+            creds = member_credentials(credentials, insecure, "world")
+            mesh, announce, m = _ground_base_mission(stack, mission_id or mission, zenoh, creds)
             n, speed = announce.uavs, announce.time_scale
         else:
             m = load_mission(mission)
@@ -129,18 +136,46 @@ def _print_planes(planes: Simplane, m: Mission, speed: float) -> None:
     sys.stdout.flush()
 
 
-def _ground_base_mission(stack: contextlib.ExitStack, mission_id: str, zenoh: list[str] | None):
+def _ground_base_mission(
+    stack: contextlib.ExitStack, mission_id: str, zenoh: list[str] | None, creds
+):
     """Join the mesh (closed with ``stack``) and take the mission the ground base serves."""
     from fmon.ports import zenoh_mesh as mesh_mod
 
     try:
         mesh = stack.enter_context(
-            mesh_mod.Mesh(mission_id, zenoh or [mesh_mod.DEFAULT_ENDPOINT], [])
+            mesh_mod.Mesh(mission_id, zenoh or [mesh_mod.default_endpoint(creds)], [], creds)
         )
         announce, m = mesh_mod.wait_for_mission(mesh, 30.0)
     except mesh_mod.MeshError as err:
         raise fail(str(err)) from None
     return mesh, announce, m
+
+
+@command("keys")
+def keys(
+    out: Annotated[Path, typer.Argument(help="New folder for the team's credentials.")],
+    uavs: Annotated[
+        int | None, typer.Option(min=1, max=256, help="Team size (default: the mission's).")
+    ] = None,
+    mission: MissionOpt = "exp2_1",
+    days: Annotated[
+        float, typer.Option(min=0.01, max=3650.0, help="Days the credentials are valid.")
+    ] = 30.0,
+) -> None:
+    """Make a team's mesh credentials: an authority and one folder per member (the ground
+    base, the world sim, a monitor, each UAV) to pass as --credentials (docs/security.md)."""
+    from fmon.ports import credentials
+
+    n = uavs or load_mission(mission).team.uavs
+    try:
+        made = credentials.make_team(out, n, days)
+    except credentials.CredentialError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    for c in made:
+        typer.echo(f"{c.name}: --credentials {c.directory}")
+    typer.echo(f"team of {n} UAVs, valid {days:g} days; keep {out / 'ca.key'} off the "
+               "aircraft: it makes new members")  # fmt: skip
 
 
 autopilot_app = typer.Typer(help="The autopilot link (MAVSDK): pre-flight checks.")
@@ -199,23 +234,29 @@ def agent(
     stats: Annotated[
         Path | None, typer.Option(help="Write the run report (JSON) here at exit.")
     ] = None,
+    credentials: CredentialsOpt = None,
+    insecure: InsecureOpt = False,
     quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
 ) -> None:
-    """Fly one aircraft in the formation: MAVSDK to its autopilot, Zenoh to the team."""
+    """Fly one aircraft in the formation: MAVSDK to its autopilot, Zenoh to the team
+    (as its member ``uav-<uav>``: --credentials made by `fmon keys`)."""
     import asyncio
 
     from fmon.agent import runtime
     from fmon.ports import mavsdk_autopilot as autopilot_mod
     from fmon.ports import zenoh_mesh as mesh_mod
+    from fmon.ports.credentials import uav_name
 
+    creds = member_credentials(credentials, insecure, uav_name(uav))
     log_to_stderr("warning" if quiet else "info")
     autopilot_mod.route_mavsdk_logs()
     opts = runtime.AgentOptions(
         uav=uav, mission_id=mission_id,
         autopilot_url=autopilot or f"udpin://127.0.0.1:{14540 + uav}",
-        zenoh_connect=tuple(zenoh or [mesh_mod.DEFAULT_ENDPOINT]), zenoh_listen=tuple(listen or []),
+        zenoh_connect=tuple(zenoh or [mesh_mod.default_endpoint(creds)]),
+        zenoh_listen=tuple(listen or []),
         mission_timeout_s=mission_timeout, autopilot_timeout_s=autopilot_timeout,
-        stats_path=str(stats) if stats else None,
+        stats_path=str(stats) if stats else None, credentials=creds,
     )  # fmt: skip
     try:
         asyncio.run(runtime.run(opts))
@@ -232,9 +273,13 @@ def groundbase_start(
     mission_id: Annotated[
         str | None, typer.Option(help="Id agents ask for (default: the mission's name).")
     ] = None,
-    listen: Annotated[str, typer.Option(help="Zenoh endpoint agents connect to.")] = (
-        "tcp/127.0.0.1:7447"
-    ),
+    listen: Annotated[
+        str | None,
+        typer.Option(
+            help="Zenoh endpoint agents connect to (default tls/127.0.0.1:7447, "
+            "tcp/ with --insecure)."
+        ),
+    ] = None,
     uavs: Annotated[int | None, typer.Option(min=1, max=256, help="Team size.")] = None,
     seed: SeedOpt = None,
     speed: Annotated[
@@ -246,12 +291,18 @@ def groundbase_start(
     ] = None,
     quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
     paper: PaperOpt = False,
+    credentials: CredentialsOpt = None,
+    insecure: InsecureOpt = False,
 ) -> None:
-    """Issue the mission and the first fire map over Zenoh; show a live table; record all."""
+    """Issue the mission and the first fire map over Zenoh; show a live table; record all.
+
+    The ground base is the team's ``base`` member (--credentials made by `fmon keys`)."""
     from fmon.groundbase.base import GroundBase
     from fmon.groundbase.monitor import live_table
     from fmon.ports import zenoh_mesh as mesh_mod
 
+    creds = member_credentials(credentials, insecure, "base")
+    listen = listen or mesh_mod.default_endpoint(creds)
     m = load_mission(mission, paper)
     mid = mission_id or m.name
     if not re.fullmatch(r"[\w.-]{1,64}", mid):
@@ -260,7 +311,7 @@ def groundbase_start(
     try:
         base = GroundBase(
             m, mid, m.mission.seed if seed is None else seed, uavs or m.team.uavs, listen,
-            log_path, speed,
+            log_path, speed, creds,
         )  # fmt: skip
     except mesh_mod.MeshError as err:
         raise fail(str(err)) from None
@@ -279,14 +330,18 @@ def groundbase_start(
 def monitor(
     mission_id: Annotated[str, typer.Option(help="Mission id to watch.")],
     zenoh: ZenohOpt = None,
+    credentials: CredentialsOpt = None,
+    insecure: InsecureOpt = False,
 ) -> None:
-    """A live terminal view of a running mission (any machine on the mesh)."""
+    """A live terminal view of a running mission (any machine on the mesh; the team's
+    read-only ``monitor`` member)."""
     from fmon.groundbase import monitor as monitor_mod
     from fmon.ports import zenoh_mesh as mesh_mod
 
+    creds = member_credentials(credentials, insecure, "monitor")
     try:
         stop = stop_on_signals()
-        monitor_mod.monitor(mission_id, zenoh or [mesh_mod.DEFAULT_ENDPOINT], stop)
+        monitor_mod.monitor(mission_id, zenoh or [mesh_mod.default_endpoint(creds)], stop, creds)
     except mesh_mod.MeshError as err:
         raise fail(str(err)) from None
 

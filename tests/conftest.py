@@ -8,6 +8,7 @@ import subprocess
 import sys
 import tempfile
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 from typing import IO
 
 import numpy as np
@@ -33,6 +34,16 @@ def exp1() -> mission.Mission:
 @pytest.fixture(scope="session")
 def small() -> mission.Mission:
     return mission.load("small")
+
+
+@pytest.fixture(scope="session")
+def team(tmp_path_factory) -> Path:
+    """A team of 4's credentials (``fmon keys``): ``team / "uav-0"`` is UAV 0's folder."""
+    from fmon.ports.credentials import make_team
+
+    out = tmp_path_factory.mktemp("team") / "creds"
+    make_team(out, 4, days=1.0)
+    return out
 
 
 def disc_fire(m: mission.Mission, radius_cells: float = 12.0) -> np.ndarray:

@@ -14,8 +14,8 @@ from fmon.core.messages import FireDelta, MapSnapshot, UavState
 SMALL = mission.load("small")
 
 
-def _state(uav: int, seq: int, t: float, east: float = 1000.0) -> UavState:
-    return UavState(uav=uav, seq=seq, t=t, east_m=east, north_m=1000.0, alt_m=300.0,
+def _state(uav: int, seq: int, t: float, east: float = 1000.0, north: float = 1000.0) -> UavState:
+    return UavState(uav=uav, seq=seq, t=t, east_m=east, north_m=north, alt_m=300.0,
                     yaw_rad=0.0, speed_m_s=20.0, vel_east_m_s=20.0, vel_north_m_s=0.0,
                     va_east_m=east, va_north_m=1150.0, phase_rad=0.0)  # fmt: skip
 
@@ -96,6 +96,57 @@ def test_neighbours_are_dropped_by_the_time_their_states_arrived() -> None:
     timeout = cfg.guidance.neighbour_timeout_s
     brain._take_messages(Observation(t=11.0 + timeout + 1.1, pose=pose))
     assert 1 not in brain.neighbours  # silent since it arrived at 11 s, whatever it claimed
+
+
+def _block(m, east_m: float, north_m: float, half: int = 3) -> list[int]:
+    """Cell ids of a small square around a point (what a camera sees change there)."""
+    row, col = m.grid.cell_of_point(east_m, north_m)
+    return [int((row + dr) * m.grid.cols + col + dc)
+            for dr in range(-half, half + 1) for dc in range(-half, half + 1)]  # fmt: skip
+
+
+def test_a_delta_is_admitted_only_around_its_senders_track() -> None:
+    gate = Gate(SMALL.admission())
+    rules = gate.rules
+    here = _block(SMALL, 300.0, 500.0)
+    assert gate.admit("fire", 1, FireDelta(uav=1, seq=1, t=10.0, on=here), 10.0) == (
+        admission.ELSEWHERE
+    )  # no position reported yet
+    assert gate.admit("state", 1, _state(1, 1, 10.0, 300.0, 500.0), 10.0) is None
+    assert gate.admit("fire", 1, FireDelta(uav=1, seq=2, t=10.2, on=here), 10.2) is None
+    far_e = 300.0 + rules.reach_m(0.5) + 2 * SMALL.area.cell_m
+    far = _block(SMALL, far_e, 500.0, half=0)
+    assert gate.admit("fire", 1, FireDelta(uav=1, seq=3, t=10.5, on=far), 10.5) == (
+        admission.ELSEWHERE
+    )
+    assert gate.refused == {admission.ELSEWHERE: 2}
+
+
+def test_a_state_that_jumps_is_admitted_but_its_track_follows_at_a_planes_speed() -> None:
+    gate = Gate(SMALL.admission())
+    rules = gate.rules
+    assert gate.admit("state", 1, _state(1, 1, 10.0, 100.0, 500.0), 10.0) is None
+    # a lie: 800 m east one second later. Admitted (a real plane is never hidden) but noted
+    assert gate.admit("state", 1, _state(1, 2, 11.0, 900.0, 500.0), 11.0) is None
+    assert gate.noted[admission.SPEED] == 1
+    there = _block(SMALL, 900.0, 500.0)
+    assert gate.admit("fire", 1, FireDelta(uav=1, seq=1, t=11.0, on=there), 11.0) == (
+        admission.ELSEWHERE
+    )
+    # it keeps claiming to be there: the track gets there at the speed bound, not before
+    t, seq = 11.0, 2
+    while t < 11.0 + 400.0 / rules.max_speed_m_s:
+        t, seq = t + 0.5, seq + 1
+        gate.admit("state", 1, _state(1, seq, t, 900.0, 500.0), t)
+    track_e = gate._where[1][1]
+    assert track_e < 900.0 - rules.reach_m(0)  # not there yet: the delta is still refused
+    assert gate.admit("fire", 1, FireDelta(uav=1, seq=2, t=t, on=there), t) == (admission.ELSEWHERE)
+    assert track_e > 100.0 + rules.max_speed_m_s * (t - 12.0)  # but on its way
+    for _ in range(40):
+        t, seq = t + 0.5, seq + 1
+        gate.admit("state", 1, _state(1, seq, t, 900.0, 500.0), t)
+    assert gate.admit("fire", 1, FireDelta(uav=1, seq=3, t=t, on=there), t) is None
+    assert "speed" in gate.summary()
 
 
 def test_a_snapshot_from_the_future_is_refused() -> None:

@@ -21,6 +21,7 @@ from fmon.core.messages import UavState, decode, encode
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import GroundBase
 from fmon.groundbase.replay import replay
+from fmon.ports import credentials
 from fmon.ports.zenoh_mesh import Mesh
 from fmon.sim.engine import Engine
 from fmon.sim.full import FullRunError, Supervisor, free_tcp_port, start_stack
@@ -33,6 +34,11 @@ def wait_for_records(base: GroundBase, timeout_s: float = 10.0) -> None:
     deadline = time.monotonic() + timeout_s
     while base.log.records == 0 and time.monotonic() < deadline:
         time.sleep(0.05)
+
+
+def stack_member(zenoh: str, mission_id: str, creds: credentials.Credentials) -> Mesh:
+    """A team member's session on the mesh of ``zenoh`` (a test's stand-in for an agent)."""
+    return Mesh(mission_id, [zenoh], creds=creds)
 
 
 def one_error_line(stderr: str) -> str:
@@ -49,15 +55,19 @@ def test_one_agent_flies_one_simplane_from_takeoff_to_a_loiter_over_its_va(tmp_p
         agent = sup.start("agent", stack.agent_args(0, "--stats", str(tmp_path / "a.json")),
                           tier=2)  # fmt: skip
         sup.wait_for_line(agent, "offboard", 60)
-        with Mesh("one", [stack.zenoh]) as hostile:  # garbage on the agent's inputs while it flies
+        assert stack.team_dir is not None  # the secure mesh is the default
+        world = credentials.load(stack.team_dir / "world")
+        # garbage on the agent's camera input from a member allowed to send it, while it flies
+        with Mesh("one", [stack.zenoh], creds=world) as hostile:
             for _ in range(5):
-                hostile.put(b"\x93\xff not msgpack", "fire", 7)
-                hostile.put(b"\x81\xa3uav\xcd\x03\xe7", "state", 7)
+                hostile.put(b"\x93\xff not msgpack", "sense", 0)
+                hostile.put(b"\x81\xa3uav\xcd\x03\xe7", "sense", 0)
                 time.sleep(0.2)
         sup.wait_for_exit(base, 90)  # FullRunError if any child fails
         assert base.proc.returncode == 0
     finally:
         sup.stop_all()
+    assert not stack.team_dir.exists()  # the throw-away credentials are gone with the run
     agent_log = (tmp_path / "agent.log").read_text()
     assert "taking off" in agent_log
     assert "malformed" in agent_log  # the garbage, counted and logged
@@ -66,6 +76,7 @@ def test_one_agent_flies_one_simplane_from_takeoff_to_a_loiter_over_its_va(tmp_p
     for _, k, payload in mission_log.read(log_path):
         if k.endswith("/state/0"):  # the hostile state/7 payloads are recorded too
             states.append(decode(payload, UavState))
+        assert not k.endswith("/state/7")  # nobody but UAV 0 may speak as a UAV
     late = [s for s in states if s.t > 110]
     assert len(late) > 50
     assert all(s.mode == "formation" for s in late)  # in offboard, flown by the brain
@@ -113,15 +124,15 @@ def test_an_agent_without_an_autopilot_ends_with_one_line(tmp_path):
     with GroundBase(SMALL, "noap", 1, 1, zenoh, tmp_path / "noap.fmonlog"):
         r = run_fmon(["agent", "--uav", "0", "--mission-id", "noap", "--zenoh", zenoh,
                       "--autopilot", f"udpin://127.0.0.1:{free_udp_base(1)}",
-                      "--autopilot-timeout", "2", "--quiet"], timeout=60)  # fmt: skip
+                      "--autopilot-timeout", "2", "--quiet", "--insecure"], timeout=60)  # fmt: skip
     assert r.returncode == 1
     assert "no autopilot heard on" in one_error_line(r.stderr)
 
 
-def test_a_mission_nobody_serves_ends_with_one_line():
+def test_a_mission_nobody_serves_ends_with_one_line(team):
     r = run_fmon(["agent", "--uav", "0", "--mission-id", "nobody", "--quiet",
-                  "--zenoh", f"tcp/127.0.0.1:{free_tcp_port()}", "--mission-timeout", "2"],
-                 timeout=60)  # fmt: skip
+                  "--zenoh", f"tls/127.0.0.1:{free_tcp_port()}", "--mission-timeout", "2",
+                  "--credentials", str(team / "uav-0")], timeout=60)  # fmt: skip
     assert r.returncode == 1
     assert "no ground base answered for mission 'nobody' within 2 s" in one_error_line(r.stderr)
 
@@ -133,7 +144,7 @@ def test_a_ground_base_on_a_port_in_use_ends_with_one_line(tmp_path):
     port = blocker.getsockname()[1]
     try:
         listen = f"tcp/127.0.0.1:{port}"
-        r = run_fmon(["groundbase", "start", "--mission", "small", "--quiet",
+        r = run_fmon(["groundbase", "start", "--mission", "small", "--quiet", "--insecure",
                       "--listen", listen, "--log", str(tmp_path / "x.log")])  # fmt: skip
     finally:
         blocker.close()
@@ -182,17 +193,21 @@ def test_fmon_replay_turns_a_log_into_the_engine_json_and_rejects_junk(tmp_path)
     assert "no mission announcement" in one_error_line(r.stderr)
 
 
-def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path):
+def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path, team):
     import signal
 
-    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
-    with GroundBase(SMALL, "mon", 1, 2, zenoh, tmp_path / "mon.fmonlog") as base:
+    zenoh = f"tls/127.0.0.1:{free_tcp_port()}"
+    base_creds = credentials.load(team / "base")
+    with GroundBase(SMALL, "mon", 1, 2, zenoh, tmp_path / "mon.fmonlog", creds=base_creds):
+        uav1 = stack_member(zenoh, "mon", credentials.load(team / "uav-1"))
         state = UavState(uav=1, seq=1, t=0.0, east_m=10, north_m=20, alt_m=150, yaw_rad=0,
                          speed_m_s=12, vel_east_m_s=12, vel_north_m_s=0, va_east_m=30,
                          va_north_m=40, phase_rad=0, thrust=0.7)  # fmt: skip
-        with fmon_child("monitor", "--mission-id", "mon", "--zenoh", zenoh) as proc:
+        monitor_creds = str(team / "monitor")
+        with uav1, fmon_child("monitor", "--mission-id", "mon", "--zenoh", zenoh,
+                              "--credentials", monitor_creds) as proc:  # fmt: skip
             for _ in range(20):  # let it join, then show it one UAV
-                base.mesh.put(encode(state), "state", 1)
+                uav1.put(encode(state), "state", 1)
                 time.sleep(0.2)
             proc.send_signal(signal.SIGINT)
             out, err = proc.communicate(timeout=15)

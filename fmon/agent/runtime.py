@@ -41,6 +41,7 @@ from fmon.core.brain import Brain
 from fmon.core.cadence import observe
 from fmon.mission import Mission
 from fmon.ports.clock import WallClock
+from fmon.ports.credentials import Credentials
 from fmon.ports.mavsdk_autopilot import AutopilotLink, MavsdkAutopilot
 from fmon.ports.protocols import OFFBOARD, Autopilot, AutopilotError, Clock, Mesh
 from fmon.ports.zenoh_mesh import Mesh as ZenohSession
@@ -63,6 +64,7 @@ class AgentOptions:
     mission_timeout_s: float = 30.0
     autopilot_timeout_s: float = 20.0
     stats_path: str | None = None
+    credentials: Credentials | None = None  #: this UAV's bundle; None: an open mesh
 
 
 class Agent:
@@ -156,15 +158,18 @@ class Agent:
         if self.cadence.map_due(k):
             self.mesh.publish(self.brain.snapshot(t))
 
-    def report(self, rejected: int, refused: dict[str, int]) -> dict[str, object]:
+    def report(
+        self, rejected: int, refused: dict[str, int], noted: dict[str, int] | None = None
+    ) -> dict[str, object]:
         """The run's figures: control period, GC, CPU, and what the mesh port turned away
-        (``rejected`` in all, ``refused`` by the admission gate per cause)."""
+        (``rejected`` in all, ``refused`` by the admission gate per cause, ``noted``:
+        admitted but implausible)."""
         usage = resource.getrusage(resource.RUSAGE_SELF)
         nominal = self.cadence.dt_s / self.clock.time_scale
         return {
             "uav": self.uav, "control": self.stats.summary(nominal), "gc": self.gc.summary(),
             "cpu_s": round(usage.ru_utime + usage.ru_stime, 3), "rejected": rejected,
-            "refused": refused,
+            "refused": refused, "noted": noted or {},
         }  # fmt: skip
 
 
@@ -190,7 +195,9 @@ async def run(opts: AgentOptions) -> dict[str, object]:
     async with contextlib.AsyncExitStack() as stack:
         try:
             session = stack.enter_context(
-                ZenohSession(opts.mission_id, opts.zenoh_connect, opts.zenoh_listen)
+                ZenohSession(
+                    opts.mission_id, opts.zenoh_connect, opts.zenoh_listen, opts.credentials
+                )
             )
         except MeshError as err:
             raise AgentError(f"uav {opts.uav}: {err}") from None
@@ -198,6 +205,10 @@ async def run(opts: AgentOptions) -> dict[str, object]:
         if not 0 <= opts.uav < announce.uavs:
             raise AgentError(f"--uav {opts.uav}: mission {opts.mission_id!r} has "
                              f"UAVs 0..{announce.uavs - 1}")  # fmt: skip
+        if opts.credentials is not None and announce.uavs > opts.credentials.team:
+            team = opts.credentials.team
+            raise AgentError(f"uav {opts.uav}: the credentials are for a team of {team}, "
+                             f"the mission has {announce.uavs}")  # fmt: skip
         log.info("uav %d: mission %s (%s), %d UAVs, time x%g", opts.uav, opts.mission_id,
                  m.name, announce.uavs, announce.time_scale)  # fmt: skip
         try:
@@ -215,7 +226,7 @@ async def run(opts: AgentOptions) -> dict[str, object]:
         finally:
             if agent.armed:
                 await ap.land_safely()
-        report = agent.report(peers.rejected, dict(peers.gate.refused))
+        report = agent.report(peers.rejected, dict(peers.gate.refused), dict(peers.gate.noted))
         agent.gc.close()
         log.info("uav %d: report %s", opts.uav, report)
         if opts.stats_path:

@@ -13,6 +13,14 @@ A message is admitted only if
   a replay of an old message is refused);
 - a fire delta holds at most ``max_delta_cells`` cells, all within a square of
   ``delta_side_cells`` (what one camera frame can see change): one lie cannot paint the map;
+- with ``cell_m`` set, a fire delta lies where its sender is: every cell within one
+  footprint (half the square's diagonal) of the sender's *track*, moved on at
+  ``max_speed_m_s`` for the time since; a sender with no track yet has its deltas refused.
+  The track follows the positions the sender's states report, but no faster than
+  ``max_speed_m_s``: a member's deltas can only be painted along a path a plane could fly.
+  A state itself is never refused for its speed (it is counted in ``noted``): collision
+  avoidance must see a real plane whose position jumped (a GPS glitch, a restarted
+  agent), and believing a lie about where a plane is costs less than hiding one;
 - the sender stays under its rate for that kind of message (``rates_per_s``: a token
   bucket per sender and kind, mission time): a flood from one key is cut, the others are
   served, and a member's deltas come no faster than its camera's frames.
@@ -23,15 +31,17 @@ Pure: time comes in as an argument.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass, field
 
-from fmon.core.messages import FireDelta
+from fmon.core.messages import FireDelta, UavState
 
 #: causes of a refusal, as counted
-SENDER, TEAM, FUTURE, PAST, REPLAY, OVERSIZE, RATE = (
-    "sender", "team", "future", "past", "replay", "oversize", "rate",
+SENDER, TEAM, FUTURE, PAST, REPLAY, OVERSIZE, RATE, ELSEWHERE = (
+    "sender", "team", "future", "past", "replay", "oversize", "rate", "elsewhere",
 )  # fmt: skip
+SPEED = "speed"  #: noted, not refused: a state faster than a plane flies
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +56,15 @@ class AdmissionRules:
     rates_per_s: tuple[tuple[str, float], ...] = ()
     rate_per_s: float = 10.0
     max_skew_s: float = 2.0  #: how far a sender's clock may run ahead of ours, mission s
+    cell_m: float = 0.0  #: the grid's cell size; 0 turns the position checks off
+    max_speed_m_s: float = 0.0  #: the fastest a plane covers ground (with wind and margin)
+    slack_m: float = 0.0  #: position noise allowed on top of the speed bound
+
+    def reach_m(self, dt_s: float) -> float:
+        """How far from a reported position a delta's cell may lie ``dt_s`` later: half the
+        footprint square's diagonal, one cell, and the distance flown meanwhile."""
+        return ((self.delta_side_cells / 2.0 + 1.0) * self.cell_m
+                + self.max_speed_m_s * abs(dt_s) + self.slack_m)  # fmt: skip
 
     def rate(self, kind: str) -> float:
         return dict(self.rates_per_s).get(kind, self.rate_per_s)
@@ -58,9 +77,13 @@ class Gate:
 
     rules: AdmissionRules
     refused: Counter[str] = field(default_factory=Counter)
+    noted: Counter[str] = field(default_factory=Counter)  #: admitted, but implausible
     admitted: int = 0
     _last_seq: dict[tuple[str, int], int] = field(default_factory=dict)
     _bucket: dict[tuple[str, int], tuple[float, float]] = field(default_factory=dict)
+    #: sender -> (t, east_m, north_m): its track, where its states say it is at a
+    #: plane's speed at most
+    _where: dict[int, tuple[float, float, float]] = field(default_factory=dict)
 
     def admit(self, kind: str, key_uav: int | None, msg: object, now: float) -> str | None:
         """Whether ``msg`` (decoded, of ``kind``, received on a key naming ``key_uav``, or
@@ -84,15 +107,54 @@ class Gate:
             return FUTURE
         if t < -r.max_skew_s:
             return PAST
-        if isinstance(msg, FireDelta) and not self._delta_fits(msg):
+        is_delta = isinstance(msg, FireDelta)
+        if is_delta and not self._delta_fits(msg):
             return OVERSIZE
         if not self._take_token(kind, uav, now):
             return RATE
         last = self._last_seq.get((kind, uav))
         if last is not None and seq <= last:
             return REPLAY
+        if r.cell_m > 0 and key_uav is not None:
+            if is_delta and not self._delta_near_sender(msg):
+                return ELSEWHERE
+            if isinstance(msg, UavState):
+                self._follow(msg)
         self._last_seq[(kind, uav)] = seq
         return None
+
+    def _delta_near_sender(self, delta: FireDelta) -> bool:
+        where = self._where.get(delta.uav)
+        ids = [*delta.on, *delta.off]
+        if not ids:
+            return True
+        if where is None:
+            return False
+        r = self.rules
+        t, east, north = where
+        reach2 = r.reach_m(delta.t - t) ** 2
+        for i in ids:
+            row, col = divmod(i, r.grid_cols)
+            de, dn = (col + 0.5) * r.cell_m - east, (row + 0.5) * r.cell_m - north
+            if de * de + dn * dn > reach2:
+                return False
+        return True
+
+    def _follow(self, state: UavState) -> None:
+        """Move the sender's track toward the position ``state`` reports, at most as far as
+        a plane flies in the time between."""
+        where = self._where.get(state.uav)
+        east, north = state.east_m, state.north_m
+        if where is not None:
+            t, e0, n0 = where
+            r = self.rules
+            step = r.max_speed_m_s * abs(state.t - t)  # slack is tolerated, never flown:
+            d = math.hypot(east - e0, north - n0)  # a liar cannot add it state after state
+            if d > step + r.slack_m:
+                self.noted[SPEED] += 1
+            if d > step:
+                east, north = e0 + (east - e0) * step / d, n0 + (north - n0) * step / d
+        self._where[state.uav] = (state.t, east, north)
 
     def _delta_fits(self, delta: FireDelta) -> bool:
         r = self.rules
@@ -122,4 +184,5 @@ class Gate:
     def summary(self) -> str:
         """``admitted N, refused: future 3, replay 1`` for a log line."""
         causes = ", ".join(f"{c} {n}" for c, n in sorted(self.refused.items()))
-        return f"admitted {self.admitted}, refused: {causes or 'none'}"
+        noted = "".join(f", {c} {n} (admitted)" for c, n in sorted(self.noted.items()))
+        return f"admitted {self.admitted}, refused: {causes or 'none'}{noted}"

@@ -26,8 +26,9 @@ from fmon.core.fire_map import FireMaps
 from fmon.groundbase.log import MissionLog
 from fmon.mission import Mission
 from fmon.ports.clock import WallClock
+from fmon.ports.credentials import Credentials
 from fmon.ports.protocols import Clock
-from fmon.ports.zenoh_mesh import Mesh, kind_of, uav_of
+from fmon.ports.zenoh_mesh import Mesh, MeshError, kind_of, uav_of
 
 
 def announcement(
@@ -166,12 +167,14 @@ class GroundBase:
 
     def __init__(
         self, m: Mission, mission_id: str, seed: int, uavs: int, listen: str, log_path: Path,
-        time_scale: float = 1.0,
+        time_scale: float = 1.0, creds: Credentials | None = None,
     ) -> None:  # fmt: skip
         self.m = m
         self.announce = announcement(m, mission_id, seed, uavs, time_scale)
         self.payload = messages.encode(self.announce)
-        self.mesh = Mesh(mission_id, listen=[listen])
+        if creds is not None and uavs > creds.team:
+            raise MeshError(f"the credentials are for a team of {creds.team}, not {uavs}")
+        self.mesh = Mesh(mission_id, listen=[listen], creds=creds)
         try:
             self.log = MissionLog(log_path)
         except OSError:

@@ -15,6 +15,7 @@ from fmon.groundbase.base import GroundBase, Watch
 from fmon.mission import Mission
 from fmon.ports import zenoh_mesh as mesh_mod
 from fmon.ports.clock import WallClock
+from fmon.ports.credentials import Credentials
 
 COLUMNS = ("UAV", "mode", "east north (m)", "VA east north (m)", "alt (m)", "thrust", "age (s)")
 
@@ -45,9 +46,11 @@ def live_table(base: GroundBase, stop: threading.Event, end_s: float, quiet: boo
     base.log.flush()
 
 
-def monitor(mission_id: str, connect: list[str], stop: threading.Event) -> None:
+def monitor(
+    mission_id: str, connect: list[str], stop: threading.Event, creds: Credentials | None = None
+) -> None:
     """``fmon monitor``: join the mesh, fetch the mission, show the table until ``stop``."""
-    mesh = mesh_mod.Mesh(mission_id, connect, [])
+    mesh = mesh_mod.Mesh(mission_id, connect, [], creds)
     try:
         announce, m = mesh_mod.wait_for_mission(mesh, 30.0, stop.is_set)
         clock = WallClock(announce.start_unix_s, announce.time_scale)

@@ -299,9 +299,13 @@ class Mission(_Section, kw_only=True):
             ("state", 4.0 * g.state_hz), ("fire", 2.0 * g.sense_hz), ("sense", 2.0 * g.sense_hz),
             ("map", 2.0 / MAP_PERIOD_S), ("truth", 2.0),
         )  # fmt: skip
+        # the fastest a plane covers ground: full thrust with the wind behind it, and half as
+        # much again for gusts and position noise; states may be off by two cells more
+        ground_speed = 1.5 * (self.plane.v_max_m_s + self.fire.wind_speed_m_s)
         return AdmissionRules(
             team=team or self.team.uavs, max_delta_cells=side * side, delta_side_cells=side,
-            grid_cols=self.area.cols, rates_per_s=rates,
+            grid_cols=self.area.cols, rates_per_s=rates, cell_m=self.area.cell_m,
+            max_speed_m_s=ground_speed, slack_m=2.0 * self.area.cell_m,
         )  # fmt: skip
 
     def brain_config(self, team: int | None = None) -> BrainConfig:

@@ -9,7 +9,9 @@ logged rejection (``Inbox``), never an exception in Zenoh's thread.
 
 Sessions are peers: the ground base listens (others connect to it), agents connect to the
 given endpoints and listen on loopback or the given endpoints; multicast scouting is off
-so that a test on loopback never reaches another machine.
+so that a test on loopback never reaches another machine. A process with credentials
+(``fmon.ports.credentials``) speaks only mutual TLS and applies the team's access rules
+(``access_control``): a stranger cannot join, and a member may publish only its own keys.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from fmon.core import messages
 from fmon.core.admission import Gate
 from fmon.core.cadence import Inbox
 from fmon.mission import Mission
+from fmon.ports.credentials import BASE, WORLD, Credentials, team_names, uav_name
 from fmon.ports.protocols import Clock, PeerMessage
 
 log = logging.getLogger("fmon.mesh")
@@ -52,23 +55,112 @@ def kind_of(k: str) -> str:
     return parts[2] if len(parts) > 2 else ""
 
 
-def config(connect: Sequence[str] = (), listen: Sequence[str] = ()) -> zenoh.Config:
-    """A peer configuration: connect to ``connect``, listen on ``listen``, no multicast."""
+def default_endpoint(creds: Credentials | None) -> str:
+    """Where a ground base listens unless told: TLS when the process has credentials."""
+    return DEFAULT_ENDPOINT.replace("tcp/", "tls/") if creds else DEFAULT_ENDPOINT
+
+
+def _rule(rule_id: str, flows: list[str], messages_: list[str], keys: list[str]) -> dict:
+    return {"id": rule_id, "permission": "allow", "flows": flows, "messages": messages_,
+            "key_exprs": keys}  # fmt: skip
+
+
+def access_control(team: int) -> dict[str, Any]:
+    """Zenoh ``access_control`` for a team of ``team`` (docs/security.md, "Who may speak").
+
+    Every process applies the same rules to what reaches it and what it sends, keyed on the
+    common name of the certificate its TLS peer proved: UAV k may publish only
+    ``fire/k``, ``state/k``, ``map/k``; the world only ``sense/*`` and ``truth``; the ground
+    base only ``mission`` (and answers to it); every member, the monitor too, may subscribe
+    and ask. Anything not allowed is denied. Keys match any mission id (``fmon/*/``): one
+    team's credentials serve each of its missions. Peers talk directly (Zenoh's default
+    ``peer_to_peer`` routing, no forwarding), so the name on a link is the sender's.
+    """
+    anyk = "fmon/*"
+    rules = [
+        _rule("team-asks", ["ingress", "egress"],
+              ["declare_subscriber", "query", "liveliness_token",
+               "declare_liveliness_subscriber", "liveliness_query"], [f"{anyk}/**"]),
+        _rule("to-team", ["egress"], ["put", "reply", "declare_queryable"], [f"{anyk}/**"]),
+        _rule("base", ["ingress"], ["put", "reply", "declare_queryable"], [f"{anyk}/mission"]),
+        _rule("world", ["ingress"], ["put"], [f"{anyk}/sense/*", f"{anyk}/truth"]),
+    ]  # fmt: skip
+    subjects = [
+        {"id": "team", "cert_common_names": team_names(team)},
+        {"id": BASE, "cert_common_names": [BASE]},
+        {"id": WORLD, "cert_common_names": [WORLD]},
+    ]
+    policies = [
+        {"rules": ["team-asks", "to-team"], "subjects": ["team"]},
+        {"rules": ["base"], "subjects": [BASE]},
+        {"rules": ["world"], "subjects": [WORLD]},
+    ]
+    for k in range(team):
+        name = uav_name(k)
+        rules.append(
+            _rule(
+                name,
+                ["ingress"],
+                ["put"],
+                [f"{anyk}/fire/{k}", f"{anyk}/state/{k}", f"{anyk}/map/{k}"],
+            )
+        )
+        subjects.append({"id": name, "cert_common_names": [name]})
+        policies.append({"rules": [name], "subjects": [name]})
+    return {"enabled": True, "default_permission": "deny", "rules": rules,
+            "subjects": subjects, "policies": policies}  # fmt: skip
+
+
+def _check_schemes(endpoints: Sequence[str], creds: Credentials | None) -> None:
+    for e in endpoints:
+        tls = e.startswith("tls/")
+        if creds is not None and not tls:
+            raise MeshError(f"endpoint {e}: with credentials the mesh runs on TLS "
+                            f"(tls/HOST:PORT)")  # fmt: skip
+        if creds is None and tls:
+            raise MeshError(f"endpoint {e}: a TLS endpoint needs credentials (fmon keys)")
+
+
+def config(
+    connect: Sequence[str] = (), listen: Sequence[str] = (), creds: Credentials | None = None
+) -> zenoh.Config:
+    """A peer configuration: connect to ``connect``, listen on ``listen``, no multicast.
+
+    With ``creds``: mutual TLS (each side proves a certificate of the team's authority) and
+    the team's ``access_control``; without, an open mesh anyone on the network can join.
+    """
+    listen = list(listen) or [default_endpoint(creds).rsplit(":", 1)[0] + ":0"]
+    _check_schemes([*connect, *listen], creds)
     c = zenoh.Config()
     c.insert_json5("mode", json.dumps("peer"))
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    c.insert_json5("listen/endpoints", json.dumps(list(listen) or ["tcp/127.0.0.1:0"]))
+    c.insert_json5("listen/endpoints", json.dumps(listen))
+    if creds is not None:
+        files = {"root_ca_certificate": creds.ca, "listen_private_key": creds.key,
+                 "listen_certificate": creds.cert, "connect_private_key": creds.key,
+                 "connect_certificate": creds.cert}  # fmt: skip
+        tls: dict[str, Any] = {k: str(v.resolve()) for k, v in files.items()}
+        # Peers are found at any address; who they are is proved by the certificate and
+        # checked by the access rules, not by the host name.
+        tls |= {"enable_mtls": True, "verify_name_on_connect": False}
+        c.insert_json5("transport/link/tls", json.dumps(tls))
+        c.insert_json5("access_control", json.dumps(access_control(creds.team)))
     return c
 
 
 class Mesh:
     """One Zenoh session and the publishers of one process."""
 
-    def __init__(self, mission_id: str, connect: Sequence[str] = (), listen: Sequence[str] = ()):
+    def __init__(
+        self, mission_id: str, connect: Sequence[str] = (), listen: Sequence[str] = (),
+        creds: Credentials | None = None,
+    ) -> None:  # fmt: skip
         self.mission_id = mission_id
+        self.creds = creds
+        cfg = config(connect, listen, creds)
         try:
-            self.session = zenoh.open(config(connect, listen))
+            self.session = zenoh.open(cfg)
         except zenoh.ZError as err:
             text = str(err)
             if "Address already in use" in text:

@@ -7,6 +7,10 @@ directory. It stops every child when the mission ends (the ground base exits at 
 duration), on Ctrl-C, and as soon as one child dies with a non-zero code (then
 ``FullRunError`` says which, with the last line it logged). The metrics come from the
 mission log (``groundbase/replay.py``), so they are what the operators' recording says.
+
+The mesh is secure by default: the run makes throw-away team credentials
+(``ports/credentials.py``) in a private temporary folder, gives each child its member's
+folder, and deletes them all when the children stop (``secure=False``: an open mesh).
 """
 
 from __future__ import annotations
@@ -15,10 +19,12 @@ import contextlib
 import math
 import os
 import secrets
+import shutil
 import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +33,7 @@ from typing import IO
 from fmon.core.run_result import RunResult
 from fmon.groundbase.replay import replay
 from fmon.mission import Mission
+from fmon.ports.credentials import BASE, WORLD, CredentialError, make_team, uav_name
 
 
 class FullRunError(RuntimeError):
@@ -53,6 +60,13 @@ class Supervisor:
     def __init__(self, log_dir: Path) -> None:
         self.log_dir = log_dir
         self.children: list[Child] = []
+        self._scratch: Path | None = None
+
+    def scratch(self) -> Path:
+        """A private folder (mode 0700) that lives until ``stop_all``: throw-away secrets."""
+        if self._scratch is None:
+            self._scratch = Path(tempfile.mkdtemp(prefix="fmon-run-"))
+        return self._scratch
 
     def start(self, name: str, args: list[str], tier: int = 0) -> Child:
         path = self.log_dir / f"{name}.log"
@@ -131,6 +145,9 @@ class Supervisor:
                     c.proc.wait(timeout=5)
         for c in self.children:
             c.log.close()
+        if self._scratch is not None:
+            shutil.rmtree(self._scratch, ignore_errors=True)
+            self._scratch = None
 
 
 def free_tcp_port() -> int:
@@ -163,34 +180,53 @@ FMON = [sys.executable, "-m", "fmon"]
 
 @dataclass(frozen=True, slots=True)
 class Stack:
-    """Where one loopback stack listens: the ground base's Zenoh endpoint, the planes' ports."""
+    """Where one loopback stack listens: the ground base's Zenoh endpoint, the planes' ports,
+    and the run's team credentials (None: an open mesh)."""
 
     mission_id: str
     zenoh: str
     base_port: int
+    team_dir: Path | None = None
+
+    def member(self, name: str) -> list[str]:
+        """The command-line options that make a child the team's member ``name``."""
+        if self.team_dir is None:
+            return ["--insecure"]
+        return ["--credentials", str(self.team_dir / name)]
 
     def agent_args(self, k: int, *extra: str) -> list[str]:
         return [*FMON, "agent", "--uav", str(k), "--mission-id", self.mission_id,
                 "--zenoh", self.zenoh, "--autopilot", f"udpin://127.0.0.1:{self.base_port + k}",
-                *extra]  # fmt: skip
+                *self.member(uav_name(k)), *extra]  # fmt: skip
 
 
 def start_stack(
     sup: Supervisor, mission_arg: str, mission_id: str, uavs: int, log_path: Path,
-    duration_s: float, *ground_base_args: str,
+    duration_s: float, *ground_base_args: str, secure: bool = True,
 ) -> tuple[Child, Child, Stack]:  # fmt: skip
     """Ground base (tier 0) then simplane + world (tier 1) on free loopback ports, each
-    waited for; the agents (tier 2, ``Stack.agent_args``) are the caller's."""
-    stack = Stack(mission_id, f"tcp/127.0.0.1:{free_tcp_port()}", free_udp_range(uavs))
+    waited for; the agents (tier 2, ``Stack.agent_args``) are the caller's. ``secure``:
+    throw-away credentials for the team (in ``sup.scratch()``), mutual TLS on the mesh."""
+    team_dir = None
+    if secure:
+        team_dir = sup.scratch() / "team"
+        try:
+            make_team(team_dir, uavs, days=2.0)
+        except CredentialError as err:
+            raise FullRunError(str(err)) from None
+    scheme = "tls" if secure else "tcp"
+    stack = Stack(mission_id, f"{scheme}/127.0.0.1:{free_tcp_port()}", free_udp_range(uavs),
+                  team_dir)  # fmt: skip
     base = sup.start("groundbase", [
         *FMON, "groundbase", "start", "--mission", mission_arg, "--mission-id", mission_id,
         "--listen", stack.zenoh, "--uavs", str(uavs), "--log", str(log_path),
-        "--duration", str(duration_s), "--quiet", *ground_base_args,
+        "--duration", str(duration_s), "--quiet", *stack.member(BASE), *ground_base_args,
     ])  # fmt: skip
     sup.wait_for_line(base, "ground base: mission", 30)
     planes = sup.start("simplane", [
         *FMON, "simplane", "--world", "--mission-id", mission_id, "--zenoh", stack.zenoh,
         "--base-port", str(stack.base_port), "--host", "127.0.0.1", "--quiet",
+        *stack.member(WORLD),
     ], tier=1)  # fmt: skip
     sup.wait_for_line(planes, "flying at", 30)
     return base, planes, stack
@@ -210,10 +246,11 @@ def _fly(
 
 def run_full(
     mission_arg: str, m: Mission, uavs: int, seed: int, duration_s: float, speed: float,
-    out: Path, lost: dict[int, float] | None = None,
+    out: Path, lost: dict[int, float] | None = None, secure: bool = True,
 ) -> RunResult:  # fmt: skip
     """Fly ``m`` with the full stack; the metrics as the offline engine reports them.
 
+    ``secure``: throw-away credentials and mutual TLS (``start_stack``); False: an open mesh.
     ``lost``: agent -> mission time (s) it is killed (SIGKILL, a crash: its plane falls into
     the autopilot's offboard-loss Hold, as PX4's does), a second or two after the time asked
     (the clock is read from the wall since the planes came up). Not a failure of the run.
@@ -228,7 +265,7 @@ def run_full(
         profile = ["--paper"] if m.mission.profile == "paper" else []
         base, _, stack = start_stack(sup, mission_arg, mission_id, uavs, log_path, duration_s,
                                   "--seed", str(seed), "--speed", str(speed),
-                                  *profile)  # fmt: skip
+                                  *profile, secure=secure)  # fmt: skip
         agents = [
             sup.start(f"agent-{k}", stack.agent_args(k, "--stats", str(out / f"agent-{k}.json")),
                       tier=2)
