@@ -76,6 +76,13 @@ def simplane(
     zenoh: ZenohOpt = None,
     credentials: CredentialsOpt = None,
     insecure: InsecureOpt = False,
+    mavlink_key: Annotated[
+        Path | None,
+        typer.Option(
+            help="MAVLink 2 signing: take only messages signed with this key "
+            "(a team's mavlink.key from `fmon keys`), sign all sent."
+        ),
+    ] = None,
     quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
 ) -> None:
     """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it).
@@ -84,6 +91,14 @@ def simplane(
     the world sim joins the mesh as the team's ``world`` member (--credentials).
     """
     log_to_stderr("warning" if quiet else "info")
+    signing_key = None
+    if mavlink_key is not None:
+        from fmon.ports import credentials as credentials_mod
+
+        try:
+            signing_key = credentials_mod.read_mavlink_key(mavlink_key)
+        except credentials_mod.CredentialError as err:
+            raise fail(str(err), EXIT_BAD_INPUT) from None
     with contextlib.ExitStack() as stack:
         mesh = announce = None
         if world:
@@ -95,7 +110,7 @@ def simplane(
             n = m.team.uavs if uavs is None else uavs
         planes = stack.enter_context(_open_planes(
             m, n, host=host, base_port=base_port, speed=speed,
-            gps_fix_after_s=gps_fix_after, battery_mah=battery_mah,
+            gps_fix_after_s=gps_fix_after, battery_mah=battery_mah, signing_key=signing_key,
         ))  # fmt: skip
         if announce is not None:
             _attach_world(planes, announce, m, mesh)

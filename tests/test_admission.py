@@ -174,6 +174,39 @@ def test_a_lying_snapshot_moves_a_map_by_a_bounded_amount() -> None:
     assert 0 < added.sum() <= cfg.maps.max_repair_cells
     assert aug_before[added].all()
     assert brain._sync.refused == lie.sum() - fire.sum() - added.sum()
+    for k in range(2, 40):  # the same lie again and again: it cannot crawl outwards
+        brain._sync.repair(MapSnapshot(uav=1, seq=k, t=float(k), bits=bits,
+                                       cells=int(lie.sum()), digest=bits_digest(bits)))  # fmt: skip
+    added = brain.maps.fire & ~fire
+    ring = aug_before & ~fire
+    assert (added == ring).all()  # the first ring around the known fire, and nothing beyond
+
+
+def test_a_snapshots_cell_seen_by_the_own_camera_becomes_known_fire() -> None:
+    """Hearsay confirmed by this UAV's camera seeds the next repair like any fire it knows."""
+    from conftest import disc_fire
+
+    from fmon.core.messages import bits_digest, pack_map
+
+    cfg = SMALL.brain_config(3)
+    fire = disc_fire(SMALL, 8.0)
+    brain = Brain(0, cfg, fire, Pose(100.0, 100.0, 300.0, 0.0, 20.0))
+    aug_before = brain.maps.augmentation.copy()
+    bigger = disc_fire(SMALL, 20.0)
+    bits = pack_map(bigger)
+    snap = MapSnapshot(uav=1, seq=1, t=1.0, bits=bits, cells=int(bigger.sum()),
+                       digest=bits_digest(bits))  # fmt: skip
+    for _ in range(40):
+        brain._sync.repair(snap)
+    first = brain.maps.fire.copy()
+    assert aug_before[first].all()
+    brain._seen_t[:] = 2.0  # its camera has seen every cell since, and agreed (still fire)
+    for k in range(2, 40):
+        again = MapSnapshot(uav=1, seq=k, t=3.0 + k, bits=bits, cells=int(bigger.sum()),
+                            digest=bits_digest(bits))  # fmt: skip
+        brain._sync.repair(again)
+    assert (brain.maps.fire & ~first).any()  # from the confirmed fire, the next ring
+    assert not (brain.maps.fire & ~bigger).any()
 
 
 def _log_with_lies(path, m) -> float:

@@ -200,3 +200,61 @@ def test_only_trusted_systems_are_obeyed_and_only_a_ground_station_forces_a_disa
     replies = PARSER.parse_buffer(b"".join(plane.receive(disarm.pack(qgc)))) or []
     assert ack(replies) == mavlink.MAV_RESULT_ACCEPTED
     assert not plane.armed
+
+
+def _signed(key: bytes, sysid: int = 245) -> mavlink.MAVLink:
+    """A ground station's MAVLink that signs with ``key`` (as QGroundControl would)."""
+    from fmon.simplane.autopilot_emulator import signing_timestamp
+
+    gcs = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=190)
+    gcs.signing.secret_key, gcs.signing.sign_outgoing = key, True
+    gcs.signing.timestamp = signing_timestamp(time.time())
+    return gcs
+
+
+def test_a_signing_plane_obeys_only_signed_messages_and_signs_its_own():
+    key = bytes(range(32))
+    plane = make_plane(gps_fix_after_s=0.0, signing_key=key)
+    arm = GCS.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                  1, 0, 0, 0, 0, 0, 0)  # fmt: skip
+    assert plane.receive(arm.pack(GCS)) == []  # unsigned: dropped, no answer
+    assert plane.receive(arm.pack(_signed(bytes(32)))) == []  # signed with another key
+    assert not plane.armed
+    assert plane.unsigned == 2
+    gcs = _signed(key)
+    packet = arm.pack(gcs)
+    verifier = mavlink.MAVLink(None)  # checks what the plane sends against the key
+    verifier.signing.secret_key = key
+    replies = verifier.parse_buffer(b"".join(plane.receive(packet))) or []
+    assert ack(replies) == mavlink.MAV_RESULT_ACCEPTED
+    assert plane.armed
+    assert verifier.signing.goodsig_count >= 1  # the ACK came signed with the key
+    assert verifier.signing.badsig_count == 0
+    disarm = GCS.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                     0, 0, 0, 0, 0, 0, 0)  # fmt: skip
+    recorded = disarm.pack(gcs)
+    assert ack(verifier.parse_buffer(b"".join(plane.receive(recorded))) or []) == (
+        mavlink.MAV_RESULT_ACCEPTED
+    )
+    command_arm_again = arm.pack(gcs)
+    verifier.parse_buffer(b"".join(plane.receive(command_arm_again)))
+    assert plane.armed
+    assert plane.receive(recorded) == []  # a recorded signed packet replayed: refused
+    assert plane.armed
+    assert plane.unsigned == 3
+    radio = GCS.radio_status_encode(200, 190, 80, 50, 40, 0, 0)
+    plane.receive(radio.pack(GCS))  # radios cannot sign: PX4 takes RADIO_STATUS unsigned
+    assert plane.unsigned == 3
+
+
+def test_a_signing_key_file_is_checked(tmp_path):
+    from fmon.ports.credentials import CredentialError, make_team, read_mavlink_key
+
+    make_team(tmp_path / "t", 1, days=1.0)
+    assert len(read_mavlink_key(tmp_path / "t" / "mavlink.key")) == 32
+    assert (tmp_path / "t" / "mavlink.key").stat().st_mode & 0o077 == 0
+    (tmp_path / "bad.key").write_text("not hex")
+    with pytest.raises(CredentialError, match="64 hex digits"):
+        read_mavlink_key(tmp_path / "bad.key")
+    with pytest.raises(ValueError, match="32 bytes"):
+        make_plane(signing_key=b"short")

@@ -210,3 +210,22 @@ def test_fmon_keys_and_the_processes_that_take_them(tmp_path, team):
     r = run_fmon(["groundbase", "start", "--credentials", str(team / "base"), "--insecure"])
     assert (r.returncode, r.stderr.strip()) == (2, "fmon: error: --credentials and --insecure: "
                                                    "choose one")  # fmt: skip
+
+
+def test_only_the_ground_base_answers_for_the_mission(mesh_of):
+    endpoint = f"tls/127.0.0.1:{free_tcp_port()}"
+    base = mesh_of("base", [], [endpoint])
+    traitor = mesh_of("uav-1", [endpoint])
+    traitor.serve("mission", lambda: b"FORGED")  # a member's queryable: not allowed
+    late = mesh_of("uav-0", [endpoint])
+    _joined(base, traitor, late, peers=2)
+    time.sleep(0.5)
+    assert late.query("mission", 2.0) is None  # nobody allowed has answered yet
+    base.serve("mission", lambda: b"MISSION")
+    deadline = time.monotonic() + 10
+    answers = set()
+    while b"MISSION" not in answers and time.monotonic() < deadline:
+        for reply in late.session.get("fmon/sec/mission", timeout=2.0):
+            if reply.ok is not None:
+                answers.add(reply.ok.payload.to_bytes())
+    assert answers == {b"MISSION"}

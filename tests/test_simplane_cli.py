@@ -71,6 +71,17 @@ def test_simplane_rejects_ports_past_65535_and_bad_missions():
     assert "no_such_mission" in one_error_line(r.stderr)
 
 
+def test_simplane_rejects_a_signing_key_that_is_not_one(tmp_path):
+    bad = tmp_path / "mavlink.key"
+    bad.write_text("00" * 31)
+    r = run_fmon(["simplane", "--mavlink-key", str(bad)])
+    assert r.returncode == 2
+    assert "a MAVLink signing key is 64 hex digits" in one_error_line(r.stderr)
+    r = run_fmon(["simplane", "--mavlink-key", str(tmp_path / "nowhere.key")])
+    assert r.returncode == 2
+    assert "cannot read nowhere.key" in one_error_line(r.stderr)
+
+
 def test_simplane_stops_cleanly_on_ctrl_c():
     base = free_udp_base(2)
     args = ["simplane", "--uavs", "2", "--mission", "small", "--base-port", str(base), "--quiet"]

@@ -4,14 +4,16 @@ The paper (sec. 7) notes that its delta-only update "is not equipped to deal wit
 fire update messages and suggests transmitting the whole fire map periodically. Each UAV
 sends its map as ``pack_map`` bits every ``cadence.MAP_PERIOD_S``; a peer's snapshot adds
 the cells on fire there and not here, unless this UAV's own camera saw them after the
-snapshot was taken. A snapshot adds only cells inside this UAV's augmentation map (fire
-spreads from its front: a missed delta lies next to the fire it knows) and at most
-``max_cells`` of them, so one peer's lie moves a map by a bounded amount per snapshot
-(docs/security.md). Pure: no I/O.
+snapshot was taken. A snapshot adds only cells next to the fire this UAV *knows* -- within
+the augmentation kernel of the cells its own camera or a peer's delta put on fire, not of
+cells an earlier snapshot added (hearsay, until its own camera sees them) -- and at most
+``max_cells`` of them. So snapshots cannot crawl: whatever peers' snapshots claim, they
+add at most one augmentation ring around the known fire (docs/security.md). Pure: no I/O.
 """
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -36,6 +38,10 @@ class MapSync:
         self._packed_bits = b""
         self._packed_digest: str | None = None
         self._packed_version = -1
+        #: when each cell was added from a snapshot (hearsay), -inf if it was not; cleared
+        #: once this UAV's own camera sees the cell
+        self._hearsay_t = np.full(maps.grid.size, -np.inf)
+        self._hearsay = np.zeros(maps.grid.size, dtype=bool)
 
     def repair(self, snap: MapSnapshot) -> None:
         """Close the gap of a lost fire delta (the paper's sec. 7) from a peer's whole map.
@@ -58,11 +64,28 @@ class MapSync:
         except MessageError:
             return  # a map for another grid: another mission's message
         ids = ids[self._seen_t[ids] < snap.t]
-        near = ids[self.maps.augmentation.reshape(-1)[ids]][: self.max_cells]
+        near = ids[self._near_known_fire()[ids]][: self.max_cells]
         self.refused += int(ids.size - near.size)
         ids = near
         if ids.size:
-            self.repaired += int(self.maps.apply(ids, ())[0].size)
+            added = self.maps.apply(ids, ())[0]
+            self.repaired += int(added.size)
+            self._hearsay[added] = True
+            self._hearsay_t[added] = snap.t
+
+    def _near_known_fire(self) -> npt.NDArray[np.bool_]:
+        """Cells within the augmentation kernel of the fire this UAV knows first-hand or
+        from deltas (flat). The augmentation map itself while no hearsay is held."""
+        held = self._hearsay
+        if held.any():
+            held &= ~(self._seen_t >= self._hearsay_t)  # seen since: its own now
+        if not held.any():
+            return self.maps.augmentation.reshape(-1)
+        known = self.maps.fire.reshape(-1) & ~held
+        shape = self.maps.grid.shape
+        kernel = self.maps.kernels.augmentation
+        near = cv2.dilate(known.reshape(shape).astype(np.uint8), kernel, borderValue=0)
+        return near.reshape(-1).astype(bool)
 
     def _packed(self) -> bytes:
         """This UAV's fire map as ``pack_map`` bits, packed once per map version."""

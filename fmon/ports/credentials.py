@@ -5,6 +5,7 @@ member, a bundle directory that is all that member's process needs::
 
     <out>/ca.pem  ca.key          the team's authority (keep ca.key off the aircraft)
     <out>/<name>/cert.pem key.pem ca.pem roster.json
+    <out>/mavlink.key             the MAVLink 2 signing secret of the team's autopilot links
 
 Names are the roles the mesh's access rules key on (docs/security.md): ``base`` (the ground
 base, publishes only the mission), ``world`` (the world sim: camera frames and truth),
@@ -24,6 +25,7 @@ import datetime as dt
 import ipaddress
 import json
 import os
+import secrets
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -158,6 +160,7 @@ def make_team(
         ca_pem = ca.public_bytes(serialization.Encoding.PEM)
         _write(out / "ca.pem", ca_pem)
         _write(out / "ca.key", _pem_key(ca_key), secret=True)
+        _write(out / "mavlink.key", (secrets.token_hex(32) + "\n").encode(), secret=True)
         made = []
         for name in team_names(team):
             key, cert = _member(name, ca_key, ca, now, days, hosts)
@@ -171,6 +174,18 @@ def make_team(
     except OSError as err:
         raise CredentialError(f"cannot write credentials to {out}: {err}") from None
     return made
+
+
+def read_mavlink_key(path: Path) -> bytes:
+    """A MAVLink 2 signing secret: 32 bytes written as 64 hex digits (``make_team``)."""
+    text = _read(path).decode(errors="replace").strip()
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b""
+    if len(key) != 32:
+        raise CredentialError(f"{path}: a MAVLink signing key is 64 hex digits")
+    return key
 
 
 def _read(path: Path) -> bytes:

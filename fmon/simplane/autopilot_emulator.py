@@ -22,6 +22,10 @@ PX4 behaviour kept:
 - beyond PX4's defaults (docs/security.md): only trusted system ids are obeyed (the agent's
   MAVSDK, a ground station, the plane's own companion computer; ``trusted_sysids``), and a
   forced disarm in the air only from a ground station (``gcs_sysids``);
+- MAVLink 2 message signing, as PX4 has it (``signing_key``, 32 bytes): everything it sends
+  is signed, and it takes only messages signed with the key, newer than the last from the
+  same link and sender (pymavlink's timestamp check: a recorded packet cannot be replayed),
+  except an unsigned RADIO_STATUS as PX4 allows; the rest is dropped and counted;
 - the battery drains with time and thrust, and a critical battery in the air triggers RTL.
 
 Time is the plane's own clock ``t`` (seconds since boot, what ``time_boot_ms`` carries). The
@@ -33,6 +37,7 @@ from __future__ import annotations
 import enum
 import logging
 import math
+import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -51,6 +56,14 @@ MAVSDK_GCS_SYSID = 245  #: the system id MAVSDK takes as a ground station (the a
 GCS_SYSID = 255  #: QGroundControl's system id
 TRUSTED_SYSIDS = frozenset({MAVSDK_GCS_SYSID, GCS_SYSID})  #: obeyed by default (+ its own)
 SETPOINT_FRESH_S = 0.5  #: OFFBOARD needs a setpoint this recent
+SIGNING_EPOCH_UNIX_S = 1420070400  #: MAVLink signing timestamps count from 2015-01-01 UTC
+#: messages taken unsigned on a signing link (PX4 allows RADIO_STATUS: radios cannot sign)
+UNSIGNED_ALLOWED = frozenset({M.MAVLINK_MSG_ID_RADIO_STATUS})
+
+
+def signing_timestamp(unix_s: float) -> int:
+    """A MAVLink 2 signing timestamp (10 microsecond units since 2015-01-01 UTC)."""
+    return int((unix_s - SIGNING_EPOCH_UNIX_S) * 1e5)
 
 
 class Mode(enum.Enum):
@@ -101,6 +114,7 @@ class EmulatedPx4:
         gps_fix_after_s: float = 2.0, battery_mah: float = 16000.0,
         trusted_sysids: frozenset[int] = TRUSTED_SYSIDS,
         gcs_sysids: frozenset[int] = frozenset({GCS_SYSID}),
+        signing_key: bytes | None = None,
     ) -> None:  # fmt: skip
         self.sysid, self.index, self.states = sysid, index, states
         #: system ids whose messages it obeys: the given ones and its own (a companion
@@ -111,6 +125,14 @@ class EmulatedPx4:
         self.gps_fix_after_s = gps_fix_after_s
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=1)
         self.mav.robust_parsing = True
+        if signing_key is not None:
+            if len(signing_key) != 32:
+                raise ValueError("a MAVLink signing key is 32 bytes")
+            sign = self.mav.signing
+            sign.secret_key, sign.sign_outgoing, sign.link_id = signing_key, True, 0
+            sign.timestamp = signing_timestamp(time.time())
+            sign.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
+        self.unsigned = 0  #: messages dropped for a missing or bad signature
         self.log = ThrottledLog(f"plane {sysid}:")
         self.t = 0.0
         self.armed = False
@@ -229,7 +251,12 @@ class EmulatedPx4:
         for msg in msgs:
             kind = msg.get_type()
             if kind == "BAD_DATA":
-                self.log.warning("malformed", f"malformed MAVLink dropped: {msg.reason}")
+                if "signature" in str(msg.reason):
+                    self.unsigned += 1
+                    self.log.warning("unsigned", "unsigned or badly signed MAVLink dropped "
+                                     f"({self.unsigned} so far)")  # fmt: skip
+                else:
+                    self.log.warning("malformed", f"malformed MAVLink dropped: {msg.reason}")
                 continue
             target = getattr(msg, "target_system", 0)
             if target not in (0, self.sysid):

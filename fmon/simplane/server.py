@@ -43,6 +43,7 @@ class Simplane:
     def __init__(
         self, m: Mission, n: int, *, host: str = "127.0.0.1", base_port: int = 14540,
         speed: float = 1.0, gps_fix_after_s: float = 2.0, battery_mah: float = 16000.0,
+        signing_key: bytes | None = None,
     ) -> None:  # fmt: skip
         if speed <= 0:
             raise ValueError("speed must be positive")
@@ -57,7 +58,7 @@ class Simplane:
         self.planes = [
             EmulatedPx4(k + 1, k, self.states, line[k][:2], geo, self.params,
                         m.uav.loiter_radius_m, gps_fix_after_s=gps_fix_after_s,
-                        battery_mah=battery_mah)
+                        battery_mah=battery_mah, signing_key=signing_key)
             for k in range(n)
         ]  # fmt: skip
         self.dests = [(host, base_port + k) for k in range(n)]
