@@ -24,7 +24,9 @@ snapshots that are not on fire in the truth: the most at any time, and at the en
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
+import math
 import tempfile
 import threading
 import time
@@ -32,11 +34,13 @@ import zlib
 from collections import Counter
 from pathlib import Path
 
+import cv2
 import msgspec
 import numpy as np
 
 from fmon import mission
 from fmon.core import messages
+from fmon.core.fire_map import disc_kernel
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import announcement
 from fmon.groundbase.replay import replay
@@ -69,6 +73,7 @@ class Attacker:
         self.sent: Counter[str] = Counter()
         self.stop = threading.Event()
         self._forged = announcement(m, announce.mission_id, 99, 1, 50.0)  # another clock
+        self._bomb = b"Z" + zlib.compress(b"\x00" * (64 << 20), 9)  # made once: it is slow
 
     def now(self) -> float:
         a = self.announce
@@ -102,8 +107,7 @@ class Attacker:
         for kind in ("fire", "state", "map", "sense", "truth"):
             self.put("garbage", b"\x93\xff not msgpack", kind, 0)
         self.put("oversized", b"\x00" * (2 << 20), "map", 1)
-        bomb = b"Z" + zlib.compress(b"\x00" * (64 << 20), 9)
-        self.put("zlib bomb", bomb, "map", 1)
+        self.put("zlib bomb", self._bomb, "map", 1)
         block = list(range(0, m.grid.size, 7))[:20000]
         for uav in range(n):
             delta = messages.FireDelta(uav=uav, seq=seq, t=t, on=block)
@@ -113,22 +117,40 @@ class Attacker:
         self.put("ids beyond the team", messages.encode(_state(n + 4, seq, t)), "state", n + 4)
 
     def _traitor(self, seq: int) -> None:
-        """Lies on the traitor's own keys that are well-formed, current and fresh."""
+        """Lies on the traitor's own keys that are well-formed, current and fresh: states
+        that fly it on a lawnmower track at the fastest a plane may (``track``), fire deltas
+        painting a footprint-sized disc wherever it claims to be (twice a second, its rate),
+        snapshots of an area all on fire, now and in the future."""
         m, t, k = self.m, self.now(), self.args.traitor
-        rules = m.admission(self.announce.uavs)
-        side = rules.delta_side_cells - 1
-        rng = np.random.default_rng(seq)
-        r0, c0 = rng.integers(0, m.grid.rows - side), rng.integers(0, m.grid.cols - side)
-        rows, cols = np.mgrid[r0 : r0 + side, c0 : c0 + side]
-        ids = (rows * m.grid.cols + cols).reshape(-1).tolist()
-        # it claims to fly over the block it paints (a state first, then the delta)
-        east, north = (float(v) for v in m.grid.cell_centre_m(r0 + side // 2, c0 + side // 2))
+        if t > self.args.start + self.args.attack_for:
+            return  # the attack window is over: from here on, silence
+        east, north = self.track(t)
         state = msgspec.structs.replace(_state(k, seq, t), east_m=east, north_m=north)
         self.put("traitor states", messages.encode(state), "state", k)
-        delta = messages.FireDelta(uav=k, seq=seq, t=t, on=ids)
-        self.put("traitor deltas", messages.encode(delta), "fire", k)
-        self.put("traitor snapshots", self._all_on_fire(k, seq, t), "map", k)
-        self.put("traitor future snapshots", self._all_on_fire(k, seq, t + 1e5), "map", k)
+        if seq % 2 == 0:  # 5 a second: more than the 2 its rate lets through
+            rules = m.admission(self.announce.uavs)
+            self.put("traitor deltas", messages.encode(messages.FireDelta(
+                uav=k, seq=seq, t=t, on=_disc_ids(m, east, north, (rules.delta_side_cells // 2) *
+                                                   m.area.cell_m))), "fire", k)  # fmt: skip
+            self.put("traitor snapshots", self._all_on_fire(k, seq, t), "map", k)
+            self.put("traitor future snapshots", self._all_on_fire(k, seq, t + 1e5), "map", k)
+
+    def track(self, t: float) -> tuple[float, float]:
+        """The traitor's claimed position: a lawnmower over the area from its centre, east
+        first, at 95 % of the speed bound, rows ``2 x reach`` apart."""
+        m = self.m
+        rules = m.admission(self.announce.uavs)
+        width, height = m.grid.width_m, m.grid.height_m
+        row_gap = 2.0 * rules.reach_m(0)
+        travelled = 0.95 * rules.max_speed_m_s * max(0.0, t - self.args.start)
+        x0, y0 = 0.5 * width, 0.5 * height
+        if travelled <= width - x0:  # the first leg: from the centre to the east edge
+            east, row = x0 + travelled, 0
+        else:  # then whole rows, westward on odd rows, eastward on even ones
+            rest = travelled - (width - x0)
+            row, along = 1 + int(rest // width), rest % width
+            east = width - along if row % 2 == 1 else along
+        return min(max(east, 0.0), width), (y0 + row * row_gap) % height
 
     def _all_on_fire(self, uav: int, seq: int, t: float) -> bytes:
         """A map snapshot claiming the whole area is on fire."""
@@ -137,6 +159,11 @@ class Attacker:
             uav=uav, seq=seq, t=t, bits=bits, cells=self.m.grid.size,
             digest=messages.bits_digest(bits),
         ))  # fmt: skip
+
+
+def _disc_ids(m, east: float, north: float, radius_m: float) -> list[int]:
+    """Cell ids whose centres lie within ``radius_m`` of a point, inside the grid."""
+    return np.flatnonzero(m.grid.disc(radius_m, (east, north)).reshape(-1)).tolist()
 
 
 def _attacker_meshes(stack, who: str, traitor: int, scratch: Path) -> list[Mesh]:
@@ -246,6 +273,32 @@ def _false_cells(m, log_path: Path, args) -> dict[str, dict[str, int]]:
     return out
 
 
+def traitor_bound(m, args, log_path: Path) -> int:
+    """The most cells the traitor's lies may put on fire in another UAV's map
+    (docs/security.md): its deltas lie within ``R = reach_m(0)`` of a track no faster than
+    ``max_speed_m_s``, ``attack_for`` seconds long (area at most pi R^2 + 2 R L); its
+    snapshots add at most the augmentation ring (radius a) around the fire the receiver
+    knows -- the true fire and the painted swath: together at most pi (R+a)^2 + 2 (R+a) L
+    and the true fire's own ring (taken at its largest, from the undisturbed run's last
+    truth)."""
+    rules = m.admission(args.uavs)
+    a_m = m.brain_config(args.uavs).maps.radii.augmentation * m.area.cell_m
+    r = rules.reach_m(0) + a_m
+    length = rules.max_speed_m_s * args.attack_for
+    swath = (math.pi * r * r + 2.0 * r * length) / m.area.cell_m**2
+    truth = None
+    for _, k, payload in mission_log.read(log_path):
+        if k.endswith("/truth"):
+            with contextlib.suppress(messages.MessageError):
+                truth = messages.decode(payload, messages.Truth).bits
+    ring = 0
+    if truth is not None:
+        fire = messages.unpack_map(truth, m.grid.shape)
+        kernel = disc_kernel(m.brain_config(args.uavs).maps.radii.augmentation)
+        ring = int((cv2.dilate(fire.astype(np.uint8), kernel).astype(bool) & ~fire).sum())
+    return int(min(m.grid.size, math.ceil(swath) + ring))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--uavs", type=int, default=3)
@@ -254,6 +307,8 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=240.0)
     parser.add_argument("--start", type=float, default=90.0, help="mission s the attack starts")
     parser.add_argument("--traitor", type=int, default=2, help="the compromised member's id")
+    parser.add_argument("--attack-for", type=float, default=20.0,
+                        help="mission s the traitor lies before it falls silent")  # fmt: skip
     args = parser.parse_args()
     root = Path(tempfile.mkdtemp(prefix="fmon-attack-"))
     runs = {}
@@ -266,6 +321,7 @@ def main() -> None:
     inacc_rise = round(s["fire_inaccuracy"] - a["fire_inaccuracy"], 2)
     moved = [row["max"] for row in runs["traitor"]["false_cells_in_honest_maps"].values()]
     base = [row["max"] for row in runs["undisturbed"]["false_cells_in_honest_maps"].values()]
+    bound = traitor_bound(mission.load(args.mission), args, root / "undisturbed" / "run.fmonlog")
     print(json.dumps({
         "mission": args.mission, "uavs": args.uavs, "speed": args.speed,
         "duration_s": args.duration, "attack_from_s": args.start, "traitor": args.traitor,
@@ -274,6 +330,8 @@ def main() -> None:
         "stranger_va_coverage_drop": va_drop, "stranger_fire_inaccuracy_rise": inacc_rise,
         "stranger_within_target": bool(abs(va_drop) <= 0.02 and inacc_rise <= 10),
         "traitor_false_cells_max": max(moved, default=0),
+        "traitor_bound_cells": bound,
+        "traitor_within_bound": bool(max(moved, default=0) <= bound),
         "undisturbed_false_cells_max": max(base, default=0),
         "out": str(root),
     }))  # fmt: skip
