@@ -18,7 +18,10 @@ EXIT_BAD_INPUT = 2
 MissionOpt = Annotated[
     str, typer.Option("--mission", "-m", help="Bundled mission name or path to a .toml file.")
 ]
-SeedOpt = Annotated[int | None, typer.Option(help="Random seed (default: the mission's).")]
+SeedOpt = Annotated[
+    int | None,
+    typer.Option(min=0, max=2**63 - 1, help="Random seed (default: the mission's)."),
+]
 PaperOpt = Annotated[
     bool,
     typer.Option(

@@ -254,19 +254,22 @@ class FireWorld:
         rr, cc = np.nonzero(new)
         return self.grid.ids(rr + r0, cc + c0)
 
-    def grow_to(self, cells: int, max_steps: int = 20_000) -> int:
+    def grow_to(self, cells: int, max_steps: int = 20_000, stall_steps: int = 500) -> int:
         """Step until at least ``cells`` cells are on fire; return the steps taken.
 
-        Raises ``RuntimeError`` if the fire dies out or ``max_steps`` pass first.
+        Raises ``RuntimeError`` if the fire dies out, ``max_steps`` pass first, or it stops
+        growing for ``stall_steps`` (a spread probability too small to ever get there).
         """
-        taken = 0
+        taken, last_growth, size = 0, 0, self.fire_cells
         while self.fire_cells < cells:
             if self.burning_cells == 0:
                 raise RuntimeError(f"fire died out at {self.fire_cells} cells (< {cells})")
-            if taken >= max_steps:
-                raise RuntimeError(f"fire reached only {self.fire_cells} cells in {taken} steps")
+            if taken >= max_steps or taken - last_growth >= stall_steps:
+                raise FireStalled(f"fire reached only {self.fire_cells} cells in {taken} steps")
             self.step()
             taken += 1
+            if self.fire_cells > size:
+                size, last_growth = self.fire_cells, taken
         return taken
 
 
@@ -346,6 +349,10 @@ def world_of(
     return FireWorld(grid, p_dir, spec.burn_steps, rng, state, front_burns=spec.front_burns)
 
 
+class FireStalled(RuntimeError):
+    """The fire stopped growing before it reached the size asked for."""
+
+
 def initial_fire(
     grid: Grid, start: FireStart, rng: np.random.Generator, attempts: int = 20
 ) -> FireWorld:
@@ -362,6 +369,9 @@ def initial_fire(
         world.ignite(row, col)
         try:
             world.grow_to(start.initial_cells)
+        except FireStalled as err:  # another try would stall the same way
+            raise RuntimeError(f"the fire could not be grown to {start.initial_cells} cells: "
+                               f"{err} (p_spread {spec.p_spread})") from None  # fmt: skip
         except RuntimeError:
             continue
         world.steps = 0

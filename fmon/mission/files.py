@@ -61,6 +61,36 @@ def resolve(path_or_name: str | Path) -> Path:
 GENES = ("c1", "c2", "c3", "c4", "c5", "e3", "t1", "t2")
 
 
+MAX_FILE_BYTES = 1 << 20  #: a mission or constants file larger than this is not one
+
+
+def _read_text(path: Path) -> str:
+    """A regular file's text, at most ``MAX_FILE_BYTES`` (OSError otherwise): never a device
+    or a pipe that reads forever."""
+    if not path.exists():
+        raise FileNotFoundError(path)
+    if not path.is_file():
+        raise OSError(f"not a regular file: {path}")
+    with path.open("rb") as f:
+        data = f.read(MAX_FILE_BYTES + 1)
+    if len(data) > MAX_FILE_BYTES:
+        raise OSError(f"larger than {MAX_FILE_BYTES >> 20} MB: {path}")
+    return data.decode("utf-8")
+
+
+def _toml(text: str) -> dict:
+    """``tomllib.loads``, with its other failures (nesting deep enough to exhaust the stack,
+    integers of more digits than Python converts) as ``TOMLDecodeError``."""
+    try:
+        return tomllib.loads(text)
+    except RecursionError:
+        raise tomllib.TOMLDecodeError("nested too deeply") from None
+    except ValueError as err:
+        if isinstance(err, tomllib.TOMLDecodeError):
+            raise
+        raise tomllib.TOMLDecodeError(str(err).split(";")[0]) from None
+
+
 def _merge_constants(raw: dict, source: str) -> None:
     """Fill ``[formation]`` c1..t2 from the file its ``constants`` key names."""
     formation = raw.get("formation")
@@ -71,13 +101,15 @@ def _merge_constants(raw: dict, source: str) -> None:
         raise MissionError(f"{source}: [formation] constants: expected a file name")
     path = Path(source).parent / name
     try:
-        table = tomllib.loads(path.read_text(encoding="utf-8")).get("formation", {})
+        table = _toml(_read_text(path)).get("formation", {})
     except (OSError, UnicodeDecodeError) as err:
         raise MissionError(f"{source}: [formation] constants: cannot read {path}: {err}") from None
     except tomllib.TOMLDecodeError as err:
         raise MissionError(
             f"{source}: [formation] constants: {path}: not valid TOML: {err}"
         ) from None
+    if not isinstance(table, dict):
+        raise MissionError(f"{source}: [formation] constants: {path}: no [formation] table")
     unknown = sorted(set(table) - set(GENES))
     if unknown:
         raise MissionError(f"{source}: [formation] constants: {path}: unknown key `{unknown[0]}`")
@@ -89,7 +121,7 @@ def _merge_constants(raw: dict, source: str) -> None:
 def parse(text: str, source: str = "<mission>") -> Mission:
     """Validate a mission given as TOML text (``source`` locates referenced files)."""
     try:
-        raw = tomllib.loads(text)
+        raw = _toml(text)
     except tomllib.TOMLDecodeError as err:
         raise MissionError(f"{source}: not valid TOML: {err}") from None
     _merge_constants(raw, source)
@@ -99,6 +131,7 @@ def parse(text: str, source: str = "<mission>") -> Mission:
         raise MissionError(_one_line(source, err)) from None
     if not mission.mission.name:
         stem = Path(source).stem if source != "<mission>" else "mission"
+        stem = re.sub(r"[^A-Za-z0-9_.-]", "_", stem).lstrip(".-")[:64] or "mission"
         mission = msgspec.structs.replace(
             mission, mission=msgspec.structs.replace(mission.mission, name=stem)
         )
@@ -109,7 +142,7 @@ def load(path_or_name: str | Path) -> Mission:
     """Load and validate a mission file or a bundled mission by name."""
     path = resolve(path_or_name)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = _read_text(path)
     except FileNotFoundError:
         raise MissionError(f"{path}: no such mission file") from None
     except (OSError, UnicodeDecodeError) as err:

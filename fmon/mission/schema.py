@@ -26,8 +26,14 @@ from fmon.core.grid import Grid
 from fmon.core.placement import FormationConstants, lattice_distance
 from fmon.core.sensing import coverage_radius_m, footprint_width_m
 
-Positive = Annotated[float, msgspec.Meta(gt=0)]
-NonNegative = Annotated[float, msgspec.Meta(ge=0)]
+#: Every float of a mission is finite and bounded: TOML has ``inf`` and ``nan``, and an
+#: unbounded length or rate becomes a kernel, an array or a loop of that size. 1e6 is far
+#: beyond any sane metre, second or gain, and far below what breaks the arithmetic.
+BIG = 1e6
+Positive = Annotated[float, msgspec.Meta(gt=0, le=BIG)]
+NonNegative = Annotated[float, msgspec.Meta(ge=0, le=BIG)]
+#: a name that can be part of a file name: letters, digits, '.', '-', '_'
+NAME_PATTERN = r"^([A-Za-z0-9_][A-Za-z0-9_.-]{0,63})?$"
 Probability = Annotated[float, msgspec.Meta(ge=0, le=1)]
 Factor = Annotated[float, msgspec.Meta(ge=-1, le=1)]
 Degrees = Annotated[float, msgspec.Meta(ge=-360, le=360)]
@@ -40,11 +46,14 @@ class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=
 class MissionInfo(_Section, kw_only=True):
     """[mission]: identity and timing (sec. 6.1: 20 minutes, 190 fire updates)."""
 
-    name: str = ""  #: defaults to the file's stem
-    description: str = ""
-    duration_s: Positive = 1200.0  #: mission length, simulated seconds
-    fire_updates: Annotated[int, msgspec.Meta(ge=0)] = 190  #: true-fire steps in duration_s
-    seed: Annotated[int, msgspec.Meta(ge=0)] = 0  #: default seed of a run
+    #: defaults to the file's stem; names output files, so no path separators
+    name: Annotated[str, msgspec.Meta(pattern=NAME_PATTERN)] = ""
+    description: Annotated[str, msgspec.Meta(max_length=2000)] = ""
+    #: mission length, simulated seconds (one second to one day)
+    duration_s: Annotated[float, msgspec.Meta(ge=1, le=86_400)] = 1200.0
+    #: true-fire steps in duration_s (at most ten a second)
+    fire_updates: Annotated[int, msgspec.Meta(ge=0, le=864_000)] = 190
+    seed: Annotated[int, msgspec.Meta(ge=0, le=2**63 - 1)] = 0  #: default seed of a run
     #: "fmon": fmon's defaults; "paper": every beyond-the-paper option off (paper_profile)
     profile: Literal["fmon", "paper"] = "fmon"
 
@@ -52,7 +61,7 @@ class MissionInfo(_Section, kw_only=True):
 class Area(_Section, kw_only=True):
     """[area]: the grid of the area of interest and where it lies on Earth."""
 
-    cell_m: Positive = 10.0  #: side of a square cell (table 1)
+    cell_m: Annotated[float, msgspec.Meta(ge=0.5, le=1000)] = 10.0  #: side of a cell (table 1)
     rows: Annotated[int, msgspec.Meta(ge=10, le=4000)] = 500
     cols: Annotated[int, msgspec.Meta(ge=10, le=4000)] = 500
     origin_lat_deg: Annotated[float, msgspec.Meta(ge=-89, le=89)]  #: south-west corner
@@ -62,7 +71,7 @@ class Area(_Section, kw_only=True):
 class Fire(_Section, kw_only=True):
     """[fire]: the true fire (sec. 3.3) and how big it is when the mission starts."""
 
-    initial_cells: Annotated[int, msgspec.Meta(ge=1)]  #: grown from the ignition first
+    initial_cells: Annotated[int, msgspec.Meta(ge=1, le=8_000_000)]  #: grown from the ignition
     p_spread: Probability  #: uniform law: p per burning neighbour per update
     law: Literal["uniform", "alexandridis"] = "uniform"
     #: a burning cell with a burnable neighbour does not burn out: no unburned pockets
@@ -122,7 +131,8 @@ class Formation(_Section, kw_only=True):
     ``fmon tune`` output), resolved next to the mission file; keys given here win.
     """
 
-    constants: str = ""  #: constants file this table took its c1..t2 from, if any
+    #: constants file this table took its c1..t2 from, if any
+    constants: Annotated[str, msgspec.Meta(max_length=4096)] = ""
 
     c1: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 9.0  #: attraction inside the VA area
     c2: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 19.0  #: attraction outside it
@@ -176,7 +186,7 @@ class Guidance(_Section, kw_only=True):
     rvo_margin: Annotated[float, msgspec.Meta(ge=1, le=5)] = 1.5  #: disc inflation to choose
     neighbour_timeout_s: Positive = 3.0  #: a peer silent this long is dropped
     heat_limit_c: Positive = 80.0  #: thermometer reading that makes a UAV climb
-    heat_climb_m: Positive = 60.0  #: how much higher it goes while too hot
+    heat_climb_m: Annotated[float, msgspec.Meta(gt=0, le=1000)] = 60.0  #: climb while too hot
     #: no turn onto an arc over known fire; off station, the way back over least fire
     fire_safe_turns: bool = True
 
@@ -363,6 +373,20 @@ def _check(m: Mission) -> None:
             f"uav.loiter_radius_m {m.uav.loiter_radius_m:g} must be below half the camera "
             f"footprint {width / 2:.1f} m (eq. 2)"
         )
+    if m.mission.fire_updates > 10 * m.mission.duration_s:
+        raise ValueError(
+            f"mission.fire_updates {m.mission.fire_updates} must be at most ten a second "
+            f"(duration_s {m.mission.duration_s:g})"
+        )
+    longest = max(grid.rows, grid.cols)
+    for key, radius in (("uav.loiter_radius_m", m.uav.loiter_radius_m),
+                        ("monitoring.distance_m", m.monitoring.distance_m),
+                        ("formation.fire_margin_m", m.formation.fire_margin_m),
+                        ("the coverage radius of uav.alt_m and uav.camera_hfov_rad",
+                         m.r_cov_m)):  # fmt: skip
+        if radius / m.area.cell_m > longest:
+            raise ValueError(f"{key} {radius:g} is wider than the area "
+                             f"({longest} cells of {m.area.cell_m:g} m)")  # fmt: skip
     if m.fire.initial_cells >= grid.size // 2:
         raise ValueError(f"fire.initial_cells {m.fire.initial_cells} must be < half the grid")
     e, n = m.ignition_m
