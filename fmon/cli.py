@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import sys
 from pathlib import Path
 from typing import Annotated
@@ -18,6 +19,7 @@ from fmon.cli_common import (
     MissionOpt,
     PaperOpt,
     SeedOpt,
+    die_with_parent,
     fail,
     load_mission,
     parse_losses,
@@ -316,6 +318,11 @@ cli_flight.register(app)
 
 
 def main() -> None:
+    # SIGTERM (a service manager, ``kill``, a CI runner's timeout) stops a command as Ctrl-C
+    # does: its clean-up runs (``fmon sim --full`` stops its children, an agent lands).
+    # Commands with their own handlers (agent, ground base, simplane) override it.
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    die_with_parent()
     try:
         app()
     except KeyboardInterrupt:

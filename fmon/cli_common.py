@@ -175,6 +175,32 @@ def log_to_stderr(level: str) -> None:
     )  # fmt: skip
 
 
+PARENT_ENV = "FMON_PARENT_PID"  #: set by ``fmon sim --full`` in each child's environment
+ORPHAN_GRACE_S = 30.0  #: after the SIGTERM an orphan sends itself, the most it may take
+
+
+def die_with_parent() -> None:
+    """A child of ``fmon sim --full`` (``PARENT_ENV`` names its parent) stops when its parent
+    is gone, however the parent died: it sends itself SIGTERM (its own clean stop: an agent
+    lands its plane) and, if still running ``ORPHAN_GRACE_S`` later, exits. The variable is
+    taken out of the environment so its own children do not inherit it."""
+    import os
+    import time
+
+    parent = os.environ.pop(PARENT_ENV, "")
+    if not parent.isdigit():
+        return
+
+    def watch() -> None:
+        while os.getppid() == int(parent):
+            time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(ORPHAN_GRACE_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="fmon-parent-watch").start()
+
+
 def stop_on_signals() -> threading.Event:
     """An event that SIGINT and SIGTERM set from now on: a clean stop, exit 0. Call it
     before printing a ready banner, so a Ctrl-C right after the banner stops cleanly too

@@ -252,3 +252,44 @@ def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_pa
     log_text = (tmp_path / "agent2.log").read_text()
     assert "returning to launch" in log_text  # the Ctrl-C at the end: offboard stop, RTL
     assert "RTL failed" not in log_text  # the planes were still there to take it
+
+
+def _run_children(pid: int) -> list[int]:
+    """Live processes of the ``fmon sim --full`` run of ``pid`` (its mission id names it)."""
+    from pathlib import Path
+
+    marker = f"-{pid}-".encode()
+    found = []
+    for p in Path("/proc").iterdir():
+        if not p.name.isdigit():
+            continue
+        try:
+            cmd = (p / "cmdline").read_bytes()
+            state = (p / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if b"--mission-id" in cmd and marker in cmd and state != "Z":
+            found.append(int(p.name))
+    return found
+
+
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGKILL"])
+def test_the_whole_stack_stops_with_its_parent(tmp_path, how):
+    """SIGTERM stops ``fmon sim --full`` as Ctrl-C does; SIGKILL leaves its children
+    orphans, and they stop on their own."""
+    import signal
+
+    with fmon_child("sim", "--full", "--uavs", "2", "--mission", "small", "--speed", "3",
+                    "--duration", "600", "--out", str(tmp_path)) as proc:  # fmt: skip
+        deadline = time.monotonic() + 60
+        while len(_run_children(proc.pid)) < 4:  # ground base, simplane, two agents
+            assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+            assert time.monotonic() < deadline, "the stack did not come up"
+            time.sleep(0.2)
+        time.sleep(2.0)
+        proc.send_signal(getattr(signal, how))
+        proc.wait(timeout=40)
+    deadline = time.monotonic() + 45
+    while _run_children(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    assert _run_children(proc.pid) == []

@@ -71,8 +71,10 @@ class Supervisor:
     def start(self, name: str, args: list[str], tier: int = 0) -> Child:
         path = self.log_dir / f"{name}.log"
         log = open(path, "wb")  # noqa: SIM115 - closed in stop_all
+        # the child stops when this process is gone, even killed (cli_common.die_with_parent)
+        env = {**os.environ, PARENT_ENV: str(os.getpid())}
         proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL)  # fmt: skip
+                                stdin=subprocess.DEVNULL, env=env)  # fmt: skip
         child = Child(name, proc, path, log, tier)
         self.children.append(child)
         return child
@@ -176,6 +178,7 @@ def free_udp_range(n: int) -> int:
 
 
 FMON = [sys.executable, "-m", "fmon"]
+PARENT_ENV = "FMON_PARENT_PID"  #: the parent a child watches (``cli_common.die_with_parent``)
 
 
 @dataclass(frozen=True, slots=True)
