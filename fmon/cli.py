@@ -124,10 +124,13 @@ def sim(
             help="That UAV leaves the mission then (repeatable; --full: its agent is killed).",
         ),
     ] = None,
-    lost_hold: Annotated[
-        bool,
-        typer.Option(help="Lost UAVs' planes fly on in Hold where they were, unseen by the team."),
-    ] = False,
+    lost_plane: Annotated[
+        str,
+        typer.Option(
+            help="What a lost UAV's plane does: vanish (it is gone), hold (PX4's Hold where it "
+            "was, unseen by the team) or return (fmon's failsafe: home above the formation).",
+        ),
+    ] = "vanish",
     paper: PaperOpt = False,
     insecure: Annotated[
         bool,
@@ -138,15 +141,18 @@ def sim(
     """Fly a whole mission offline (virtual clock) and report the paper's six metrics.
 
     --full flies the distributed stack with throw-away credentials: a secure mesh."""
-    from fmon.sim.engine import Engine
+    from fmon.sim.engine import LOST_PLANES, Engine
 
     m = load_mission(mission, paper)
     lost = parse_losses(lose, uavs or m.team.uavs)
     if insecure and not full:
         raise fail("--insecure is --full's: the offline engine has no mesh", EXIT_BAD_INPUT)
-    if full and lost_hold:
-        raise fail("--lost-hold is the offline engine's: in --full a lost agent's plane "
-                   "always holds, as PX4's does", EXIT_BAD_INPUT)  # fmt: skip
+    if lost_plane not in LOST_PLANES:
+        raise fail(f"--lost-plane {lost_plane!r}: one of {', '.join(LOST_PLANES)}",
+                   EXIT_BAD_INPUT)  # fmt: skip
+    if full and lost_plane != "vanish":
+        raise fail("--lost-plane is the offline engine's: in --full a lost agent's plane "
+                   "flies its autopilot's failsafe", EXIT_BAD_INPUT)  # fmt: skip
     if full:
         n = uavs or m.team.uavs
         seed = m.mission.seed if seed is None else seed
@@ -156,7 +162,7 @@ def sim(
     else:
         try:
             engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost,
-                            lost_hold=lost_hold)  # fmt: skip
+                            lost_plane=lost_plane)  # fmt: skip
         except RuntimeError as err:
             raise fail(f"{m.name}: {err}") from None
         n, seed = engine.n, engine.seed

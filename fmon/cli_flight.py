@@ -204,16 +204,33 @@ def autopilot_check(
     timeout: Annotated[
         float, typer.Option(min=0.1, max=600.0, help="Seconds to wait for the autopilot.")
     ] = 10.0,
+    mission: Annotated[
+        str | None,
+        typer.Option("--mission", "-m", help="Also check it is at this mission's start point."),
+    ] = None,
+    uav: Annotated[int, typer.Option(min=0, max=255, help="With --mission: which UAV.")] = 0,
+    uavs: Annotated[
+        int | None, typer.Option(min=1, max=256, help="With --mission: the team size.")
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
-    """Connect to an autopilot (PX4, PX4 SITL, fmon simplane) and report whether it can fly.
+    """Connect to an autopilot (PX4, PX4 SITL, fmon simplane) and report whether it can fly:
+    type, mode, position, health, battery, its offboard-loss failsafe and airspeed limits,
+    and with --mission how far it is from its UAV's start point.
 
-    Exit 0 when it is ready (fixed wing, position, health and battery fine), 1 otherwise.
+    Exit 0 when it is ready (fixed wing, position, health and battery fine, at its start
+    point), 1 otherwise.
     """
     import asyncio
+    import dataclasses
+    import math
 
     from fmon.ports import mavsdk_autopilot, preflight
 
+    m = load_mission(mission) if mission else None
+    n = (uavs or m.team.uavs) if m else 0
+    if m is not None and uav >= n:
+        raise fail(f"--uav {uav}: the team has UAVs 0..{n - 1}", EXIT_BAD_INPUT)
     mavsdk_autopilot.route_mavsdk_logs()
     try:
         snap = asyncio.run(mavsdk_autopilot.check(url, timeout, read_timeout_s=min(timeout, 3.0)))
@@ -221,6 +238,15 @@ def autopilot_check(
         raise fail(str(err), EXIT_BAD_INPUT) from None
     except mavsdk_autopilot.AutopilotError as err:
         raise fail(str(err)) from None
+    if m is not None and math.isfinite(snap.lat_deg):
+        east, north = m.origin.to_local(snap.lat_deg, snap.lon_deg)
+        se, sn, _ = m.start_line(n)[uav]
+        lat, lon = m.origin.to_geo(se, sn)
+        snap = dataclasses.replace(
+            snap, start_distance_m=math.hypot(east - se, north - sn),
+            start_tolerance_m=m.team.start_tolerance_m, start_of=f"UAV {uav} of {m.name}",
+            start_lat_deg=lat, start_lon_deg=lon,
+        )  # fmt: skip
     typer.echo(json.dumps(snap.as_dict()) if json_out else preflight.describe(snap))
     raise typer.Exit(0 if not snap.problems() else 1)
 

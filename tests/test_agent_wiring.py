@@ -148,3 +148,54 @@ def test_telemetry_becomes_the_brains_pose_in_the_paper_frame() -> None:
     assert slow.yaw_rad == pytest.approx(0.0, abs=1e-9)
     unknown = pose_of(origin, lat, lon, 0.0, 0.0, 1.0, None)  # no attitude yet: the course
     assert unknown.yaw_rad == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_failsafe_is_set_before_arming_and_before_taking_over() -> None:
+    from fmon.core.failsafe import RETURN, failsafe_of
+
+    rules = SMALL.failsafe_rules(4)
+    fs = failsafe_of(2, rules)
+    clock = ManualClock()
+    ap = FakeAutopilot(clock, climb_m_s=2.0)
+    asyncio.run(take_off(ap, clock, 300.0, _never, failsafe=fs))
+    assert ap.params == {"COM_OBL_RC_ACT": RETURN, "COM_OF_LOSS_T": 1.0,
+                         "RTL_RETURN_ALT": fs.return_alt_m}  # fmt: skip
+    assert ap.log.index("param COM_OBL_RC_ACT 3") < ap.log.index("arm")
+    flying = FakeAutopilot(ManualClock(), in_air=True)
+    asyncio.run(take_off(flying, flying.clock, 300.0, _never, failsafe=fs))
+    assert flying.params["COM_OBL_RC_ACT"] == RETURN  # a plane taken over gets it too
+    stubborn = FakeAutopilot(ManualClock(), refuse_params=frozenset({"COM_OBL_RC_ACT"}))
+    with pytest.raises(FlightError, match=r"did not take fmon's failsafe .*Return at"):
+        asyncio.run(take_off(stubborn, stubborn.clock, 300.0, _never, failsafe=fs))
+    assert "arm" not in stubborn.log  # it never flies without one
+
+
+def test_return_altitudes_clear_the_formation_and_stack_overlapping_homes() -> None:
+    from fmon.core.failsafe import return_altitude
+
+    for name in ("small", "exp2_1"):
+        m = mission.load(name)
+        n = m.team.uavs
+        rules = m.failsafe_rules(n)
+        alts = [return_altitude(k, rules) for k in range(n)]
+        top = m.uav.alt_m + m.guidance.heat_climb_m
+        assert min(alts) >= top + 2 * m.uav.safety_radius_m
+        homes = m.start_line(n)
+        reach = 2 * (m.uav.loiter_radius_m + m.uav.safety_radius_m)
+        for i, j in itertools.combinations(range(n), 2):
+            d = ((homes[i][0] - homes[j][0]) ** 2 + (homes[i][1] - homes[j][1]) ** 2) ** 0.5
+            if d < reach:  # their circles at home could touch: stacked apart
+                assert abs(alts[i] - alts[j]) >= 2 * m.uav.safety_radius_m
+
+
+def test_a_plane_far_from_its_start_point_is_not_armed() -> None:
+    from fmon.agent.flight import StartPoint
+
+    clock = ManualClock()
+    ap = FakeAutopilot(clock)  # at (0, 0)
+    far = StartPoint(1_550_000.0, 0.0, 500.0, "UAV 0 of small")
+    with pytest.raises(FlightError, match=r"1550\.0 km from the start point of UAV 0 of small"):
+        asyncio.run(take_off(ap, clock, 300.0, _never, start=far))
+    assert "arm" not in ap.log
+    near = StartPoint(300.0, 0.0, 500.0, "UAV 0 of small")
+    assert asyncio.run(take_off(ap, clock, 300.0, _never, start=near))

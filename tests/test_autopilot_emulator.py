@@ -258,3 +258,43 @@ def test_a_signing_key_file_is_checked(tmp_path):
         read_mavlink_key(tmp_path / "bad.key")
     with pytest.raises(ValueError, match="32 bytes"):
         make_plane(signing_key=b"short")
+
+
+def _offboard_then_silence(plane: EmulatedPx4, seconds: float) -> tuple[float, float, float]:
+    """Fly offboard level for a while, then send nothing: (east, north, alt) at the loss."""
+    command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    command(plane, mavlink.MAV_CMD_NAV_TAKEOFF)
+    fly(plane, 40.0)
+    level = GCS.set_attitude_target_encode(0, 1, 1, 0b111, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.7)
+    send(plane, level)
+    assert command(plane, mavlink.MAV_CMD_DO_SET_MODE, 1, 6) == mavlink.MAV_RESULT_ACCEPTED
+    for _ in range(10):
+        send(plane, level)
+        fly(plane, 0.1)
+    s = plane.states
+    lost_at = (float(s.east_m[0]), float(s.north_m[0]), float(s.alt_m[0]))
+    fly(plane, seconds)
+    return lost_at
+
+
+def test_offboard_loss_flies_the_mode_com_obl_rc_act_names():
+    """PX4's default (0) is Position: straight on; 3 is Return at RTL_RETURN_ALT; 5 Hold."""
+    plane = make_plane(gps_fix_after_s=0.0)
+    e0, n0, _ = _offboard_then_silence(plane, 30.0)
+    assert plane.mode is Mode.POSITION
+    s = plane.states
+    assert math.hypot(s.east_m[0] - e0, s.north_m[0] - n0) > 0.8 * 30.0 * SMALL.plane.v_min_m_s
+
+    plane = make_plane(gps_fix_after_s=0.0)
+    plane.params["COM_OBL_RC_ACT"].value = 3
+    plane.params["RTL_RETURN_ALT"].value = 180.0
+    _offboard_then_silence(plane, 90.0)
+    assert plane.mode is Mode.RTL
+    assert plane.states.alt_m[0] == pytest.approx(180.0, abs=5.0)  # climbed out to its layer
+    assert math.hypot(plane.states.east_m[0], plane.states.north_m[0]) < 1.3 * 60.0  # home
+
+    plane = make_plane(gps_fix_after_s=0.0)
+    plane.params["COM_OBL_RC_ACT"].value = 5
+    e0, n0, _ = _offboard_then_silence(plane, 30.0)
+    assert plane.mode is Mode.HOLD
+    assert math.hypot(plane.states.east_m[0] - e0, plane.states.north_m[0] - n0) < 2.5 * 60.0

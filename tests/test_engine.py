@@ -202,11 +202,11 @@ def test_sim_lose_option() -> None:
 
 
 def test_a_lost_uavs_plane_in_hold_loiters_where_it_was_and_counts_for_separation() -> None:
-    """``lost_hold``: the agent is gone, its plane flies on in the autopilot's Hold (PX4 on
+    """``lost_plane="hold"``: the agent is gone, its plane flies on in the autopilot's Hold (PX4 on
     offboard loss): a circle of r_l about where it was, no longer part of the team but in
     the separations (the hazard this mode exists to measure)."""
     m = mission.load("small")
-    engine = Engine(m, seed=1, lost={1: 150.0}, lost_hold=True)
+    engine = Engine(m, seed=1, lost={1: 150.0}, lost_plane="hold")
     r = engine.run()
     uav, va = r.tracks["uav"], r.tracks["va"]
     r_l = m.uav.loiter_radius_m
@@ -222,7 +222,47 @@ def test_a_lost_uavs_plane_in_hold_loiters_where_it_was_and_counts_for_separatio
     assert np.array_equal(uav[:, [0, 2, 3]], left.tracks["uav"][:, [0, 2, 3]])
     planes = engine.planes  # yet it is in the sky: put it 5 m from UAV 0
     planes.east_m[1], planes.north_m[1] = planes.east_m[0] + 5.0, planes.north_m[0]
+    planes.alt_m[1] = planes.alt_m[0]
     before = engine.collisions.count
     engine._safety()
     assert engine.collisions.count == before + 1
     assert engine.min_separation_m == pytest.approx(5.0)
+
+
+def test_a_lost_uavs_plane_on_fmons_failsafe_climbs_out_and_goes_home() -> None:
+    """``lost_plane="return"``: the autopilot's Return at the UAV's own altitude above the
+    formation's layer (core/failsafe.py): it leaves the layer and loiters over its home."""
+    from fmon.core.failsafe import return_altitude
+
+    m = mission.load("small")
+    engine = Engine(m, seed=1, lost={1: 150.0}, lost_plane="return", duration_s=420.0)
+    r = engine.run()
+    alt, uav = r.tracks["alt"], r.tracks["uav"]
+    target = return_altitude(1, m.failsafe_rules(engine.n))
+    assert alt[-1, 1] == pytest.approx(target, abs=3.0)
+    assert alt[-1, 1] > m.uav.alt_m + m.guidance.heat_climb_m + 2 * m.uav.safety_radius_m
+    home = np.array(m.start_line(engine.n)[1][:2])
+    assert np.hypot(*(uav[-60:, 1] - home).T).max() < 1.3 * m.uav.loiter_radius_m
+    assert np.isnan(r.tracks["va"][150:, 1]).all()  # out of the formation
+
+
+def test_collisions_are_judged_in_three_dimensions() -> None:
+    m = mission.load("small")
+    engine = Engine(m, seed=1, duration_s=2.0)
+    engine.run()
+    p = engine.planes
+    p.east_m[1], p.north_m[1] = p.east_m[0] + 5.0, p.north_m[0]
+    p.alt_m[1] = p.alt_m[0] + 3.0 * m.uav.safety_radius_m  # right above it: clear
+    before = engine.collisions.count
+    engine._safety()
+    assert engine.collisions.count == before
+    p.alt_m[1] = p.alt_m[0] + 1.0
+    engine._safety()
+    assert engine.collisions.count == before + 1
+
+
+def test_an_unknown_lost_plane_behaviour_is_one_line() -> None:
+    result = run_fmon(["sim", "-m", "small", "--lose", "1@10", "--lost-plane", "fly"])
+    assert result.returncode == 2
+    assert result.stderr.count("\n") == 1
+    assert "--lost-plane 'fly': one of vanish, hold, return" in result.stderr

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import time
 import tomllib
 
@@ -23,8 +24,11 @@ from fmon import mission
 from fmon.core import fire_spread
 from fmon.mission import MissionError, bundled_dir, bundled_names, parse
 
+#: examples per property (``FMON_FUZZ_EXAMPLES`` for a longer search than CI's)
+EXAMPLES = int(os.environ.get("FMON_FUZZ_EXAMPLES", "300"))
 HOSTILE = [
-    math.inf, -math.inf, math.nan, 1e308, -1e308, 1e-308, 0, -1, 0.0, 10**18, -(10**18),
+    math.inf, -math.inf, math.nan, 1e308, -1e308, 1e-308, 1e-4, 1e-3, 0.01, 0, -1, 0.0, 10**18,
+    -(10**18),
     2**64, 1, 0.5, True, "", "x" * 5000, "../../etc/passwd", "/dev/zero", [1, 2], [[[]]],
 ]  # fmt: skip
 
@@ -87,7 +91,7 @@ def _resolved(m: mission.Mission) -> None:
     m.map_radii  # noqa: B018
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=mutated())
 def test_a_mutated_bundled_mission_is_a_mission_or_one_line(case) -> None:
     name, text = case
@@ -182,7 +186,9 @@ def mutated_small(draw) -> str:
     return dump(raw)
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=max(1, EXAMPLES // 8), deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
 @given(text=mutated_small())
 def test_a_mutated_mission_that_validates_flies_a_few_seconds_finitely(text) -> None:
     """Whatever the bounds let through flies: a short offline run, finite, quickly."""

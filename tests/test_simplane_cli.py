@@ -29,6 +29,23 @@ def test_check_reports_a_ready_simplane(simplane):
     assert record["mode"] == "HOLD"
 
 
+def test_check_reads_the_failsafe_the_airspeeds_and_the_distance_to_the_start(simplane):
+    sp = simplane(1)  # a plane of the small mission, at UAV 0's start point
+    r = run_fmon(["autopilot", "check", "--url", sp.url(0), "--mission", "small", "--uav", "0",
+                  "--uavs", "1"], timeout=60)  # fmt: skip
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "offboard loss after 1 s: Position (straight on)" in r.stdout  # PX4's default
+    assert "airspeed   stall 8.0, min 10.0" in r.stdout  # the small mission's plane
+    assert "start      0 m from the start point of UAV 0 of small" in r.stdout
+    r = run_fmon(["autopilot", "check", "--url", sp.url(0), "--mission", "exp2_1", "--json"],
+                 timeout=60)  # another mission's area: its home is elsewhere  # fmt: skip
+    assert r.returncode == 1
+    record = json.loads(r.stdout)
+    assert record["params"]["COM_OBL_RC_ACT"] == 0
+    assert any("from the start point of UAV 0 of exp2_1" in p for p in record["problems"])
+    assert record["start_distance_m"] > record["start_tolerance_m"]
+
+
 def test_check_says_not_ready_when_the_plane_cannot_arm(simplane):
     sp = simplane(1, 2.0, "--gps-fix-after", "3600")
     r = run_fmon(["autopilot", "check", "--url", sp.url(0), "--timeout", "10"], timeout=60)

@@ -253,7 +253,7 @@ def test_offboard_without_setpoints_is_refused_and_setpoint_loss_falls_back_to_h
     assert refused == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     assert mode_after_refusal == FlightMode.TAKEOFF
     assert client_side == "NO_SETPOINT_SET"
-    assert mode == FlightMode.HOLD
+    assert mode == FlightMode.POSCTL  # PX4's default offboard-loss action: Position
     assert "no offboard setpoint" in sp.stop()
 
 
@@ -308,3 +308,34 @@ def test_hostile_traffic_is_logged_and_dropped_while_the_plane_flies_on(simplane
     assert "malformed MAVLink dropped" in log
     assert "COMMAND_LONG for system 99 ignored" in log
     assert "SET_ATTITUDE_TARGET without a usable attitude ignored" in log
+
+
+def test_the_agents_failsafe_goes_onto_the_autopilot_over_mavsdk(simplane):
+    """``MavsdkAutopilot.configure`` (the agent's port) sets fmon's failsafe through MAVSDK's
+    param plugin and reads it back; a parameter the autopilot does not have is one line."""
+    from fmon.core.failsafe import RETURN, failsafe_of
+    from fmon.ports.mavsdk_autopilot import MavsdkAutopilot
+    from fmon.ports.protocols import AutopilotError
+
+    sp = simplane(1, 2.0)
+    fs = failsafe_of(0, SMALL.failsafe_rules(1))
+
+    async def body():
+        async with AutopilotLink(sp.url(0), 10) as link:
+            ap = MavsdkAutopilot(link, SMALL.origin)
+            await ap.configure(fs.params())
+            p = ParamAsync(link.system)
+            got = (await p.get_param_int("COM_OBL_RC_ACT"),
+                   await p.get_param_float("RTL_RETURN_ALT"))  # fmt: skip
+            try:
+                await ap.configure({"NO_SUCH_PARAM": 1})
+                refused = ""
+            except AutopilotError as err:
+                refused = str(err)
+            return got, refused
+
+    (action, alt), refused = run(body(), 60)
+    assert action == RETURN
+    assert alt == pytest.approx(fs.return_alt_m)
+    assert refused.startswith("parameter NO_SUCH_PARAM = 1:")
+    assert "\n" not in refused

@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from fmon.core.failsafe import Failsafe
 from fmon.ports.protocols import OFFBOARD, Autopilot, AutopilotError, Clock
 
 log = logging.getLogger("fmon.agent")
@@ -70,18 +72,59 @@ async def wait_until(
         await clock.sleep(POLL_S * clock.time_scale)
 
 
+async def set_failsafe(ap: Autopilot, failsafe: Failsafe | None) -> None:
+    """Put the UAV's failsafe on its autopilot (``core.failsafe``) and check it took:
+    ``FlightError`` with one line if it did not. Before arming, and before taking over a
+    plane already flying: an orphan must leave the formation's layer either way."""
+    if failsafe is None:
+        return
+    try:
+        await ap.configure(failsafe.params())
+    except AutopilotError as err:
+        raise FlightError(f"the autopilot did not take fmon's failsafe ({failsafe.describe()}): "
+                          f"{err}") from None  # fmt: skip
+    log.info("failsafe set: %s", failsafe.describe())
+
+
+@dataclass(frozen=True, slots=True)
+class StartPoint:
+    """Where the mission expects a UAV on the ground (its place on the start line)."""
+
+    east_m: float
+    north_m: float
+    tolerance_m: float
+    label: str  #: "UAV 2 of exp2_1"
+
+    def check(self, pose) -> None:
+        """``FlightError`` naming the distance when ``pose`` is farther than the tolerance:
+        an autopilot whose home is not where the mission thinks would fly the formation
+        somewhere else entirely."""
+        d = math.hypot(pose.east_m - self.east_m, pose.north_m - self.north_m)
+        if d > self.tolerance_m:
+            where = f"{d / 1000:.1f} km" if d >= 10_000 else f"{d:.0f} m"
+            raise FlightError(f"the autopilot is {where} from the start point of {self.label} "
+                              f"(tolerance {self.tolerance_m:.0f} m): set its home there (PX4 "
+                              "SITL: PX4_HOME_LAT, PX4_HOME_LON) or move the plane")  # fmt: skip
+
+
 async def take_off(
     ap: Autopilot, clock: Clock, mission_alt_m: float, stopping: Callable[[], bool],
-    timeouts: TakeoffTimeouts | None = None,
+    timeouts: TakeoffTimeouts | None = None, failsafe: Failsafe | None = None,
+    start: StartPoint | None = None,
 ) -> bool:  # fmt: skip
     """Arm and take off, or take over a plane already flying; returns whether this agent
-    armed it (then it must bring it home). Back once the plane is past ``OFFBOARD_FROM_M``."""
+    armed it (then it must bring it home). Back once the plane is past ``OFFBOARD_FROM_M``.
+    ``failsafe`` is set on the autopilot first (``set_failsafe``); a plane on the ground
+    must be at its ``start`` point (``StartPoint.check``)."""
     timeouts = timeouts or TakeoffTimeouts()
     st = ap.status
     await wait_until("position", lambda: st.pose is not None, timeouts.position_s, clock, stopping)
     with contextlib.suppress(FlightError):  # no report: on the ground; arming will tell
         await wait_until("in-air report", lambda: st.in_air is not None, timeouts.in_air_s,
                          clock, stopping)  # fmt: skip
+    if start is not None and not st.in_air and st.pose is not None:
+        start.check(st.pose)
+    await set_failsafe(ap, failsafe)
     if st.in_air:
         # an agent (re)started while its plane flies: take over, no arming or takeoff
         log.warning("the plane is already in the air: taking over")

@@ -31,6 +31,7 @@ from fmon.agent.flight import (
     FlightStopped,
     LinkWatch,
     OffboardKeeper,
+    StartPoint,
     TakeoffTimeouts,
     take_off,
 )
@@ -39,6 +40,7 @@ from fmon.core import messages
 from fmon.core.admission import Gate
 from fmon.core.brain import Brain
 from fmon.core.cadence import observe
+from fmon.core.failsafe import failsafe_of
 from fmon.mission import Mission
 from fmon.ports.clock import WallClock
 from fmon.ports.credentials import Credentials
@@ -77,6 +79,9 @@ class Agent:
         self.uav, self.m, self.ap, self.mesh, self.clock = uav, m, ap, mesh, clock
         self.stopping = stopping
         self.cfg = m.brain_config(announce.uavs)
+        self.failsafe = failsafe_of(uav, m.failsafe_rules(announce.uavs))
+        east, north, _ = m.start_line(announce.uavs)[uav]
+        self.start = StartPoint(east, north, m.team.start_tolerance_m, f"UAV {uav} of {m.name}")
         self.cadence = m.cadence
         self.fire0 = messages.unpack_map(announce.fire_bits, m.grid.shape)
         self.brain: Brain | None = None
@@ -93,7 +98,13 @@ class Agent:
         timeouts = timeouts or TakeoffTimeouts.at_scale(self.clock.time_scale)
         try:
             self.armed = await take_off(
-                self.ap, self.clock, self.cfg.guidance.alt_m, self.stopping.is_set, timeouts
+                self.ap,
+                self.clock,
+                self.cfg.guidance.alt_m,
+                self.stopping.is_set,
+                timeouts,
+                self.failsafe,
+                self.start,
             )
         except FlightStopped:
             return

@@ -64,6 +64,18 @@ def loiter_command(
     return cmd.roll_rad, cmd.pitch_rad, thrust
 
 
+def course_command(
+    pose: Pose, yaw: float, alt_m: float, thrust: float, p: PlaneParams
+) -> tuple[float, float, float]:
+    """(roll, pitch, thrust) that hold a course ``yaw`` at ``alt_m``: a fixed-wing's Position
+    mode with the sticks centred (it flies straight on)."""
+    v = max(pose.speed_m_s, 1.0)
+    omega_max = max_turn_rate(v, p.max_bank_rad)
+    omega = max(-omega_max, min(omega_max, HEADING_GAIN * wrap(yaw - pose.yaw_rad)))
+    cmd = attitude_command(omega, pose, alt_m, yaw, thrust, p, ALTITUDE_GAIN)
+    return cmd.roll_rad, cmd.pitch_rad, thrust
+
+
 def climb_out_command(alt: float, target_alt: float, p: PlaneParams) -> tuple[float, float, float]:
     """Wings level, full pitch and full thrust: the first metres of a takeoff."""
     pitch = p.max_pitch_rad if alt < target_alt else 0.0

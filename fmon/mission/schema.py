@@ -19,6 +19,7 @@ from fmon.core.brain_config import (
     ModuleSwitches,
 )
 from fmon.core.cadence import MAP_PERIOD_S, Cadence
+from fmon.core.failsafe import FailsafeRules, layers_needed
 from fmon.core.fire_map import MapRadii
 from fmon.core.fire_spread import FireStart, SpreadLaw
 from fmon.core.geo import GeoOrigin
@@ -30,7 +31,9 @@ from fmon.core.sensing import coverage_radius_m, footprint_width_m
 #: unbounded length or rate becomes a kernel, an array or a loop of that size. 1e6 is far
 #: beyond any sane metre, second or gain, and far below what breaks the arithmetic.
 BIG = 1e6
-Positive = Annotated[float, msgspec.Meta(gt=0, le=BIG)]
+#: no length, time, speed or gain of a mission is below a thousandth (as divisors, smaller
+#: ones become endless loops)
+Positive = Annotated[float, msgspec.Meta(ge=1e-3, le=BIG)]
 NonNegative = Annotated[float, msgspec.Meta(ge=0, le=BIG)]
 #: a name that can be part of a file name: letters, digits, '.', '-', '_'
 NAME_PATTERN = r"^([A-Za-z0-9_][A-Za-z0-9_.-]{0,63})?$"
@@ -96,13 +99,16 @@ class Team(_Section, kw_only=True):
     uavs: Annotated[int, msgspec.Meta(ge=1, le=256)]
     base_east_m: NonNegative  #: centre of the start line, local frame
     base_north_m: NonNegative
-    spacing_m: Annotated[float, msgspec.Meta(gt=0, le=10_000)] = 100.0  #: between UAVs
+    spacing_m: Annotated[float, msgspec.Meta(ge=1, le=10_000)] = 100.0  #: between UAVs
+    #: how far from its start point an autopilot may be and still take off: farther, its
+    #: home is not where the mission thinks (PX4 SITL's default home is 1,500 km away)
+    start_tolerance_m: Annotated[float, msgspec.Meta(ge=1, le=100_000)] = 500.0
 
 
 class Uav(_Section, kw_only=True):
     """[uav]: the platform constants of table 1."""
 
-    alt_m: Annotated[float, msgspec.Meta(gt=0, le=5000)] = 300.0
+    alt_m: Annotated[float, msgspec.Meta(ge=1, le=5000)] = 300.0
     loiter_radius_m: Positive = 150.0  #: r_l
     vel_max_m_s: Positive = 25.0  #: virtual agent speed limit (eq. 12)
     safety_radius_m: Positive = 30.0  #: r_s; a collision is a distance < 2 r_s
@@ -111,7 +117,7 @@ class Uav(_Section, kw_only=True):
     #: horizontal camera angle. The paper's text says 1.047 rad but its footprint of
     #: 305.65 m at 300 m (and r_cov 302.8 m) follows from eq. 3 only for 0.94231 rad; we keep
     #: the paper's geometry. See fmon/core/sensing.py.
-    camera_hfov_rad: Annotated[float, msgspec.Meta(gt=0, lt=math.pi)] = 0.94231
+    camera_hfov_rad: Annotated[float, msgspec.Meta(ge=0.01, le=3.0)] = 0.94231
 
 
 class Monitoring(_Section, kw_only=True):
@@ -142,7 +148,7 @@ class Formation(_Section, kw_only=True):
     e3: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 1.0  #: formation exponent
     t1: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 0.5  #: weak-force threshold, m/s
     t2: Annotated[float, msgspec.Meta(gt=0, lt=20)] = 0.5  #: local-minimum formation threshold
-    step_s: Annotated[float, msgspec.Meta(gt=0, le=10)] = 1.0  #: placement period
+    step_s: Annotated[float, msgspec.Meta(ge=0.01, le=10)] = 1.0  #: placement period
     adaptive_spacing: bool = True  #: stretch d so the team rings the fire (placement.py)
     minimum_test: Literal["realised", "paper"] = "realised"  #: local-minimum test (placement.py)
     #: a formed VA never enters the augmentation map: a hard constraint beside eq. 9
@@ -167,10 +173,10 @@ class Plane(_Section, kw_only=True):
     v_max_m_s: Positive = 26.0  #: speed at full thrust
     thrust_at_v_min: Annotated[float, msgspec.Meta(ge=0, lt=1)] = 0.4
     speed_tau_s: Positive = 3.0  #: speed response time constant
-    max_bank_deg: Annotated[float, msgspec.Meta(gt=0, lt=70)] = 35.0
+    max_bank_deg: Annotated[float, msgspec.Meta(ge=1, lt=70)] = 35.0
     roll_tau_s: Positive = 0.5  #: attitude loop time constant (roll and pitch)
     roll_rate_deg_s: Positive = 60.0
-    max_pitch_deg: Annotated[float, msgspec.Meta(gt=0, lt=45)] = 15.0
+    max_pitch_deg: Annotated[float, msgspec.Meta(ge=1, lt=45)] = 15.0
     max_climb_m_s: Positive = 5.0
 
 
@@ -178,17 +184,31 @@ class Guidance(_Section, kw_only=True):
     """[guidance]: control rates and gains (sec. 5.3)."""
 
     control_hz: Annotated[float, msgspec.Meta(ge=1, le=50)] = 10.0  #: brain control rate
-    sense_hz: Annotated[float, msgspec.Meta(gt=0, le=20)] = 1.0  #: camera and map update
-    state_hz: Annotated[float, msgspec.Meta(gt=0, le=50)] = 5.0  #: state messages to peers
+    sense_hz: Annotated[float, msgspec.Meta(ge=0.01, le=20)] = 1.0  #: camera and map update
+    state_hz: Annotated[float, msgspec.Meta(ge=0.1, le=50)] = 5.0  #: state messages to peers
     heading_gain: Positive = 0.8  #: turn rate per rad of heading error, 1/s
     altitude_gain: Positive = 0.3  #: climb rate per m of altitude error, 1/s
     rvo_horizon_s: Positive = 12.0  #: time horizon of the velocity obstacles
     rvo_margin: Annotated[float, msgspec.Meta(ge=1, le=5)] = 1.5  #: disc inflation to choose
     neighbour_timeout_s: Positive = 3.0  #: a peer silent this long is dropped
     heat_limit_c: Positive = 80.0  #: thermometer reading that makes a UAV climb
-    heat_climb_m: Annotated[float, msgspec.Meta(gt=0, le=1000)] = 60.0  #: climb while too hot
+    heat_climb_m: Annotated[float, msgspec.Meta(ge=1, le=1000)] = 60.0  #: climb while too hot
     #: no turn onto an arc over known fire; off station, the way back over least fire
     fire_safe_turns: bool = True
+
+
+class Failsafe(_Section, kw_only=True):
+    """[failsafe]: what an orphaned plane's autopilot does (core/failsafe.py): Return, at a
+    per-UAV altitude above the formation's layer."""
+
+    #: above the mission altitude plus a heat climb, where the lowest return altitude lies
+    #: (at least, and by default, twice the safety radius plus 10 m)
+    clearance_m: Annotated[float, msgspec.Meta(ge=0, le=2000)] = 0.0
+    #: between stacked return altitudes (at least, and by default, twice the safety radius
+    #: plus 10 m)
+    layer_m: Annotated[float, msgspec.Meta(ge=0, le=2000)] = 0.0
+    #: seconds without offboard setpoints before the autopilot acts (COM_OF_LOSS_T)
+    offboard_loss_s: Annotated[float, msgspec.Meta(ge=0.1, le=60)] = 1.0
 
 
 class Modules(_Section, kw_only=True):
@@ -211,6 +231,7 @@ class Mission(_Section, kw_only=True):
     formation: Formation = Formation()
     plane: Plane = Plane()
     guidance: Guidance = Guidance()
+    failsafe: Failsafe = Failsafe()
 
     @property
     def name(self) -> str:
@@ -290,6 +311,18 @@ class Mission(_Section, kw_only=True):
         """The true fire's law, ignition cell and initial size."""
         row, col = (int(v) for v in self.grid.cell_of(*self.ignition_m))
         return FireStart(self.spread_law, (row, col), self.fire.initial_cells)
+
+    def failsafe_rules(self, team: int | None = None) -> FailsafeRules:
+        """The team's failsafe geometry (``core.failsafe``) for ``team`` UAVs."""
+        f, u = self.failsafe, self.uav
+        n = team or self.team.uavs
+        layers = layers_needed(self.team.spacing_m, u.loiter_radius_m, u.safety_radius_m)
+        return FailsafeRules(
+            formation_top_m=u.alt_m + self.guidance.heat_climb_m,
+            clearance_m=max(f.clearance_m, 2.0 * u.safety_radius_m + 10.0),
+            layer_m=max(f.layer_m, 2.0 * u.safety_radius_m + 10.0), layers=min(n, layers),
+            offboard_loss_s=f.offboard_loss_s,
+        )  # fmt: skip
 
     @property
     def cadence(self) -> Cadence:

@@ -48,6 +48,9 @@ class FakeAutopilot:
     climb_m_s: float = 3.0
     refuse_offboard: int = 0
     refuse_arm: bool = False
+    #: parameters it holds (``configure`` writes them), and those it refuses to change
+    params: dict[str, int | float] = field(default_factory=dict)
+    refuse_params: frozenset[str] = frozenset()
     #: (mission time, action): each action runs once, when the status is first read at or
     #: after its time (a test's script of faults)
     script: list[tuple[float, Callable[[FakeAutopilot], None]]] = field(default_factory=list)
@@ -81,6 +84,13 @@ class FakeAutopilot:
 
     def wall_time(self) -> float:
         return self.clock.now() / self.clock.time_scale
+
+    async def configure(self, params: dict[str, int | float]) -> None:
+        for name, value in params.items():
+            self.log.append(f"param {name} {value:g}")
+            if name in self.refuse_params:
+                raise AutopilotError(f"parameter {name} = {value}: DOES_NOT_EXIST")
+            self.params[name] = value
 
     async def arm(self) -> None:
         self.log.append("arm")

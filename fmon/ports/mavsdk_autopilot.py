@@ -28,12 +28,13 @@ from mavsdk.asyncio import (
 )
 from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync, OffboardError
+from mavsdk.asyncio.plugins.param import ParamAsync, ParamError
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, TelemetryError
 
 from fmon.core.brain import Pose
 from fmon.core.geo import GeoOrigin, heading_deg_to_yaw, yaw_to_heading_deg
 from fmon.core.guidance import AttitudeCommand
-from fmon.ports.preflight import Snapshot
+from fmon.ports.preflight import CHECKED_PARAMS, INT_PARAMS, Snapshot
 from fmon.ports.protocols import AutopilotError, AutopilotStatus
 
 log = logging.getLogger("fmon.autopilot")
@@ -116,6 +117,7 @@ class AutopilotLink:
         self.telemetry = TelemetryAsync(self.system)
         self.action = ActionAsync(self.system)
         self.offboard = OffboardAsync(self.system)
+        self.param = ParamAsync(self.system)
         return self
 
     async def __aexit__(self, *exc: object) -> None:
@@ -180,6 +182,7 @@ class AutopilotLink:
             first(tel.subscribe_fixedwing_metrics, timeout_s),
         )  # fmt: skip
         nan = math.nan
+        params = await self.read_params(CHECKED_PARAMS)
         return Snapshot(
             url=self.url,
             system_id=int(await system.get_system_id()),
@@ -194,8 +197,21 @@ class AutopilotLink:
             groundspeed_m_s=fw.groundspeed_m_s if fw else nan,
             health=None if health is None else {k: bool(v) for k, v in vars(health).items()},
             battery_percent=battery.remaining_percent if battery else nan,
-            battery_v=battery.voltage_v if battery else nan,
+            battery_v=battery.voltage_v if battery else nan, params=params,
         )  # fmt: skip
+
+    async def read_params(self, names: tuple[str, ...]) -> dict[str, float | None]:
+        """Each parameter's value, None where the autopilot has no such parameter."""
+        out: dict[str, float | None] = {}
+        for name in names:
+            try:
+                if name in INT_PARAMS:
+                    out[name] = float(await self.param.get_param_int(name))
+                else:
+                    out[name] = float(await self.param.get_param_float(name))
+            except ParamError:
+                out[name] = None
+        return out
 
 
 async def check(url: str, connect_timeout_s: float, read_timeout_s: float) -> Snapshot:
@@ -287,6 +303,22 @@ class MavsdkAutopilot:
             self.status.connected = connected
 
     # -- commands ---------------------------------------------------------------------
+    async def configure(self, params: dict[str, int | float]) -> None:
+        p = self.link.param
+        for name, value in params.items():
+            try:
+                if isinstance(value, int):
+                    await p.set_param_int(name, value)
+                    now: float = await p.get_param_int(name)
+                else:
+                    await p.set_param_float(name, float(value))
+                    now = await p.get_param_float(name)
+            except ParamError as err:
+                raise AutopilotError(f"parameter {name} = {value}: {err.result.name}"
+                                     ) from None  # fmt: skip
+            if not math.isclose(now, value, rel_tol=1e-5, abs_tol=1e-4):
+                raise AutopilotError(f"parameter {name} = {value} did not take (it is {now})")
+
     async def arm(self) -> None:
         try:
             await self.link.action.arm()

@@ -33,6 +33,14 @@ class Snapshot:
     health: dict[str, bool] | None
     battery_percent: float
     battery_v: float
+    #: the parameters a pilot checks (failsafe, airspeed limits); None where unreadable
+    params: dict[str, float | None] | None = None
+    #: from the start point of the mission's UAV (``--mission``/``--uav``), and the limit
+    start_distance_m: float = math.nan
+    start_tolerance_m: float = math.nan
+    start_of: str = ""  #: "UAV 2 of exp2_1" when a mission was given
+    start_lat_deg: float = math.nan  #: the start point (what PX4 SITL's home should be)
+    start_lon_deg: float = math.nan
 
     def problems(self) -> list[str]:
         """Why this autopilot is not ready to fly a mission (empty when it is)."""
@@ -57,6 +65,10 @@ class Snapshot:
             out.append("no battery report")
         elif self.battery_percent < 30.0:
             out.append(f"battery {self.battery_percent:.0f}%")
+        if self.start_distance_m > self.start_tolerance_m:
+            tol = self.start_tolerance_m
+            out.append(f"{far(self.start_distance_m)} from the start point of {self.start_of} "
+                       f"(tolerance {tol:.0f} m): set its home there")  # fmt: skip
         return out
 
     def as_dict(self) -> dict[str, Any]:
@@ -87,5 +99,42 @@ def describe(s: Snapshot) -> str:
         f"heading {num(s.heading_deg, '.0f')} deg, {num(s.groundspeed_m_s, '.1f')} m/s",
         f"health     {health}",
         f"battery    {num(s.battery_percent, '.0f')}% {num(s.battery_v, '.2f')} V",
+        *_param_lines(s),
+        *([f"start      {far(s.start_distance_m)} from the start point of {s.start_of} "
+           f"({s.start_lat_deg:.7f} {s.start_lon_deg:.7f})"]
+          if math.isfinite(s.start_distance_m) else []),
         f"result     {verdict}",
     ])  # fmt: skip
+
+
+#: what a pilot reads before a flight: PX4's offboard-loss failsafe and airspeed limits
+CHECKED_PARAMS = ("COM_OBL_RC_ACT", "COM_OF_LOSS_T", "RTL_RETURN_ALT", "FW_AIRSPD_STALL",
+                  "FW_AIRSPD_MIN", "FW_AIRSPD_TRIM", "FW_AIRSPD_MAX", "FW_THR_TRIM")  # fmt: skip
+INT_PARAMS = frozenset({"COM_OBL_RC_ACT"})
+_OBL = {0: "Position (straight on)", 1: "Altitude", 2: "Manual", 3: "Return", 4: "Land",
+        5: "Hold", 6: "Terminate", 7: "Disarm"}  # fmt: skip
+
+
+def far(distance_m: float) -> str:
+    """``1550.3 km`` or ``420 m``."""
+    return f"{distance_m / 1000:.1f} km" if distance_m >= 10_000 else f"{distance_m:.0f} m"
+
+
+def _param_lines(s: Snapshot) -> list[str]:
+    if s.params is None:
+        return []
+    p = s.params
+
+    def v(name: str, fmt: str = ".1f") -> str:
+        x = p.get(name)
+        return "?" if x is None else format(x, fmt)
+
+    action = p.get("COM_OBL_RC_ACT")
+    obl = "?" if action is None else _OBL.get(int(action), str(int(action)))
+    return [
+        f"failsafe   offboard loss after {v('COM_OF_LOSS_T', 'g')} s: {obl}; "
+        f"return altitude {v('RTL_RETURN_ALT', '.0f')} m (fmon's agent sets its own)",
+        f"airspeed   stall {v('FW_AIRSPD_STALL')}, min {v('FW_AIRSPD_MIN')}, trim "
+        f"{v('FW_AIRSPD_TRIM')}, max {v('FW_AIRSPD_MAX')} m/s; trim throttle "
+        f"{v('FW_THR_TRIM', '.2f')}",
+    ]

@@ -87,6 +87,11 @@ class Autopilot(Protocol):
         """Monotonic wall seconds, on the clock of ``status.pose_wall_s``."""
         ...
 
+    async def configure(self, params: dict[str, int | float]) -> None:
+        """Set the autopilot's parameters (ints: INT32, floats: REAL32) and read each back;
+        ``AutopilotError`` naming the first that did not take."""
+        ...
+
     async def arm(self) -> None: ...
 
     async def takeoff(self, alt_m: float) -> None:

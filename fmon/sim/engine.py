@@ -18,7 +18,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import aircraft, fire_spread, metrics, navigator, sensing
+from fmon.core import aircraft, failsafe, fire_spread, metrics, navigator, sensing
 from fmon.core.brain import Brain, Pose, own_maps
 from fmon.core.cadence import Cadence, observe
 from fmon.core.fire_map import FireMaps
@@ -33,6 +33,10 @@ def start_poses(m: Mission, n: int, speed: float) -> list[Pose]:
     return [Pose(e, nn, m.uav.alt_m, yaw, speed) for e, nn, yaw in m.start_line(n)]
 
 
+#: what a lost UAV's plane does (``Engine(lost_plane=...)``)
+LOST_PLANES = ("vanish", "hold", "return")
+
+
 class Engine:
     """One offline mission run."""
 
@@ -40,20 +44,25 @@ class Engine:
         self, m: Mission, uavs: int | None = None, seed: int | None = None,
         duration_s: float | None = None, faults: Faults | None = None,
         world: fire_spread.FireWorld | None = None, lost: Mapping[int, float] | None = None,
-        lost_hold: bool = False,
+        lost_plane: str = "vanish",
     ) -> None:  # fmt: skip
         """``world`` replaces the mission's grown fire (benchmarks, tests).
 
         ``lost`` (beyond the paper): UAV -> the mission time it leaves the team (a battery,
         a fault, a pilot taking it home). From then it neither flies the mission nor talks,
         and counts in no metric: coverage, safety and inaccuracy are those of the rest.
-        ``lost_hold``: its agent dies but its plane flies on in the autopilot's Hold, as PX4
-        does on offboard loss (a clockwise loiter of r_l around where it was): unseen by the
-        team, yet in the separations and collisions.
+        ``lost_plane``: what its plane does then. ``vanish``: it is gone (it counts in no
+        separation). Otherwise its agent died and the autopilot flies it on, unseen by the
+        team, yet in the separations and collisions: ``hold`` (PX4's Hold on offboard loss,
+        a clockwise loiter of r_l around where it was), ``return`` (fmon's failsafe,
+        ``core.failsafe``: Return to its home at its own return altitude above the
+        formation's layer, where it loiters).
         """
         self.m = m
         self.n = uavs or m.team.uavs
-        self._plan_losses(dict(lost or {}), lost_hold)
+        if lost_plane not in LOST_PLANES:
+            raise ValueError(f"lost_plane {lost_plane!r}: one of {', '.join(LOST_PLANES)}")
+        self._plan_losses(dict(lost or {}), lost_plane)
         self.seed = m.mission.seed if seed is None else seed
         self.duration_s = m.mission.duration_s if duration_s is None else duration_s
         rng = np.random.default_rng(self.seed)
@@ -86,10 +95,11 @@ class Engine:
         self.va_in_augmentation_s = 0.0  #: seconds with any VA inside the TRUE augmentation map
         self.uav_over_fire_s = 0.0  #: seconds with any UAV above a truly on-fire cell
 
-    def _plan_losses(self, lost: dict[int, float], hold: bool) -> None:
+    def _plan_losses(self, lost: dict[int, float], plane: str) -> None:
         if any(not 0 <= i < self.n for i in lost):
             raise ValueError(f"lost UAVs {sorted(lost)} not all in 0..{self.n - 1}")
-        self.lost, self.lost_hold = lost, hold
+        self.lost, self.lost_plane = lost, plane
+        self.lost_hold = plane != "vanish"  #: a lost UAV's plane flies on, in the separations
         self.gone = [False] * self.n  #: per UAV, whether it has left (``lost``)
         self._holds: dict[int, navigator.Circle] = {}  #: lost UAVs' planes in Hold
         #: indices of the UAVs still flying the mission, None while that is all of them
@@ -214,10 +224,14 @@ class Engine:
         gone = [i for i, at in self.lost.items() if t >= at]
         for i in gone:
             del self.lost[i]
-            if self.lost_hold:  # Hold about where it is
-                p = self._poses()[i]
+            p = self._poses()[i]
+            if self.lost_plane == "hold":  # Hold about where it is
                 self._holds[i] = navigator.Circle(p.east_m, p.north_m, self.m.uav.loiter_radius_m,
                                                   p.alt_m)  # fmt: skip
+            elif self.lost_plane == "return":  # home, climbing to its return altitude
+                home_e, home_n, _ = self.m.start_line(self.n)[i]
+                alt = max(p.alt_m, failsafe.return_altitude(i, self.m.failsafe_rules(self.n)))
+                self._holds[i] = navigator.Circle(home_e, home_n, self.m.uav.loiter_radius_m, alt)
             self.footprints[i] = np.empty(0, np.int64)
             self.gone[i] = True
         if gone:
@@ -229,7 +243,7 @@ class Engine:
         conflict_pairs: list[tuple[int, int]] = []
         poses = self._poses()
         for i, brain in enumerate(self.brains):
-            if self.gone[i]:  # its plane flies on wings level, or in Hold (lost_hold)
+            if self.gone[i]:  # its plane flies on wings level, or its failsafe (lost_plane)
                 if i in self._holds:
                     roll[i], pitch[i], thrust[i] = navigator.loiter_command(
                         poses[i], self._holds[i], THRUST_NOMINAL, self.plane
@@ -259,11 +273,13 @@ class Engine:
         self._commands = (roll, pitch, thrust)
 
     def _safety(self) -> None:
-        """Collisions (pairs closer than 2 r_s) and the closest approach, every control step."""
+        """Collisions (pairs closer than 2 r_s) and the closest approach, every control step,
+        in three dimensions: a plane that climbed out of the formation's layer is clear."""
         if self.n < 2:
             return
-        e, n = self.planes.east_m, self.planes.north_m
-        d2 = (e[:, None] - e[None, :]) ** 2 + (n[:, None] - n[None, :]) ** 2
+        e, n, a = self.planes.east_m, self.planes.north_m, self.planes.alt_m
+        d2 = ((e[:, None] - e[None, :]) ** 2 + (n[:, None] - n[None, :]) ** 2
+              + (a[:, None] - a[None, :]) ** 2)  # fmt: skip
         d2[np.diag_indices(self.n)] = np.inf
         if self.live is not None and not self.lost_hold:  # gone away: nobody's neighbours
             d2[self.gone, :] = np.inf

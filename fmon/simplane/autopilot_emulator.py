@@ -15,8 +15,10 @@ PX4 behaviour kept:
   loiters at ``max(alt, RTL_RETURN_ALT)``, land circles down and disarms on the ground
   after ``COM_DISARM_LAND`` s;
 - OFFBOARD is refused (TEMPORARILY_REJECTED) unless a setpoint arrived in the last 0.5 s,
-  and left for Hold once setpoints stop for ``COM_OF_LOSS_T`` (1 s); in offboard roll,
-  pitch and thrust drive ``kinematics.py`` and the setpoint's yaw is ignored;
+  and left once setpoints stop for ``COM_OF_LOSS_T`` (1 s) for the mode ``COM_OBL_RC_ACT``
+  names, as PX4 does: 0 (PX4's default) Position, which on a fixed-wing with centred sticks
+  flies straight on at its altitude; 3 Return; 4 Land; 5 Hold. In offboard roll, pitch and
+  thrust drive ``kinematics.py`` and the setpoint's yaw is ignored;
 - every other command is ACKed UNSUPPORTED; malformed messages and messages for another
   system are dropped with a (rate-limited) log line;
 - beyond PX4's defaults (docs/security.md): only trusted system ids are obeyed (the agent's
@@ -69,6 +71,7 @@ def signing_timestamp(unix_s: float) -> int:
 class Mode(enum.Enum):
     """PX4 flight modes the emulator flies, as (main mode, sub mode)."""
 
+    POSITION = (3, 0)  #: POSCTL: a fixed-wing with centred sticks flies straight on
     HOLD = (4, 3)  #: AUTO.LOITER
     TAKEOFF = (4, 2)
     RTL = (4, 5)
@@ -86,6 +89,12 @@ class Mode(enum.Enum):
             if mode.value[0] == main and (main != 4 or mode.value[1] == sub):
                 return mode
         return None
+
+
+#: the mode each ``COM_OBL_RC_ACT`` value leaves offboard for (Altitude and Manual fly as
+#: Position here: no sticks)
+OFFBOARD_LOSS_MODES = {0: Mode.POSITION, 1: Mode.POSITION, 2: Mode.POSITION, 3: Mode.RTL,
+                       4: Mode.LAND, 5: Mode.HOLD}  # fmt: skip
 
 
 def roll_pitch(q: list[float]) -> tuple[float, float] | None:
@@ -140,6 +149,7 @@ class EmulatedPx4:
         self.mode = Mode.HOLD
         self.landed_state = M.MAV_LANDED_STATE_ON_GROUND
         self.circle = navigator.Circle(*home_m, loiter_radius_m, 0.0)
+        self.course = (0.0, 0.0)  #: (yaw, altitude) Position mode holds
         self.setpoint: tuple[float, float, float] | None = None
         self.setpoint_t = -math.inf
         self.thrust = 0.0
@@ -177,6 +187,8 @@ class EmulatedPx4:
         radius = self._param("NAV_LOITER_RAD")
         if mode is Mode.HOLD:
             self.circle = navigator.Circle(east, north, radius, max(alt, 10.0))
+        elif mode is Mode.POSITION:
+            self.course = (self._pose()[3], max(alt, 10.0))
         elif mode is Mode.RTL:
             self.circle = navigator.Circle(*self.home_m, radius,
                                            max(alt, self._param("RTL_RETURN_ALT")))  # fmt: skip
@@ -198,6 +210,8 @@ class EmulatedPx4:
         pose = Pose(*self._pose())
         if self.mode is Mode.OFFBOARD and self.setpoint is not None:
             return self.setpoint
+        if self.mode is Mode.POSITION:
+            return navigator.course_command(pose, *self.course, self.trim_thrust, self.plane)
         if self.mode is Mode.TAKEOFF and pose.alt_m < min(15.0, 0.5 * self.circle.alt_m):
             return navigator.climb_out_command(pose.alt_m, self.circle.alt_m, self.plane)
         return navigator.loiter_command(pose, self.circle, self.trim_thrust, self.plane)
@@ -224,7 +238,8 @@ class EmulatedPx4:
                 self._touch_down(t)
             timeout = self._param("COM_OF_LOSS_T")
             if self.mode is Mode.OFFBOARD and t - self.setpoint_t > timeout:
-                out += self._set_mode(Mode.HOLD, f"no offboard setpoint for {timeout:g} s")
+                action = OFFBOARD_LOSS_MODES[int(self.params["COM_OBL_RC_ACT"].value)]
+                out += self._set_mode(action, f"no offboard setpoint for {timeout:g} s")
             if self.battery.remaining < 0.10 and self.mode not in (Mode.RTL, Mode.LAND):
                 out += self._set_mode(Mode.RTL, "battery critical")
                 out.append(self._status_text(M.MAV_SEVERITY_CRITICAL, "Battery critical: RTL"))

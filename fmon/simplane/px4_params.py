@@ -43,7 +43,11 @@ def defaults(sysid: int, plane: PlaneParams, loiter_radius_m: float) -> dict[str
         "NAV_LOITER_RAD": Param(float(loiter_radius_m), real, 25.0, 5000.0),
         "RTL_RETURN_ALT": Param(60.0, real, 0.0, 2000.0),
         "COM_OF_LOSS_T": Param(1.0, real, 0.1, 60.0),
+        # offboard-loss action: 0 Position (PX4's default: straight on), 1 Altitude,
+        # 2 Manual (both flown as Position here), 3 Return, 4 Land, 5 Hold
+        "COM_OBL_RC_ACT": Param(0, i32, 0, 5),
         "COM_DISARM_LAND": Param(2.0, real, -1.0, 20.0),
+        "FW_AIRSPD_STALL": Param(0.8 * plane.v_min_m_s, real),
         "FW_AIRSPD_MIN": Param(plane.v_min_m_s, real),
         "FW_AIRSPD_MAX": Param(plane.v_max_m_s, real),
         "FW_AIRSPD_TRIM": Param(trim_speed, real),

@@ -91,7 +91,7 @@ class World:
         up = np.flatnonzero(airborne)
         if up.size < 2:
             return
-        pos = s.pos[up]
+        pos = np.column_stack([s.pos[up], s.alt_m[up]])  # in three dimensions, as the engine
         d = np.sqrt(((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1))
         d[np.diag_indices(up.size)] = np.inf
         self.min_separation_m = min(self.min_separation_m, float(d.min()))

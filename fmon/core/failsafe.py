@@ -1,0 +1,74 @@
+"""What an orphaned plane does: the autopilot's failsafe that takes it out of the formation.
+
+When a UAV's agent dies (or its offboard link does), the autopilot alone flies the plane.
+PX4's default for offboard loss (``COM_OBL_RC_ACT = 0``, Position mode) flies it straight on
+at the formation's altitude, through the formation; Hold (5) loiters it where it was, in
+the formation's layer, unseen by the team. fmon sets Return (3) instead, with a return
+altitude of its own per UAV (docs/px4-fixedwing-mavlink.md, "Failsafes"):
+
+- every return altitude lies above the highest the formation flies (the mission altitude
+  plus a heat climb) by ``clearance_m``: an orphan climbs out of the formation's layer on
+  its way home and stays out of it;
+- UAVs whose home loiter circles could overlap (homes on the start line closer than
+  ``2 (r_l + r_s)``) get return altitudes ``layer_m`` apart (at least ``2 r_s``): their
+  circles at home are stacked, not crossed.
+
+The agent sets these on its autopilot before arming and checks them back; the offline engine
+flies a lost UAV's plane the same way (``Engine(lost_plane="return")``). Pure: no I/O.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+#: PX4 ``COM_OBL_RC_ACT`` values (the offboard-loss action; PX4's parameter reference)
+POSITION, ALTITUDE, MANUAL, RETURN, LAND, HOLD = 0, 1, 2, 3, 4, 5
+ACTION_NAMES = {POSITION: "Position", ALTITUDE: "Altitude", MANUAL: "Manual",
+                RETURN: "Return", LAND: "Land", HOLD: "Hold"}  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class FailsafeRules:
+    """The team's failsafe geometry, resolved from a mission (``Mission.failsafe_rules``)."""
+
+    formation_top_m: float  #: the highest the formation flies: altitude plus a heat climb
+    clearance_m: float  #: how far above it the lowest return altitude lies
+    layer_m: float  #: between the return altitudes of UAVs with overlapping home circles
+    layers: int  #: how many distinct return altitudes the team cycles through
+    offboard_loss_s: float  #: how long without setpoints before the autopilot acts
+
+
+def layers_needed(spacing_m: float, loiter_radius_m: float, safety_radius_m: float) -> int:
+    """Return altitudes needed so that no two home circles that could touch share one:
+    homes ``spacing_m`` apart on a line, circles of ``loiter_radius_m`` plus the safety
+    radius -- UAVs fewer than ``2 (r_l + r_s) / spacing`` homes apart need different
+    layers."""
+    return max(1, math.ceil(2.0 * (loiter_radius_m + safety_radius_m) / spacing_m) + 1)
+
+
+@dataclass(frozen=True, slots=True)
+class Failsafe:
+    """One UAV's failsafe, as the parameters its autopilot holds."""
+
+    action: int  #: ``COM_OBL_RC_ACT``
+    timeout_s: float  #: ``COM_OF_LOSS_T``
+    return_alt_m: float  #: ``RTL_RETURN_ALT``, metres above home
+
+    def params(self) -> dict[str, int | float]:
+        """PX4 parameter name -> value (ints for PX4's INT32 parameters)."""
+        return {"COM_OBL_RC_ACT": self.action, "COM_OF_LOSS_T": self.timeout_s,
+                "RTL_RETURN_ALT": self.return_alt_m}  # fmt: skip
+
+    def describe(self) -> str:
+        return (f"offboard loss after {self.timeout_s:g} s: {ACTION_NAMES[self.action]} at "
+                f"{self.return_alt_m:.0f} m")  # fmt: skip
+
+
+def return_altitude(uav: int, rules: FailsafeRules) -> float:
+    """UAV ``uav``'s return altitude above home (m): layers cycle along the start line."""
+    return rules.formation_top_m + rules.clearance_m + (uav % rules.layers) * rules.layer_m
+
+
+def failsafe_of(uav: int, rules: FailsafeRules) -> Failsafe:
+    return Failsafe(RETURN, rules.offboard_loss_s, return_altitude(uav, rules))
