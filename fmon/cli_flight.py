@@ -119,6 +119,33 @@ def simplane(
         planes.run(stop, duration)
 
 
+@command("world")
+def world(
+    mission_id: Annotated[str, typer.Option(help="The ground base's mission id.")],
+    zenoh: ZenohOpt = None,
+    credentials: CredentialsOpt = None,
+    insecure: InsecureOpt = False,
+    quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
+) -> None:
+    """The world sim for autopilots fmon does not emulate (PX4 SITL, real aircraft): the true
+    fire and each UAV's camera frames, from the states the agents publish. Runs until the
+    mission's end or Ctrl-C."""
+    from fmon.simplane.state_world import StateWorld
+
+    log_to_stderr("warning" if quiet else "info")
+    creds = member_credentials(credentials, insecure, "world")
+    with contextlib.ExitStack() as stack:
+        mesh, announce, m = _ground_base_mission(stack, mission_id, zenoh, creds)
+        try:
+            sim = StateWorld(announce, m, mesh)
+        except ValueError as err:
+            raise fail(str(err)) from None
+        stop = stop_on_signals()
+        typer.echo(f"world: mission {mission_id!r} ({m.name}, {announce.uavs} UAVs) from the "
+                   "agents' states; Ctrl-C stops", err=True)  # fmt: skip
+        sim.run(stop, m.mission.duration_s)
+
+
 def _open_planes(m: Mission, n: int, *, host: str, base_port: int, **options) -> Simplane:
     """``Simplane`` on its sockets, or one clear line: ports past 65535, sockets refused."""
     from fmon.simplane.server import Simplane

@@ -17,7 +17,7 @@ import pytest
 from conftest import fmon_child, free_udp_base, run_fmon
 
 from fmon import mission
-from fmon.core.messages import UavState, decode, encode
+from fmon.core.messages import Sense, UavState, decode, encode
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import GroundBase
 from fmon.groundbase.replay import replay
@@ -293,3 +293,48 @@ def test_the_whole_stack_stops_with_its_parent(tmp_path, how):
     while _run_children(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.5)
     assert _run_children(proc.pid) == []
+
+
+def test_fmon_world_gives_agents_on_other_autopilots_their_camera(tmp_path):
+    """Planes fmon's world does not own (here ``fmon simplane`` without ``--world``, as a
+    PX4 SITL would be): ``fmon world`` sees them through their agents' states, and the agent
+    gets camera frames, finds the fire and reports it."""
+    from fmon.ports.credentials import make_team
+    from fmon.sim.full import FMON
+
+    team_dir = tmp_path / "team"
+    make_team(team_dir, 1, days=1.0)
+    zenoh = f"tls/127.0.0.1:{free_tcp_port()}"
+    log_path = tmp_path / "w.fmonlog"
+    base_port = free_udp_base(1)
+    sup = Supervisor(tmp_path)
+    try:
+        base = sup.start("groundbase", [
+            *FMON, "groundbase", "start", "--mission", "small", "--mission-id", "w",
+            "--listen", zenoh, "--uavs", "1", "--log", str(log_path), "--duration", "150",
+            "--quiet", "--speed", "3", "--credentials", str(team_dir / "base"),
+        ])  # fmt: skip
+        sup.wait_for_line(base, "ground base: mission", 30)
+        planes = sup.start("planes", [
+            *FMON, "simplane", "--uavs", "1", "--mission", "small", "--base-port",
+            str(base_port), "--speed", "3", "--quiet",
+        ], tier=1)  # fmt: skip
+        sup.wait_for_line(planes, "flying at", 30)
+        world = sup.start("world", [
+            *FMON, "world", "--mission-id", "w", "--zenoh", zenoh,
+            "--credentials", str(team_dir / "world"),
+        ], tier=1)  # fmt: skip
+        sup.wait_for_line(world, "from the agents' states", 30)
+        sup.start("agent", [
+            *FMON, "agent", "--uav", "0", "--mission-id", "w", "--zenoh", zenoh,
+            "--autopilot", f"udpin://127.0.0.1:{base_port}",
+            "--credentials", str(team_dir / "uav-0"),
+        ], tier=2)  # fmt: skip
+        sup.wait_for_exit(base, 120)
+    finally:
+        sup.stop_all()
+    kinds = {k.split("/")[2] for _, k, _ in mission_log.read(log_path)}
+    assert {"sense", "truth", "fire", "state"} <= kinds  # frames, truth, and the fire it saw
+    frames = [decode(p, Sense) for _, k, p in mission_log.read(log_path)
+              if k.endswith("/sense/0")]  # fmt: skip
+    assert any(f.fire for f in frames)
