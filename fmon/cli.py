@@ -19,6 +19,7 @@ from fmon.cli_common import (
     MissionOpt,
     PaperOpt,
     SeedOpt,
+    TeamOpt,
     die_with_parent,
     fail,
     load_mission,
@@ -99,9 +100,7 @@ def _run_with_progress(engine, label: str):
 
 @app.command("sim")
 def sim(
-    uavs: Annotated[
-        int | None, typer.Option(min=1, max=256, help="Team size (default: the mission's).")
-    ] = None,
+    uavs: TeamOpt = None,
     mission: MissionOpt = "exp2_1",
     seed: SeedOpt = None,
     duration: Annotated[float | None, typer.Option(min=1.0, help="Simulated seconds.")] = None,

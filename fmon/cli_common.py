@@ -18,6 +18,9 @@ EXIT_BAD_INPUT = 2
 MissionOpt = Annotated[
     str, typer.Option("--mission", "-m", help="Bundled mission name or path to a .toml file.")
 ]
+TeamOpt = Annotated[
+    int | None, typer.Option(min=1, max=256, help="Team size (default: the mission's).")
+]
 SeedOpt = Annotated[
     int | None,
     typer.Option(min=0, max=2**63 - 1, help="Random seed (default: the mission's)."),

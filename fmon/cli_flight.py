@@ -21,6 +21,7 @@ from fmon.cli_common import (
     MissionOpt,
     PaperOpt,
     SeedOpt,
+    TeamOpt,
     ZenohOpt,
     fail,
     load_mission,
@@ -197,9 +198,7 @@ def _ground_base_mission(
 @command("keys")
 def keys(
     out: Annotated[Path, typer.Argument(help="New folder for the team's credentials.")],
-    uavs: Annotated[
-        int | None, typer.Option(min=1, max=256, help="Team size (default: the mission's).")
-    ] = None,
+    uavs: TeamOpt = None,
     mission: MissionOpt = "exp2_1",
     days: Annotated[
         float, typer.Option(min=0.01, max=3650.0, help="Days the credentials are valid.")
