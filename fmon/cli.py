@@ -11,7 +11,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from fmon import cli_flight
+from fmon import cli_flight, cli_ground
 from fmon import mission as mission_mod
 from fmon.cli_common import (
     EXIT_BAD_INPUT,
@@ -20,6 +20,7 @@ from fmon.cli_common import (
     PaperOpt,
     SeedOpt,
     TeamOpt,
+    add_commands,
     die_with_parent,
     fail,
     load_mission,
@@ -320,6 +321,8 @@ def list_missions() -> None:
 
 
 cli_flight.register(app)
+cli_ground.register(app)
+add_commands(app)
 
 
 def main() -> None:

@@ -6,6 +6,7 @@ import json
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
@@ -76,6 +77,25 @@ def member_credentials(path: Path | None, insecure: bool, name: str):
         raise fail(f"credentials {path} belong to {creds.name!r}; this process is {name!r}",
                    EXIT_BAD_INPUT)  # fmt: skip
     return creds
+
+
+_COMMANDS: list[tuple[str, Callable]] = []
+
+
+def command(name: str) -> Callable[[Callable], Callable]:
+    """Mark a function as the top-level command ``name`` (``add_commands`` adds it)."""
+
+    def mark(fn: Callable) -> Callable:
+        _COMMANDS.append((name, fn))
+        return fn
+
+    return mark
+
+
+def add_commands(app: typer.Typer) -> None:
+    """Add every function marked with ``command`` to ``app``."""
+    for name, fn in _COMMANDS:
+        app.command(name)(fn)
 
 
 def fail(message: str, code: int = 1) -> typer.Exit:

@@ -1,13 +1,12 @@
-"""``fmon`` commands of the flying stack: simplane, autopilot check, agent, ground base,
-monitor, replay. ``register(app)`` adds them to the main app (``fmon/cli.py``)."""
+"""``fmon`` commands of the flying stack: simplane, world, autopilot check, agent (the
+ground's are in ``cli_ground.py``). ``cli_common.add_commands`` adds the commands to the
+main app (``fmon/cli.py``), ``register(app)`` the ``autopilot`` group."""
 
 from __future__ import annotations
 
 import contextlib
 import json
-import re
 import sys
-from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -19,33 +18,18 @@ from fmon.cli_common import (
     InsecureOpt,
     JsonOpt,
     MissionOpt,
-    PaperOpt,
-    SeedOpt,
-    TeamOpt,
     ZenohOpt,
+    command,
     fail,
     load_mission,
     log_to_stderr,
     member_credentials,
-    report,
     stop_on_signals,
 )  # fmt: skip
 
 if TYPE_CHECKING:
     from fmon.mission import Mission
     from fmon.simplane.server import Simplane
-
-_COMMANDS: list[tuple[str, Callable]] = []
-
-
-def command(name: str) -> Callable[[Callable], Callable]:
-    """Mark a function as the top-level command ``name`` (added by ``register``)."""
-
-    def mark(fn: Callable) -> Callable:
-        _COMMANDS.append((name, fn))
-        return fn
-
-    return mark
 
 
 @command("simplane")
@@ -128,9 +112,10 @@ def world(
     insecure: InsecureOpt = False,
     quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
 ) -> None:
-    """The world sim for autopilots fmon does not emulate (PX4 SITL, real aircraft): the true
-    fire and each UAV's camera frames, from the states the agents publish. Runs until the
-    mission's end or Ctrl-C."""
+    """The true fire and the cameras for PX4 SITL or real aircraft, from the agents' states.
+
+    The world sim for autopilots fmon does not emulate: each UAV's camera frames and the
+    truth, from the states the agents publish. Runs until the mission's end or Ctrl-C."""
     from fmon.simplane.state_world import StateWorld
 
     log_to_stderr("warning" if quiet else "info")
@@ -193,30 +178,6 @@ def _ground_base_mission(
     except mesh_mod.MeshError as err:
         raise fail(str(err)) from None
     return mesh, announce, m
-
-
-@command("keys")
-def keys(
-    out: Annotated[Path, typer.Argument(help="New folder for the team's credentials.")],
-    uavs: TeamOpt = None,
-    mission: MissionOpt = "exp2_1",
-    days: Annotated[
-        float, typer.Option(min=0.01, max=3650.0, help="Days the credentials are valid.")
-    ] = 30.0,
-) -> None:
-    """Make a team's mesh credentials: an authority and one folder per member (the ground
-    base, the world sim, a monitor, each UAV) to pass as --credentials (docs/security.md)."""
-    from fmon.ports import credentials
-
-    n = uavs or load_mission(mission).team.uavs
-    try:
-        made = credentials.make_team(out, n, days)
-    except credentials.CredentialError as err:
-        raise fail(str(err), EXIT_BAD_INPUT) from None
-    for c in made:
-        typer.echo(f"{c.name}: --credentials {c.directory}")
-    typer.echo(f"team of {n} UAVs, valid {days:g} days; keep {out / 'ca.key'} off the "
-               "aircraft: it makes new members")  # fmt: skip
 
 
 autopilot_app = typer.Typer(help="The autopilot link (MAVSDK): pre-flight checks.")
@@ -305,8 +266,9 @@ def agent(
     insecure: InsecureOpt = False,
     quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
 ) -> None:
-    """Fly one aircraft in the formation: MAVSDK to its autopilot, Zenoh to the team
-    (as its member ``uav-<uav>``: --credentials made by `fmon keys`)."""
+    """Fly one aircraft in the formation: MAVSDK to its autopilot, Zenoh to the team.
+
+    It is the team's member ``uav-<uav>`` (--credentials made by `fmon keys`)."""
     import asyncio
 
     from fmon.agent import runtime
@@ -331,110 +293,5 @@ def agent(
         raise fail(str(err)) from None
 
 
-groundbase_app = typer.Typer(help="The ground base: issues the mission, watches, records.")
-
-
-@groundbase_app.command("start")
-def groundbase_start(
-    mission: MissionOpt = "exp2_1",
-    mission_id: Annotated[
-        str | None, typer.Option(help="Id agents ask for (default: the mission's name).")
-    ] = None,
-    listen: Annotated[
-        str | None,
-        typer.Option(
-            help="Zenoh endpoint agents connect to (default tls/127.0.0.1:7447, "
-            "tcp/ with --insecure)."
-        ),
-    ] = None,
-    uavs: Annotated[int | None, typer.Option(min=1, max=256, help="Team size.")] = None,
-    seed: SeedOpt = None,
-    speed: Annotated[
-        float, typer.Option(min=0.01, max=100.0, help="Mission time per wall second.")
-    ] = 1.0,
-    log: Annotated[Path | None, typer.Option(help="Mission log file.")] = None,
-    duration: Annotated[
-        float | None, typer.Option(min=0.1, help="Stop after this much mission time.")
-    ] = None,
-    quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
-    paper: PaperOpt = False,
-    credentials: CredentialsOpt = None,
-    insecure: InsecureOpt = False,
-) -> None:
-    """Issue the mission and the first fire map over Zenoh; show a live table; record all.
-
-    The ground base is the team's ``base`` member (--credentials made by `fmon keys`)."""
-    from fmon.groundbase.base import GroundBase
-    from fmon.groundbase.monitor import live_table
-    from fmon.ports import zenoh_mesh as mesh_mod
-
-    creds = member_credentials(credentials, insecure, "base")
-    listen = listen or mesh_mod.default_endpoint(creds)
-    m = load_mission(mission, paper)
-    mid = mission_id or m.name
-    if not re.fullmatch(r"[\w.-]{1,64}", mid):
-        raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
-    log_path = log or Path(f"{mid}.fmonlog")
-    try:
-        base = GroundBase(
-            m, mid, m.mission.seed if seed is None else seed, uavs or m.team.uavs, listen,
-            log_path, speed, creds,
-        )  # fmt: skip
-    except mesh_mod.MeshError as err:
-        raise fail(str(err)) from None
-    except OSError as err:
-        raise fail(f"cannot write the mission log {log_path}: {err}") from None
-    end = m.mission.duration_s if duration is None else duration
-    stop = stop_on_signals()
-    typer.echo(f"ground base: mission {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
-               f"log {log_path}", err=True)  # fmt: skip
-    with base:
-        live_table(base, stop, end, quiet)
-    typer.echo(f"ground base: {base.log.records} messages recorded in {log_path}", err=True)
-
-
-@command("monitor")
-def monitor(
-    mission_id: Annotated[str, typer.Option(help="Mission id to watch.")],
-    zenoh: ZenohOpt = None,
-    credentials: CredentialsOpt = None,
-    insecure: InsecureOpt = False,
-) -> None:
-    """A live terminal view of a running mission (any machine on the mesh; the team's
-    read-only ``monitor`` member)."""
-    from fmon.groundbase import monitor as monitor_mod
-    from fmon.ports import zenoh_mesh as mesh_mod
-
-    creds = member_credentials(credentials, insecure, "monitor")
-    try:
-        stop = stop_on_signals()
-        monitor_mod.monitor(mission_id, zenoh or [mesh_mod.default_endpoint(creds)], stop, creds)
-    except mesh_mod.MeshError as err:
-        raise fail(str(err)) from None
-
-
-@command("replay")
-def replay_log(
-    log: Annotated[Path, typer.Argument(help="Mission log written by the ground base.")],
-    out: Annotated[Path, typer.Option(help="Directory for the CSV and figures.")] = Path("out"),
-    duration: Annotated[
-        float | None, typer.Option(min=1.0, help="Mission seconds to replay.")
-    ] = None,
-    json_out: JsonOpt = False,
-) -> None:
-    """A recorded mission -> the six metrics, the per-second CSV and the figures of fmon sim."""
-    from fmon.groundbase.replay import ReplayError, replay_mission
-
-    try:
-        m, result = replay_mission(log, duration)
-    except ReplayError as err:
-        raise fail(str(err), EXIT_BAD_INPUT) from None
-    stem = f"{log.stem}_replay"
-    report(m, result.uavs, result.seed, "replay", stem, result, out, json_out)
-
-
 def register(app: typer.Typer) -> None:
-    for name, fn in _COMMANDS:
-        app.command(name)(fn)
     app.add_typer(autopilot_app, name="autopilot")
-    app.add_typer(groundbase_app, name="groundbase")

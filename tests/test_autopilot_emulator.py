@@ -204,7 +204,7 @@ def test_only_trusted_systems_are_obeyed_and_only_a_ground_station_forces_a_disa
 
 def _signed(key: bytes, sysid: int = 245) -> mavlink.MAVLink:
     """A ground station's MAVLink that signs with ``key`` (as QGroundControl would)."""
-    from fmon.simplane.autopilot_emulator import signing_timestamp
+    from fmon.simplane.mavlink_signing import signing_timestamp
 
     gcs = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=190)
     gcs.signing.secret_key, gcs.signing.sign_outgoing = key, True

@@ -36,18 +36,17 @@ server (``server.py``) advances it, possibly faster than real time.
 
 from __future__ import annotations
 
-import enum
 import logging
 import math
-import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from fmon.core import navigator
 from fmon.core.aircraft import PlaneParams, PlaneStates, Pose
 from fmon.core.geo import GeoOrigin
-from fmon.simplane import px4_params, px4_telemetry
+from fmon.simplane import mavlink_signing, px4_params, px4_telemetry
 from fmon.simplane.battery import Battery
+from fmon.simplane.px4_modes import OFFBOARD_LOSS_MODES, Mode, roll_pitch
 from fmon.simplane.throttled_log import ThrottledLog
 
 log = logging.getLogger("fmon.simplane")
@@ -58,55 +57,6 @@ MAVSDK_GCS_SYSID = 245  #: the system id MAVSDK takes as a ground station (the a
 GCS_SYSID = 255  #: QGroundControl's system id
 TRUSTED_SYSIDS = frozenset({MAVSDK_GCS_SYSID, GCS_SYSID})  #: obeyed by default (+ its own)
 SETPOINT_FRESH_S = 0.5  #: OFFBOARD needs a setpoint this recent
-SIGNING_EPOCH_UNIX_S = 1420070400  #: MAVLink signing timestamps count from 2015-01-01 UTC
-#: messages taken unsigned on a signing link (PX4 allows RADIO_STATUS: radios cannot sign)
-UNSIGNED_ALLOWED = frozenset({M.MAVLINK_MSG_ID_RADIO_STATUS})
-
-
-def signing_timestamp(unix_s: float) -> int:
-    """A MAVLink 2 signing timestamp (10 microsecond units since 2015-01-01 UTC)."""
-    return int((unix_s - SIGNING_EPOCH_UNIX_S) * 1e5)
-
-
-class Mode(enum.Enum):
-    """PX4 flight modes the emulator flies, as (main mode, sub mode)."""
-
-    POSITION = (3, 0)  #: POSCTL: a fixed-wing with centred sticks flies straight on
-    HOLD = (4, 3)  #: AUTO.LOITER
-    TAKEOFF = (4, 2)
-    RTL = (4, 5)
-    LAND = (4, 6)
-    OFFBOARD = (6, 0)
-
-    @property
-    def custom_mode(self) -> int:
-        main, sub = self.value
-        return main << 16 | sub << 24
-
-    @classmethod
-    def from_px4(cls, main: int, sub: int) -> Mode | None:
-        for mode in cls:
-            if mode.value[0] == main and (main != 4 or mode.value[1] == sub):
-                return mode
-        return None
-
-
-#: the mode each ``COM_OBL_RC_ACT`` value leaves offboard for (Altitude and Manual fly as
-#: Position here: no sticks)
-OFFBOARD_LOSS_MODES = {0: Mode.POSITION, 1: Mode.POSITION, 2: Mode.POSITION, 3: Mode.RTL,
-                       4: Mode.LAND, 5: Mode.HOLD}  # fmt: skip
-
-
-def roll_pitch(q: list[float]) -> tuple[float, float] | None:
-    """Roll and pitch of a (w, x, y, z) quaternion; None unless it is a unit quaternion."""
-    w, x, y, z = q
-    norm = math.sqrt(w * w + x * x + y * y + z * z)
-    if not math.isfinite(norm) or abs(norm - 1.0) > 0.05:
-        return None
-    w, x, y, z = w / norm, x / norm, y / norm, z / norm
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    return roll, pitch
 
 
 def _finite(value: float) -> float:
@@ -135,12 +85,7 @@ class EmulatedPx4:
         self.mav = M.MAVLink(None, srcSystem=sysid, srcComponent=1)
         self.mav.robust_parsing = True
         if signing_key is not None:
-            if len(signing_key) != 32:
-                raise ValueError("a MAVLink signing key is 32 bytes")
-            sign = self.mav.signing
-            sign.secret_key, sign.sign_outgoing, sign.link_id = signing_key, True, 0
-            sign.timestamp = signing_timestamp(time.time())
-            sign.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
+            mavlink_signing.enable(self.mav, signing_key)
         self.unsigned = 0  #: messages dropped for a missing or bad signature
         self.log = ThrottledLog(f"plane {sysid}:")
         self.t = 0.0

@@ -1,0 +1,162 @@
+"""``fmon`` commands of the ground: keys, groundbase start, monitor, replay.
+``cli_common.add_commands`` adds the commands to the main app (``fmon/cli.py``),
+``register(app)`` the ``groundbase`` group."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from fmon.cli_common import (
+    EXIT_BAD_INPUT,
+    CredentialsOpt,
+    InsecureOpt,
+    JsonOpt,
+    MissionOpt,
+    PaperOpt,
+    SeedOpt,
+    TeamOpt,
+    ZenohOpt,
+    command,
+    fail,
+    load_mission,
+    member_credentials,
+    report,
+    stop_on_signals,
+)  # fmt: skip
+
+
+@command("keys")
+def keys(
+    out: Annotated[Path, typer.Argument(help="New folder for the team's credentials.")],
+    uavs: TeamOpt = None,
+    mission: MissionOpt = "exp2_1",
+    days: Annotated[
+        float, typer.Option(min=0.01, max=3650.0, help="Days the credentials are valid.")
+    ] = 30.0,
+) -> None:
+    """Make a team's mesh credentials (docs/security.md).
+
+    An authority and one folder per member (the ground base, the world sim, a monitor,
+    each UAV) to pass as --credentials, and a MAVLink signing key."""
+    from fmon.ports import credentials
+
+    n = uavs or load_mission(mission).team.uavs
+    try:
+        made = credentials.make_team(out, n, days)
+    except credentials.CredentialError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    for c in made:
+        typer.echo(f"{c.name}: --credentials {c.directory}")
+    typer.echo(f"team of {n} UAVs, valid {days:g} days; keep {out / 'ca.key'} off the "
+               "aircraft: it makes new members")  # fmt: skip
+
+
+groundbase_app = typer.Typer(help="The ground base: issues the mission, watches, records.")
+
+
+@groundbase_app.command("start")
+def groundbase_start(
+    mission: MissionOpt = "exp2_1",
+    mission_id: Annotated[
+        str | None, typer.Option(help="Id agents ask for (default: the mission's name).")
+    ] = None,
+    listen: Annotated[
+        str | None,
+        typer.Option(
+            help="Zenoh endpoint agents connect to (default tls/127.0.0.1:7447, "
+            "tcp/ with --insecure)."
+        ),
+    ] = None,
+    uavs: Annotated[int | None, typer.Option(min=1, max=256, help="Team size.")] = None,
+    seed: SeedOpt = None,
+    speed: Annotated[
+        float, typer.Option(min=0.01, max=100.0, help="Mission time per wall second.")
+    ] = 1.0,
+    log: Annotated[Path | None, typer.Option(help="Mission log file.")] = None,
+    duration: Annotated[
+        float | None, typer.Option(min=0.1, help="Stop after this much mission time.")
+    ] = None,
+    quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
+    paper: PaperOpt = False,
+    credentials: CredentialsOpt = None,
+    insecure: InsecureOpt = False,
+) -> None:
+    """Issue the mission and the first fire map over Zenoh; show a live table; record all.
+
+    The ground base is the team's ``base`` member (--credentials made by `fmon keys`)."""
+    from fmon.groundbase.base import GroundBase
+    from fmon.groundbase.monitor import live_table
+    from fmon.ports import zenoh_mesh as mesh_mod
+
+    creds = member_credentials(credentials, insecure, "base")
+    listen = listen or mesh_mod.default_endpoint(creds)
+    m = load_mission(mission, paper)
+    mid = mission_id or m.name
+    if not re.fullmatch(r"[\w.-]{1,64}", mid):
+        raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
+    log_path = log or Path(f"{mid}.fmonlog")
+    try:
+        base = GroundBase(
+            m, mid, m.mission.seed if seed is None else seed, uavs or m.team.uavs, listen,
+            log_path, speed, creds,
+        )  # fmt: skip
+    except mesh_mod.MeshError as err:
+        raise fail(str(err)) from None
+    except OSError as err:
+        raise fail(f"cannot write the mission log {log_path}: {err}") from None
+    end = m.mission.duration_s if duration is None else duration
+    stop = stop_on_signals()
+    typer.echo(f"ground base: mission {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
+               f"log {log_path}", err=True)  # fmt: skip
+    with base:
+        live_table(base, stop, end, quiet)
+    typer.echo(f"ground base: {base.log.records} messages recorded in {log_path}", err=True)
+
+
+@command("monitor")
+def monitor(
+    mission_id: Annotated[str, typer.Option(help="Mission id to watch.")],
+    zenoh: ZenohOpt = None,
+    credentials: CredentialsOpt = None,
+    insecure: InsecureOpt = False,
+) -> None:
+    """A live terminal view of a running mission (any machine on the mesh).
+
+    It is the team's read-only ``monitor`` member."""
+    from fmon.groundbase import monitor as monitor_mod
+    from fmon.ports import zenoh_mesh as mesh_mod
+
+    creds = member_credentials(credentials, insecure, "monitor")
+    try:
+        stop = stop_on_signals()
+        monitor_mod.monitor(mission_id, zenoh or [mesh_mod.default_endpoint(creds)], stop, creds)
+    except mesh_mod.MeshError as err:
+        raise fail(str(err)) from None
+
+
+@command("replay")
+def replay_log(
+    log: Annotated[Path, typer.Argument(help="Mission log written by the ground base.")],
+    out: Annotated[Path, typer.Option(help="Directory for the CSV and figures.")] = Path("out"),
+    duration: Annotated[
+        float | None, typer.Option(min=1.0, help="Mission seconds to replay.")
+    ] = None,
+    json_out: JsonOpt = False,
+) -> None:
+    """A recorded mission -> the six metrics, the per-second CSV and the figures of fmon sim."""
+    from fmon.groundbase.replay import ReplayError, replay_mission
+
+    try:
+        m, result = replay_mission(log, duration)
+    except ReplayError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    stem = f"{log.stem}_replay"
+    report(m, result.uavs, result.seed, "replay", stem, result, out, json_out)
+
+
+def register(app: typer.Typer) -> None:
+    app.add_typer(groundbase_app, name="groundbase")

@@ -1,0 +1,67 @@
+"""The cross-field rules a mission must keep (``Mission.__post_init__`` calls ``check``):
+what no single field's bounds can say, each failure one ValueError naming its keys (msgspec
+adds the place)."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from fmon.core.grid import Grid
+from fmon.core.sensing import coverage_radius_m, footprint_width_m
+
+if TYPE_CHECKING:
+    from fmon.mission.schema import Mission
+
+
+def check(m: Mission) -> None:
+    """Cross-field rules; each raises ValueError naming its key (msgspec adds the place)."""
+    grid = Grid(m.area.rows, m.area.cols, m.area.cell_m)
+    width = footprint_width_m(m.uav.alt_m, m.uav.camera_hfov_rad)
+    if not width / 2.0 > m.uav.loiter_radius_m:
+        raise ValueError(
+            f"uav.loiter_radius_m {m.uav.loiter_radius_m:g} must be below half the camera "
+            f"footprint {width / 2:.1f} m (eq. 2)"
+        )
+    if m.mission.fire_updates > 10 * m.mission.duration_s:
+        raise ValueError(
+            f"mission.fire_updates {m.mission.fire_updates} must be at most ten a second "
+            f"(duration_s {m.mission.duration_s:g})"
+        )
+    longest = max(grid.rows, grid.cols)
+    for key, radius in (("uav.loiter_radius_m", m.uav.loiter_radius_m),
+                        ("monitoring.distance_m", m.monitoring.distance_m),
+                        ("formation.fire_margin_m", m.formation.fire_margin_m),
+                        ("the coverage radius of uav.alt_m and uav.camera_hfov_rad",
+                         m.r_cov_m)):  # fmt: skip
+        if radius / m.area.cell_m > longest:
+            raise ValueError(f"{key} {radius:g} is wider than the area "
+                             f"({longest} cells of {m.area.cell_m:g} m)")  # fmt: skip
+    if m.fire.initial_cells >= grid.size // 2:
+        raise ValueError(f"fire.initial_cells {m.fire.initial_cells} must be < half the grid")
+    e, n = m.ignition_m
+    if not (e < grid.width_m and n < grid.height_m):
+        raise ValueError(f"fire.ignition ({e:g}, {n:g}) m lies outside the area")
+    if not (m.team.base_east_m < grid.width_m and m.team.base_north_m < grid.height_m):
+        raise ValueError("team.base_east_m/base_north_m lies outside the area")
+    # The base must be outside the monitoring area of the initial fire (coverage starts at 0,
+    # sec. 6.3.1): estimate the fire as a disc of its initial size.
+    fire_r = math.sqrt(m.fire.initial_cells / math.pi) * m.area.cell_m
+    r_cov = coverage_radius_m(m.uav.loiter_radius_m, width)
+    need = fire_r + m.monitoring.distance_m + r_cov + m.uav.loiter_radius_m
+    have = math.hypot(m.team.base_east_m - e, m.team.base_north_m - n)
+    if have < need:
+        raise ValueError(
+            f"team.base_east_m/base_north_m is {have:.0f} m from the ignition; it must be "
+            f">= {need:.0f} m so the team starts outside the monitoring area"
+        )
+    if m.team.spacing_m <= 2.0 * m.uav.safety_radius_m:
+        raise ValueError("team.spacing_m must exceed 2 * uav.safety_radius_m")
+    if m.plane.v_max_m_s <= m.plane.v_min_m_s:
+        raise ValueError("plane.v_max_m_s must exceed plane.v_min_m_s")
+    g_turn = 9.81 * math.tan(math.radians(m.plane.max_bank_deg))
+    if m.plane.v_max_m_s**2 / g_turn >= m.uav.loiter_radius_m:
+        raise ValueError(
+            f"plane: at v_max {m.plane.v_max_m_s:g} m/s and {m.plane.max_bank_deg:g} deg bank "
+            f"the turn radius exceeds uav.loiter_radius_m {m.uav.loiter_radius_m:g}"
+        )
