@@ -115,6 +115,9 @@ def groundbase_start(
     with base:
         live_table(base, stop, end, quiet)
     typer.echo(f"ground base: {base.log.records} messages recorded in {log_path}", err=True)
+    if base.log.error is not None:  # the mission flew on; the recording is short
+        raise fail(f"the mission log lost {base.log.lost} messages after a write error "
+                   f"({base.log.error})")  # fmt: skip
 
 
 @command("monitor")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import socket
 import sys
 import time
@@ -338,3 +339,37 @@ def test_fmon_world_gives_agents_on_other_autopilots_their_camera(tmp_path):
     frames = [decode(p, Sense) for _, k, p in mission_log.read(log_path)
               if k.endswith("/sense/0")]  # fmt: skip
     assert any(f.fire for f in frames)
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs Linux's /dev/full")
+def test_a_full_disk_stops_the_recording_not_the_mission(tmp_path):
+    log = mission_log.MissionLog("/dev/full")  # every write fails: No space left on device
+    for k in range(50):
+        log.write(float(k), "fmon/x/state/0", b"x" * 100)
+    log.flush()
+    log.write(99.0, "fmon/x/state/0", b"late")
+    log.close()  # no exception on the way
+    assert log.error == "No space left on device"
+    assert log.records == 0
+    assert log.lost == 51  # everything it was given, counted
+    kept = tmp_path / "kept.fmonlog"  # a log that fails later keeps what it had flushed
+    good = mission_log.MissionLog(kept)
+    good.write(1.0, "fmon/x/state/0", b"early")
+    good.flush()
+
+    def disk_full(data: bytes) -> int:
+        raise OSError(28, "No space left on device")
+
+    good._file.write = disk_full  # the disk fills up mid-mission
+    good.write(2.0, "fmon/x/state/0", b"late")
+    good.close()
+    assert (good.records, good.lost) == (1, 1)
+    assert [p for _, _, p in mission_log.read(kept)] == [b"early"]
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    r = run_fmon(["groundbase", "start", "--mission", "small", "--insecure", "--listen", zenoh,
+                  "--log", "/dev/full", "--duration", "4", "--speed", "2", "--quiet"],
+                 timeout=60)  # fmt: skip
+    assert r.returncode == 1
+    assert "recording stops here, the mission flies on" in r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith("fmon: error: the mission log lost ")
+    assert "Traceback" not in r.stderr
