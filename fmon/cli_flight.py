@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import json
 import sys
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
 
@@ -30,6 +31,10 @@ from fmon.cli_common import (
 if TYPE_CHECKING:
     from fmon.mission import Mission
     from fmon.simplane.server import Simplane
+
+
+#: plane seconds ``simplane --world`` flies on after the mission's end (the agents' RTL)
+WORLD_END_GRACE_S = 120.0
 
 
 @command("simplane")
@@ -73,7 +78,8 @@ def simplane(
     """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it).
 
     With --world the mission, team size and clock come from the ground base (--mission-id);
-    the world sim joins the mesh as the team's ``world`` member (--credentials).
+    the world sim joins the mesh as the team's ``world`` member (--credentials), and the
+    planes stop two minutes after the mission's end unless --duration says otherwise.
     """
     log_to_stderr("warning" if quiet else "info")
     signing_key = None
@@ -99,6 +105,9 @@ def simplane(
         ))  # fmt: skip
         if announce is not None:
             _attach_world(planes, announce, m, mesh)
+            if duration is None:  # the mission's end, and time for the planes to get home
+                now = (time.time() - announce.start_unix_s) * announce.time_scale
+                duration = max(0.0, m.mission.duration_s - now) + WORLD_END_GRACE_S
         stop = stop_on_signals()
         _print_planes(planes, m, speed)
         planes.run(stop, duration)

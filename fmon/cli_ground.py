@@ -78,7 +78,12 @@ def groundbase_start(
     ] = 1.0,
     log: Annotated[Path | None, typer.Option(help="Mission log file.")] = None,
     duration: Annotated[
-        float | None, typer.Option(min=0.1, help="Stop after this much mission time.")
+        float | None,
+        typer.Option(
+            min=1.0,
+            max=86_400.0,
+            help="The mission's length, announced to the team (default: the file's).",
+        ),
     ] = None,
     quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
     paper: PaperOpt = False,
@@ -102,13 +107,13 @@ def groundbase_start(
     try:
         base = GroundBase(
             m, mid, m.mission.seed if seed is None else seed, uavs or m.team.uavs, listen,
-            log_path, speed, creds,
+            log_path, speed, creds, duration,
         )  # fmt: skip
     except mesh_mod.MeshError as err:
         raise fail(str(err)) from None
     except OSError as err:
         raise fail(f"cannot write the mission log {log_path}: {err}") from None
-    end = m.mission.duration_s if duration is None else duration
+    end = base.m.mission.duration_s
     stop = stop_on_signals()
     typer.echo(f"ground base: mission {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
                f"log {log_path}", err=True)  # fmt: skip

@@ -223,7 +223,7 @@ def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_pa
 
     sup = Supervisor(tmp_path)
     try:
-        _, planes, stack = start_stack(sup, "small", "lost", 1, tmp_path / "l.fmonlog", 200,
+        _, planes, stack = start_stack(sup, "small", "lost", 1, tmp_path / "l.fmonlog", 600,
                                        "--speed", "3")  # fmt: skip
         agent = sup.start("agent", stack.agent_args(0), tier=2)
         sup.wait_for_line(agent, "offboard", 60)
@@ -373,3 +373,18 @@ def test_a_full_disk_stops_the_recording_not_the_mission(tmp_path):
     assert "recording stops here, the mission flies on" in r.stderr
     assert r.stderr.strip().splitlines()[-1].startswith("fmon: error: the mission log lost ")
     assert "Traceback" not in r.stderr
+
+
+def test_the_ground_bases_duration_is_the_teams(tmp_path):
+    """``--duration`` overrides the mission's length in the announcement itself: agents,
+    the world and the planes all end the mission when the ground base does."""
+    from fmon.ports.zenoh_mesh import decode_mission
+
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with GroundBase(SMALL, "dur", 1, 2, zenoh, tmp_path / "d.fmonlog", duration_s=42.0) as base:
+        _, announced = decode_mission(base.payload)
+    assert announced.mission.duration_s == 42.0
+    assert SMALL.mission.duration_s != 42.0
+    r = run_fmon(["groundbase", "start", "--mission", "small", "--insecure", "--duration", "0.5",
+                  "--listen", zenoh, "--log", str(tmp_path / "x.fmonlog")])  # fmt: skip
+    assert r.returncode == 2  # shorter than any mission may be

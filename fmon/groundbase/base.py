@@ -168,7 +168,14 @@ class GroundBase:
     def __init__(
         self, m: Mission, mission_id: str, seed: int, uavs: int, listen: str, log_path: Path,
         time_scale: float = 1.0, creds: Credentials | None = None,
+        duration_s: float | None = None,
     ) -> None:  # fmt: skip
+        """``duration_s`` overrides the mission's length in what is announced: the agents,
+        the world and the planes all end the mission then."""
+        if duration_s is not None:
+            m = msgspec.structs.replace(
+                m, mission=msgspec.structs.replace(m.mission, duration_s=duration_s)
+            )
         self.m = m
         self.announce = announcement(m, mission_id, seed, uavs, time_scale)
         self.payload = messages.encode(self.announce)
