@@ -74,6 +74,7 @@ class Attacker:
         self.stop = threading.Event()
         self._forged = announcement(m, announce.mission_id, 99, 1, 50.0)  # another clock
         self._bomb = b"Z" + zlib.compress(b"\x00" * (64 << 20), 9)  # made once: it is slow
+        self.rules = m.admission(announce.uavs)
 
     def now(self) -> float:
         a = self.announce
@@ -128,7 +129,7 @@ class Attacker:
         state = msgspec.structs.replace(_state(k, seq, t), east_m=east, north_m=north)
         self.put("traitor states", messages.encode(state), "state", k)
         if seq % 2 == 0:  # 5 a second: more than the 2 its rate lets through
-            rules = m.admission(self.announce.uavs)
+            rules = self.rules
             self.put("traitor deltas", messages.encode(messages.FireDelta(
                 uav=k, seq=seq, t=t, on=_disc_ids(m, east, north, (rules.delta_side_cells // 2) *
                                                    m.area.cell_m))), "fire", k)  # fmt: skip
@@ -138,8 +139,7 @@ class Attacker:
     def track(self, t: float) -> tuple[float, float]:
         """The traitor's claimed position: a lawnmower over the area from its centre, east
         first, at 95 % of the speed bound, rows ``2 x reach`` apart."""
-        m = self.m
-        rules = m.admission(self.announce.uavs)
+        m, rules = self.m, self.rules
         width, height = m.grid.width_m, m.grid.height_m
         row_gap = 2.0 * rules.reach_m(0)
         travelled = 0.95 * rules.max_speed_m_s * max(0.0, t - self.args.start)

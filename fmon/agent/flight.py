@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from fmon.core.failsafe import Failsafe
+from fmon.ports.preflight import far
 from fmon.ports.protocols import OFFBOARD, Autopilot, AutopilotError, Clock
 
 log = logging.getLogger("fmon.agent")
@@ -101,8 +102,7 @@ class StartPoint:
         somewhere else entirely."""
         d = math.hypot(pose.east_m - self.east_m, pose.north_m - self.north_m)
         if d > self.tolerance_m:
-            where = f"{d / 1000:.1f} km" if d >= 10_000 else f"{d:.0f} m"
-            raise FlightError(f"the autopilot is {where} from the start point of {self.label} "
+            raise FlightError(f"the autopilot is {far(d)} from the start point of {self.label} "
                               f"(tolerance {self.tolerance_m:.0f} m): set its home there (PX4 "
                               "SITL: PX4_HOME_LAT, PX4_HOME_LON) or move the plane")  # fmt: skip
 
