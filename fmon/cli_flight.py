@@ -73,6 +73,11 @@ def simplane(
             "(a team's mavlink.key from `fmon keys`), sign all sent."
         ),
     ] = None,
+    drop: Annotated[
+        float,
+        typer.Option(min=0.0, max=0.9, help="Fault injection: the fraction of MAVLink "
+                     "datagrams lost each way (radio packet loss, seeded)."),
+    ] = 0.0,
     quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
 ) -> None:
     """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it).
@@ -102,6 +107,7 @@ def simplane(
         planes = stack.enter_context(_open_planes(
             m, n, host=host, base_port=base_port, speed=speed,
             gps_fix_after_s=gps_fix_after, battery_mah=battery_mah, signing_key=signing_key,
+            drop=drop,
         ))  # fmt: skip
         if announce is not None:
             _attach_world(planes, announce, m, mesh)

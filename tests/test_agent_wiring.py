@@ -11,7 +11,7 @@ import msgspec
 import pytest
 
 from fmon import mission
-from fmon.agent.flight import FlightError, TakeoffTimeouts, take_off
+from fmon.agent.flight import LINK_TIMEOUT_S, FlightError, TakeoffTimeouts, take_off
 from fmon.agent.runtime import Agent, AgentError
 from fmon.core.brain import Pose
 from fmon.groundbase.base import announcement
@@ -119,9 +119,21 @@ def test_a_lost_autopilot_link_pauses_the_brain_until_it_is_back() -> None:
     assert agent.link.losses == 1
     assert agent.link.lost_at is None
     times = [s.t for s in peer.drain().states]
-    gap = max(b - a for a, b in itertools.pairwise(times))
-    assert 4.0 <= gap <= 6.0  # no state (no step, no setpoint) while the link was down
+    # the link is judged lost once no position came for LINK_TIMEOUT_S: from then until it
+    # is back, no state (no step, no setpoint)
+    assert not [t for t in times if 12.0 + LINK_TIMEOUT_S + 0.2 < t < 16.0]
+    assert [t for t in times if 12.0 < t < 12.0 + LINK_TIMEOUT_S]
     assert times[-1] > 25.0  # and control came back
+
+
+def test_missed_heartbeats_with_telemetry_flowing_are_not_a_lost_link() -> None:
+    script = [(12.0, FakeAutopilot.miss_heartbeats), (16.0, FakeAutopilot.restore_link)]
+    agent, _ap, peer, _ = _agent(30.0, script=script)
+    asyncio.run(agent.fly())
+    assert agent.link.losses == 0
+    times = [s.t for s in peer.drain().states]
+    gap = max(b - a for a, b in itertools.pairwise(times))
+    assert gap <= 0.5  # states (steps, setpoints) all along
 
 
 def test_an_agent_that_cannot_take_off_ends_with_one_line() -> None:

@@ -23,7 +23,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from fmon import mission
 from fmon.core.aircraft import G
-from fmon.ports.mavsdk_autopilot import AutopilotLink, route_mavsdk_logs
+from fmon.agent.flight import LINK_TIMEOUT_S, LinkWatch
+from fmon.ports.mavsdk_autopilot import AutopilotLink, MavsdkAutopilot, route_mavsdk_logs
 
 route_mavsdk_logs()
 SMALL = mission.load("small")
@@ -339,3 +340,29 @@ def test_the_agents_failsafe_goes_onto_the_autopilot_over_mavsdk(simplane):
     assert alt == pytest.approx(fs.return_alt_m)
     assert refused.startswith("parameter NO_SUCH_PARAM = 1:")
     assert "\n" not in refused
+
+
+def test_a_lossy_radio_is_not_a_lost_link(simplane):
+    """Half of all MAVLink datagrams lost each way (``--drop 0.5``): MAVSDK's 1 Hz heartbeat
+    judgement drops the link now and then, the 10 Hz positions never stop for long, and the
+    agent's ``LinkWatch`` (telemetry age) never pauses the brain."""
+    sp = simplane(1, 2.0, "--drop", "0.5")
+
+    async def body():
+        async with AutopilotLink(sp.url(0), 10) as link:
+            async with MavsdkAutopilot(link, SMALL.origin) as ap:
+                watch, gaps = LinkWatch(ap), []
+                async with asyncio.timeout(10):
+                    while ap.status.pose is None:
+                        await asyncio.sleep(0.05)
+                t_end = time.monotonic() + 15.0
+                while time.monotonic() < t_end:
+                    watch.ok()
+                    gaps.append(ap.wall_time() - ap.status.pose_wall_s)
+                    await asyncio.sleep(0.02)
+                return watch.losses, max(gaps)
+
+    losses, worst_gap = run(body())
+    assert worst_gap > 0.15  # positions were lost (20 Hz of wall time at speed 2)
+    assert worst_gap < LINK_TIMEOUT_S
+    assert losses == 0

@@ -27,9 +27,11 @@ log = logging.getLogger("fmon.agent")
 TAKEOFF_ALT_M = 40.0  #: PX4's default takeoff altitude
 OFFBOARD_FROM_M = 10.0  #: offboard from this height of the climb-out
 OFFBOARD_RETRY_S = 2.0  #: mission seconds out of offboard before asking again
-#: No position from the autopilot for this long (wall s), or the link's heartbeat lost: the
-#: link is lost. The brain then pauses (no setpoints: PX4 falls into its offboard-loss
-#: action by itself); when it is back, offboard re-entry resumes control.
+#: No position from the autopilot for this long (wall s): the link is lost. The brain then
+#: pauses (no setpoints: PX4 falls into its offboard-loss action by itself); when it is
+#: back, offboard re-entry resumes control. Judged by the telemetry's age, not by MAVSDK's
+#: heartbeat judgement: the heartbeat comes once a second, the position ten times, so on
+#: a lossy radio a few missed heartbeats call a link lost whose positions never stopped.
 LINK_TIMEOUT_S = 1.5
 POLL_S = 0.05  #: wall seconds between looks at the telemetry while waiting
 
@@ -148,8 +150,8 @@ async def take_off(
 
 
 class LinkWatch:
-    """Whether the autopilot link is up: a heartbeat and a position younger than
-    ``LINK_TIMEOUT_S``. Logs each loss and each return once."""
+    """Whether the autopilot link is up: a position younger than ``LINK_TIMEOUT_S``.
+    Logs each loss and each return once."""
 
     def __init__(self, ap: Autopilot, timeout_s: float = LINK_TIMEOUT_S) -> None:
         self.ap, self.timeout_s = ap, timeout_s
@@ -159,7 +161,7 @@ class LinkWatch:
     def ok(self) -> bool:
         now = self.ap.wall_time()
         st = self.ap.status
-        up = st.connected and now - st.pose_wall_s < self.timeout_s
+        up = now - st.pose_wall_s < self.timeout_s
         if not up and self.lost_at is None:
             self.lost_at = now
             self.losses += 1

@@ -142,6 +142,11 @@ class FakeAutopilot:
     def restore_link(self) -> None:
         self._silent, self._status.connected = False, True
 
+    def miss_heartbeats(self) -> None:
+        """The link's heartbeat judgement says lost while telemetry still flows (a lossy
+        radio: a few 1 Hz heartbeats missed, the 10 Hz positions keep coming)."""
+        self._status.connected = False
+
     def hold_at(self, alt_m: float) -> None:
         """Stop a takeoff's climb at ``alt_m``: the climb-out never completes."""
         self._takeoff_alt_m = alt_m

@@ -18,6 +18,7 @@ One thread: a select loop wakes for the next physics step or an incoming datagra
 from __future__ import annotations
 
 import logging
+import random
 import select
 import socket
 import threading
@@ -43,10 +44,17 @@ class Simplane:
     def __init__(
         self, m: Mission, n: int, *, host: str = "127.0.0.1", base_port: int = 14540,
         speed: float = 1.0, gps_fix_after_s: float = 2.0, battery_mah: float = 16000.0,
-        signing_key: bytes | None = None,
+        signing_key: bytes | None = None, drop: float = 0.0, drop_seed: int = 0,
     ) -> None:  # fmt: skip
         if speed <= 0:
             raise ValueError("speed must be positive")
+        if not 0.0 <= drop < 1.0:
+            raise ValueError("drop must be in [0, 1)")
+        #: fault injection: each datagram, sent or received, is lost with probability ``drop``
+        #: (a radio link's packet loss; seeded, so a run can be repeated)
+        self.drop = drop
+        self._loss = random.Random(drop_seed).random
+        self.dropped = 0
         self.speed, self.t = speed, 0.0
         self.params = m.plane_params
         line = m.start_line(n)
@@ -85,8 +93,16 @@ class Simplane:
         self.close()
 
     # -- one pass ---------------------------------------------------------------------
+    def _lost(self) -> bool:
+        if self.drop and self._loss() < self.drop:
+            self.dropped += 1
+            return True
+        return False
+
     def _send(self, k: int, packets: list[bytes], dest: tuple[str, int] | None = None) -> None:
         for data in packets:
+            if self._lost():
+                continue
             try:
                 self.sockets[k].sendto(data, dest or self.dests[k])
             except OSError as err:  # nobody listening (ICMP), buffer full, network down
@@ -118,7 +134,8 @@ class Simplane:
                 except OSError as err:  # e.g. ICMP port unreachable reported late
                     self._send_log.warning(f"recv{k}", f"plane {k + 1}: receive error: {err}")
                     break
-                self._send(k, self.planes[k].receive(data), sender)
+                if not self._lost():
+                    self._send(k, self.planes[k].receive(data), sender)
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         """Fly until ``stop`` is set (or ``duration_s`` of plane time has passed)."""
