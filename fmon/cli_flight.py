@@ -75,8 +75,12 @@ def simplane(
     ] = None,
     drop: Annotated[
         float,
-        typer.Option(min=0.0, max=0.9, help="Fault injection: the fraction of MAVLink "
-                     "datagrams lost each way (radio packet loss, seeded)."),
+        typer.Option(
+            min=0.0,
+            max=0.9,
+            help="Fault injection: the fraction of MAVLink "
+            "datagrams lost each way (radio packet loss, seeded).",
+        ),
     ] = 0.0,
     quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
 ) -> None:

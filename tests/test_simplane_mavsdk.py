@@ -9,6 +9,7 @@ autopilot's own timestamps (``time_boot_ms``), which carry plane time.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import itertools
 import math
 import socket
@@ -22,8 +23,8 @@ from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 from pymavlink.dialects.v20 import common as mavlink
 
 from fmon import mission
-from fmon.core.aircraft import G
 from fmon.agent.flight import LINK_TIMEOUT_S, LinkWatch
+from fmon.core.aircraft import G
 from fmon.ports.mavsdk_autopilot import AutopilotLink, MavsdkAutopilot, route_mavsdk_logs
 
 route_mavsdk_logs()
@@ -349,18 +350,19 @@ def test_a_lossy_radio_is_not_a_lost_link(simplane):
     sp = simplane(1, 2.0, "--drop", "0.5")
 
     async def body():
-        async with AutopilotLink(sp.url(0), 10) as link:
-            async with MavsdkAutopilot(link, SMALL.origin) as ap:
-                watch, gaps = LinkWatch(ap), []
-                async with asyncio.timeout(10):
-                    while ap.status.pose is None:
-                        await asyncio.sleep(0.05)
-                t_end = time.monotonic() + 15.0
-                while time.monotonic() < t_end:
-                    watch.ok()
-                    gaps.append(ap.wall_time() - ap.status.pose_wall_s)
-                    await asyncio.sleep(0.02)
-                return watch.losses, max(gaps)
+        async with contextlib.AsyncExitStack() as stack:
+            link = await stack.enter_async_context(AutopilotLink(sp.url(0), 10))
+            ap = await stack.enter_async_context(MavsdkAutopilot(link, SMALL.origin))
+            watch, gaps = LinkWatch(ap), []
+            async with asyncio.timeout(10):
+                while ap.status.pose is None:
+                    await asyncio.sleep(0.05)
+            t_end = time.monotonic() + 15.0
+            while time.monotonic() < t_end:
+                watch.ok()
+                gaps.append(ap.wall_time() - ap.status.pose_wall_s)
+                await asyncio.sleep(0.02)
+            return watch.losses, max(gaps)
 
     losses, worst_gap = run(body())
     assert worst_gap > 0.15  # positions were lost (20 Hz of wall time at speed 2)
