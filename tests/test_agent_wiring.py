@@ -136,6 +136,47 @@ def test_missed_heartbeats_with_telemetry_flowing_are_not_a_lost_link() -> None:
     assert gap <= 0.5  # states (steps, setpoints) all along
 
 
+def test_a_rebooted_autopilot_is_relaunched_and_the_states_say_so(caplog) -> None:
+    caplog.set_level("WARNING", "fmon.agent")
+    agent, ap, peer, _ = _agent(60.0, script=[(20.0, FakeAutopilot.reboot)])
+    asyncio.run(agent.fly())
+    assert ap.log.count("arm") == 2
+    assert [e for e in ap.log if e.startswith("takeoff")] == ["takeoff 40", "takeoff 40"]
+    assert ap.params == agent.failsafe.params()  # set again after the reboot lost them
+    assert agent.relaunch.done == 1
+    assert ap.status.mode == OFFBOARD
+    modes = [(s.t, s.mode) for s in peer.drain().states]
+    grounded = [t for t, mode in modes if mode == "ground"]
+    climbing = [t for t, mode in modes if mode == "takeoff"]
+    assert min(grounded) >= 20.0
+    assert max(grounded) < min(climbing)
+    assert not [t for t, mode in modes if mode == "formation" and 20.0 < t < max(climbing)]
+    assert modes[-1][1] == "formation"
+    said = caplog.text
+    assert "on the ground" in said
+    assert "relaunching (1 of 3)" in said
+    assert "relaunched" in said
+
+
+def test_a_relaunch_that_fails_is_retried_then_the_plane_stays_down(caplog) -> None:
+    caplog.set_level("WARNING", "fmon.agent")
+
+    def flat_battery(ap: FakeAutopilot) -> None:
+        ap.reboot()
+        ap.status.armable = False
+
+    agent, ap, peer, _ = _agent(600.0, script=[(20.0, flat_battery)])
+    asyncio.run(agent.fly())
+    assert ap.log.count("arm") == 1  # never armed again
+    assert agent.relaunch.attempts == 3
+    assert agent.relaunch.done == 0
+    assert caplog.text.count("relaunch failed: armable not reached") == 3
+    assert "the plane stays on the ground" in caplog.text
+    late = [s.mode for s in peer.drain().states if s.t > 30.0]
+    assert late
+    assert set(late) == {"ground"}
+
+
 def test_an_agent_that_cannot_take_off_ends_with_one_line() -> None:
     agent, _, _, _ = _agent(30.0, {"armable": False})
     with pytest.raises(AgentError, match=r"^uav 0: armable not reached within 60 s$"):

@@ -29,6 +29,8 @@ from fmon.sim.full import FullRunError, Supervisor, free_tcp_port, start_stack
 
 SMALL = mission.load("small")
 
+IN_OFFBOARD = ": offboard\n"  #: the agent's line once the autopilot took offboard
+
 
 def wait_for_records(base: GroundBase, timeout_s: float = 10.0) -> None:
     """Until the ground base has recorded something (its own announcement at least)."""
@@ -55,7 +57,7 @@ def test_one_agent_flies_one_simplane_from_takeoff_to_a_loiter_over_its_va(tmp_p
         base, _, stack = start_stack(sup, "small", "one", 1, log_path, 150, "--speed", "3")
         agent = sup.start("agent", stack.agent_args(0, "--stats", str(tmp_path / "a.json")),
                           tier=2)  # fmt: skip
-        sup.wait_for_line(agent, "offboard", 60)
+        sup.wait_for_line(agent, IN_OFFBOARD, 60)
         assert stack.team_dir is not None  # the secure mesh is the default
         world = credentials.load(stack.team_dir / "world")
         # garbage on the agent's camera input from a member allowed to send it, while it flies
@@ -226,7 +228,7 @@ def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_pa
         _, planes, stack = start_stack(sup, "small", "lost", 1, tmp_path / "l.fmonlog", 600,
                                        "--speed", "3")  # fmt: skip
         agent = sup.start("agent", stack.agent_args(0), tier=2)
-        sup.wait_for_line(agent, "offboard", 60)
+        sup.wait_for_line(agent, IN_OFFBOARD, 60)
         time.sleep(3.0)
         planes.proc.send_signal(signal.SIGSTOP)  # the radio link goes silent
         try:
@@ -244,7 +246,7 @@ def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_pa
         sup.forget(agent)
         again = sup.start("agent2", stack.agent_args(0), tier=2)
         sup.wait_for_line(again, "already in the air: taking over", 30)
-        sup.wait_for_line(again, "offboard", 30)
+        sup.wait_for_line(again, IN_OFFBOARD, 30)
         time.sleep(2.0)
         assert again.proc.poll() is None
     finally:
@@ -253,6 +255,32 @@ def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_pa
     log_text = (tmp_path / "agent2.log").read_text()
     assert "returning to launch" in log_text  # the Ctrl-C at the end: offboard stop, RTL
     assert "RTL failed" not in log_text  # the planes were still there to take it
+
+
+def test_an_agent_relaunches_its_plane_after_the_autopilot_restarts(tmp_path):
+    sup = Supervisor(tmp_path)
+    try:
+        _, planes, stack = start_stack(sup, "small", "reboot", 1, tmp_path / "r.fmonlog", 600,
+                                       "--speed", "3")  # fmt: skip
+        agent = sup.start("agent", stack.agent_args(0), tier=2)
+        sup.wait_for_line(agent, IN_OFFBOARD, 60)
+        time.sleep(2.0)
+        planes.proc.kill()  # the autopilot reboots: a new process, the plane on the ground
+        planes.proc.wait(timeout=5)
+        sup.forget(planes)
+        sup.wait_for_line(agent, "autopilot link lost", 15)
+        sup.start("simplane2", stack.simplane_args(), tier=1)
+        sup.wait_for_line(agent, "on the ground", 30)
+        sup.wait_for_line(agent, "relaunched: back in the formation", 60)
+        time.sleep(2.0)
+        assert sup.failed() is None
+        assert agent.proc.poll() is None
+    finally:
+        sup.stop_all()
+    log_text = (tmp_path / "agent.log").read_text()
+    assert log_text.count("taking off to") == 2  # the first launch and the relaunch
+    assert "failsafe set" in log_text.split("relaunching")[1]  # a rebooted autopilot's params
+    assert "replay" not in log_text  # the restarted world sim's frames were taken
 
 
 def _run_children(pid: int) -> list[int]:

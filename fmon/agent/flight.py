@@ -12,10 +12,11 @@ altitude under its own pitch command.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
 from fmon.core.failsafe import Failsafe
@@ -34,6 +35,8 @@ OFFBOARD_RETRY_S = 2.0  #: mission seconds out of offboard before asking again
 #: a lossy radio a few missed heartbeats call a link lost whose positions never stopped.
 LINK_TIMEOUT_S = 1.5
 POLL_S = 0.05  #: wall seconds between looks at the telemetry while waiting
+GROUNDED_S = 2.0  #: mission seconds a plane reports "on the ground" before a relaunch
+RELAUNCH_LIMIT = 3  #: relaunches per mission; then the plane stays on the ground
 
 
 class FlightError(RuntimeError):
@@ -199,3 +202,71 @@ class OffboardKeeper:
             self._left_at = now
             self.requests += 1
             await self.ap.resume_offboard()
+
+
+class Relaunch:
+    """Takes off again a plane found on the ground mid-mission: its autopilot rebooted (a
+    power cycle, an emulator restart) or it landed (a battery RTL, a pilot). ``watch``, every
+    control step, says whether the brain must wait: from the first "on the ground" report
+    until the relaunch is through ``launch`` (the takeoff sequence again: failsafe, arming,
+    climb-out, offboard). A relaunch that fails (not armable: a flat battery) is logged and
+    tried again, at most ``RELAUNCH_LIMIT`` times; then the plane stays on the ground. While
+    it waits, ``mode`` is what the UAV's states say: "ground", then "takeoff"."""
+
+    def __init__(
+        self, ap: Autopilot, clock: Clock, launch: Callable[[], Awaitable[None]],
+        limit: int = RELAUNCH_LIMIT,
+    ) -> None:  # fmt: skip
+        self.ap, self.clock, self.launch, self.limit = ap, clock, launch, limit
+        self.task: asyncio.Task | None = None
+        self.attempts = 0
+        self.done = 0  #: relaunches that took the plane back into offboard
+        self._ground_since: float | None = None
+
+    @property
+    def mode(self) -> str:
+        return "ground" if self.ap.status.in_air is False else "takeoff"
+
+    def watch(self) -> bool:
+        """Whether the plane is on the ground or being relaunched (the brain waits)."""
+        if self.task is not None:
+            if not self.task.done():
+                return True
+            self._finished(self.task)
+            self.task = None
+        if self.ap.status.in_air is not False:
+            self._ground_since = None
+            return False
+        now = self.clock.now()
+        if self._ground_since is None:
+            self._ground_since = now
+            log.warning("the plane is on the ground (its autopilot rebooted or it landed): "
+                        "formation paused")  # fmt: skip
+        if now - self._ground_since >= GROUNDED_S and self.attempts < self.limit:
+            self.attempts += 1
+            log.warning("relaunching (%d of %d)", self.attempts, self.limit)
+            self.task = asyncio.create_task(self.launch(), name="relaunch")
+        return True
+
+    def _finished(self, task: asyncio.Task) -> None:
+        err = None if task.cancelled() else task.exception()
+        self._ground_since = None
+        if err is None:
+            self.done += 1
+            log.warning("relaunched: back in the formation")
+        elif isinstance(err, FlightStopped):
+            pass
+        elif isinstance(err, (FlightError, AutopilotError)):
+            left = self.limit - self.attempts
+            then = f"{left} more tries" if left else "the plane stays on the ground"
+            log.warning("relaunch failed: %s (%s)", err, then)
+        else:
+            raise err
+
+    async def close(self) -> None:
+        if self.task is not None:
+            self.task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, FlightStopped, FlightError,
+                                     AutopilotError):  # fmt: skip
+                await self.task
+            self.task = None

@@ -31,6 +31,7 @@ from fmon.agent.flight import (
     FlightStopped,
     LinkWatch,
     OffboardKeeper,
+    Relaunch,
     StartPoint,
     TakeoffTimeouts,
     take_off,
@@ -87,25 +88,30 @@ class Agent:
         self.brain: Brain | None = None
         self.link = LinkWatch(ap)
         self.offboard = OffboardKeeper(ap, clock)
+        self.timeouts = TakeoffTimeouts.at_scale(clock.time_scale)
+        self.relaunch = Relaunch(ap, clock, self._launch)
         self.heat_c = 20.0
         self.stats = PeriodStats()
         self.gc = GcWatch()
         self.armed = False  #: armed (or taken over) by this agent: bring it home on the way out
         self.steps = 0
 
-    async def fly(self, timeouts: TakeoffTimeouts | None = None) -> None:
-        """Take off, then fly the formation until the mission ends or ``stopping``."""
-        timeouts = timeouts or TakeoffTimeouts.at_scale(self.clock.time_scale)
+    async def _take_off(self) -> bool:
+        return await take_off(
+            self.ap, self.clock, self.cfg.guidance.alt_m, self.stopping.is_set, self.timeouts,
+            self.failsafe, self.start,
+        )  # fmt: skip
+
+    async def _launch(self) -> None:
+        """The whole launch again (``Relaunch``): takeoff sequence, then offboard."""
+        await self._take_off()
+        await self.ap.start_offboard()
+
+    async def fly(self) -> None:
+        """Take off, then fly the formation until the mission ends or ``stopping``; a plane
+        found on the ground on the way is relaunched (``Relaunch``)."""
         try:
-            self.armed = await take_off(
-                self.ap,
-                self.clock,
-                self.cfg.guidance.alt_m,
-                self.stopping.is_set,
-                timeouts,
-                self.failsafe,
-                self.start,
-            )
+            self.armed = await self._take_off()
         except FlightStopped:
             return
         except FlightError as err:
@@ -123,7 +129,10 @@ class Agent:
             await self.ap.start_offboard()
         except AutopilotError as err:
             raise AgentError(f"uav {self.uav}: {err}") from None
-        await self._control_loop()
+        try:
+            await self._control_loop()
+        finally:
+            await self.relaunch.close()
 
     async def _control_loop(self) -> None:
         clock, dt, scale = self.clock, self.cadence.dt_s, self.clock.time_scale
@@ -136,7 +145,11 @@ class Agent:
                 log.info("uav %d: mission over (t = %.0f s)", self.uav, started)
                 return
             k += 1
-            if self.link.ok():
+            if not self.link.ok():
+                pass
+            elif self.relaunch.watch():
+                self._publish_grounded(started, k)
+            else:
                 await self._step(started, k)
                 await self.offboard.keep()
             wake += dt
@@ -169,6 +182,16 @@ class Agent:
         if self.cadence.map_due(k):
             self.mesh.publish(self.brain.snapshot(t))
 
+    def _publish_grounded(self, t: float, k: int) -> None:
+        """A plane on the ground or climbing out again: its states say so (mode "ground" or
+        "takeoff"), its VA waits where it was in the formation."""
+        pose = self.ap.status.pose
+        if self.brain is None or pose is None or not self.cadence.state_due(k):
+            return
+        self.mesh.publish(msgspec.structs.replace(
+            self.brain.state(t, pose), mode=self.relaunch.mode, thrust=0.0,
+        ))  # fmt: skip
+
     def report(
         self, rejected: int, refused: dict[str, int], noted: dict[str, int] | None = None
     ) -> dict[str, object]:
@@ -180,7 +203,8 @@ class Agent:
         return {
             "uav": self.uav, "control": self.stats.summary(nominal), "gc": self.gc.summary(),
             "cpu_s": round(usage.ru_utime + usage.ru_stime, 3), "rejected": rejected,
-            "refused": refused, "noted": noted or {},
+            "refused": refused, "noted": noted or {}, "link_losses": self.link.losses,
+            "relaunches": self.relaunch.done,
         }  # fmt: skip
 
 

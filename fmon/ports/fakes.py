@@ -147,6 +147,14 @@ class FakeAutopilot:
         radio: a few 1 Hz heartbeats missed, the 10 Hz positions keep coming)."""
         self._status.connected = False
 
+    def reboot(self) -> None:
+        """The autopilot restarted (power cycle, emulator restart): on the ground at home,
+        disarmed, in Hold, its parameters back to their defaults."""
+        self._status.pose = self.home._replace(alt_m=0.0)
+        self._status.mode, self._status.armed, self._status.in_air = "HOLD", False, False
+        self._takeoff_at = None
+        self.params.clear()
+
     def hold_at(self, alt_m: float) -> None:
         """Stop a takeoff's climb at ``alt_m``: the climb-out never completes."""
         self._takeoff_alt_m = alt_m

@@ -202,6 +202,12 @@ class Stack:
                 "--zenoh", self.zenoh, "--autopilot", f"udpin://127.0.0.1:{self.base_port + k}",
                 *self.member(uav_name(k)), *extra]  # fmt: skip
 
+    def simplane_args(self) -> list[str]:
+        """The emulated planes and the world sim, joining the ground base's mission."""
+        return [*FMON, "simplane", "--world", "--mission-id", self.mission_id, "--zenoh",
+                self.zenoh, "--base-port", str(self.base_port), "--host", "127.0.0.1",
+                "--quiet", *self.member(WORLD)]  # fmt: skip
+
 
 def start_stack(
     sup: Supervisor, mission_arg: str, mission_id: str, uavs: int, log_path: Path,
@@ -226,11 +232,7 @@ def start_stack(
         "--duration", str(duration_s), "--quiet", *stack.member(BASE), *ground_base_args,
     ])  # fmt: skip
     sup.wait_for_line(base, "ground base: mission", 30)
-    planes = sup.start("simplane", [
-        *FMON, "simplane", "--world", "--mission-id", mission_id, "--zenoh", stack.zenoh,
-        "--base-port", str(stack.base_port), "--host", "127.0.0.1", "--quiet",
-        *stack.member(WORLD),
-    ], tier=1)  # fmt: skip
+    planes = sup.start("simplane", stack.simplane_args(), tier=1)
     sup.wait_for_line(planes, "flying at", 30)
     return base, planes, stack
 

@@ -46,7 +46,9 @@ class World:
         self.next_truth = 0.0
         self.collisions = metrics.PairEpisodes()
         self.min_separation_m = math.inf
-        self.seq = 0
+        # sequence numbers from the mission clock (ms), as the agents' own: a world sim
+        # restarted mid-mission is not taken for a replay of its earlier run
+        self.seq = max(0, int(self.mission_time() * 1e3))
 
     def mission_time(self) -> float:
         return (time.time() - self.announce.start_unix_s) * self.announce.time_scale
