@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -27,6 +27,10 @@ from fmon.cli_common import (
     report,
     stop_on_signals,
 )  # fmt: skip
+
+if TYPE_CHECKING:
+    from fmon.core import messages
+    from fmon.mission import Mission
 
 
 @command("keys")
@@ -85,6 +89,15 @@ def groundbase_start(
             help="The mission's length, announced to the team (default: the file's).",
         ),
     ] = None,
+    resume: Annotated[
+        bool,
+        typer.Option(
+            help="Continue the mission recorded in --log (a restarted ground base): its "
+            "announcement, team and clock again, new records appended; the mission options "
+            "are the log's."
+        ),
+    ] = False,
+    force: Annotated[bool, typer.Option(help="Replace an existing --log.")] = False,
     quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
     paper: PaperOpt = False,
     credentials: CredentialsOpt = None,
@@ -92,30 +105,39 @@ def groundbase_start(
 ) -> None:
     """Issue the mission and the first fire map over Zenoh; show a live table; record all.
 
-    The ground base is the team's ``base`` member (--credentials made by `fmon keys`)."""
+    The ground base is the team's ``base`` member (--credentials made by `fmon keys`).
+    Each mission has a log of its own: an existing one is resumed (--resume), replaced
+    (--force), or refused."""
     from fmon.groundbase.base import GroundBase
     from fmon.groundbase.monitor import live_table
     from fmon.ports import zenoh_mesh as mesh_mod
 
     creds = member_credentials(credentials, insecure, "base")
     listen = listen or mesh_mod.default_endpoint(creds)
-    m = load_mission(mission, paper)
-    mid = mission_id or m.name
+    announce, m, mid = _to_issue(mission, paper, mission_id, log, resume)
     if not re.fullmatch(r"[\w.-]{1,64}", mid):
         raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
     log_path = log or Path(f"{mid}.fmonlog")
     try:
         base = GroundBase(
             m, mid, m.mission.seed if seed is None else seed, uavs or m.team.uavs, listen,
-            log_path, speed, creds, duration,
+            log_path, speed, creds, None if resume else duration, resume=announce,
+            replace_log=force,
         )  # fmt: skip
     except mesh_mod.MeshError as err:
         raise fail(str(err)) from None
+    except FileExistsError:
+        raise fail(
+            f"the mission log {log_path} exists: --resume continues its mission, "
+            "--force replaces it, or choose another --log",
+            EXIT_BAD_INPUT,
+        ) from None
     except OSError as err:
         raise fail(f"cannot write the mission log {log_path}: {err}") from None
     end = base.m.mission.duration_s
     stop = stop_on_signals()
-    typer.echo(f"ground base: mission {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
+    how = "resumed" if resume else "mission"
+    typer.echo(f"ground base: {how} {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
                f"log {log_path}", err=True)  # fmt: skip
     with base:
         live_table(base, stop, end, quiet)
@@ -123,6 +145,27 @@ def groundbase_start(
     if base.log.error is not None:  # the mission flew on; the recording is short
         raise fail(f"the mission log lost {base.log.lost} messages after a write error "
                    f"({base.log.error})")  # fmt: skip
+
+
+def _to_issue(mission: str, paper: bool, mission_id: str | None, log: Path | None,
+              resume: bool) -> tuple[messages.MissionAnnounce | None, Mission, str]:  # fmt: skip
+    """The mission a ground base issues and its id: from the mission file, or with
+    ``resume`` the announcement its log starts with (then returned too)."""
+    from fmon.groundbase.base import ResumeError, resumable
+
+    if not resume:
+        m = load_mission(mission, paper)
+        return None, m, mission_id or m.name
+    if log is None:
+        raise fail("--resume needs the --log of the mission to continue", EXIT_BAD_INPUT)
+    try:
+        announce, m = resumable(log)
+    except ResumeError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    if mission_id is not None and mission_id != announce.mission_id:
+        raise fail(f"--mission-id {mission_id!r}: {log} holds mission "
+                   f"{announce.mission_id!r}", EXIT_BAD_INPUT)  # fmt: skip
+    return announce, m, announce.mission_id
 
 
 @command("monitor")

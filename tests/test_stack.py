@@ -413,6 +413,9 @@ def test_the_ground_bases_duration_is_the_teams(tmp_path):
         _, announced = decode_mission(base.payload)
     assert announced.mission.duration_s == 42.0
     assert SMALL.mission.duration_s != 42.0
+    # the fire keeps its pace: the updates that fall within the 42 s, as the engine's run
+    every = SMALL.mission.duration_s / SMALL.mission.fire_updates
+    assert announced.mission.fire_updates == int(42.0 / every) < SMALL.mission.fire_updates
     r = run_fmon(["groundbase", "start", "--mission", "small", "--insecure", "--duration", "0.5",
                   "--listen", zenoh, "--log", str(tmp_path / "x.fmonlog")])  # fmt: skip
     assert r.returncode == 2  # shorter than any mission may be

@@ -12,8 +12,10 @@ from_mission``): the same fire the world sim starts from, so the digest must mat
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,12 +25,13 @@ import numpy as np
 from fmon.core import fire_spread, messages, metrics
 from fmon.core.admission import Gate
 from fmon.core.fire_map import FireMaps
+from fmon.groundbase import log as mission_log
 from fmon.groundbase.log import MissionLog
 from fmon.mission import Mission
 from fmon.ports.clock import WallClock
 from fmon.ports.credentials import Credentials
 from fmon.ports.protocols import Clock
-from fmon.ports.zenoh_mesh import Mesh, MeshError, kind_of, uav_of
+from fmon.ports.zenoh_mesh import Mesh, MeshError, decode_mission, kind_of, uav_of
 
 
 def announcement(
@@ -44,6 +47,40 @@ def announcement(
         start_unix_s=time.time() if start_unix_s is None else start_unix_s,
         time_scale=time_scale, fire_bits=bits, digest=messages.bits_digest(bits),
     )  # fmt: skip
+
+
+def announced(
+    records: Iterable[tuple[float, str, bytes]],
+) -> tuple[messages.MissionAnnounce, Mission] | None:
+    """The first valid mission announcement among a mission log's records, and its
+    mission; None if there is none."""
+    for _, key, payload in records:
+        if kind_of(key) == "mission":
+            with contextlib.suppress(messages.MessageError):
+                return decode_mission(payload)
+    return None
+
+
+class ResumeError(ValueError):
+    """A mission log that cannot be resumed; one line."""
+
+
+def resumable(log_path: Path) -> tuple[messages.MissionAnnounce, Mission]:
+    """The mission a restarted ground base resumes: the announcement its log starts with,
+    if that mission has not ended yet (``ResumeError`` otherwise)."""
+    try:
+        found = announced(mission_log.read(log_path))
+    except OSError as err:
+        raise ResumeError(f"cannot read the mission log {log_path}: "
+                          f"{err.strerror or err}") from None  # fmt: skip
+    if found is None:
+        raise ResumeError(f"{log_path}: no mission announcement to resume")
+    announce, m = found
+    t = (time.time() - announce.start_unix_s) * announce.time_scale
+    if t >= m.mission.duration_s:
+        raise ResumeError(f"{log_path}: mission {announce.mission_id!r} ended "
+                          f"{t - m.mission.duration_s:.0f} s ago; nothing to resume")  # fmt: skip
+    return announce, m
 
 
 #: Mission seconds without a state after which a UAV leaves the coverage figures (lost,
@@ -168,22 +205,31 @@ class GroundBase:
     def __init__(
         self, m: Mission, mission_id: str, seed: int, uavs: int, listen: str, log_path: Path,
         time_scale: float = 1.0, creds: Credentials | None = None,
-        duration_s: float | None = None,
+        duration_s: float | None = None, *, resume: messages.MissionAnnounce | None = None,
+        replace_log: bool = False,
     ) -> None:  # fmt: skip
-        """``duration_s`` overrides the mission's length in what is announced: the agents,
-        the world and the planes all end the mission then."""
+        """``duration_s`` overrides the mission's length in what is announced
+        (``Mission.cut_to``): the agents, the world and the planes all end the mission
+        then. The log must not be an existing file (``FileExistsError``; a device such as
+        a pipe is written to) unless ``replace_log``; with
+        ``resume`` (the announcement of a mission in flight, ``resumable``) the ground base
+        announces it again, with its clock, and appends to its log."""
         if duration_s is not None:
-            m = msgspec.structs.replace(
-                m, mission=msgspec.structs.replace(m.mission, duration_s=duration_s)
-            )
+            m = m.cut_to(duration_s)
         self.m = m
-        self.announce = announcement(m, mission_id, seed, uavs, time_scale)
+        if resume is not None:
+            self.announce = resume
+            uavs, time_scale = resume.uavs, resume.time_scale
+        else:
+            self.announce = announcement(m, mission_id, seed, uavs, time_scale)
         self.payload = messages.encode(self.announce)
         if creds is not None and uavs > creds.team:
             raise MeshError(f"the credentials are for a team of {creds.team}, not {uavs}")
         self.mesh = Mesh(mission_id, listen=[listen], creds=creds)
         try:
-            self.log = MissionLog(log_path)
+            if resume is None and not replace_log and Path(log_path).is_file():
+                raise FileExistsError(log_path)  # another mission's log: never appended to
+            self.log = MissionLog(log_path, "wb" if replace_log else "ab")
         except OSError:
             self.mesh.close()
             raise

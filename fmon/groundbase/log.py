@@ -29,10 +29,12 @@ _decoder = msgspec.msgpack.Decoder(tuple[float, str, bytes])
 class MissionLog:
     """Append-only writer; ``write`` is thread-safe (Zenoh calls it on its threads)."""
 
-    def __init__(self, path: str | Path) -> None:
+    def __init__(self, path: str | Path, mode: str = "ab") -> None:
+        """``mode``: "ab" appends, "xb" refuses an existing file (``FileExistsError``),
+        "wb" replaces it."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "ab")  # noqa: SIM115 - closed by close()
+        self._file = open(self.path, mode)  # noqa: SIM115 - closed by close()
         self._lock = threading.Lock()
         self.records = 0  #: records handed to the file
         self.lost = 0  #: records not kept after a write error

@@ -19,7 +19,6 @@ frames and map count no more (the offline engine's ``lost`` UAVs, seen from the 
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -31,9 +30,9 @@ from fmon.core.fire_map import FireMaps
 from fmon.core.fire_spread import CellState
 from fmon.core.run_result import RunResult
 from fmon.groundbase import log as mission_log
-from fmon.groundbase.base import SILENT_AFTER_S, admitted
+from fmon.groundbase.base import SILENT_AFTER_S, admitted, announced
 from fmon.mission import Mission
-from fmon.ports.zenoh_mesh import decode_mission, kind_of
+from fmon.ports.zenoh_mesh import kind_of
 
 
 class ReplayError(ValueError):
@@ -49,14 +48,10 @@ def _decoded(path: Path):
     admission checks at the time they arrived (``core.admission``), or whole maps that do
     not fit the grid. A bad record never stops a replay."""
     records = list(mission_log.read(path))
-    announce = m = None
-    for _, k, payload in records:
-        if kind_of(k) == "mission":
-            with contextlib.suppress(messages.MessageError):
-                announce, m = decode_mission(payload)
-                break
-    if announce is None or m is None:
+    found = announced(records)
+    if found is None:
         raise ReplayError(f"{path}: no mission announcement in the log")
+    announce, m = found
     gate = Gate(m.admission(announce.uavs))
     out, skipped = [], 0
     for received, k, payload in records:

@@ -394,5 +394,16 @@ class Mission(_Section, kw_only=True):
             n if f.ignition_north_m is None else f.ignition_north_m,
         )
 
+    def cut_to(self, duration_s: float) -> Mission:
+        """The same mission flown for ``duration_s``: the fire keeps its pace (an update
+        every ``duration_s / fire_updates`` of the file) and stops growing at the file's
+        count, as the offline engine flies a ``--duration``; the team ends then."""
+        info = self.mission
+        every = info.duration_s / max(1, info.fire_updates)
+        updates = min(info.fire_updates, int(duration_s / every + 1e-9))
+        return msgspec.structs.replace(self, mission=msgspec.structs.replace(
+            info, duration_s=duration_s, fire_updates=updates,
+        ))  # fmt: skip
+
     def __post_init__(self) -> None:
         check(self)

@@ -229,7 +229,8 @@ def start_stack(
     base = sup.start("groundbase", [
         *FMON, "groundbase", "start", "--mission", mission_arg, "--mission-id", mission_id,
         "--listen", stack.zenoh, "--uavs", str(uavs), "--log", str(log_path),
-        "--duration", str(duration_s), "--quiet", *stack.member(BASE), *ground_base_args,
+        "--duration", str(duration_s), "--quiet", "--force", *stack.member(BASE),
+        *ground_base_args,
     ])  # fmt: skip
     sup.wait_for_line(base, "ground base: mission", 30)
     planes = sup.start("simplane", stack.simplane_args(), tier=1)
