@@ -182,7 +182,7 @@ def report(m, n: int, seed: int, engine_name: str, stem: str, result, out: Path,
             "mission": m.name, "profile": m.mission.profile, "uavs": n, "seed": seed,
             "engine": engine_name,
             "sim_seconds": result.sim_seconds, "wall_seconds": round(result.wall_seconds, 3),
-            "metrics": result.final, "series": str(series),
+            "metrics": result.final, "stats": result.stats, "series": str(series),
         }  # fmt: skip
         typer.echo(json.dumps(record))
     else:

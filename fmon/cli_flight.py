@@ -120,7 +120,11 @@ def simplane(
                 duration = max(0.0, m.mission.duration_s - now) + WORLD_END_GRACE_S
         stop = stop_on_signals()
         _print_planes(planes, m, speed)
-        planes.run(stop, duration)
+        try:
+            planes.run(stop, duration)
+        finally:
+            for line in planes.airspeed_report():
+                typer.echo(line, err=True)
 
 
 @command("world")

@@ -177,6 +177,22 @@ def test_a_relaunch_that_fails_is_retried_then_the_plane_stays_down(caplog) -> N
     assert set(late) == {"ground"}
 
 
+def test_the_agent_flies_the_airframes_airspeeds() -> None:
+    """PX4's SIH airplane's limits (stall 7, min 10, trim 15 m/s) replace the mission's."""
+    sih = {"FW_AIRSPD_STALL": 7.0, "FW_AIRSPD_MIN": 10.0, "FW_AIRSPD_TRIM": 15.0,
+           "FW_AIRSPD_MAX": 20.0, "FW_THR_TRIM": 0.55}  # fmt: skip
+    agent, _, _, _ = _agent(10.0, {"params": dict(sih)})
+    asyncio.run(agent.fly())
+    limits = agent.cfg.limits
+    assert (limits.airframe_min_m_s, limits.v_max_m_s, limits.v_stall_m_s) == (10.0, 20.0, 7.0)
+    assert agent.brain is not None
+    assert agent.brain.cfg.limits == limits
+    bad, ap, _, _ = _agent(10.0, {"params": {**sih, "FW_AIRSPD_MAX": 9.0}})
+    with pytest.raises(AgentError, match=r"^uav 0: the autopilot's airspeeds stall 7, min 10 "):
+        asyncio.run(bad.fly())
+    assert "arm" not in ap.log  # refused before arming
+
+
 def test_an_agent_that_cannot_take_off_ends_with_one_line() -> None:
     agent, _, _, _ = _agent(30.0, {"armable": False})
     with pytest.raises(AgentError, match=r"^uav 0: armable not reached within 60 s$"):

@@ -298,3 +298,21 @@ def test_offboard_loss_flies_the_mode_com_obl_rc_act_names():
     e0, n0, _ = _offboard_then_silence(plane, 30.0)
     assert plane.mode is Mode.HOLD
     assert math.hypot(plane.states.east_m[0] - e0, plane.states.north_m[0] - n0) < 2.5 * 60.0
+
+
+def test_the_autopilots_own_climbs_keep_the_airframes_minimum_airspeed():
+    """Takeoff, then RTL climbing to a return altitude far above: the emulator's energy
+    control (``guidance.attitude_command``, as PX4's) pays for the climbs, and its report
+    names the lowest airspeed of each phase, none below ``FW_AIRSPD_MIN``."""
+    plane = make_plane(gps_fix_after_s=0.0)
+    plane.params["RTL_RETURN_ALT"].value = 240.0
+    command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    command(plane, mavlink.MAV_CMD_NAV_TAKEOFF)
+    fly(plane, 40.0)
+    command(plane, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    fly(plane, 120.0)
+    assert plane.states.alt_m[0] > 200.0
+    floor = float(plane.params["FW_AIRSPD_MIN"].value)
+    assert floor == SMALL.plane_params.airframe_min_m_s
+    assert {"takeoff_climb", "rtl_climb", "rtl"} <= set(plane.min_airspeed)
+    assert min(plane.min_airspeed.values()) >= floor, plane.min_airspeed

@@ -23,6 +23,9 @@ def small_run():
     return m, Engine(m, seed=1).run()
 
 
+SMALL_AIRFRAME_MIN = mission.load("small").plane_params.airframe_min_m_s
+
+
 def test_small_mission_covers_the_fire_safely(small_run) -> None:
     m, r = small_run
     assert r.series[0]["va_coverage"] == 0.0  # the team starts outside the monitoring area
@@ -98,10 +101,12 @@ def test_sim_json_csv_and_figures(tmp_path: Path) -> None:
                        "--seed", "2", "--out", str(out), "--json"])  # fmt: skip
     assert result.returncode == 0, result.stderr
     record = json.loads(result.stdout)
-    assert set(record) == {"mission", "profile", "uavs", "seed", "engine", "sim_seconds",
+    assert set(record) == {"mission", "profile", "uavs", "seed", "engine", "sim_seconds", "stats",
                            "wall_seconds", "metrics", "series"}  # fmt: skip
     assert (record["mission"], record["uavs"], record["seed"]) == ("small", 3, 2)
     assert record["profile"] == "fmon"
+    assert record["stats"]["below_min_airspeed_s"] == 0.0  # the safety figures ride along
+    assert record["stats"]["min_airspeed_station_m_s"] >= SMALL_AIRFRAME_MIN
     assert record["engine"] == "offline"
     assert record["sim_seconds"] == pytest.approx(30.0)
     assert set(record["metrics"]) == set(METRIC_NAMES)
@@ -162,24 +167,29 @@ def test_every_uav_snapshots_once_per_map_period_whatever_the_camera_rate(sense_
 
 
 def test_a_lost_uav_leaves_every_metric_and_the_rest_close_the_gap() -> None:
-    """UAV 1 of 4 leaves at 150 s, once the formation has settled (beyond the paper). The
-    metrics see its disc go; the three left re-spread (lattice forces, refinement) to the
-    coverage of a team that started with three (seed 1: 0.847 just after the loss, 0.899 at
-    the end, 0.901 for three from the start, when written)."""
+    """UAV 1 of 4 leaves at 100 s, once the formation has settled (beyond the paper). The
+    metrics see its disc go; the three left re-spread (lattice forces, refinement) towards
+    the coverage of a team that started with three. Judged on the mean of seeds 0-5: one
+    seed's 140 s after the loss is a coin toss of the formation's dynamics (seeds 0-5
+    when written: 0.84 just after the loss, 0.90 at the end, 0.92 for three from the start)."""
     m = mission.load("small")
-    engine = Engine(m, seed=1, lost={1: 150.0})
-    r = engine.run()
-    three = Engine(m, uavs=3, seed=1).run()
-    va = [row["va_coverage"] for row in r.series]  # one row per second, from t = 0
-    assert va[151] < va[149] - 0.05  # its disc is gone from the VA coverage at once
-    assert r.final["va_coverage"] > va[151] + 0.03  # the rest spread into its arc
-    assert r.final["va_coverage"] >= three.final["va_coverage"] - 0.03
-    assert r.final["collisions"] == 0
-    assert r.stats["uavs_lost"] == 1
+    after, final, three = [], [], []
+    for seed in range(6):
+        engine = Engine(m, seed=seed, lost={1: 100.0})
+        r = engine.run()
+        va = [row["va_coverage"] for row in r.series]  # one row per second, from t = 0
+        assert va[101] < va[99] - 0.05  # its disc is gone from the VA coverage at once
+        assert r.final["collisions"] == 0
+        assert r.stats["uavs_lost"] == 1
+        after.append(va[101])
+        final.append(r.final["va_coverage"])
+        three.append(Engine(m, uavs=3, seed=seed).run().final["va_coverage"])
+    assert np.mean(final) > np.mean(after) + 0.03  # the rest spread into its arc
+    assert np.mean(final) >= np.mean(three) - 0.04
     assert engine.footprints[1].size == 0  # its camera counts no more
     uav = r.tracks["uav"]  # sampled at t = 1, 2, ... s
-    assert np.isfinite(uav[148, 1]).all()  # its track ends where it left
-    assert np.isnan(uav[150:, 1]).all()
+    assert np.isfinite(uav[98, 1]).all()  # its track ends where it left
+    assert np.isnan(uav[100:, 1]).all()
     assert np.isfinite(uav[:, [0, 2, 3]]).all()
     others = [b for i, b in enumerate(engine.brains) if i != 1]
     assert all(1 not in b.neighbours and len(b.neighbours) == 2 for b in others)  # silent

@@ -35,7 +35,7 @@ def test_check_reads_the_failsafe_the_airspeeds_and_the_distance_to_the_start(si
                   "--uavs", "1"], timeout=60)  # fmt: skip
     assert r.returncode == 0, r.stdout + r.stderr
     assert "offboard loss after 1 s: Position (straight on)" in r.stdout  # PX4's default
-    assert "airspeed   stall 8.0, min 10.0" in r.stdout  # the small mission's plane
+    assert "airspeed   stall 6.8, min 8.0" in r.stdout  # the small mission's plane
     assert "start      0 m from the start point of UAV 0 of small" in r.stdout
     r = run_fmon(["autopilot", "check", "--url", sp.url(0), "--mission", "exp2_1", "--json"],
                  timeout=60)  # another mission's area: its home is elsewhere  # fmt: skip
@@ -44,6 +44,13 @@ def test_check_reads_the_failsafe_the_airspeeds_and_the_distance_to_the_start(si
     assert record["params"]["COM_OBL_RC_ACT"] == 0
     assert any("from the start point of UAV 0 of exp2_1" in p for p in record["problems"])
     assert record["start_distance_m"] > record["start_tolerance_m"]
+
+
+def test_simplane_reports_the_lowest_airspeed_of_each_plane_when_it_stops(simplane):
+    sp = simplane(2)
+    lines = [line for line in sp.stop().splitlines() if "lowest airspeed" in line]
+    # never in the air: no phase flown; the airframe's minimum named
+    assert lines == [f"plane {k}: lowest airspeed (m/s) -; FW_AIRSPD_MIN 8.0" for k in (1, 2)]
 
 
 def test_check_says_not_ready_when_the_plane_cannot_arm(simplane):

@@ -362,9 +362,10 @@ def test_a_lossy_radio_is_not_a_lost_link(simplane):
                 watch.ok()
                 gaps.append(ap.wall_time() - ap.status.pose_wall_s)
                 await asyncio.sleep(0.02)
-            return watch.losses, max(gaps)
+            return watch.losses, max(gaps), ap.status.airspeed_m_s
 
-    losses, worst_gap = run(body())
+    losses, worst_gap, airspeed = run(body())
+    assert airspeed == 0.0  # VFR_HUD's airspeed streams too (on the ground: 0)
     assert worst_gap > 0.15  # positions were lost (20 Hz of wall time at speed 2)
     assert worst_gap < LINK_TIMEOUT_S
     assert losses == 0

@@ -19,6 +19,7 @@ import math
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
+from fmon.core.aircraft import PlaneParams
 from fmon.core.failsafe import Failsafe
 from fmon.ports.preflight import far
 from fmon.ports.protocols import OFFBOARD, Autopilot, AutopilotError, Clock
@@ -150,6 +151,28 @@ async def take_off(
         timeouts.climb_out_s, clock, stopping,
     )  # fmt: skip
     return True
+
+
+AIRFRAME_PARAMS = ("FW_AIRSPD_STALL", "FW_AIRSPD_MIN", "FW_AIRSPD_TRIM", "FW_AIRSPD_MAX",
+                   "FW_THR_TRIM")  # fmt: skip
+
+
+async def airframe_limits(ap: Autopilot, limits: PlaneParams) -> PlaneParams:
+    """The mission's plane limits with the autopilot's airspeeds (``PlaneParams.
+    with_airframe``; a parameter it lacks keeps the mission's value): the formation flies
+    the airframe's speeds, not the mission file's. ``FlightError`` with one line when they
+    are inconsistent."""
+    params = await ap.read_params(AIRFRAME_PARAMS)
+    try:
+        out = limits.with_airframe(params)
+    except ValueError as err:
+        raise FlightError(f"the autopilot's {err}") from None
+    missing = [k for k, v in params.items() if v is None]
+    log.info("airframe: stall %.1f, min %.1f, max %.1f m/s (formation from %.1f, thrust %.2f "
+             "there)%s", out.v_stall_m_s, out.airframe_min_m_s, out.v_max_m_s, out.v_min_m_s,
+             out.thrust_at_v_min,
+             f"; the mission's value for {', '.join(missing)}" if missing else "")  # fmt: skip
+    return out
 
 
 class LinkWatch:

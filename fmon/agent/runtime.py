@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import logging
 import os
 import resource
@@ -34,6 +35,7 @@ from fmon.agent.flight import (
     Relaunch,
     StartPoint,
     TakeoffTimeouts,
+    airframe_limits,
     take_off,
 )
 from fmon.agent.loop_stats import GcWatch, PeriodStats, settle_memory
@@ -111,6 +113,9 @@ class Agent:
         """Take off, then fly the formation until the mission ends or ``stopping``; a plane
         found on the ground on the way is relaunched (``Relaunch``)."""
         try:
+            self.cfg = dataclasses.replace(
+                self.cfg, limits=await airframe_limits(self.ap, self.cfg.limits)
+            )
             self.armed = await self._take_off()
         except FlightStopped:
             return
@@ -167,7 +172,9 @@ class Agent:
         inbox = self.mesh.drain()
         if inbox.sense is not None:
             self.heat_c = inbox.sense.heat_c
-        out = self.brain.step(observe(t, pose, inbox, self.heat_c))
+        obs = observe(t, pose, inbox, self.heat_c)
+        obs.airspeed_m_s = self.ap.status.airspeed_m_s
+        out = self.brain.step(obs)
         c = out.command
         await self.ap.set_attitude(c)
         self.steps += 1

@@ -4,16 +4,23 @@ The input is what PX4 fixed-wing offboard takes from ``SET_ATTITUDE_TARGET``: ro
 and thrust (docs/px4-fixedwing-mavlink.md). The attitude loop brings roll and pitch to
 their setpoints as a first-order lag with a rate limit; the plane then turns in a
 coordinated turn, ``omega = g tan(roll) / v`` (clockwise for a positive, right-wing-down
-roll), climbs at ``v sin(pitch)`` (bounded), and its
-speed follows thrust between ``v_min`` (at ``thrust_at_v_min``, stall margin included) and
-``v_max`` (thrust 1) with a first-order lag. Heading is the paper's yaw (counter-clockwise
-from east); no wind, so ground speed is airspeed.
+roll), climbs at ``v sin(pitch)`` (bounded), and its speed follows thrust between ``v_min``
+(at ``thrust_at_v_min``) and ``v_max`` (thrust 1) with a first-order lag, less what the climb
+costs: a climb at ``h'`` takes ``g h' / v`` of acceleration (the energy that lifts the plane
+comes out of its speed, and a descent gives it back), down to the stall speed. Heading is the
+paper's yaw (counter-clockwise from east); no wind, so ground speed is airspeed.
+
+Airspeeds as PX4 names them: ``v_stall_m_s`` is ``FW_AIRSPD_STALL``; ``airframe_min_m_s`` =
+``v_min - airspeed_margin`` is ``FW_AIRSPD_MIN``, the slowest the airframe may fly; the
+formation never asks for less than ``v_min``, the margin above it (``guidance``).
 
 All arrays are shape (N,): one entry per plane, stepped together. Pure: numpy only.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -54,6 +61,41 @@ class PlaneParams:
     roll_rate_rad_s: float
     max_pitch_rad: float
     max_climb_m_s: float
+    v_stall_m_s: float  #: FW_AIRSPD_STALL: the model's floor
+    airspeed_margin_m_s: float  #: v_min above FW_AIRSPD_MIN
+
+    @property
+    def airframe_min_m_s(self) -> float:
+        """FW_AIRSPD_MIN: the slowest the airframe may fly."""
+        return self.v_min_m_s - self.airspeed_margin_m_s
+
+    def with_airframe(self, p: dict[str, float | None]) -> PlaneParams:
+        """These limits with an autopilot's airspeeds (``FW_AIRSPD_STALL/MIN/TRIM/MAX``,
+        ``FW_THR_TRIM``; a missing one keeps the mission's): the formation's ``v_min`` is
+        ``FW_AIRSPD_MIN`` plus the margin, ``v_max`` is ``FW_AIRSPD_MAX``, thrust maps to
+        speed on the line through (trim airspeed, trim thrust) and (max airspeed, 1).
+        ``ValueError`` naming the values when they are not ordered stall < min < max."""
+        have = {k: v for k, v in p.items() if v is not None and math.isfinite(v)}
+        if not have:
+            return self
+        stall = have.get("FW_AIRSPD_STALL", self.v_stall_m_s)
+        lowest = have.get("FW_AIRSPD_MIN", self.airframe_min_m_s)
+        v_max = have.get("FW_AIRSPD_MAX", self.v_max_m_s)
+        v_min = lowest + self.airspeed_margin_m_s
+        if not 0 < stall < lowest < v_min < v_max:
+            raise ValueError(f"airspeeds stall {stall:g}, min {lowest:g} (+ margin "
+                             f"{self.airspeed_margin_m_s:g}), max {v_max:g} m/s are not in "
+                             "order")  # fmt: skip
+        trim = have.get("FW_AIRSPD_TRIM", 0.5 * (v_min + v_max))
+        trim_thrust = have.get("FW_THR_TRIM", float(self.thrust_for_speed(trim)))
+        if not (lowest <= trim < v_max and 0.0 < trim_thrust < 1.0):
+            raise ValueError(f"trim airspeed {trim:g} m/s at thrust {trim_thrust:g} does not "
+                             f"lie between min {lowest:g} and max {v_max:g}")  # fmt: skip
+        at_v_min = trim_thrust + (v_min - trim) * (1.0 - trim_thrust) / (v_max - trim)
+        return dataclasses.replace(
+            self, v_min_m_s=v_min, v_max_m_s=v_max, v_stall_m_s=stall,
+            thrust_at_v_min=min(0.99, max(0.0, at_v_min)),
+        )  # fmt: skip
 
     def steady_speed(self, thrust: float) -> float:
         """Speed the plane settles at for a thrust (0..1), clipped to [v_min, v_max]: linear
@@ -116,9 +158,11 @@ def step(
     pitch_cmd = _clip(pitch_cmd, -p.max_pitch_rad, p.max_pitch_rad)
     s.roll_rad = _track(s.roll_rad, roll_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
     s.pitch_rad = _track(s.pitch_rad, pitch_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
+    climb = _clip(s.speed_m_s * np.sin(s.pitch_rad), -p.max_climb_m_s, p.max_climb_m_s)
     v_target = p.steady_speeds(np.asarray(thrust, dtype=np.float64))
-    s.speed_m_s = s.speed_m_s + (v_target - s.speed_m_s) * min(1.0, dt / p.speed_tau_s)
-    s.speed_m_s = _clip(s.speed_m_s, p.v_min_m_s, p.v_max_m_s)
+    s.speed_m_s = (s.speed_m_s + (v_target - s.speed_m_s) * min(1.0, dt / p.speed_tau_s)
+                   - G * climb / np.maximum(s.speed_m_s, 1.0) * dt)  # fmt: skip
+    s.speed_m_s = _clip(s.speed_m_s, p.v_stall_m_s, p.v_max_m_s)
     # Aircraft roll is positive right wing down: a right (clockwise) turn, so the paper's
     # anticlockwise yaw DEcreases.
     omega = -G * np.tan(s.roll_rad) / s.speed_m_s
@@ -136,5 +180,4 @@ def step(
     s.east_m = s.east_m + de
     s.north_m = s.north_m + dn
     s.yaw_rad = np.arctan2(sin1, cos1)
-    climb = _clip(s.speed_m_s * np.sin(s.pitch_rad), -p.max_climb_m_s, p.max_climb_m_s)
     s.alt_m = s.alt_m + climb * dt

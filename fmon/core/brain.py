@@ -42,6 +42,8 @@ class Observation:
     fire_deltas: list[FireDelta] = field(default_factory=list)  #: from peers
     states: list[UavState] = field(default_factory=list)  #: from neighbours
     snapshots: list[MapSnapshot] = field(default_factory=list)  #: peers' whole maps
+    #: the autopilot's airspeed where it differs from the pose's ground speed (wind)
+    airspeed_m_s: float | None = None
 
 
 class StepOutput(NamedTuple):
@@ -60,6 +62,11 @@ def own_maps(cfg: BrainConfig, fire: npt.NDArray[np.bool_]) -> FireMaps:
 
 AVOID_HOLD_S = 3.0  #: keep an avoidance heading this long after the last conflict
 OFF_STATION = 1.5  #: a UAV farther than this many r_l from its VA is off station
+LEVEL_M = 5.0  #: within this of its target altitude a UAV flies level
+#: what a UAV is doing (``Brain.phase``): on station over its VA, on the way to it, climbing
+#: to the mission altitude, climbing away from heat, or descending
+PHASES = ("station", "transit", "climb", "heat_climb", "descent")
+LEVEL_PHASES = ("station", "transit")  #: synchronisation acts in these (``sync_when_level``)
 
 
 class Brain:
@@ -88,6 +95,7 @@ class Brain:
         )[0]
         self.va_vel = np.zeros(2)
         self.alt_target_m = cfg.guidance.alt_m
+        self.phase = "transit"  #: ``PHASES``: what the UAV did in its last step
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self._next_place_t = -math.inf
         #: coverage refinement's timing (None: the paper's forces throughout)
@@ -252,7 +260,13 @@ class Brain:
         omega_max = guidance.max_turn_rate(speed, plane.max_bank_rad)
         va = guidance.VaMotion(va_e, va_n, *self.va_vel.tolist())
         demand = guidance.follow_va(pose, va, g.loiter_radius_m, speed / omega_max)
-        if self.cfg.modules.synchronisation:
+        self.alt_target_m = avoidance.heat_altitude(
+            obs.heat_c, g.heat_limit_c, alt, g.alt_m, g.heat_climb_m, self.alt_target_m
+        )
+        self.phase = self._phase(east, north, alt, va_e, va_n)
+        if self.cfg.modules.synchronisation and (
+            self.phase in LEVEL_PHASES or not g.sync_when_level
+        ):
             phase = guidance.polar_angle(east, north, va_e, va_n)
             thrust = guidance.sync_thrust(phase, [s.phase_rad for s in near])
         else:
@@ -275,13 +289,23 @@ class Brain:
             if avoided != omega:
                 omega = avoided
                 yaw_cmd = guidance.wrap(yaw + omega / g.heading_gain)
-        self.alt_target_m = avoidance.heat_altitude(
-            obs.heat_c, g.heat_limit_c, alt, g.alt_m, g.heat_climb_m, self.alt_target_m
-        )
         command = guidance.attitude_command(
-            omega, pose, self.alt_target_m, yaw_cmd, thrust, plane, g.altitude_gain
-        )
+            omega, pose, self.alt_target_m, yaw_cmd, thrust, plane, g.altitude_gain,
+            obs.airspeed_m_s,
+        )  # fmt: skip
         return command, conflicts, yaw_des
+
+    def _phase(self, east: float, north: float, alt: float, va_e: float, va_n: float) -> str:
+        """One of ``PHASES``: climbing or descending while more than ``LEVEL_M`` from the
+        target altitude, else on station within ``OFF_STATION`` r_l of the VA."""
+        to_go = self.alt_target_m - alt
+        if to_go > LEVEL_M:
+            heat = self.alt_target_m > self.cfg.guidance.alt_m + LEVEL_M
+            return "heat_climb" if heat else "climb"
+        if to_go < -LEVEL_M:
+            return "descent"
+        d = math.hypot(east - va_e, north - va_n)
+        return "station" if d <= OFF_STATION * self.cfg.guidance.loiter_radius_m else "transit"
 
     def _fire_goal(
         self, east: float, north: float, va_e: float, va_n: float

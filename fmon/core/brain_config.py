@@ -52,6 +52,7 @@ class GuidanceConfig:
     heat_limit_c: float  #: thermometer reading that makes a UAV climb
     heat_climb_m: float  #: how much higher it goes while too hot
     fire_safe_turns: bool  #: no turn onto an arc over known fire (avoidance.py)
+    sync_when_level: bool  #: synchronise only in level flight (guidance.py: airspeed)
 
 
 @dataclass(frozen=True, slots=True)

@@ -27,6 +27,18 @@ to ``[0.4, 1.0] thrust_max``. A UAV ahead of the group slows down, one behind sp
 Command. Fixed-wing PX4 offboard takes roll, pitch and thrust (docs/px4-fixedwing-mavlink.md):
 ``roll = atan(omega v / g)`` for the turn rate wanted, ``pitch = asin(climb / v)`` for the
 climb rate that closes the altitude error.
+
+Airspeed (beyond the paper: in offboard attitude control PX4's energy controller is out of
+the loop, so the command keeps the plane flying). A climb at ``h'`` costs ``g h' / v`` of
+acceleration (``core/aircraft.py``); the command buys it back with thrust, the speed that
+thrust would settle at raised by ``tau g h' / v`` (``climb_thrust``), and where thrust runs
+out the climb gives way: the climb rate shrinks to nothing as the airspeed falls through the
+``CLIMB_BAND_M_S`` above ``v_min`` (itself the airframe's minimum plus a margin), and below
+``v_min`` the plane flies level at full thrust until it is back. Synchronisation, which
+trades speed for phase, acts only in level flight (``brain``, ``sync_when_level``): gated to
+the loiter over the VA alone, it left UAVs on their way to a VA unsynchronised and raised
+the RVO conflicts by half on exp2_1 for no airspeed gained (level flight never goes below
+``v_min``).
 """
 
 from __future__ import annotations
@@ -39,6 +51,7 @@ from fmon.core.aircraft import G, PlaneParams, Pose
 
 THRUST_MAX = 1.0
 THRUST_NOMINAL = 0.7 * THRUST_MAX
+CLIMB_BAND_M_S = 2.0  #: airspeed above v_min over which a climb is given up
 
 
 def wrap(angle: float) -> float:
@@ -133,21 +146,39 @@ class AttitudeCommand(NamedTuple):
 
 def attitude_command(
     omega: float, pose: Pose, alt_target: float, yaw_cmd: float, thrust: float,
-    limits: PlaneParams, altitude_gain: float,
+    limits: PlaneParams, altitude_gain: float, airspeed_m_s: float | None = None,
 ) -> AttitudeCommand:  # fmt: skip
     """Coordinated-turn bank for ``omega`` and pitch for the climb that closes the altitude,
-    within the plane's bank, pitch and climb limits."""
+    within the plane's bank, pitch and climb limits and its airspeed (module docstring:
+    the climb shrinks near ``v_min``, its cost is paid in thrust). ``airspeed_m_s``: the
+    autopilot's airspeed, where it differs from the pose's ground speed (wind)."""
     alt = pose.alt_m
     max_bank_rad, max_pitch_rad = limits.max_bank_rad, limits.max_pitch_rad
     max_climb = limits.max_climb_m_s
     v = max(pose.speed_m_s, 1.0)
+    air = v if airspeed_m_s is None else max(airspeed_m_s, 1.0)
     # Anticlockwise turn (omega > 0) is a LEFT bank: roll is negative in the aircraft frame.
     roll = -math.atan(omega * v / G)
     roll = max(-max_bank_rad, min(max_bank_rad, roll))
     climb = max(-max_climb, min(max_climb, altitude_gain * (alt_target - alt)))
+    # thrust for the climb wanted; the climb flown gives way where the thrust runs out
+    thrust = THRUST_MAX if air < limits.v_min_m_s else climb_thrust(thrust, climb, air, limits)
+    if climb > 0.0:
+        room = (air - limits.v_min_m_s) / CLIMB_BAND_M_S
+        climb *= 0.0 if room <= 0.0 else 1.0 if room >= 1.0 else room
     pitch = math.asin(max(-1.0, min(1.0, climb / v)))
     pitch = max(-max_pitch_rad, min(max_pitch_rad, pitch))
     return AttitudeCommand(roll, pitch, yaw_cmd, thrust)
+
+
+def climb_thrust(thrust: float, climb: float, v: float, limits: PlaneParams) -> float:
+    """``thrust`` with what a climb at ``climb`` m/s costs at airspeed ``v`` paid for: the
+    steady speed raised by ``tau g climb / v`` (``aircraft.step``), less for a descent."""
+    if climb == 0.0:
+        return thrust
+    per_speed = (1.0 - limits.thrust_at_v_min) / (limits.v_max_m_s - limits.v_min_m_s)
+    paid = thrust + limits.speed_tau_s * G * climb / v * per_speed
+    return 0.0 if paid <= 0.0 else THRUST_MAX if paid >= THRUST_MAX else paid
 
 
 def max_turn_rate(speed: float, max_bank_rad: float) -> float:

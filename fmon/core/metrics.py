@@ -246,3 +246,27 @@ def close_pairs(pos: npt.NDArray[np.float64], distance_m: float) -> list[tuple[i
     diff = pos[:, None, :] - pos[None, :, :]
     close = (diff**2).sum(-1) < distance_m**2
     return [(i, j) for i, j in itertools.combinations(range(len(pos)), 2) if close[i, j]]
+
+
+class AirspeedLog:
+    """The lowest airspeed in each flight phase (``brain.PHASES``, and "failsafe" for a lost
+    UAV's plane under its autopilot), and the seconds any plane flew below the airframe's
+    minimum airspeed (``PlaneParams.airframe_min_m_s``: PX4's FW_AIRSPD_MIN)."""
+
+    def __init__(self, airframe_min_m_s: float) -> None:
+        self.floor = airframe_min_m_s
+        self.lowest: dict[str, float] = {}
+        self.below_s = 0.0
+
+    def see(self, phase: str, airspeed_m_s: float) -> None:
+        if airspeed_m_s < self.lowest.get(phase, np.inf):
+            self.lowest[phase] = airspeed_m_s
+
+    def step(self, airspeeds: npt.NDArray[np.float64], dt: float) -> None:
+        if airspeeds.size and float(airspeeds.min()) < self.floor:
+            self.below_s += dt
+
+    def stats(self) -> dict[str, float]:
+        out = {f"min_airspeed_{phase}_m_s": round(v, 3) for phase, v in sorted(self.lowest.items())}
+        out["below_min_airspeed_s"] = round(self.below_s, 3)
+        return out

@@ -2,7 +2,8 @@
 
 What PX4's fixed-wing navigator does when no offboard setpoints drive the plane: fly a
 loiter circle (clockwise seen from above, as PX4's positive ``NAV_LOITER_RAD``) around a
-centre at a target altitude, at trim thrust. The output is the same (roll, pitch, thrust)
+centre at a target altitude, at trim thrust plus what a climb costs (as PX4's energy
+controller: ``guidance.attitude_command``). The output is the same (roll, pitch, thrust)
 the offboard ``SET_ATTITUDE_TARGET`` carries, so one kinematic model (``kinematics.py``)
 flies both. Pure: math only.
 
@@ -61,7 +62,7 @@ def loiter_command(
     error = wrap(loiter_heading(east, north, c) - yaw)
     omega = max(-omega_max, min(omega_max, feed_forward + HEADING_GAIN * error))
     cmd = attitude_command(omega, pose, c.alt_m, yaw, thrust, p, ALTITUDE_GAIN)
-    return cmd.roll_rad, cmd.pitch_rad, thrust
+    return cmd.roll_rad, cmd.pitch_rad, cmd.thrust
 
 
 def course_command(
@@ -73,7 +74,7 @@ def course_command(
     omega_max = max_turn_rate(v, p.max_bank_rad)
     omega = max(-omega_max, min(omega_max, HEADING_GAIN * wrap(yaw - pose.yaw_rad)))
     cmd = attitude_command(omega, pose, alt_m, yaw, thrust, p, ALTITUDE_GAIN)
-    return cmd.roll_rad, cmd.pitch_rad, thrust
+    return cmd.roll_rad, cmd.pitch_rad, cmd.thrust
 
 
 def climb_out_command(alt: float, target_alt: float, p: PlaneParams) -> tuple[float, float, float]:

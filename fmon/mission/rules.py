@@ -59,6 +59,12 @@ def check(m: Mission) -> None:
         raise ValueError("team.spacing_m must exceed 2 * uav.safety_radius_m")
     if m.plane.v_max_m_s <= m.plane.v_min_m_s:
         raise ValueError("plane.v_max_m_s must exceed plane.v_min_m_s")
+    p = m.plane
+    if p.airspeed_margin_m_s >= p.v_min_m_s:
+        raise ValueError("plane.airspeed_margin_m_s must be less than plane.v_min_m_s")
+    if p.v_stall_m_s is not None and p.v_stall_m_s >= p.v_min_m_s - p.airspeed_margin_m_s:
+        raise ValueError("plane.v_stall_m_s must be below the airframe's minimum airspeed "
+                         "(plane.v_min_m_s - plane.airspeed_margin_m_s)")  # fmt: skip
     g_turn = 9.81 * math.tan(math.radians(m.plane.max_bank_deg))
     if m.plane.v_max_m_s**2 / g_turn >= m.uav.loiter_radius_m:
         raise ValueError(

@@ -179,6 +179,10 @@ class Plane(_Section, kw_only=True):
     roll_rate_deg_s: Positive = 60.0
     max_pitch_deg: Annotated[float, msgspec.Meta(ge=1, lt=45)] = 15.0
     max_climb_m_s: Positive = 5.0
+    #: v_min_m_s above the airframe's minimum airspeed (PX4's FW_AIRSPD_MIN = v_min - margin)
+    airspeed_margin_m_s: Annotated[float, msgspec.Meta(ge=0, le=20)] = 2.0
+    #: FW_AIRSPD_STALL (default 85 % of the airframe's minimum airspeed)
+    v_stall_m_s: Positive | None = None
 
 
 class Guidance(_Section, kw_only=True):
@@ -196,6 +200,9 @@ class Guidance(_Section, kw_only=True):
     heat_climb_m: Annotated[float, msgspec.Meta(ge=1, le=1000)] = 60.0  #: climb while too hot
     #: no turn onto an arc over known fire; off station, the way back over least fire
     fire_safe_turns: bool = True
+    #: synchronisation (eq. 16-18) only in level flight: in a climb or a descent a UAV flies
+    #: the thrust its airspeed needs (core/guidance.py), not the phase's
+    sync_when_level: bool = True
 
 
 class Failsafe(_Section, kw_only=True):
@@ -289,6 +296,9 @@ class Mission(_Section, kw_only=True):
             speed_tau_s=p.speed_tau_s, max_bank_rad=math.radians(p.max_bank_deg),
             attitude_tau_s=p.roll_tau_s, roll_rate_rad_s=math.radians(p.roll_rate_deg_s),
             max_pitch_rad=math.radians(p.max_pitch_deg), max_climb_m_s=p.max_climb_m_s,
+            v_stall_m_s=(0.85 * (p.v_min_m_s - p.airspeed_margin_m_s) if p.v_stall_m_s is None
+                         else p.v_stall_m_s),
+            airspeed_margin_m_s=p.airspeed_margin_m_s,
         )  # fmt: skip
 
     @property
@@ -371,7 +381,7 @@ class Mission(_Section, kw_only=True):
                 neighbour_timeout_s=g.neighbour_timeout_s, safety_radius_m=u.safety_radius_m,
                 rvo_horizon_s=g.rvo_horizon_s, rvo_margin=g.rvo_margin,
                 heat_limit_c=g.heat_limit_c, heat_climb_m=g.heat_climb_m,
-                fire_safe_turns=g.fire_safe_turns,
+                fire_safe_turns=g.fire_safe_turns, sync_when_level=g.sync_when_level,
             ),
             limits=self.plane_params,
             modules=ModuleSwitches(

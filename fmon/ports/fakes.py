@@ -92,6 +92,10 @@ class FakeAutopilot:
                 raise AutopilotError(f"parameter {name} = {value}: DOES_NOT_EXIST")
             self.params[name] = value
 
+    async def read_params(self, names: tuple[str, ...]) -> dict[str, float | None]:
+        return {name: None if name not in self.params else float(self.params[name])
+                for name in names}  # fmt: skip
+
     async def arm(self) -> None:
         self.log.append("arm")
         if self.refuse_arm or not self._status.armable:

@@ -128,9 +128,10 @@ class AutopilotLink:
     # -- flight procedures (the agent's) -----------------------------------------------
     async def trim_telemetry(self) -> None:
         """Ask for less of what the agent does not read (radio bandwidth and CPU on both
-        ends): local NED position, attitude quaternion, VFR_HUD at 1 Hz. The position (and
-        velocity) from GLOBAL_POSITION_INT stays at the autopilot's rate."""
-        for name in ("position_velocity_ned", "attitude_quaternion", "fixedwing_metrics"):
+        ends): local NED position and attitude quaternion at 1 Hz. The position (and
+        velocity) from GLOBAL_POSITION_INT and the airspeed (VFR_HUD) stay at the
+        autopilot's rates."""
+        for name in ("position_velocity_ned", "attitude_quaternion"):
             try:
                 await asyncio.wait_for(getattr(self.telemetry, f"set_rate_{name}")(1.0), 5)
             except (TelemetryError, TimeoutError) as err:  # PX4 may refuse; harmless
@@ -255,7 +256,7 @@ class MavsdkAutopilot:
 
     async def __aenter__(self) -> MavsdkAutopilot:
         loops = (self._position, self._velocity_ned, self._attitude, self._mode, self._armed,
-                 self._in_air, self._health, self._connection)  # fmt: skip
+                 self._in_air, self._health, self._connection, self._airspeed)  # fmt: skip
         self._tasks = [asyncio.create_task(f(), name=f"telemetry{f.__name__}") for f in loops]
         return self
 
@@ -281,6 +282,11 @@ class MavsdkAutopilot:
             self._heading = a.yaw_deg
             if math.hypot(*self._velocity) > SPEED_FOR_COURSE_M_S:
                 return  # flying: the course from the velocity is the yaw
+
+    async def _airspeed(self) -> None:
+        async for fw in self.link.telemetry.subscribe_fixedwing_metrics():
+            if math.isfinite(fw.airspeed_m_s):
+                self.status.airspeed_m_s = fw.airspeed_m_s
 
     async def _mode(self) -> None:
         async for fm in self.link.telemetry.subscribe_flight_mode():
@@ -318,6 +324,9 @@ class MavsdkAutopilot:
                                      ) from None  # fmt: skip
             if not math.isclose(now, value, rel_tol=1e-5, abs_tol=1e-4):
                 raise AutopilotError(f"parameter {name} = {value} did not take (it is {now})")
+
+    async def read_params(self, names: tuple[str, ...]) -> dict[str, float | None]:
+        return await self.link.read_params(names)
 
     async def arm(self) -> None:
         try:

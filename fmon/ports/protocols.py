@@ -73,6 +73,7 @@ class AutopilotStatus:
     in_air: bool | None = None
     armable: bool | None = None  #: the autopilot's pre-arm checks pass
     connected: bool = True  #: the link's own heartbeat judgement
+    airspeed_m_s: float | None = None  #: the autopilot's airspeed (VFR_HUD)
 
 
 class Autopilot(Protocol):
@@ -90,6 +91,10 @@ class Autopilot(Protocol):
     async def configure(self, params: dict[str, int | float]) -> None:
         """Set the autopilot's parameters (ints: INT32, floats: REAL32) and read each back;
         ``AutopilotError`` naming the first that did not take."""
+        ...
+
+    async def read_params(self, names: tuple[str, ...]) -> dict[str, float | None]:
+        """Each parameter's value, None where the autopilot has no such parameter."""
         ...
 
     async def arm(self) -> None: ...

@@ -94,6 +94,7 @@ class Engine:
         self.min_separation_at: tuple[float, int, int] | None = None
         self.va_in_augmentation_s = 0.0  #: seconds with any VA inside the TRUE augmentation map
         self.uav_over_fire_s = 0.0  #: seconds with any UAV above a truly on-fire cell
+        self.airspeed = metrics.AirspeedLog(self.plane.airframe_min_m_s)
 
     def _plan_losses(self, lost: dict[int, float], plane: str) -> None:
         if any(not 0 <= i < self.n for i in lost):
@@ -171,6 +172,7 @@ class Engine:
                 self._leave(t)
             self._control_step(t, k, cadence)
             aircraft.step(self.planes, *self._commands, self.plane, dt)
+            self.airspeed.step(self.planes.speed_m_s, dt)
             self._safety()
             if k % sample_every == 0:
                 self._second(t, series, tracks)
@@ -185,7 +187,7 @@ class Engine:
                    "va_in_augmentation_s": self.va_in_augmentation_s,
                    "uav_over_fire_s": self.uav_over_fire_s,
                    "va_reinits": float(sum(b.reinits for b in self.brains)),
-                   "uavs_lost": float(sum(self.gone))},
+                   "uavs_lost": float(sum(self.gone)), **self.airspeed.stats()},
         )  # fmt: skip
 
     def _second(self, t: float, series: list[dict[str, float]], tracks: dict[str, list]) -> None:
@@ -248,10 +250,12 @@ class Engine:
                     roll[i], pitch[i], thrust[i] = navigator.loiter_command(
                         poses[i], self._holds[i], THRUST_NOMINAL, self.plane
                     )
+                    self.airspeed.see("failsafe", poses[i].speed_m_s)
                 continue
             pose = poses[i]
             seen = self._sense(t, i, pose) if cadence.sense_due(k) else None
             out = brain.step(observe(t, pose, inbox[i], self.heat[i], seen))
+            self.airspeed.see(brain.phase, pose.speed_m_s)
             if out.fire_delta is not None:
                 self.bus.publish_fire(t, out.fire_delta)
             conflict_pairs.extend((i, j) for j in out.conflicts)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import csv
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,6 +78,7 @@ def mean_curves(runs: list[RunSummary]) -> dict[str, list[dict[str, float]]]:
 def summary_rows(runs: list[RunSummary]) -> list[dict[str, float | str]]:
     """One row per experiment: mean and std of final and averaged metrics, safety stats."""
     rows: list[dict[str, float | str]] = []
+    stats = list(dict.fromkeys(k for r in runs for k in r.stats))  # every row: every column
     for exp in dict.fromkeys(r.experiment for r in runs):
         group = [r for r in runs if r.experiment == exp]
         row: dict[str, float | str] = {"experiment": exp, "reps": len(group)}
@@ -85,8 +87,14 @@ def summary_rows(runs: list[RunSummary]) -> list[dict[str, float | str]]:
             row[f"final_{k}"] = float(np.mean(finals))
             row[f"final_{k}_std"] = float(np.std(finals))
             row[f"mean_{k}"] = float(np.mean([r.averaged[k] for r in group]))
-        for k in group[0].stats:
-            row[k] = float(np.mean([r.stats[k] for r in group]))
+        for k in stats:
+            have = [r.stats[k] for r in group if k in r.stats]
+            if not have:  # e.g. a flight phase no run of this experiment flew
+                row[k] = math.nan
+            elif k.startswith("min_airspeed_"):  # the lowest of the runs, not a mean
+                row[k] = float(min(have))
+            else:
+                row[k] = float(np.mean(have))
         conflicts = sum(r.final["conflicts"] for r in group)
         row["collisions_per_conflict"] = (
             sum(r.final["collisions"] for r in group) / conflicts if conflicts else 0.0

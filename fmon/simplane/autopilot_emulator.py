@@ -57,6 +57,7 @@ MAVSDK_GCS_SYSID = 245  #: the system id MAVSDK takes as a ground station (the a
 GCS_SYSID = 255  #: QGroundControl's system id
 TRUSTED_SYSIDS = frozenset({MAVSDK_GCS_SYSID, GCS_SYSID})  #: obeyed by default (+ its own)
 SETPOINT_FRESH_S = 0.5  #: OFFBOARD needs a setpoint this recent
+CLIMBING_M_S = 0.5  #: a climb rate above this counts as a climb in the airspeed report
 
 
 def _finite(value: float) -> float:
@@ -101,6 +102,8 @@ class EmulatedPx4:
         self.climb_m_s = 0.0
         self.landed_t = 0.0
         self.battery = Battery(capacity_mah=battery_mah)
+        #: the lowest airspeed flown in each phase: the mode, "_climb" while climbing
+        self.min_airspeed: dict[str, float] = {}
         self.params = px4_params.defaults(sysid, plane, loiter_radius_m)
         self.trim_thrust = float(self.params["FW_THR_TRIM"].value)
         self.intervals = {k: 1.0 / hz for k, hz in px4_telemetry.DEFAULT_RATES_HZ.items()}
@@ -176,6 +179,10 @@ class EmulatedPx4:
                 out.append(self._heartbeat())
         else:
             self.climb_m_s = (float(s.alt_m[i]) - alt_before) / dt
+            phase = self.mode.name.lower() + ("_climb" if self.climb_m_s > CLIMBING_M_S else "")
+            v = float(s.speed_m_s[i])
+            if v < self.min_airspeed.get(phase, math.inf):
+                self.min_airspeed[phase] = v
             climbing = self.landed_state == M.MAV_LANDED_STATE_TAKEOFF
             if climbing and s.alt_m[i] >= 0.95 * self.circle.alt_m:
                 self.landed_state = M.MAV_LANDED_STATE_IN_AIR

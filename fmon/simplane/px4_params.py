@@ -47,8 +47,8 @@ def defaults(sysid: int, plane: PlaneParams, loiter_radius_m: float) -> dict[str
         # 2 Manual (both flown as Position here), 3 Return, 4 Land, 5 Hold
         "COM_OBL_RC_ACT": Param(0, i32, 0, 5),
         "COM_DISARM_LAND": Param(2.0, real, -1.0, 20.0),
-        "FW_AIRSPD_STALL": Param(0.8 * plane.v_min_m_s, real),
-        "FW_AIRSPD_MIN": Param(plane.v_min_m_s, real),
+        "FW_AIRSPD_STALL": Param(plane.v_stall_m_s, real),
+        "FW_AIRSPD_MIN": Param(plane.airframe_min_m_s, real),
         "FW_AIRSPD_MAX": Param(plane.v_max_m_s, real),
         "FW_AIRSPD_TRIM": Param(trim_speed, real),
         "FW_THR_ASPD_MIN": Param(plane.thrust_at_v_min, real),

@@ -92,6 +92,16 @@ class Simplane:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def airspeed_report(self) -> list[str]:
+        """Per plane, the lowest airspeed flown in each phase and the airframe's minimum."""
+        lines = []
+        for p in self.planes:
+            lowest = ", ".join(f"{k} {v:.1f}" for k, v in sorted(p.min_airspeed.items()))
+            floor = float(p.params["FW_AIRSPD_MIN"].value)
+            lines.append(f"plane {p.sysid}: lowest airspeed (m/s) {lowest or '-'}; "
+                         f"FW_AIRSPD_MIN {floor:.1f}")  # fmt: skip
+        return lines
+
     # -- one pass ---------------------------------------------------------------------
     def _lost(self) -> bool:
         if self.drop and self._loss() < self.drop:
