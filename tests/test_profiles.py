@@ -28,12 +28,15 @@ def test_the_paper_profile_resolves_to_the_papers_brain() -> None:
     assert not p.fire_gradient
     assert p.va_tau_s == 0.0
     assert not paper.guidance.fire_safe_turns
+    assert ours.guidance.sync_when_level
+    assert not paper.guidance.sync_when_level  # the paper synchronises in climbs too
     assert not paper.maps.priority  # no refinement: no priority map
     assert paper.maps.radii == m.map_radii  # the paper's augmentation map, no margin
     # what the paper specifies is left alone
     assert paper.formation.constants == f.constants
     assert paper.guidance == type(paper.guidance)(**{
-        **{k: getattr(ours.guidance, k) for k in ours.guidance.__slots__}, "fire_safe_turns": False
+        **{k: getattr(ours.guidance, k) for k in ours.guidance.__slots__},
+        "fire_safe_turns": False, "sync_when_level": False,
     })  # fmt: skip
     assert paper.modules == ours.modules
 
