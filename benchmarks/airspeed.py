@@ -97,7 +97,8 @@ def emulator() -> dict[str, float]:
         if then is not None:
             plane.receive(gcs.command_long_encode(1, 1, then, 0, 0, 0, 0, 0, 0, 0, 0).pack(gcs))
     return {k: round(v, 2) for k, v in sorted(plane.min_airspeed.items())} | {
-        "FW_AIRSPD_MIN": float(plane.params["FW_AIRSPD_MIN"].value)}
+        "FW_AIRSPD_MIN": float(plane.params["FW_AIRSPD_MIN"].value)
+    }
 
 
 def main() -> None:

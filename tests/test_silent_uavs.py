@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 
+import msgspec
 import numpy as np
 import pytest
 
@@ -66,3 +67,54 @@ def test_ground_base_coverage_counts_the_uavs_heard_within_the_silent_time() -> 
     watch.states[1] = (now - 3.0, _state(1, 0.0))
     assert watch.va_coverage(SMALL) == pytest.approx(_coverage(0))
     assert len(watch.rows()) == 2  # the table still lists it, with its age
+
+
+def test_the_orphans_track_is_its_course_then_straight_home() -> None:
+    from fmon.core.failsafe import orphan_position
+
+    here = (0.0, 0.0, 20.0, 0.0)  # flying east at 20 m/s
+    assert orphan_position(*here, 0.5, (0.0, -1000.0), 1.0) == (10.0, 0.0, 20.0, 0.0)
+    e, n, ve, vn = orphan_position(*here, 11.0, (20.0, -1000.0), 1.0)
+    assert (e, n) == pytest.approx((20.0, -200.0))  # 1 s on course, then 10 s south at 20 m/s
+    assert (ve, vn) == pytest.approx((0.0, -20.0))
+    assert orphan_position(*here, 100.0, (20.0, -1000.0), 1.0) == (20.0, -1000.0, 0.0, 0.0)
+
+
+def test_a_silent_peer_stays_an_obstacle_until_it_has_climbed_out() -> None:
+    """UAV 1 goes silent beside UAV 0, its home where UAV 0 flies: dropped from the
+    neighbours after the neighbour time-out, but UAV 0 still gives way where fmon's
+    failsafe flies it (home, through UAV 0), until it is known to be above the formation's
+    layer; never with ``silent_obstacles`` off."""
+    import dataclasses
+
+    from fmon.core.brain import Brain, Observation, Pose
+
+    no_fire = np.zeros(SMALL.grid.shape, bool)
+    me = Pose(1000.0, 1000.0, 150.0, 0.0, 15.0)
+    peer = messages.UavState(
+        uav=1, seq=1, t=0.0, east_m=me.east_m, north_m=me.north_m + 5.0, alt_m=150.0,
+        yaw_rad=np.pi / 2, speed_m_s=15.0, vel_east_m_s=0.0, vel_north_m_s=15.0,
+        va_east_m=0.0, va_north_m=0.0, phase_rad=0.0,
+    )  # fmt: skip
+
+    def flown(cfg) -> list[tuple[int, ...]]:
+        """UAV 0's conflicts: heard, just after the time-out, and past the climb-out."""
+        g = dataclasses.replace(cfg.guidance, homes=((0.0, 0.0), (me.east_m, me.north_m)))
+        brain = Brain(0, dataclasses.replace(cfg, guidance=g), no_fire, me)
+        timeout, keep = g.neighbour_timeout_s, g.silent_obstacle_s
+        out = [brain.step(Observation(t=0.0, pose=me, states=[peer])).conflicts]
+        brain.step(Observation(t=timeout + 1.5, pose=me))
+        assert 1 not in brain.neighbours  # out of the formation
+        out.append(brain.step(Observation(t=timeout + 2.0, pose=me)).conflicts)
+        brain.step(Observation(t=keep + 1.0, pose=me))
+        out.append(brain.step(Observation(t=keep + 1.1, pose=me)).conflicts)
+        return out
+
+    cfg = SMALL.brain_config(2)
+    assert cfg.guidance.silent_obstacle_s > cfg.guidance.neighbour_timeout_s
+    assert flown(cfg) == [(1,), (1,), ()]
+    off = msgspec.structs.replace(
+        SMALL, guidance=msgspec.structs.replace(SMALL.guidance, silent_obstacles=False)
+    ).brain_config(2)
+    assert off.guidance.silent_obstacle_s == 0.0
+    assert flown(off) == [(1,), (), ()]

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import avoidance, guidance, placement, refinement
+from fmon.core import avoidance, failsafe, guidance, placement, refinement
 from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
 from fmon.core.fire_map import FireMaps
@@ -102,6 +102,8 @@ class Brain:
         self._climber = refinement.Climber(f.refine_after_s) if f.refine else None
         self._seq = seq_start
         self._neighbours: dict[int, UavState] = {}
+        #: peers gone silent, still obstacles for avoidance (``silent_obstacle_s``)
+        self._silent: dict[int, UavState] = {}
         self._heard: dict[int, float] = {}  #: when each neighbour's newest state arrived
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
         #: per neighbour, the state before its newest one (their yaws give its turn rate)
@@ -131,6 +133,7 @@ class Brain:
             # from a new start, and the mesh's admission bounds a sender's time by ours
             if state.uav != me and (old is None or state.t > old.t):
                 neighbours[state.uav] = state
+                self._silent.pop(state.uav, None)
                 heard[state.uav] = obs.t
                 if old is not None:
                     previous[state.uav] = old  # the turn rate is worked out when used
@@ -143,7 +146,11 @@ class Brain:
             # silent by the time of receipt: a sender's own clock cannot keep it alive
             timeout = self.cfg.guidance.neighbour_timeout_s
             for uav in [u for u, at in heard.items() if obs.t - at > timeout]:
-                del self._neighbours[uav], heard[uav]
+                self._silent[uav] = self._neighbours.pop(uav)
+                del heard[uav]
+            keep = self.cfg.guidance.silent_obstacle_s
+            for uav in [u for u, s in self._silent.items() if obs.t - s.t > keep]:
+                del self._silent[uav]  # known to have climbed out of the layer
 
     def snapshot(self, t: float) -> MapSnapshot:
         """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
@@ -245,6 +252,21 @@ class Brain:
             ))  # fmt: skip
         return out
 
+    def _orphans(self, pose: Pose, t: float, radius: float) -> list[avoidance.Neighbour]:
+        """Silent peers within ``radius`` where fmon's failsafe has flown them since their
+        last state (``failsafe.orphan_position``): obstacles until they have climbed out of
+        the formation's layer, never formation members."""
+        g, out = self.cfg.guidance, []
+        for s in self._silent.values():
+            home = g.homes[s.uav] if s.uav < len(g.homes) else (s.east_m, s.north_m)
+            e, n, ve, vn = failsafe.orphan_position(
+                s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s, t - s.t, home,
+                g.offboard_loss_s,
+            )  # fmt: skip
+            if math.hypot(e - pose.east_m, n - pose.north_m) < radius:
+                out.append(avoidance.Neighbour(s.uav, e, n, ve, vn))
+        return out
+
     def _neighbours_within(self, pose: Pose, radius: float) -> list[UavState]:
         east, north = pose.east_m, pose.north_m
         return [
@@ -279,6 +301,8 @@ class Brain:
             )  # fmt: skip
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
         neighbours = self._extrapolated(near, obs.t)
+        if self._silent:
+            neighbours += self._orphans(pose, obs.t, g.neighbour_radius_m)
         conflicts = avoidance.rvo_conflicts(
             pose, yaw_des, plane.steady_speed(thrust), neighbours, g.safety_radius_m,
             g.rvo_horizon_s,

@@ -53,6 +53,11 @@ class GuidanceConfig:
     heat_climb_m: float  #: how much higher it goes while too hot
     fire_safe_turns: bool  #: no turn onto an arc over known fire (avoidance.py)
     sync_when_level: bool  #: synchronise only in level flight (guidance.py: airspeed)
+    #: a silent peer stays an obstacle this long after its last state (0: dropped with its
+    #: state), flown as fmon's failsafe flies it (``failsafe.orphan_position``)
+    silent_obstacle_s: float = 0.0
+    offboard_loss_s: float = 1.0  #: the team's COM_OF_LOSS_T
+    homes: tuple[tuple[float, float], ...] = ()  #: each UAV's home (the start line)
 
 
 @dataclass(frozen=True, slots=True)

@@ -70,5 +70,40 @@ def return_altitude(uav: int, rules: FailsafeRules) -> float:
     return rules.formation_top_m + rules.clearance_m + (uav % rules.layers) * rules.layer_m
 
 
+#: the climb an orphan is counted on for, as a share of the plane's climb limit: the
+#: autopilot's own climb home (Return) at trim thrust, under PX4's energy control
+ORPHAN_CLIMB = 0.5
+
+
+def climb_out_s(rules: FailsafeRules, from_alt_m: float, safety_radius_m: float,
+                climb_m_s: float) -> float:  # fmt: skip
+    """Seconds from an orphan's last word until it is known to be above the formation's
+    layer: its autopilot's offboard-loss time-out, then its climb from ``from_alt_m`` to
+    ``2 r_s`` above the highest the formation flies at ``climb_m_s``."""
+    height = rules.formation_top_m + 2.0 * safety_radius_m - from_alt_m
+    return rules.offboard_loss_s + max(0.0, height) / climb_m_s
+
+
+def orphan_position(
+    east_m: float, north_m: float, vel_east_m_s: float, vel_north_m_s: float, age_s: float,
+    home: tuple[float, float], offboard_loss_s: float,
+) -> tuple[float, float, float, float]:  # fmt: skip
+    """Where an orphan is ``age_s`` after its last state (position and velocity then),
+    under fmon's failsafe: on its course until its autopilot's offboard-loss time-out, then
+    straight for ``home`` at its speed (Return), stopping there. (east, north, velocity)."""
+    straight = min(age_s, offboard_loss_s)
+    e, n = east_m + vel_east_m_s * straight, north_m + vel_north_m_s * straight
+    speed = math.hypot(vel_east_m_s, vel_north_m_s)
+    to_e, to_n = home[0] - e, home[1] - n
+    dist = math.hypot(to_e, to_n)
+    if age_s <= offboard_loss_s or dist < 1e-6:
+        return e, n, vel_east_m_s, vel_north_m_s
+    ue, un = to_e / dist, to_n / dist
+    go = speed * (age_s - offboard_loss_s)
+    if go >= dist:
+        return home[0], home[1], 0.0, 0.0
+    return e + ue * go, n + un * go, ue * speed, un * speed
+
+
 def failsafe_of(uav: int, rules: FailsafeRules) -> Failsafe:
     return Failsafe(RETURN, rules.offboard_loss_s, return_altitude(uav, rules))

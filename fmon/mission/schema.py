@@ -19,7 +19,7 @@ from fmon.core.brain_config import (
     ModuleSwitches,
 )
 from fmon.core.cadence import MAP_PERIOD_S, Cadence
-from fmon.core.failsafe import FailsafeRules, layers_needed
+from fmon.core.failsafe import ORPHAN_CLIMB, FailsafeRules, climb_out_s, layers_needed
 from fmon.core.fire_map import MapRadii
 from fmon.core.fire_spread import FireStart, SpreadLaw
 from fmon.core.geo import GeoOrigin
@@ -203,6 +203,9 @@ class Guidance(_Section, kw_only=True):
     #: synchronisation (eq. 16-18) only in level flight: in a climb or a descent a UAV flies
     #: the thrust its airspeed needs (core/guidance.py), not the phase's
     sync_when_level: bool = True
+    #: a peer gone silent stays an obstacle for avoidance, flown home as fmon's failsafe
+    #: flies it, until it has climbed out of the formation's layer (core/failsafe.py)
+    silent_obstacles: bool = True
 
 
 class Failsafe(_Section, kw_only=True):
@@ -365,6 +368,7 @@ class Mission(_Section, kw_only=True):
     def brain_config(self, team: int | None = None) -> BrainConfig:
         """What a brain reads (``team``: the team size, default the mission's)."""
         f, u, g = self.formation, self.uav, self.guidance
+        rules = self.failsafe_rules(team)
         return BrainConfig(
             formation=FormationConfig(
                 constants=self.formation_constants, lattice_d_m=lattice_distance(self.r_cov_m),
@@ -382,6 +386,11 @@ class Mission(_Section, kw_only=True):
                 rvo_horizon_s=g.rvo_horizon_s, rvo_margin=g.rvo_margin,
                 heat_limit_c=g.heat_limit_c, heat_climb_m=g.heat_climb_m,
                 fire_safe_turns=g.fire_safe_turns, sync_when_level=g.sync_when_level,
+                silent_obstacle_s=(climb_out_s(rules, u.alt_m, u.safety_radius_m,
+                                               ORPHAN_CLIMB * self.plane.max_climb_m_s)
+                                   if g.silent_obstacles else 0.0),
+                offboard_loss_s=rules.offboard_loss_s,
+                homes=tuple((e, n) for e, n, _ in self.start_line(team or self.team.uavs)),
             ),
             limits=self.plane_params,
             modules=ModuleSwitches(
