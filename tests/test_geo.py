@@ -62,3 +62,20 @@ def test_grid_disc_holds_the_cells_whose_centres_are_within_the_radius() -> None
     assert (disc == disc[:, ::-1]).all()
     corner = g.disc(15.0, centre_m=(0.0, 0.0))  # centre 7.1 m off, neighbours 15.8 m
     assert set(zip(*corner.nonzero(), strict=True)) == {(0, 0)}
+
+
+@given(st.floats(-40_000, 40_000), st.floats(-40_000, 40_000))
+def test_the_frame_is_the_ellipsoidal_enu_of_the_areas_centre(de: float, dn: float) -> None:
+    """A 10 km area's frame against pymap3d's ENU about its centre, out to 40 km from it
+    (the flat radii it replaced were 1.7 m off at 5 km, 110 m at 40 km): under 0.1 m, and
+    the round trip exact to a millimetre."""
+    import pymap3d
+
+    frame = GeoOrigin(38.10, 21.70, centre_m=(5000.0, 5000.0))
+    clat, clon = frame.to_geo(5000.0, 5000.0)
+    lat, lon = frame.to_geo(5000.0 + de, 5000.0 + dn)
+    e, n, _ = pymap3d.geodetic2enu(lat, lon, 0.0, clat, clon, 0.0)
+    assert math.hypot(e - de, n - dn) < 0.1
+    back = frame.to_local(lat, lon)
+    assert math.hypot(back[0] - 5000.0 - de, back[1] - 5000.0 - dn) < 1e-3
+    assert frame.to_local(38.10, 21.70) == pytest.approx((0.0, 0.0), abs=1e-6)  # the corner

@@ -254,8 +254,10 @@ class Mission(_Section, kw_only=True):
 
     @property
     def origin(self) -> GeoOrigin:
-        """WGS84 position of the area's south-west corner (local frame origin)."""
-        return GeoOrigin(self.area.origin_lat_deg, self.area.origin_lon_deg)
+        """The local frame: origin at the area's south-west corner, axes of the ellipsoidal
+        ENU at the area's centre (``core.geo``)."""
+        return GeoOrigin(self.area.origin_lat_deg, self.area.origin_lon_deg,
+                         centre_m=self.grid.centre_m)  # fmt: skip
 
     @property
     def width_fov_m(self) -> float:
