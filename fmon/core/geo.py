@@ -2,13 +2,13 @@
 
 The local frame has its origin at the mission area's south-west corner (the grid's frame,
 docs/architecture.md) and its axes east and north of a tangent point, the area's centre
-for a mission's frame (``Mission.origin``): local = ENU about the tangent point (on the WGS84 ellipsoid, ``pymap3d``), shifted
-so that the corner is (0, 0). Positions are projected onto the tangent plane (the up
-component dropped), and a local point goes back to the WGS84 point at the origin's height
-whose ENU east/north it is: the round trip is exact to a millimetre anywhere, and the frame
-is the ellipsoidal ENU of the area's centre, not an approximation of it (the flat
-meridional/prime-vertical radii it replaces were up to 1.7 m off at 5 km, 110 m at
-40 km, against pymap3d's ENU of their origin).
+for a mission's frame (``Mission.origin``): local = ENU about the tangent point (on the
+WGS84 ellipsoid, ``pymap3d``), shifted so that the corner is (0, 0). Positions are
+projected onto the tangent plane (the up component dropped), and a local point goes back
+to the WGS84 point at the origin's height whose ENU east/north it is: the round trip is
+exact to a millimetre anywhere, and the frame is the ellipsoidal ENU of the area's centre,
+not an approximation of it (the flat meridional/prime-vertical radii it replaces were up
+to 1.7 m off at 5 km, 110 m at 40 km, against pymap3d's ENU of their origin).
 PX4/MAVSDK NED is north-east-down from each vehicle's home; the conversion lives here only.
 """
 
