@@ -85,7 +85,8 @@ BAD = {
     "out of range": (("p_spread = 0.01", "p_spread = 1.5"), "[fire] p_spread", "<= 1"),
     "negative": (("uavs = 4", "uavs = 0"), "[team] uavs", ">= 1"),
     "missing section": (("[team]\n", "[fire2]\n"), "[", "section"),
-    "missing key": (("initial_cells = 460", ""), "[fire] initial_cells", "missing key"),
+    "missing key": (("uavs = 4", ""), "[team] uavs", "missing key"),
+    "no first fire": (("initial_cells = 460", ""), "fire.initial_cells", "at least 1"),
     "bad enum": (('law = "uniform"', 'law = "magic"'), "[fire] law", "Invalid enum value 'magic'"),
     "not toml": (("[area]", "[area"), "", "not valid TOML"),
     "loiter too wide": (

@@ -86,8 +86,11 @@ class FireStart:
     """Where the true fire starts and how big it is when the mission begins."""
 
     law: SpreadLaw
-    ignition_cell: tuple[int, int]  #: (row, col)
-    initial_cells: int  #: grown from the ignition before the mission starts
+    ignition_cells: tuple[tuple[int, int], ...]  #: (row, col) of each fire lit
+    initial_cells: int  #: grown from the ignitions before the mission begins
+    #: (rows, cols): the fire when the mission begins (a perimeter), instead of ignitions
+    perimeter: npt.NDArray[np.bool_] | None = None
+    unburnable: npt.NDArray[np.bool_] | None = None  #: (rows, cols): ground that cannot burn
 
 
 class CellState(enum.IntEnum):
@@ -225,6 +228,22 @@ class FireWorld:
             self.state[row, col] = CellState.BURNING
             self.burn_age[row, col] = 0
 
+    def light(self, area: npt.NDArray[np.bool_]) -> None:
+        """Set the burnable cells of ``area`` on fire as a fire of that perimeter is: its
+        edge (cells next to burnable ground outside it, 8-neighbours) burning, the rest
+        burned."""
+        self._masks = None
+        inside = area & (self.state != CellState.NON_BURNABLE)
+        outside = (self.state == CellState.BURNABLE) & ~inside
+        edge = np.zeros_like(inside)
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if dr or dc:
+                    edge |= _shift(outside, dr, dc)
+        self.state[inside & edge] = CellState.BURNING
+        self.burn_age[inside & edge] = 0
+        self.state[inside & ~edge] = CellState.BURNED
+
     def step(self) -> npt.NDArray[np.int64]:
         """Advance one fire update; return the flat ids of cells that caught fire."""
         self.steps += 1
@@ -356,17 +375,25 @@ class FireStalled(RuntimeError):
 def initial_fire(
     grid: Grid, start: FireStart, rng: np.random.Generator, attempts: int = 20
 ) -> FireWorld:
-    """The true fire, grown from its ignition cell to ``initial_cells``.
+    """The true fire: its ``perimeter`` lit (``FireWorld.light``), or grown from its
+    ignition cells together to ``initial_cells``; ``unburnable`` ground never burns.
 
     A fire that dies out while growing (possible near the spread threshold) is lit again,
     drawing from the same generator, so the result stays deterministic for a seed.
     """
     spec = start.law
     p_dir = spread_probabilities(grid, spec)
-    row, col = start.ignition_cell
+    ground = np.full(grid.shape, CellState.BURNABLE, dtype=np.uint8)
+    if start.unburnable is not None:
+        ground[start.unburnable] = CellState.NON_BURNABLE
+    if start.perimeter is not None:
+        world = world_of(grid, spec, rng, state=ground, p_dir=p_dir)
+        world.light(start.perimeter)
+        return world
     for _ in range(attempts):
-        world = world_of(grid, spec, rng, p_dir=p_dir)
-        world.ignite(row, col)
+        world = world_of(grid, spec, rng, state=ground.copy(), p_dir=p_dir)
+        for row, col in start.ignition_cells:
+            world.ignite(row, col)
         try:
             world.grow_to(start.initial_cells)
         except FireStalled as err:  # another try would stall the same way

@@ -118,6 +118,27 @@ def _merge_constants(raw: dict, source: str) -> None:
             formation.setdefault(gene, table[gene])
 
 
+def _merge_polygons(raw: dict, source: str) -> None:
+    """Fill ``[fire] perimeter_polygons`` / ``unburnable_polygons`` from the GeoJSON files
+    ``perimeter`` / ``unburnable`` name (relative to the mission file): the mission then
+    holds its ground itself."""
+    from fmon.mission.geometry import GeometryError, read_polygons
+
+    fire = raw.get("fire")
+    if not isinstance(fire, dict):
+        return
+    for key in ("perimeter", "unburnable"):
+        name = fire.get(key)
+        if not name:
+            continue
+        if not isinstance(name, str):
+            raise MissionError(f"{source}: [fire] {key}: expected a GeoJSON file name")
+        try:
+            fire[f"{key}_polygons"] = read_polygons(Path(source).parent / name)
+        except GeometryError as err:
+            raise MissionError(f"{source}: [fire] {key}: {err}") from None
+
+
 def parse(text: str, source: str = "<mission>") -> Mission:
     """Validate a mission given as TOML text (``source`` locates referenced files)."""
     try:
@@ -125,6 +146,7 @@ def parse(text: str, source: str = "<mission>") -> Mission:
     except tomllib.TOMLDecodeError as err:
         raise MissionError(f"{source}: not valid TOML: {err}") from None
     _merge_constants(raw, source)
+    _merge_polygons(raw, source)
     try:
         mission = msgspec.convert(raw, type=Mission)
     except msgspec.ValidationError as err:

@@ -37,16 +37,13 @@ def check(m: Mission) -> None:
         if radius / m.area.cell_m > longest:
             raise ValueError(f"{key} {radius:g} is wider than the area "
                              f"({longest} cells of {m.area.cell_m:g} m)")  # fmt: skip
-    if m.fire.initial_cells >= grid.size // 2:
-        raise ValueError(f"fire.initial_cells {m.fire.initial_cells} must be < half the grid")
+    fire_cells = _fire(m, grid)
     e, n = m.ignition_m
-    if not (e < grid.width_m and n < grid.height_m):
-        raise ValueError(f"fire.ignition ({e:g}, {n:g}) m lies outside the area")
     if not (m.team.base_east_m < grid.width_m and m.team.base_north_m < grid.height_m):
         raise ValueError("team.base_east_m/base_north_m lies outside the area")
     # The base must be outside the monitoring area of the initial fire (coverage starts at 0,
     # sec. 6.3.1): estimate the fire as a disc of its initial size.
-    fire_r = math.sqrt(m.fire.initial_cells / math.pi) * m.area.cell_m
+    fire_r = math.sqrt(fire_cells / math.pi) * m.area.cell_m
     r_cov = coverage_radius_m(m.uav.loiter_radius_m, width)
     need = fire_r + m.monitoring.distance_m + r_cov + m.uav.loiter_radius_m
     have = math.hypot(m.team.base_east_m - e, m.team.base_north_m - n)
@@ -65,6 +62,44 @@ def check(m: Mission) -> None:
     if p.v_stall_m_s is not None and p.v_stall_m_s >= p.v_min_m_s - p.airspeed_margin_m_s:
         raise ValueError("plane.v_stall_m_s must be below the airframe's minimum airspeed "
                          "(plane.v_min_m_s - plane.airspeed_margin_m_s)")  # fmt: skip
+    _plane(m)
+
+
+def _fire(m: Mission, grid: Grid) -> int:
+    """The first fire's rules; how many cells it has."""
+    from fmon.mission.geometry import GeometryError, area_polygon, to_local
+
+    f = m.fire
+    if f.perimeter_polygons and f.ignitions:
+        raise ValueError("fire.perimeter and fire.ignitions: give one or the other")
+    try:
+        perimeter, unburnable = m.fire_masks
+    except GeometryError as err:
+        which = "fire.perimeter" if f.perimeter_polygons else "fire.unburnable"
+        raise ValueError(f"{which}: {err}") from None
+    if perimeter is not None:
+        shape = to_local(f.perimeter_polygons, m.origin)
+        if not shape.within(area_polygon(grid)):
+            raise ValueError("fire.perimeter lies (partly) outside the area")
+        cells = int(perimeter.sum())
+        if cells == 0:
+            raise ValueError("fire.perimeter holds no cell centre of the grid")
+    else:
+        cells = f.initial_cells
+        if cells < 1:
+            raise ValueError("fire.initial_cells must be at least 1 (or give fire.perimeter)")
+        for e, n in f.ignitions or [m.ignition_m]:
+            if not (e < grid.width_m and n < grid.height_m):
+                raise ValueError(f"fire.ignition ({e:g}, {n:g}) m lies outside the area")
+            r, c = grid.cell_of(e, n)
+            if unburnable is not None and unburnable[int(r), int(c)]:
+                raise ValueError(f"fire.ignition ({e:g}, {n:g}) m lies on unburnable ground")
+    if cells >= grid.size // 2:
+        raise ValueError(f"the first fire ({cells} cells) must be under half the grid")
+    return cells
+
+
+def _plane(m: Mission) -> None:
     g_turn = 9.81 * math.tan(math.radians(m.plane.max_bank_deg))
     if m.plane.v_max_m_s**2 / g_turn >= m.uav.loiter_radius_m:
         raise ValueError(

@@ -7,6 +7,8 @@ import math
 from typing import Annotated, Literal
 
 import msgspec
+import numpy as np
+import numpy.typing as npt
 
 from fmon.core import launch
 from fmon.core.admission import AdmissionRules
@@ -43,6 +45,17 @@ Factor = Annotated[float, msgspec.Meta(ge=-1, le=1)]
 Degrees = Annotated[float, msgspec.Meta(ge=-360, le=360)]
 
 
+#: WGS84 polygons as GeoJSON holds them: [lon, lat] rings, a shell then its holes
+LonLat = tuple[Annotated[float, msgspec.Meta(ge=-180, le=180)],
+               Annotated[float, msgspec.Meta(ge=-90, le=90)]]  # fmt: skip
+Ring = Annotated[list[LonLat], msgspec.Meta(min_length=4, max_length=200_000)]
+Polygons = Annotated[
+    list[Annotated[list[Ring], msgspec.Meta(min_length=1, max_length=1000)]],
+    msgspec.Meta(max_length=1000),
+]
+MAX_IGNITIONS = 64
+
+
 class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     pass
 
@@ -75,7 +88,8 @@ class Area(_Section, kw_only=True):
 class Fire(_Section, kw_only=True):
     """[fire]: the true fire (sec. 3.3) and how big it is when the mission starts."""
 
-    initial_cells: Annotated[int, msgspec.Meta(ge=1, le=8_000_000)]  #: grown from the ignition
+    #: grown from the ignition(s) before the mission starts (0 with a perimeter: its fire)
+    initial_cells: Annotated[int, msgspec.Meta(ge=0, le=8_000_000)] = 0
     p_spread: Probability  #: uniform law: p per burning neighbour per update
     law: Literal["uniform", "alexandridis"] = "uniform"
     #: a burning cell with a burnable neighbour does not burn out: no unburned pockets
@@ -85,6 +99,18 @@ class Fire(_Section, kw_only=True):
     diagonal_factor: Probability = 0.05  #: uniform law: diagonal p = p_spread * this
     ignition_east_m: NonNegative | None = None  #: default: the centre of the area
     ignition_north_m: NonNegative | None = None
+    #: several fires: [[east_m, north_m], ...] (replaces ignition_east_m/north_m), grown
+    #: together to initial_cells
+    ignitions: Annotated[list[tuple[NonNegative, NonNegative]],
+                         msgspec.Meta(max_length=MAX_IGNITIONS)] = []  # fmt: skip
+    #: a GeoJSON file (WGS84 polygons, holes allowed): the fire when the mission starts,
+    #: its edge burning, its inside burned (mission/geometry.py); its polygons are read
+    #: into ``perimeter_polygons`` when the mission is
+    perimeter: Annotated[str, msgspec.Meta(max_length=4096)] = ""
+    perimeter_polygons: Polygons = []
+    #: a GeoJSON file of ground that cannot burn (rivers, roads, firebreaks, lakes)
+    unburnable: Annotated[str, msgspec.Meta(max_length=4096)] = ""
+    unburnable_polygons: Polygons = []
     # Alexandridis et al. 2008 inputs (law = "alexandridis").
     wind_speed_m_s: Annotated[float, msgspec.Meta(ge=0, le=60)] = 0.0
     wind_toward_deg: Degrees = 0.0  #: compass bearing the wind blows TO
@@ -324,9 +350,26 @@ class Mission(_Section, kw_only=True):
 
     @property
     def fire_start(self) -> FireStart:
-        """The true fire's law, ignition cell and initial size."""
-        row, col = (int(v) for v in self.grid.cell_of(*self.ignition_m))
-        return FireStart(self.spread_law, (row, col), self.fire.initial_cells)
+        """The true fire's law, ignition cells and initial size, or its perimeter; and the
+        ground that cannot burn."""
+        f = self.fire
+        points = f.ignitions or [self.ignition_m]
+        cells = tuple((int(r), int(c)) for r, c in (self.grid.cell_of(e, n) for e, n in points))
+        perimeter, unburnable = self.fire_masks
+        return FireStart(self.spread_law, cells, f.initial_cells, perimeter, unburnable)
+
+    @property
+    def fire_masks(self) -> tuple[npt.NDArray[np.bool_] | None, npt.NDArray[np.bool_] | None]:
+        """(the perimeter's cells, the unburnable cells) on the grid; None where not given
+        (``mission/geometry.py``: ``GeometryError`` for a polygon that cannot be used)."""
+        from fmon.mission import geometry
+
+        def cells(polygons: list) -> npt.NDArray[np.bool_] | None:
+            if not polygons:
+                return None
+            return geometry.cells_inside(geometry.to_local(polygons, self.origin), self.grid)
+
+        return cells(self.fire.perimeter_polygons), cells(self.fire.unburnable_polygons)
 
     def failsafe_rules(self, team: int | None = None) -> FailsafeRules:
         """The team's failsafe geometry (``core.failsafe``) for ``team`` UAVs."""
@@ -408,8 +451,18 @@ class Mission(_Section, kw_only=True):
 
     @property
     def ignition_m(self) -> tuple[float, float]:
+        """Where the fire is: its ignition point (default the area's centre), the mean of
+        its ignitions, or its perimeter's centroid."""
         e, n = self.grid.centre_m
         f = self.fire
+        if f.perimeter_polygons:
+            from fmon.mission import geometry
+
+            c = geometry.to_local(f.perimeter_polygons, self.origin).centroid
+            return float(c.x), float(c.y)
+        if f.ignitions:
+            return (sum(p[0] for p in f.ignitions) / len(f.ignitions),
+                    sum(p[1] for p in f.ignitions) / len(f.ignitions))  # fmt: skip
         return (
             e if f.ignition_east_m is None else f.ignition_east_m,
             n if f.ignition_north_m is None else f.ignition_north_m,

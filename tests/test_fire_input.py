@@ -1,0 +1,171 @@
+"""A real incident entered as it is known: several ignitions, a GeoJSON perimeter (holes
+allowed), unburnable ground; every defect of that input one line, before any work."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import msgspec
+import numpy as np
+import pytest
+import shapely
+from conftest import run_fmon
+
+from fmon import mission
+from fmon.core import fire_spread, messages
+from fmon.core.fire_spread import CellState
+from fmon.groundbase.base import announcement
+from fmon.ports.zenoh_mesh import decode_mission
+
+RIDGE = mission.load("ridge")
+BUNDLED = Path(mission.files.bundled_dir())
+
+
+def _mission_dir(tmp_path: Path, table: str, **files: object) -> Path:
+    """A copy of exp2_1 whose [fire] table is ``table``, with GeoJSON ``files`` beside it."""
+    text = (BUNDLED / "exp2_1.toml").read_text()
+    text = text.replace('constants = "constants/tuned.toml"', 'constants = "tuned.toml"')
+    head, rest = text.split("[fire]", 1)
+    rest = rest[rest.index("\n[team]") :]
+    (tmp_path / "tuned.toml").write_text((BUNDLED / "constants" / "tuned.toml").read_text())
+    for name, doc in files.items():
+        (tmp_path / f"{name}.geojson").write_text(json.dumps(doc))
+    path = tmp_path / "m.toml"
+    path.write_text(f"{head}[fire]\np_spread = 0.01\n{table}\n{rest}")
+    return path
+
+
+def _polygon(m: mission.Mission, *rings: list[tuple[float, float]]) -> dict:
+    """A GeoJSON Polygon of local-metre rings (shell, holes) in ``m``'s frame."""
+
+    def lonlat(ring):
+        pts = [list(reversed(m.origin.to_geo(e, n))) for e, n in ring]
+        return [*pts, pts[0]]
+
+    return {"type": "Polygon", "coordinates": [lonlat(r) for r in rings]}
+
+
+def _square(e0: float, n0: float, side: float) -> list[tuple[float, float]]:
+    return [(e0, n0), (e0 + side, n0), (e0 + side, n0 + side), (e0, n0 + side)]
+
+
+EXP2_1 = mission.load("exp2_1")
+
+
+def test_several_ignitions_grow_together(tmp_path) -> None:
+    path = _mission_dir(tmp_path, "initial_cells = 600\nignitions = [[1500.0, 2500.0], "
+                                  "[3500.0, 2500.0]]")  # fmt: skip
+    m = mission.load(path)
+    world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(0))
+    fire = world.on_fire
+    assert world.fire_cells >= 600
+    west, east = fire[:, :250].sum(), fire[:, 250:].sum()
+    assert west > 150
+    assert east > 150
+    assert m.ignition_m == (2500.0, 2500.0)  # the start line faces their middle
+
+
+def test_a_perimeter_is_the_first_fire_its_edge_burning_its_hole_unburned(tmp_path) -> None:
+    shell, hole = _square(2000, 2000, 1000), list(reversed(_square(2400, 2400, 200)))
+    path = _mission_dir(tmp_path, 'perimeter = "fire.geojson"',
+                        fire=_polygon(EXP2_1, shell, hole))  # fmt: skip
+    m = mission.load(path)
+    assert m.fire.perimeter_polygons  # read into the mission itself
+    world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(0))
+    on = world.on_fire
+    assert on.sum() == 100 * 100 - 20 * 20
+    assert not on[240:260, 240:260].any()  # the unburned island
+    state = world.state
+    assert (state[201:299, 201:239] == CellState.BURNED).all()  # inside: burned
+    assert (state[200, 200:300] == CellState.BURNING).all()  # the edge burns
+    assert (state[250, 240:260] != CellState.BURNING).all()
+    assert state[239, 250] == CellState.BURNING  # the island's rim burns too
+
+
+def test_unburnable_ground_is_never_crossed(tmp_path) -> None:
+    """A river 30 m wide west of an ignition, a certain spread: the fire stops at it."""
+    river = [*_square(1800, 0, 30)[:2], (1830, 4999), (1800, 4999)]
+    path = _mission_dir(tmp_path, 'initial_cells = 200\nignition_east_m = 2500.0\n'
+                        'unburnable = "river.geojson"', river=_polygon(EXP2_1, river))  # fmt: skip
+    m = mission.load(path)
+    world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(0))
+    p = np.full(8, 1.0, np.float32)
+    certain = fire_spread.FireWorld(m.grid, p, 1, np.random.default_rng(0), world.state.copy(),
+                                    front_burns=True)  # fmt: skip
+    for _ in range(120):
+        certain.step()
+    assert certain.on_fire[:, 185:].any()
+    assert not certain.on_fire[:, :180].any()  # west of the river: untouched
+    assert (certain.state[:, 181:183] == CellState.NON_BURNABLE).all()
+
+
+def test_the_perimeter_travels_inside_the_announced_mission() -> None:
+    """Agents and a world sim elsewhere need no file: the polygons are in the mission the
+    ground base announces, and the world's first fire matches its digest."""
+    a = announcement(RIDGE, "ridge", 0, 8, 1.0, start_unix_s=0.0)
+    _, m = decode_mission(messages.encode(a))
+    assert m == RIDGE
+    world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(0))
+    assert messages.map_digest(world.on_fire) == a.digest
+
+
+def test_the_bundled_perimeter_is_geojson_shapely_reads_the_same() -> None:
+    doc = (BUNDLED / "fires" / "ridge.geojson").read_text()
+    theirs = shapely.from_geojson(doc)
+    ours = shapely.MultiPolygon([shapely.Polygon(p[0], p[1:])
+                                 for p in RIDGE.fire.perimeter_polygons])  # fmt: skip
+    assert theirs.geoms[0].equals(ours.geoms[0])
+    cells = RIDGE.fire_masks[0].sum() * RIDGE.area.cell_m**2
+    local = mission.geometry.to_local(RIDGE.fire.perimeter_polygons, RIDGE.origin)
+    assert cells == pytest.approx(local.area, rel=0.01)  # ~1.1 km^2 of fire
+    assert local.area == pytest.approx(1.08e6, rel=0.05)
+
+
+P = 'perimeter = "p.geojson"'
+CROSSED = [(2000, 2000), (3000, 3000), (3000, 2000), (2000, 3000)]
+BAD = {
+    "self-intersecting": (P, {"p": _polygon(EXP2_1, CROSSED)},
+                          "fire.perimeter: polygon 1 is not valid: Self-intersection"),
+    "outside the area": (P, {"p": _polygon(EXP2_1, _square(4500, 4500, 900))},
+                         "fire.perimeter lies (partly) outside the area"),
+    "no polygon": (P, {"p": {"type": "FeatureCollection", "features": []}}, "[fire] perimeter: "),
+    "a line": (P, {"p": {"type": "LineString", "coordinates": [[0, 0], [1, 1]]}},
+               "a LineString where polygons were expected"),
+    "not json": (P, {"p": "{"}, "not GeoJSON"),
+    "missing file": ('perimeter = "nowhere.geojson"', {}, "nowhere.geojson: not a file"),
+    "both": (P + "\nignitions = [[100.0, 100.0]]",
+             {"p": _polygon(EXP2_1, _square(2000, 2000, 500))}, "give one or the other"),
+    "ignition outside": ("initial_cells = 100\nignitions = [[100.0, 9000.0]]", {},
+                         "outside the area"),
+    "ignition on water": ('initial_cells = 100\nignitions = [[2510.0, 2510.0]]\n'
+                          'unburnable = "w.geojson"',
+                          {"w": _polygon(EXP2_1, _square(2400, 2400, 300))},
+                          "on unburnable ground"),
+}  # fmt: skip
+
+
+@pytest.mark.parametrize("case", BAD, ids=list(BAD))
+def test_bad_fire_input_is_one_line_and_exit_2(tmp_path, case) -> None:
+    fire, files, said = BAD[case]
+    files = {k: v for k, v in files.items() if not isinstance(v, str)}
+    path = _mission_dir(tmp_path, fire, **files)
+    if case == "not json":
+        (tmp_path / "p.geojson").write_text("{")
+    r = run_fmon(["sim", "--mission", str(path), "--duration", "5", "--out", str(tmp_path)])
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert said in lines[0]
+    assert "Traceback" not in r.stderr
+
+
+def test_the_ridge_mission_flies() -> None:
+    m = msgspec.structs.replace(
+        RIDGE, mission=msgspec.structs.replace(RIDGE.mission, duration_s=60.0)
+    )
+    from fmon.sim.engine import Engine
+
+    r = Engine(m, seed=0).run()
+    assert r.final["collisions"] == 0
+    assert r.stats["uavs_lost"] == 0
