@@ -98,6 +98,13 @@ def groundbase_start(
         ),
     ] = False,
     force: Annotated[bool, typer.Option(help="Replace an existing --log.")] = False,
+    fire: Annotated[
+        Path | None,
+        typer.Option(
+            help="The first fire as it is known now: a GeoJSON perimeter (WGS84 polygons, "
+            "holes allowed), in place of the mission's."
+        ),
+    ] = None,
     quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
     paper: PaperOpt = False,
     credentials: CredentialsOpt = None,
@@ -115,6 +122,16 @@ def groundbase_start(
     creds = member_credentials(credentials, insecure, "base")
     listen = listen or mesh_mod.default_endpoint(creds)
     announce, m, mid = _to_issue(mission, paper, mission_id, log, resume)
+    if fire is not None:
+        if resume:
+            raise fail("--fire: a resumed mission keeps the fire it was announced with",
+                       EXIT_BAD_INPUT)  # fmt: skip
+        from fmon.mission import MissionError, with_perimeter
+
+        try:
+            m = with_perimeter(m, fire)
+        except MissionError as err:
+            raise fail(str(err), EXIT_BAD_INPUT) from None
     if not re.fullmatch(r"[\w.-]{1,64}", mid):
         raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
     log_path = log or Path(f"{mid}.fmonlog")

@@ -78,3 +78,27 @@ def test_an_existing_log_is_refused_unless_resumed_or_replaced(tmp_path):
     r = run_fmon([*base, "--log", str(log_path), "--resume"])  # its 1 s mission is over
     assert r.returncode == 2
     assert r.stderr.strip().startswith(f"fmon: error: {log_path}: mission 'small' ended ")
+
+
+def test_the_ground_base_announces_the_fire_it_is_given(tmp_path):
+    """``--fire FILE``: the first fire is the perimeter as it is known now, in place of the
+    mission's; a perimeter the area cannot hold is one line."""
+    from fmon.core import messages
+    from fmon.groundbase.base import announced
+
+    log_path = tmp_path / "f.fmonlog"
+    fire = mission.files.bundled_dir() / "fires" / "ridge.geojson"
+    base = ["groundbase", "start", "--mission", "exp2_1", "--insecure", "--quiet",
+            "--duration", "1", "--listen", f"tcp/127.0.0.1:{free_tcp_port()}"]  # fmt: skip
+    r = run_fmon([*base, "--log", str(log_path), "--fire", str(fire)], timeout=60)
+    assert r.returncode == 0, r.stderr
+    announce, m = announced(mission_log.read(log_path))
+    assert m.fire.perimeter_polygons == mission.load("ridge").fire.perimeter_polygons
+    first = messages.unpack_map(announce.fire_bits, m.grid.shape)
+    assert first.sum() == m.fire_masks[0].sum()  # the perimeter's cells, on exp2_1's grid
+    river = mission.files.bundled_dir() / "fires" / "ridge_unburnable.geojson"
+    r = run_fmon([*base, "--log", str(tmp_path / "g.fmonlog"), "--fire", str(river)])
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == [
+        f"fmon: error: --fire {river}: fire.perimeter lies (partly) outside the area"
+    ]

@@ -16,6 +16,7 @@ from fmon.mission.files import (
     load,
     parse,
     resolve,
+    with_perimeter,
 )
 from fmon.mission.profiles import PAPER, paper_profile
 from fmon.mission.schema import (
@@ -35,5 +36,5 @@ from fmon.mission.schema import (
 __all__ = [
     "GENES", "PAPER", "Area", "Fire", "Formation", "Guidance", "Mission", "MissionError",
     "MissionInfo", "Modules", "Monitoring", "Plane", "Team", "Uav", "bundled_dir",
-    "bundled_names", "load", "paper_profile", "parse", "resolve",
+    "bundled_names", "load", "paper_profile", "parse", "resolve", "with_perimeter",
 ]  # fmt: skip

@@ -139,6 +139,26 @@ def _merge_polygons(raw: dict, source: str) -> None:
             raise MissionError(f"{source}: [fire] {key}: {err}") from None
 
 
+def with_perimeter(m: Mission, path: Path) -> Mission:
+    """``m`` with its first fire replaced by the perimeter in the GeoJSON file ``path``
+    (the ground base's ``--fire``: the fire as it is known now); ``MissionError``, one line,
+    when the file or the perimeter cannot be used."""
+    from fmon.mission.geometry import GeometryError, read_polygons
+
+    try:
+        polygons = read_polygons(path)
+        fire = msgspec.convert(
+            {**msgspec.to_builtins(m.fire), "perimeter": str(path), "perimeter_polygons": polygons,
+             "initial_cells": 0, "ignitions": []},
+            type=type(m.fire),
+        )  # fmt: skip
+        return msgspec.structs.replace(m, fire=fire)
+    except GeometryError as err:
+        raise MissionError(f"--fire: {err}") from None
+    except (ValueError, msgspec.ValidationError) as err:
+        raise MissionError(f"--fire {path}: {err}") from None
+
+
 def parse(text: str, source: str = "<mission>") -> Mission:
     """Validate a mission given as TOML text (``source`` locates referenced files)."""
     try:
