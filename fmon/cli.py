@@ -165,6 +165,8 @@ def sim(
                             lost_plane=lost_plane)  # fmt: skip
         except RuntimeError as err:
             raise fail(f"{m.name}: {err}") from None
+        except ValueError as err:
+            raise fail(f"{m.name}: {err}", EXIT_BAD_INPUT) from None
         n, seed = engine.n, engine.seed
         engine_name, stem = "offline", run_stem(m, n, seed)
         result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {n} UAVs")

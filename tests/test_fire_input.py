@@ -169,3 +169,28 @@ def test_the_ridge_mission_flies() -> None:
     r = Engine(m, seed=0).run()
     assert r.final["collisions"] == 0
     assert r.stats["uavs_lost"] == 0
+
+
+def test_vas_stay_inside_the_area_by_their_loiter_circle() -> None:
+    """A VA the forces push past the edge is held inside by r_l + r_s: its UAV's circle
+    stays in the operation area; with keep_inside off (the paper) it is not."""
+    from fmon.core.brain import Brain, Observation, Pose
+
+    m = mission.load("small")
+    cfg = m.brain_config(1)
+    lo_e, lo_n, hi_e, hi_n = cfg.formation.inside
+    inset = m.uav.loiter_radius_m + m.start_inset_m
+    assert (lo_e, hi_e) == (inset, m.grid.width_m - inset)
+    pose = Pose(m.grid.width_m - 5.0, 10.0, m.uav.alt_m, 0.0, 12.0)  # in the corner
+    brain = Brain(0, cfg, np.zeros(m.grid.shape, bool), pose)
+    brain.step(Observation(t=0.0, pose=pose))
+    e, n = brain.va.tolist()
+    assert lo_e <= e <= hi_e
+    assert lo_n <= n <= hi_n
+    free = msgspec.structs.replace(
+        m, formation=msgspec.structs.replace(m.formation, keep_inside=False)
+    ).brain_config(1)
+    assert free.formation.inside is None
+    loose = Brain(0, free, np.zeros(m.grid.shape, bool), pose)
+    loose.step(Observation(t=0.0, pose=pose))
+    assert not lo_n <= loose.va[1] <= hi_n or not lo_e <= loose.va[0] <= hi_e

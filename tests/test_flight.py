@@ -15,10 +15,12 @@ from fmon.core import aircraft, guidance
 from fmon.core.avoidance import FireGrid
 from fmon.core.brain import Brain, Observation, Pose
 
-# VAs pinned where a test puts them: no re-initialisation however far the UAV is (sec. 5.2).
+# VAs pinned where a test puts them: no re-initialisation however far the UAV is (sec. 5.2),
+# and none held inside the area (the tests fly about the frame's origin).
 _EXP1 = mission.load("exp1")
 M = msgspec.structs.replace(
-    _EXP1, formation=msgspec.structs.replace(_EXP1.formation, reinit_distance_m=1e6)
+    _EXP1,
+    formation=msgspec.structs.replace(_EXP1.formation, reinit_distance_m=1e6, keep_inside=False),
 )
 CFG = M.brain_config()
 P = CFG.limits

@@ -232,6 +232,19 @@ class Brain:
         )
         self.va, self.va_vel = np.array(placed.q), np.array(placed.velocity)
 
+    def _keep_inside(self) -> None:
+        """The VA back inside the operation area, its loiter circle and the safety radius
+        with it (``FormationConfig.inside``; beyond the paper: an airspace limit)."""
+        box = self.cfg.formation.inside
+        if box is None:
+            return
+        e, n = self.va.tolist()
+        ce, cn = min(max(e, box[0]), box[2]), min(max(n, box[1]), box[3])
+        if (ce, cn) != (e, n):
+            self.va = np.array([ce, cn])
+            self.va_vel = np.array([0.0 if ce != e else self.va_vel[0],
+                                    0.0 if cn != n else self.va_vel[1]])  # fmt: skip
+
     # -- control --------------------------------------------------------------------------
     def _extrapolated(self, near: list[UavState], t: float) -> list[avoidance.Neighbour]:
         """Neighbours where their last states say they are now (dead reckoning over the
@@ -366,6 +379,7 @@ class Brain:
         delta = self._sense(obs)
         if obs.t >= self._next_place_t:
             self._place(obs)
+            self._keep_inside()
             self._next_place_t = obs.t + self.cfg.formation.step_s - 1e-9
         command, conflicts, yaw_des = self._control(obs)
         return StepOutput(command, delta, conflicts, yaw_des)

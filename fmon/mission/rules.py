@@ -41,6 +41,7 @@ def check(m: Mission) -> None:
     e, n = m.ignition_m
     if not (m.team.base_east_m < grid.width_m and m.team.base_north_m < grid.height_m):
         raise ValueError("team.base_east_m/base_north_m lies outside the area")
+    m.check_team(m.team.uavs)
     # The base must be outside the monitoring area of the initial fire (coverage starts at 0,
     # sec. 6.3.1): estimate the fire as a disc of its initial size.
     fire_r = math.sqrt(fire_cells / math.pi) * m.area.cell_m

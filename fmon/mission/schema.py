@@ -191,6 +191,9 @@ class Formation(_Section, kw_only=True):
     #: paper's forces throughout), once it has stayed in the VA area this long
     refine: bool = True
     refine_after_s: NonNegative = 240.0
+    #: a VA stays inside the operation area by its loiter radius plus a tight turn and the
+    #: safety radius, so its UAV's circle does too (an airspace limit; beyond the paper)
+    keep_inside: bool = True
 
 
 class Plane(_Section, kw_only=True):
@@ -315,7 +318,29 @@ class Mission(_Section, kw_only=True):
         heading to the ignition (``launch.start_line``): where the engine starts them and
         where the simulated planes have their homes."""
         t = self.team
-        return launch.start_line((t.base_east_m, t.base_north_m), self.ignition_m, n, t.spacing_m)
+        inset, g = self.start_inset_m, self.grid
+        box = (inset, inset, g.width_m - inset, g.height_m - inset)
+        return launch.start_line((t.base_east_m, t.base_north_m), self.ignition_m, n,
+                                 t.spacing_m, box)  # fmt: skip
+
+    @property
+    def start_inset_m(self) -> float:
+        """How far inside the area a start point must be: a tight turn and the safety
+        radius, so that a plane's first turn never leaves it."""
+        p = self.plane
+        turn = p.v_max_m_s**2 / (9.81 * math.tan(math.radians(p.max_bank_deg)))
+        return turn + self.uav.safety_radius_m
+
+    def check_team(self, n: int) -> None:
+        """``ValueError`` (one line) unless ``n`` UAVs find start points inside the area
+        (``start_line``'s rows, ``start_inset_m`` from its edge)."""
+        placed = len(self.start_line(n))
+        if placed < n:
+            raise ValueError(
+                f"only {placed} of {n} UAVs find a start point at least "
+                f"{self.start_inset_m:.0f} m inside the area from team.base_east_m/"
+                "base_north_m: move the base inward or shorten team.spacing_m"
+            )
 
     # -- resolved configurations of the core (docs/architecture.md) ---------------------
     @property
@@ -422,7 +447,7 @@ class Mission(_Section, kw_only=True):
                 reinit_distance_m=f.reinit_distance_m, adaptive_spacing=f.adaptive_spacing,
                 realised_minima=f.minimum_test == "realised", va_tau_s=f.va_tau_s,
                 fire_constraint=f.fire_constraint, fire_gradient=f.away_from == "gradient",
-                refine=f.refine, refine_after_s=f.refine_after_s,
+                refine=f.refine, refine_after_s=f.refine_after_s, inside=self._va_box(),
             ),
             guidance=GuidanceConfig(
                 alt_m=u.alt_m, loiter_radius_m=u.loiter_radius_m, heading_gain=g.heading_gain,
@@ -467,6 +492,15 @@ class Mission(_Section, kw_only=True):
             e if f.ignition_east_m is None else f.ignition_east_m,
             n if f.ignition_north_m is None else f.ignition_north_m,
         )
+
+    def _va_box(self) -> tuple[float, float, float, float] | None:
+        """Where a VA may be (``FormationConfig.inside``), or None without keep_inside."""
+        if not self.formation.keep_inside:
+            return None
+        # the loiter circle, and the overshoot of a plane converging onto it (a tight turn)
+        inset = self.uav.loiter_radius_m + self.start_inset_m
+        g = self.grid
+        return (inset, inset, g.width_m - inset, g.height_m - inset)
 
     def cut_to(self, duration_s: float) -> Mission:
         """The same mission flown for ``duration_s``: the fire keeps its pace (an update

@@ -60,6 +60,7 @@ class Engine:
         """
         self.m = m
         self.n = uavs or m.team.uavs
+        m.check_team(self.n)
         if lost_plane not in LOST_PLANES:
             raise ValueError(f"lost_plane {lost_plane!r}: one of {', '.join(LOST_PLANES)}")
         self._plan_losses(dict(lost or {}), lost_plane)
@@ -94,6 +95,7 @@ class Engine:
         self.min_separation_at: tuple[float, int, int] | None = None
         self.va_in_augmentation_s = 0.0  #: seconds with any VA inside the TRUE augmentation map
         self.uav_over_fire_s = 0.0  #: seconds with any UAV above a truly on-fire cell
+        self.outside_area_s = 0.0  #: seconds with any UAV outside the operation area
         self.airspeed = metrics.AirspeedLog(self.plane.airframe_min_m_s)
 
     def _plan_losses(self, lost: dict[int, float], plane: str) -> None:
@@ -186,6 +188,7 @@ class Engine:
             stats={"min_separation_m": self.min_separation_m,
                    "va_in_augmentation_s": self.va_in_augmentation_s,
                    "uav_over_fire_s": self.uav_over_fire_s,
+                   "outside_area_s": self.outside_area_s,
                    "va_reinits": float(sum(b.reinits for b in self.brains)),
                    "uavs_lost": float(sum(self.gone)), **self.airspeed.stats()},
         )  # fmt: skip
@@ -202,6 +205,8 @@ class Engine:
             east, north = east[self.live], north[self.live]
         rows, cols = m.grid.cell_of(east, north)
         inside = m.grid.inside(rows, cols)
+        if not inside.all():
+            self.outside_area_s += 1.0
         if self.world.on_fire[rows[inside], cols[inside]].any():
             self.uav_over_fire_s += 1.0
         series.append(self._sample(t))
