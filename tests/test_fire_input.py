@@ -172,25 +172,32 @@ def test_the_ridge_mission_flies() -> None:
 
 
 def test_vas_stay_inside_the_area_by_their_loiter_circle() -> None:
-    """A VA the forces push past the edge is held inside by r_l + r_s: its UAV's circle
-    stays in the operation area; with keep_inside off (the paper) it is not."""
+    """A formed VA the forces would carry past the edge is held inside by r_l + a tight
+    turn + r_s, so its UAV's circle stays in the operation area; with keep_inside off (the
+    paper) it is not."""
     from fmon.core.brain import Brain, Observation, Pose
 
     m = mission.load("small")
-    cfg = m.brain_config(1)
-    lo_e, lo_n, hi_e, hi_n = cfg.formation.inside
+    fire = np.zeros(m.grid.shape, bool)
+    fire[40:60, 40:60] = True  # a fire in the middle: its monitoring area to follow
+
+    def after_a_push(keep: bool) -> tuple[float, float]:
+        mm = msgspec.structs.replace(
+            m, formation=msgspec.structs.replace(m.formation, keep_inside=keep)
+        )
+        cfg = mm.brain_config(1)
+        pose = Pose(500.0, 500.0, m.uav.alt_m, 0.0, 12.0)
+        brain = Brain(0, cfg, fire, pose)
+        brain.step(Observation(t=0.0, pose=pose))  # formed inside the area
+        brain.va = np.array([m.grid.width_m + 40.0, 500.0])  # carried past the east edge
+        brain.step(Observation(t=1.0, pose=pose))
+        return tuple(brain.va.tolist())
+
+    lo_e, lo_n, hi_e, hi_n = m.brain_config(1).formation.inside
     inset = m.uav.loiter_radius_m + m.start_inset_m
     assert (lo_e, hi_e) == (inset, m.grid.width_m - inset)
-    pose = Pose(m.grid.width_m - 5.0, 10.0, m.uav.alt_m, 0.0, 12.0)  # in the corner
-    brain = Brain(0, cfg, np.zeros(m.grid.shape, bool), pose)
-    brain.step(Observation(t=0.0, pose=pose))
-    e, n = brain.va.tolist()
-    assert lo_e <= e <= hi_e
+    e, n = after_a_push(True)
+    assert e == hi_e  # held at the box's edge
     assert lo_n <= n <= hi_n
-    free = msgspec.structs.replace(
-        m, formation=msgspec.structs.replace(m.formation, keep_inside=False)
-    ).brain_config(1)
-    assert free.formation.inside is None
-    loose = Brain(0, free, np.zeros(m.grid.shape, bool), pose)
-    loose.step(Observation(t=0.0, pose=pose))
-    assert not lo_n <= loose.va[1] <= hi_n or not lo_e <= loose.va[0] <= hi_e
+    e_free, _ = after_a_push(False)
+    assert e_free > m.grid.width_m - m.uav.loiter_radius_m  # the paper: its circle leaves

@@ -96,6 +96,7 @@ class Brain:
         self.va_vel = np.zeros(2)
         self.alt_target_m = cfg.guidance.alt_m
         self.phase = "transit"  #: ``PHASES``: what the UAV did in its last step
+        self._inside = False  #: the VA has been inside the operation area's VA box
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self._next_place_t = -math.inf
         #: coverage refinement's timing (None: the paper's forces throughout)
@@ -233,13 +234,21 @@ class Brain:
         self.va, self.va_vel = np.array(placed.q), np.array(placed.velocity)
 
     def _keep_inside(self) -> None:
-        """The VA back inside the operation area, its loiter circle and the safety radius
-        with it (``FormationConfig.inside``; beyond the paper: an airspace limit)."""
+        """Once inside the operation area's VA box (``FormationConfig.inside``: its loiter
+        circle, a tight turn and the safety radius from the edge), a VA stays in it (beyond
+        the paper: an airspace limit). Before, it moves freely: held from its first step,
+        the team's first VAs (eq. 4, beside UAVs on a start line near the edge) were
+        pushed against the box by their lattice repulsion and crowded there, and without
+        synchronisation their UAVs met (docs/results/edge-fire.md)."""
         box = self.cfg.formation.inside
         if box is None:
             return
         e, n = self.va.tolist()
-        ce, cn = min(max(e, box[0]), box[2]), min(max(n, box[1]), box[3])
+        lo_e, lo_n, hi_e, hi_n = box
+        if not self._inside:
+            self._inside = lo_e <= e <= hi_e and lo_n <= n <= hi_n
+            return
+        ce, cn = min(max(e, lo_e), hi_e), min(max(n, lo_n), hi_n)
         if (ce, cn) != (e, n):
             self.va = np.array([ce, cn])
             self.va_vel = np.array([0.0 if ce != e else self.va_vel[0],
