@@ -220,15 +220,22 @@ def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path, team):
     assert "0.70" in out
 
 
+def _one_agent_in_offboard(sup: Supervisor, tmp_path, mission_id: str):
+    """Ground base, simplane + world and one agent (small mission, 3x), the agent's plane
+    in offboard: (planes, stack, agent)."""
+    _, planes, stack = start_stack(sup, "small", mission_id, 1, tmp_path / f"{mission_id}.fmonlog",
+                                   600, "--speed", "3")  # fmt: skip
+    agent = sup.start("agent", stack.agent_args(0), tier=2)
+    sup.wait_for_line(agent, IN_OFFBOARD, 60)
+    return planes, stack, agent
+
+
 def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_path):
     import signal
 
     sup = Supervisor(tmp_path)
     try:
-        _, planes, stack = start_stack(sup, "small", "lost", 1, tmp_path / "l.fmonlog", 600,
-                                       "--speed", "3")  # fmt: skip
-        agent = sup.start("agent", stack.agent_args(0), tier=2)
-        sup.wait_for_line(agent, IN_OFFBOARD, 60)
+        planes, stack, agent = _one_agent_in_offboard(sup, tmp_path, "lost")
         time.sleep(3.0)
         planes.proc.send_signal(signal.SIGSTOP)  # the radio link goes silent
         try:
@@ -260,10 +267,7 @@ def test_an_agent_rides_out_a_lost_autopilot_link_and_takes_control_again(tmp_pa
 def test_an_agent_relaunches_its_plane_after_the_autopilot_restarts(tmp_path):
     sup = Supervisor(tmp_path)
     try:
-        _, planes, stack = start_stack(sup, "small", "reboot", 1, tmp_path / "r.fmonlog", 600,
-                                       "--speed", "3")  # fmt: skip
-        agent = sup.start("agent", stack.agent_args(0), tier=2)
-        sup.wait_for_line(agent, IN_OFFBOARD, 60)
+        planes, stack, agent = _one_agent_in_offboard(sup, tmp_path, "reboot")
         time.sleep(2.0)
         planes.proc.kill()  # the autopilot reboots: a new process, the plane on the ground
         planes.proc.wait(timeout=5)
