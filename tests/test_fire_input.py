@@ -142,6 +142,8 @@ BAD = {
                           'unburnable = "w.geojson"',
                           {"w": _polygon(EXP2_1, _square(2400, 2400, 300))},
                           "on unburnable ground"),
+    "wind, uniform law": ("initial_cells = 100\nwind_speed_m_s = 8.0", {},
+                          "fire.wind_speed_m_s: the uniform law ignores it"),
 }  # fmt: skip
 
 

@@ -71,6 +71,13 @@ def _fire(m: Mission, grid: Grid) -> int:
     from fmon.mission.geometry import GeometryError, area_polygon, to_local
 
     f = m.fire
+    if f.law == "uniform":
+        ignored = [k for k in ("wind_speed_m_s", "slope_deg", "p_veg", "p_den") if getattr(f, k)]
+        if ignored:
+            raise ValueError(
+                f"fire.{ignored[0]}: the uniform law ignores it "
+                '(law = "alexandridis" spreads with wind, slope and vegetation)'
+            )
     if f.perimeter_polygons and f.ignitions:
         raise ValueError("fire.perimeter and fire.ignitions: give one or the other")
     try:
