@@ -274,21 +274,6 @@ class Brain:
             ))  # fmt: skip
         return out
 
-    def _orphans(self, pose: Pose, t: float, radius: float) -> list[avoidance.Neighbour]:
-        """Silent peers within ``radius`` where fmon's failsafe has flown them since their
-        last state (``failsafe.orphan_position``): obstacles until they have climbed out of
-        the formation's layer, never formation members."""
-        g, out = self.cfg.guidance, []
-        for s in self._silent.values():
-            home = g.homes[s.uav] if s.uav < len(g.homes) else (s.east_m, s.north_m)
-            e, n, ve, vn = failsafe.orphan_position(
-                s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s, t - s.t, home,
-                g.offboard_loss_s,
-            )  # fmt: skip
-            if math.hypot(e - pose.east_m, n - pose.north_m) < radius:
-                out.append(avoidance.Neighbour(s.uav, e, n, ve, vn))
-        return out
-
     def _neighbours_within(self, pose: Pose, radius: float) -> list[UavState]:
         east, north = pose.east_m, pose.north_m
         return [
@@ -324,7 +309,10 @@ class Brain:
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
         neighbours = self._extrapolated(near, obs.t)
         if self._silent:
-            neighbours += self._orphans(pose, obs.t, g.neighbour_radius_m)
+            neighbours += failsafe.orphans_near(
+                self._silent.values(), pose.east_m, pose.north_m, obs.t, g.neighbour_radius_m,
+                g.homes, g.offboard_loss_s,
+            )  # fmt: skip
         conflicts = avoidance.rvo_conflicts(
             pose, yaw_des, plane.steady_speed(thrust), neighbours, g.safety_radius_m,
             g.rvo_horizon_s,

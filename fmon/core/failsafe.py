@@ -20,7 +20,11 @@ flies a lost UAV's plane the same way (``Engine(lost_plane="return")``). Pure: n
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
+
+from fmon.core.avoidance import Neighbour
+from fmon.core.messages import UavState
 
 #: PX4 ``COM_OBL_RC_ACT`` values (the offboard-loss action; PX4's parameter reference)
 POSITION, ALTITUDE, MANUAL, RETURN, LAND, HOLD = 0, 1, 2, 3, 4, 5
@@ -103,6 +107,24 @@ def orphan_position(
     if go >= dist:
         return home[0], home[1], 0.0, 0.0
     return e + ue * go, n + un * go, ue * speed, un * speed
+
+
+def orphans_near(
+    silent: Iterable[UavState], east_m: float, north_m: float, t: float, radius_m: float,
+    homes: tuple[tuple[float, float], ...], offboard_loss_s: float,
+) -> list[Neighbour]:  # fmt: skip
+    """Silent peers within ``radius_m`` of (east, north) at ``t``, where this failsafe has
+    flown them since their last states (``orphan_position``; home: the start line, or
+    where it was last heard if unknown): obstacles for collision avoidance."""
+    out = []
+    for s in silent:
+        home = homes[s.uav] if s.uav < len(homes) else (s.east_m, s.north_m)
+        e, n, ve, vn = orphan_position(
+            s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s, t - s.t, home, offboard_loss_s
+        )
+        if math.hypot(e - east_m, n - north_m) < radius_m:
+            out.append(Neighbour(s.uav, e, n, ve, vn))
+    return out
 
 
 def failsafe_of(uav: int, rules: FailsafeRules) -> Failsafe:
