@@ -55,8 +55,8 @@ def fire_preview(
     seed = m.mission.seed if seed is None else seed
     try:
         world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(seed))
-    except RuntimeError as err:
-        raise fail(f"{m.name}: {err}") from None
+    except fire_spread.FireGrowthError as err:
+        raise fail(f"{m.name}: {err}", EXIT_BAD_INPUT) from None
     initial_state = world.state.copy()
     initial = world.fire_cells
     for _ in range(m.mission.fire_updates):
@@ -141,6 +141,7 @@ def sim(
     """Fly a whole mission offline (virtual clock) and report the paper's six metrics.
 
     --full flies the distributed stack with throw-away credentials: a secure mesh."""
+    from fmon.core.fire_spread import FireGrowthError
     from fmon.sim.engine import LOST_PLANES, Engine
 
     m = load_mission(mission, paper)
@@ -163,10 +164,10 @@ def sim(
         try:
             engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost,
                             lost_plane=lost_plane)  # fmt: skip
+        except (ValueError, FireGrowthError) as err:
+            raise fail(f"{m.name}: {err}", EXIT_BAD_INPUT) from None
         except RuntimeError as err:
             raise fail(f"{m.name}: {err}") from None
-        except ValueError as err:
-            raise fail(f"{m.name}: {err}", EXIT_BAD_INPUT) from None
         n, seed = engine.n, engine.seed
         engine_name, stem = "offline", run_stem(m, n, seed)
         result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {n} UAVs")

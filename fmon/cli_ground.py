@@ -115,6 +115,7 @@ def groundbase_start(
     The ground base is the team's ``base`` member (--credentials made by `fmon keys`).
     Each mission has a log of its own: an existing one is resumed (--resume), replaced
     (--force), or refused."""
+    from fmon.core.fire_spread import FireGrowthError
     from fmon.groundbase.base import GroundBase
     from fmon.groundbase.monitor import live_table
     from fmon.ports import zenoh_mesh as mesh_mod
@@ -143,6 +144,8 @@ def groundbase_start(
         )  # fmt: skip
     except mesh_mod.MeshError as err:
         raise fail(str(err)) from None
+    except FireGrowthError as err:
+        raise fail(f"{m.name}: {err}", EXIT_BAD_INPUT) from None
     except FileExistsError:
         raise fail(
             f"the mission log {log_path} exists: --resume continues its mission, "

@@ -102,3 +102,21 @@ def test_the_ground_base_announces_the_fire_it_is_given(tmp_path):
     assert r.stderr.strip().splitlines() == [
         f"fmon: error: --fire {river}: fire.perimeter lies (partly) outside the area"
     ]
+
+
+def test_a_fire_that_cannot_grow_is_one_line_before_any_work(tmp_path):
+    text = (mission.files.bundled_dir() / "small.toml").read_text()
+    assert "p_spread = 0.025" in text
+    path = tmp_path / "still.toml"
+    path.write_text(text.replace("p_spread = 0.025", "p_spread = 0.0"))
+    log_path = tmp_path / "s.fmonlog"
+    listen = f"tcp/127.0.0.1:{free_tcp_port()}"
+    for args in (["sim", "--mission", str(path), "--out", str(tmp_path)],
+                 ["groundbase", "start", "--mission", str(path), "--insecure", "--quiet",
+                  "--listen", listen, "--log", str(log_path)]):  # fmt: skip
+        r = run_fmon(args, timeout=60)
+        assert r.returncode == 2, r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1, r.stderr
+        assert "the fire could not be grown to" in lines[0]
+    assert not log_path.exists()  # refused before the ground base opened anything

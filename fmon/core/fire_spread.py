@@ -372,6 +372,10 @@ class FireStalled(RuntimeError):
     """The fire stopped growing before it reached the size asked for."""
 
 
+class FireGrowthError(RuntimeError):
+    """The mission's first fire cannot be grown to its size (bad input: one line)."""
+
+
 def initial_fire(
     grid: Grid, start: FireStart, rng: np.random.Generator, attempts: int = 20
 ) -> FireWorld:
@@ -397,13 +401,13 @@ def initial_fire(
         try:
             world.grow_to(start.initial_cells)
         except FireStalled as err:  # another try would stall the same way
-            raise RuntimeError(f"the fire could not be grown to {start.initial_cells} cells: "
-                               f"{err} (p_spread {spec.p_spread})") from None  # fmt: skip
+            raise FireGrowthError(f"the fire could not be grown to {start.initial_cells} cells: "
+                                  f"{err} (p_spread {spec.p_spread})") from None  # fmt: skip
         except RuntimeError:
             continue
         world.steps = 0
         return world
-    raise RuntimeError(
+    raise FireGrowthError(
         f"the fire could not be grown to {start.initial_cells} cells in {attempts} attempts "
         f"(p_spread {spec.p_spread}, burn_steps {spec.burn_steps})"
     )
