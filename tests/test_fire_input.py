@@ -135,7 +135,8 @@ BAD = {
     "not json": (P, {"p": "{"}, "not GeoJSON"),
     "missing file": ('perimeter = "nowhere.geojson"', {}, "nowhere.geojson: not a file"),
     "both": (P + "\nignitions = [[100.0, 100.0]]",
-             {"p": _polygon(EXP2_1, _square(2000, 2000, 500))}, "give one or the other"),
+             {"p": _polygon(EXP2_1, _square(2000, 2000, 500))},
+             "fire.perimeter and fire.ignitions: give one of them"),
     "ignition outside": ("initial_cells = 100\nignitions = [[100.0, 9000.0]]", {},
                          "outside the area"),
     "ignition on water": ('initial_cells = 100\nignitions = [[2510.0, 2510.0]]\n'
@@ -203,3 +204,32 @@ def test_vas_stay_inside_the_area_by_their_loiter_circle() -> None:
     assert lo_n <= n <= hi_n
     e_free, _ = after_a_push(False)
     assert e_free > m.grid.width_m - m.uav.loiter_radius_m  # the paper: its circle leaves
+
+
+def test_a_raster_of_burning_cells_is_the_first_fire(tmp_path) -> None:
+    """An image of the grid's size (top row north, not black: on fire), written and read by
+    OpenCV: the first fire is those cells, the edge burning; a raster of another size, or a
+    file that is no image, is one line."""
+    import cv2
+
+    image = np.zeros((500, 500), np.uint8)
+    image[100:150, 300:420] = 255  # 50 rows near the top: the north of the area
+    assert cv2.imwrite(str(tmp_path / "fire.png"), image)
+    m = mission.load(_mission_dir(tmp_path, 'raster = "fire.png"'))
+    world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(0))
+    on = world.on_fire
+    assert on.sum() == 50 * 120
+    assert on[350:400, 300:420].all()  # row 0 is the south edge: the image's rows flipped
+    assert (world.state[350, 300:420] == CellState.BURNING).all()
+    assert m.ignition_m == pytest.approx((3600.0, 3750.0))  # its cells' centroid
+    _, back = decode_mission(messages.encode(announcement(m, "r", 0, 8, 1.0, start_unix_s=0.0)))
+    assert back == m  # the raster travels in the mission
+    assert cv2.imwrite(str(tmp_path / "small.png"), image[:100])
+    (tmp_path / "junk.png").write_bytes(b"not an image")
+    for name, said in (("small.png", "small.png is 500 x 100 pixels; the grid is 500 x 500"),
+                       ("junk.png", "not an image OpenCV reads")):  # fmt: skip
+        path = _mission_dir(tmp_path, f'raster = "{name}"')
+        r = run_fmon(["sim", "--mission", str(path), "--duration", "5", "--out", str(tmp_path)])
+        assert r.returncode == 2
+        assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert said in r.stderr

@@ -139,6 +139,35 @@ def _merge_polygons(raw: dict, source: str) -> None:
             raise MissionError(f"{source}: [fire] {key}: {err}") from None
 
 
+def _merge_raster(raw: dict, source: str) -> None:
+    """Fill ``[fire] raster_bits`` from the image ``raster`` names (relative to the mission
+    file): the cells on fire, packed, row 0 the south edge (the image's top row is north)."""
+    import cv2
+    import numpy as np
+
+    from fmon.core.messages import pack_map
+
+    fire = raw.get("fire")
+    if not isinstance(fire, dict) or not fire.get("raster"):
+        return
+    name = fire["raster"]
+    if not isinstance(name, str):
+        raise MissionError(f"{source}: [fire] raster: expected an image file name")
+    path = Path(source).parent / name
+    area = raw.get("area") if isinstance(raw.get("area"), dict) else {}
+    shape = (area.get("rows", 500), area.get("cols", 500))
+    if not path.is_file() or path.stat().st_size > 64 << 20:
+        raise MissionError(f"{source}: [fire] raster: {path}: not a file under 64 MB")
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        raise MissionError(f"{source}: [fire] raster: {path}: not an image OpenCV reads")
+    if image.shape != tuple(shape):
+        raise MissionError(f"{source}: [fire] raster: {path} is {image.shape[1]} x "
+                           f"{image.shape[0]} pixels; the grid is {shape[1]} x {shape[0]} "
+                           "cells (cols x rows)")  # fmt: skip
+    fire["raster_bits"] = pack_map(np.flipud(image > 0))
+
+
 def with_perimeter(m: Mission, path: Path) -> Mission:
     """``m`` with its first fire replaced by the perimeter in the GeoJSON file ``path``
     (the ground base's ``--fire``: the fire as it is known now); ``MissionError``, one line,
@@ -167,6 +196,7 @@ def parse(text: str, source: str = "<mission>") -> Mission:
         raise MissionError(f"{source}: not valid TOML: {err}") from None
     _merge_constants(raw, source)
     _merge_polygons(raw, source)
+    _merge_raster(raw, source)
     try:
         mission = msgspec.convert(raw, type=Mission)
     except msgspec.ValidationError as err:

@@ -78,20 +78,23 @@ def _fire(m: Mission, grid: Grid) -> int:
                 f"fire.{ignored[0]}: the uniform law ignores it "
                 '(law = "alexandridis" spreads with wind, slope and vegetation)'
             )
-    if f.perimeter_polygons and f.ignitions:
-        raise ValueError("fire.perimeter and fire.ignitions: give one or the other")
+    given = [k for k, v in (("fire.perimeter", f.perimeter_polygons), ("fire.raster",
+                            f.raster_bits), ("fire.ignitions", f.ignitions)) if v]  # fmt: skip
+    if len(given) > 1:
+        raise ValueError(f"{' and '.join(given)}: give one of them")
     try:
         perimeter, unburnable = m.fire_masks
     except GeometryError as err:
-        which = "fire.perimeter" if f.perimeter_polygons else "fire.unburnable"
+        which = given[0] if given and given[0] != "fire.ignitions" else "fire.unburnable"
         raise ValueError(f"{which}: {err}") from None
     if perimeter is not None:
-        shape = to_local(f.perimeter_polygons, m.origin)
-        if not shape.within(area_polygon(grid)):
-            raise ValueError("fire.perimeter lies (partly) outside the area")
+        if f.perimeter_polygons:
+            shape = to_local(f.perimeter_polygons, m.origin)
+            if not shape.within(area_polygon(grid)):
+                raise ValueError("fire.perimeter lies (partly) outside the area")
         cells = int(perimeter.sum())
         if cells == 0:
-            raise ValueError("fire.perimeter holds no cell centre of the grid")
+            raise ValueError(f"{given[0]} holds no cell of the grid on fire")
     else:
         cells = f.initial_cells
         if cells < 1:

@@ -181,7 +181,16 @@ class Mission(_Section, kw_only=True):
                 return None
             return geometry.cells_inside(geometry.to_local(polygons, self.origin), self.grid)
 
-        return cells(self.fire.perimeter_polygons), cells(self.fire.unburnable_polygons)
+        f = self.fire
+        first = cells(f.perimeter_polygons)
+        if f.raster_bits:
+            from fmon.core.messages import MessageError, unpack_map
+
+            try:
+                first = unpack_map(f.raster_bits, self.grid.shape)
+            except MessageError as err:
+                raise geometry.GeometryError(f"the raster does not fit the grid: {err}") from None
+        return first, cells(f.unburnable_polygons)
 
     def failsafe_rules(self, team: int | None = None) -> FailsafeRules:
         """The team's failsafe geometry (``core.failsafe``) for ``team`` UAVs."""
@@ -272,6 +281,12 @@ class Mission(_Section, kw_only=True):
 
             c = geometry.to_local(f.perimeter_polygons, self.origin).centroid
             return float(c.x), float(c.y)
+        if f.raster_bits:
+            first = self.fire_masks[0]
+            if first is not None and first.any():
+                rows, cols = np.nonzero(first)
+                cell = self.area.cell_m
+                return float((cols.mean() + 0.5) * cell), float((rows.mean() + 0.5) * cell)
         if f.ignitions:
             return (sum(p[0] for p in f.ignitions) / len(f.ignitions),
                     sum(p[1] for p in f.ignitions) / len(f.ignitions))  # fmt: skip

@@ -31,6 +31,7 @@ Polygons = Annotated[
     msgspec.Meta(max_length=1000),
 ]
 MAX_IGNITIONS = 64
+MAX_RASTER_BYTES = 4000 * 4000 // 8 + 1  #: a grid's cells, one bit each
 
 
 class _Section(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
@@ -85,6 +86,11 @@ class Fire(_Section, kw_only=True):
     #: into ``perimeter_polygons`` when the mission is
     perimeter: Annotated[str, msgspec.Meta(max_length=4096)] = ""
     perimeter_polygons: Polygons = []
+    #: or a raster of the cells on fire: an image of the grid's size (a column per cell, a
+    #: row per cell, the top row the north edge; not black: on fire), read into
+    #: ``raster_bits`` (the cells packed, row 0 the south edge) when the mission is
+    raster: Annotated[str, msgspec.Meta(max_length=4096)] = ""
+    raster_bits: Annotated[bytes, msgspec.Meta(max_length=MAX_RASTER_BYTES)] = b""
     #: a GeoJSON file of ground that cannot burn (rivers, roads, firebreaks, lakes)
     unburnable: Annotated[str, msgspec.Meta(max_length=4096)] = ""
     unburnable_polygons: Polygons = []
