@@ -122,17 +122,7 @@ def groundbase_start(
 
     creds = member_credentials(credentials, insecure, "base")
     listen = listen or mesh_mod.default_endpoint(creds)
-    announce, m, mid = _to_issue(mission, paper, mission_id, log, resume)
-    if fire is not None:
-        if resume:
-            raise fail("--fire: a resumed mission keeps the fire it was announced with",
-                       EXIT_BAD_INPUT)  # fmt: skip
-        from fmon.mission import MissionError, with_perimeter
-
-        try:
-            m = with_perimeter(m, fire)
-        except MissionError as err:
-            raise fail(str(err), EXIT_BAD_INPUT) from None
+    announce, m, mid = _to_issue(mission, paper, mission_id, log, resume, fire)
     if not re.fullmatch(r"[\w.-]{1,64}", mid):
         raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
     log_path = log or Path(f"{mid}.fmonlog")
@@ -167,15 +157,27 @@ def groundbase_start(
                    f"({base.log.error})")  # fmt: skip
 
 
-def _to_issue(mission: str, paper: bool, mission_id: str | None, log: Path | None,
-              resume: bool) -> tuple[messages.MissionAnnounce | None, Mission, str]:  # fmt: skip
-    """The mission a ground base issues and its id: from the mission file, or with
-    ``resume`` the announcement its log starts with (then returned too)."""
+def _to_issue(
+    mission: str, paper: bool, mission_id: str | None, log: Path | None, resume: bool,
+    fire: Path | None,
+) -> tuple[messages.MissionAnnounce | None, Mission, str]:  # fmt: skip
+    """The mission a ground base issues and its id: from the mission file (its first fire
+    replaced by the perimeter in ``fire``), or with ``resume`` the announcement its log
+    starts with (then returned too)."""
     from fmon.groundbase.base import ResumeError, resumable
+    from fmon.mission import MissionError, with_perimeter
 
     if not resume:
         m = load_mission(mission, paper)
+        if fire is not None:
+            try:
+                m = with_perimeter(m, fire)
+            except MissionError as err:
+                raise fail(str(err), EXIT_BAD_INPUT) from None
         return None, m, mission_id or m.name
+    if fire is not None:
+        raise fail("--fire: a resumed mission keeps the fire it was announced with",
+                   EXIT_BAD_INPUT)  # fmt: skip
     if log is None:
         raise fail("--resume needs the --log of the mission to continue", EXIT_BAD_INPUT)
     try:

@@ -234,12 +234,7 @@ class FireWorld:
         burned."""
         self._masks = None
         inside = area & (self.state != CellState.NON_BURNABLE)
-        outside = (self.state == CellState.BURNABLE) & ~inside
-        edge = np.zeros_like(inside)
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                if dr or dc:
-                    edge |= _shift(outside, dr, dc)
+        edge = _any_neighbour((self.state == CellState.BURNABLE) & ~inside)
         self.state[inside & edge] = CellState.BURNING
         self.burn_age[inside & edge] = 0
         self.state[inside & ~edge] = CellState.BURNED

@@ -91,15 +91,24 @@ def _toml(text: str) -> dict:
         raise tomllib.TOMLDecodeError(str(err).split(";")[0]) from None
 
 
+def _referenced(raw: dict, section: str, key: str, source: str) -> Path | None:
+    """The file ``[section] key`` names, relative to the mission file; None if it names
+    none, ``MissionError`` if it is not a file name."""
+    table = raw.get(section)
+    if not isinstance(table, dict) or not table.get(key):
+        return None
+    name = table[key]
+    if not isinstance(name, str):
+        raise MissionError(f"{source}: [{section}] {key}: expected a file name")
+    return Path(source).parent / name
+
+
 def _merge_constants(raw: dict, source: str) -> None:
     """Fill ``[formation]`` c1..t2 from the file its ``constants`` key names."""
-    formation = raw.get("formation")
-    if not isinstance(formation, dict) or not formation.get("constants"):
+    path = _referenced(raw, "formation", "constants", source)
+    if path is None:
         return
-    name = formation["constants"]
-    if not isinstance(name, str):
-        raise MissionError(f"{source}: [formation] constants: expected a file name")
-    path = Path(source).parent / name
+    formation = raw["formation"]
     try:
         table = _toml(_read_text(path)).get("formation", {})
     except (OSError, UnicodeDecodeError) as err:
@@ -124,17 +133,12 @@ def _merge_polygons(raw: dict, source: str) -> None:
     holds its ground itself."""
     from fmon.mission.geometry import GeometryError, read_polygons
 
-    fire = raw.get("fire")
-    if not isinstance(fire, dict):
-        return
     for key in ("perimeter", "unburnable"):
-        name = fire.get(key)
-        if not name:
+        path = _referenced(raw, "fire", key, source)
+        if path is None:
             continue
-        if not isinstance(name, str):
-            raise MissionError(f"{source}: [fire] {key}: expected a GeoJSON file name")
         try:
-            fire[f"{key}_polygons"] = read_polygons(Path(source).parent / name)
+            raw["fire"][f"{key}_polygons"] = read_polygons(path)
         except GeometryError as err:
             raise MissionError(f"{source}: [fire] {key}: {err}") from None
 
@@ -147,13 +151,9 @@ def _merge_raster(raw: dict, source: str) -> None:
 
     from fmon.core.messages import pack_map
 
-    fire = raw.get("fire")
-    if not isinstance(fire, dict) or not fire.get("raster"):
+    path = _referenced(raw, "fire", "raster", source)
+    if path is None:
         return
-    name = fire["raster"]
-    if not isinstance(name, str):
-        raise MissionError(f"{source}: [fire] raster: expected an image file name")
-    path = Path(source).parent / name
     area = raw.get("area") if isinstance(raw.get("area"), dict) else {}
     shape = (area.get("rows", 500), area.get("cols", 500))
     if not path.is_file() or path.stat().st_size > 64 << 20:
@@ -165,7 +165,7 @@ def _merge_raster(raw: dict, source: str) -> None:
         raise MissionError(f"{source}: [fire] raster: {path} is {image.shape[1]} x "
                            f"{image.shape[0]} pixels; the grid is {shape[1]} x {shape[0]} "
                            "cells (cols x rows)")  # fmt: skip
-    fire["raster_bits"] = pack_map(np.flipud(image > 0))
+    raw["fire"]["raster_bits"] = pack_map(np.flipud(image > 0))
 
 
 def with_perimeter(m: Mission, path: Path) -> Mission:

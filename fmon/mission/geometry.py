@@ -91,9 +91,26 @@ def _polygon(rings: object, path: Path) -> list[Ring]:
     return out
 
 
+#: the last few ``to_local`` results, by the polygons object itself: a mission's frozen
+#: polygons are converted once, not on every read of its fire (rules, start line, fire)
+_LOCAL: dict[tuple[int, GeoOrigin], tuple[Polygons, MultiPolygon]] = {}
+
+
 def to_local(polygons: Polygons, origin: GeoOrigin) -> MultiPolygon:
     """The polygons in the mission's local metres; ``GeometryError`` when one is empty or
     invalid (a self-intersecting ring, a hole outside its shell: ``shapely.is_valid``)."""
+    key = (id(polygons), origin)
+    hit = _LOCAL.get(key)
+    if hit is not None and hit[0] is polygons:
+        return hit[1]
+    shape = _to_local(polygons, origin)
+    if len(_LOCAL) >= 16:
+        _LOCAL.clear()
+    _LOCAL[key] = (polygons, shape)  # holding the polygons: their id is not reused
+    return shape
+
+
+def _to_local(polygons: Polygons, origin: GeoOrigin) -> MultiPolygon:
     shapes = []
     for k, rings in enumerate(polygons):
         local = [[origin.to_local(lat, lon) for lon, lat in ring] for ring in rings]
