@@ -32,8 +32,8 @@ from fmon.core.run_result import RunResult
 from fmon.sim.engine import Engine
 
 
-def big_fire_mission(n: int) -> tuple[mission.Mission, fire_spread.FireWorld]:
-    """A mission and a disc fire sized for ``n`` UAVs around it."""
+def big_fire_mission(n: int, seed: int = 0) -> tuple[mission.Mission, fire_spread.FireWorld]:
+    """A mission and a disc fire sized for ``n`` UAVs around it, spreading by ``seed``."""
     base = mission.load("exp2_1")
     d = lattice_distance(base.r_cov_m)
     ring = n * d / (2 * math.pi)  # radius of the VA ring
@@ -51,7 +51,7 @@ def big_fire_mission(n: int) -> tuple[mission.Mission, fire_spread.FireWorld]:
     state = np.full(grid.shape, fire_spread.CellState.BURNABLE, dtype=np.uint8)
     state[grid.disc(fire_r)] = fire_spread.CellState.BURNING  # the rim, 30 m wide
     state[grid.disc(fire_r - 30.0)] = fire_spread.CellState.BURNED
-    return m, fire_spread.world_of(grid, m.spread_law, np.random.default_rng(0), state)
+    return m, fire_spread.world_of(grid, m.spread_law, np.random.default_rng(seed), state)
 
 
 def fastest(make: Callable[[], Engine], repeat: int) -> tuple[RunResult, list[float]]:

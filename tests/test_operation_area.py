@@ -46,18 +46,36 @@ def test_vas_and_uavs_stay_inside_a_cut_operation_area(tmp_path) -> None:
     r = Engine(m, seed=1).run()
     vas = r.tracks["va"][r.tracks["t"] >= 300.0].reshape(-1, 2)
     assert shapely.contains_xy(shape.buffer(1.0), vas[:, 0], vas[:, 1]).all()
-    # the UAVs too, once off the start line (its first turns by the grid's south edge
-    # count in outside_area_s, cut area or not: a known gap, docs/results/edge-fire.md)
-    formed = r.tracks["uav"][r.tracks["t"] >= 60.0].reshape(-1, 2)
-    assert shapely.contains_xy(m.operation_area, formed[:, 0], formed[:, 1]).all()
-    assert r.stats["outside_area_s"] <= Engine(EXP2_1, seed=1, duration_s=60).run().stats[
-        "outside_area_s"
-    ]  # fmt: skip
+    # the UAVs too, from the start line on
+    uavs = r.tracks["uav"].reshape(-1, 2)
+    assert shapely.contains_xy(m.operation_area, uavs[:, 0], uavs[:, 1]).all()
+    assert r.stats["outside_area_s"] == 0.0
     assert r.final["collisions"] == 0.0
     # without it the same team's VAs go where the cut area does not let them
     free = Engine(EXP2_1, seed=1).run()
     beyond = free.tracks["va"][free.tracks["t"] >= 300.0].reshape(-1, 2)
     assert not shapely.contains_xy(shape, beyond[:, 0], beyond[:, 1]).all()
+
+
+def test_the_geofence_follows_an_operation_area_of_polygons(tmp_path) -> None:
+    """A start line 150 m inside the area's south-west edges, 350 m inside the grid's:
+    the planes' first turns towards the fire would cross the area's edge (16-18 s outside
+    with only the grid fenced); the polygon fence keeps them in."""
+    ring = [(200.0, 200.0), (5000.0, 200.0), (5000.0, 5000.0), (200.0, 5000.0)]
+    path = _mission(tmp_path, ring)
+    text = path.read_text()
+    for key in ("base_east_m", "base_north_m"):
+        text = text.replace(f"{key} = 400.0", f"{key} = 600.0")
+    path.write_text(text)
+    m = mission.load(str(path))
+    fence = m.brain_config().formation.inside_fence
+    assert fence.outside(np.array([150.0, 2500.0]), np.array([2500.0, 2500.0])).tolist() == [
+        True, False,
+    ]  # fmt: skip
+    r = Engine(m, seed=0, duration_s=120.0).run()
+    assert r.stats["outside_area_s"] == 0.0
+    uavs = r.tracks["uav"].reshape(-1, 2)
+    assert shapely.contains_xy(m.operation_area, uavs[:, 0], uavs[:, 1]).all()
 
 
 @pytest.mark.parametrize(
@@ -92,10 +110,10 @@ def test_the_operation_area_travels_inside_the_mission(tmp_path) -> None:
 
 
 def test_the_geofence_turns_a_plane_back_before_the_edge() -> None:
-    from fmon.core import avoidance
+    from fmon.core import airspace, avoidance
     from fmon.core.aircraft import Pose
 
-    box = (30.0, 30.0, 4970.0, 4970.0)
+    box = airspace.BoxFence((30.0, 30.0, 4970.0, 4970.0))
     omega_max = 0.3
     middle = Pose(2500.0, 2500.0, 300.0, 0.0, 20.0)
     assert avoidance.fenced_turn(middle, 0.0, omega_max, box) is None  # not looked at

@@ -5,7 +5,8 @@ A VA is held only once it has been inside (``FormationConfig.inside`` box, or
 ``inside_shape`` for an operation area of polygons): held from its first step, the team's
 first VAs (eq. 4, beside UAVs on a start line near the edge) were pushed against the limit
 by their lattice repulsion and crowded there, and without synchronisation their UAVs met.
-The UAVs' own geofence is ``avoidance.fenced_turn``.
+The UAVs' own geofence is ``avoidance.fenced_turn``, inside a ``BoxFence`` (the grid) or a
+``ShapeFence`` (an operation area of polygons).
 
 Each function takes the VA's position and velocity and returns them, held; pure.
 """
@@ -15,6 +16,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import numpy as np
+import numpy.typing as npt
 import shapely
 import shapely.ops
 from shapely.geometry.base import BaseGeometry
@@ -83,3 +86,41 @@ def hold_in_shape(va: Vec, vel: Vec, shape: BaseGeometry) -> tuple[Vec, Vec]:
     ue, un = out_e / norm, out_n / norm
     outward = max(0.0, vel[0] * ue + vel[1] * un)
     return (back.x, back.y), (vel[0] - outward * ue, vel[1] - outward * un)
+
+
+class BoxFence:
+    """The airspace as a box: the grid shrunk by the safety radius."""
+
+    def __init__(self, box: Box) -> None:
+        self.box = box
+
+    def far_inside(self, east: float, north: float, reach_m: float) -> bool:
+        lo_e, lo_n, hi_e, hi_n = self.box
+        return lo_e + reach_m < east < hi_e - reach_m and lo_n + reach_m < north < hi_n - reach_m
+
+    def outside(
+        self, east: npt.NDArray[np.float64], north: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.bool_]:
+        lo_e, lo_n, hi_e, hi_n = self.box
+        return (east < lo_e) | (east > hi_e) | (north < lo_n) | (north > hi_n)
+
+
+class ShapeFence:
+    """The airspace as polygons (an operation area, shrunk by the safety radius)."""
+
+    def __init__(self, shape: BaseGeometry) -> None:
+        self.shape = shape
+        self._edge = shape.boundary
+        shapely.prepare(shape)
+        shapely.prepare(self._edge)
+
+    def far_inside(self, east: float, north: float, reach_m: float) -> bool:
+        point = shapely.Point(east, north)
+        return bool(
+            shapely.contains(self.shape, point) and not shapely.dwithin(self._edge, point, reach_m)
+        )
+
+    def outside(
+        self, east: npt.NDArray[np.float64], north: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.bool_]:
+        return ~shapely.contains_xy(self.shape, east, north)

@@ -33,7 +33,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -224,25 +224,38 @@ FIRE_LOOKAHEAD_S = np.arange(1, 17) * FIRE_LOOKAHEAD_STEP_S
 FENCE_LOOKAHEAD_S = np.arange(1, 9, dtype=np.float64)  #: arc points a fence checks, s
 
 
+class Fence(Protocol):
+    """Where a UAV's next seconds of flight must stay (``airspace.BoxFence``,
+    ``airspace.ShapeFence``)."""
+
+    def far_inside(self, east: float, north: float, reach_m: float) -> bool:
+        """Whether the point is inside and at least ``reach_m`` from the fence's edge."""
+        ...
+
+    def outside(
+        self, east: npt.NDArray[np.float64], north: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.bool_]:
+        """Per point, whether it lies outside."""
+        ...
+
+
 def fenced_turn(
-    pose: Pose, omega_des: float, omega_max: float, box: tuple[float, float, float, float],
+    pose: Pose, omega_des: float, omega_max: float, fence: Fence,
     fire_grid: FireGrid | None = None,
 ) -> float | None:  # fmt: skip
-    """The turn rate nearest ``omega_des`` whose arc stays in ``box`` (east_min, north_min,
-    east_max, north_max: the airspace, shrunk by the safety radius) for the next
-    ``FENCE_LOOKAHEAD_S`` (beyond the paper: a geofence, as PX4 keeps one); None while the
-    desired arc stays in it (a plane far from every edge is not looked at). Each candidate
-    is scored by its arc's points outside the box plus, with ``fire_grid``, those over fire
-    (``FIRE_LOOKAHEAD_S``): by an edge near the fire the fence must not turn a plane into
-    it; the least score wins, then the nearest rate."""
+    """The turn rate nearest ``omega_des`` whose arc stays inside ``fence`` (the airspace,
+    shrunk by the safety radius) for the next ``FENCE_LOOKAHEAD_S`` (beyond the paper: a
+    geofence, as PX4 keeps one); None while the desired arc stays in it (a plane far from
+    every edge is not looked at). Each candidate is scored by its arc's points outside the
+    fence plus, with ``fire_grid``, those over fire (``FIRE_LOOKAHEAD_S``): by an edge near
+    the fire the fence must not turn a plane into it; the least score wins, then the
+    nearest rate."""
     east, north, _, yaw, speed = pose
-    lo_e, lo_n, hi_e, hi_n = box
-    reach = speed * float(FENCE_LOOKAHEAD_S[-1])
-    if lo_e + reach < east < hi_e - reach and lo_n + reach < north < hi_n - reach:
+    if fence.far_inside(east, north, speed * float(FENCE_LOOKAHEAD_S[-1])):
         return None
     cand = np.concatenate([[omega_des], _TURN_STEPS * omega_max])
     e, n = _turns(east, north, yaw, speed, cand, FENCE_LOOKAHEAD_S)
-    out = ((e < lo_e) | (e > hi_e) | (n < lo_n) | (n > hi_n)).sum(axis=1)
+    out = fence.outside(e, n).sum(axis=1)
     if out[0] == 0:
         return None
     if fire_grid is not None:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from shapely.geometry.base import BaseGeometry
 
 from fmon.core.aircraft import PlaneParams
+from fmon.core.avoidance import Fence
 from fmon.core.fire_map import MapRadii
 from fmon.core.grid import Grid
 from fmon.core.placement import FormationConstants
@@ -44,9 +45,9 @@ class FormationConfig:
     inside: tuple[float, float, float, float] | None = None
     #: or, in an operation area of polygons, the shape a VA may be in (shapely, local m)
     inside_shape: BaseGeometry | None = None
-    #: the box a UAV's next seconds of flight must stay in (``avoidance.fenced_turn``):
-    #: the grid shrunk by r_s; None: no fence (the paper)
-    inside_fence: tuple[float, float, float, float] | None = None
+    #: where a UAV's next seconds of flight must stay (``avoidance.fenced_turn``): the
+    #: operation area shrunk by r_s; None: no fence (the paper)
+    inside_fence: Fence | None = None
 
 
 @dataclass(frozen=True, slots=True)

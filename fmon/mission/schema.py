@@ -9,11 +9,13 @@ import math
 import msgspec
 import numpy as np
 import numpy.typing as npt
+import shapely
 from shapely.geometry.base import BaseGeometry
 
-from fmon.core import launch
+from fmon.core import airspace, launch
 from fmon.core.admission import AdmissionRules
 from fmon.core.aircraft import PlaneParams
+from fmon.core.avoidance import Fence
 from fmon.core.brain_config import (
     BrainConfig,
     FormationConfig,
@@ -339,13 +341,17 @@ class Mission(_Section, kw_only=True):
             return None
         return self.operation_area.buffer(-(self.uav.loiter_radius_m + self.start_inset_m))
 
-    def _fence(self) -> tuple[float, float, float, float] | None:
-        """The grid shrunk by r_s, where a UAV's next seconds must stay (``FormationConfig.
-        inside_fence``), or None without keep_inside."""
+    def _fence(self) -> Fence | None:
+        """Where a UAV's next seconds must stay (``FormationConfig.inside_fence``): the
+        grid, and ``[area] operation``'s polygons if any, shrunk by r_s; None without
+        keep_inside."""
         if not self.formation.keep_inside:
             return None
         r, g = self.uav.safety_radius_m, self.grid
-        return (r, r, g.width_m - r, g.height_m - r)
+        box = (r, r, g.width_m - r, g.height_m - r)
+        if not self.area.operation_polygons:
+            return airspace.BoxFence(box)
+        return airspace.ShapeFence(self.operation_area.buffer(-r).intersection(shapely.box(*box)))
 
     def _va_box(self) -> tuple[float, float, float, float] | None:
         """Where a VA may be (``FormationConfig.inside``), or None without keep_inside."""
