@@ -7,7 +7,10 @@ south-west corner, seeds ``--seeds`` (they drive the fire's spread). Prints per 
 final VA and UAV coverage, the final coverage efficiency, conflicts and collisions, seconds
 outside the area and over fire; the last line is one JSON object.
 
-    python benchmarks/large_team.py [--sizes 32 64] [--seeds 0-2] [--workers 2]
+With ``--without`` each run is flown again with ``[formation] arrival_speed_m_s = 0``:
+the team arriving as the paper's forces alone place it (core/arrival.py).
+
+    python benchmarks/large_team.py [--sizes 32 64] [--seeds 0-2] [--workers 2] [--without]
 """
 
 from __future__ import annotations
@@ -16,17 +19,23 @@ import argparse
 import json
 from concurrent.futures import ProcessPoolExecutor
 
+import msgspec
 from sim_speed import big_fire_mission
 
 from fmon.sim.engine import Engine
 
 
-def one(case: tuple[int, int, float]) -> dict[str, object]:
-    n, seed, duration = case
+def one(case: tuple[int, int, float, bool]) -> dict[str, object]:
+    n, seed, duration, sectors = case
     m, world = big_fire_mission(n, seed)
+    if not sectors:
+        m = msgspec.structs.replace(
+            m, formation=msgspec.structs.replace(m.formation, arrival_speed_m_s=0.0)
+        )
     r = Engine(m, seed=seed, duration_s=duration, world=world).run()
     f, s = r.final, r.stats
-    return {"uavs": n, "seed": seed, "va_coverage": round(f["va_coverage"], 3),
+    return {"uavs": n, "seed": seed, "sectors": sectors,
+            "va_coverage": round(f["va_coverage"], 3),
             "uav_coverage": round(f["uav_coverage"], 3),
             "efficiency": round(f["uav_coverage_efficiency"], 3),
             "conflicts": int(f["conflicts"]), "collisions": int(f["collisions"]),
@@ -40,13 +49,20 @@ def main() -> None:
     parser.add_argument("--seeds", default="0-2")
     parser.add_argument("--duration", type=float, default=1200.0)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--without", action="store_true",
+        help="also fly each run without arrival sectors (the paper's forces on arrival)",
+    )  # fmt: skip
     args = parser.parse_args()
     lo, _, hi = args.seeds.partition("-")
-    cases = [(n, s, args.duration) for n in args.sizes for s in range(int(lo), int(hi or lo) + 1)]
+    ways = (True, False) if args.without else (True,)
+    cases = [(n, s, args.duration, w) for n in args.sizes for w in ways
+             for s in range(int(lo), int(hi or lo) + 1)]  # fmt: skip
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(one, cases))
     for r in rows:
-        print(f"{r['uavs']:3d} UAVs seed {r['seed']}: VA {r['va_coverage']:.3f}, UAV "
+        way = "sectors" if r["sectors"] else "without"
+        print(f"{r['uavs']:3d} UAVs {way} seed {r['seed']}: VA {r['va_coverage']:.3f}, UAV "
               f"{r['uav_coverage']:.3f}, efficiency {r['efficiency']:.3f}, conflicts "
               f"{r['conflicts']}, collisions {r['collisions']}, outside "
               f"{r['outside_area_s']:.0f} s, over fire {r['uav_over_fire_s']:.0f} s "

@@ -141,7 +141,8 @@ def resultant(
     patrol: float = 0.0,
 ) -> Forces:
     """Eq. 10-13: sum the forces, drop weak ones, escape local minima, clip to vel_max.
-    ``patrol``: the speed along the fire's edge (anticlockwise) added within reach of fire.
+    ``patrol``: the speed along the fire's edge (anticlockwise positive) added within reach
+    of fire.
 
     ``away`` is the unit direction away from fire for eq. 9 (default: away from the centre);
     ``sources`` are the VAs exerting the formation force (default: ``q``).

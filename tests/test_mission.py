@@ -92,6 +92,10 @@ BAD = {
     "loiter too wide": (
         ("loiter_radius_m = 150.0", "loiter_radius_m = 200.0"), "uav.loiter_radius_m", "eq. 2",
     ),
+    "arrival too fast": (
+        ("step_s = 1.0", "step_s = 1.0\narrival_speed_m_s = 20.0"),
+        "formation.arrival_speed_m_s 20", "must not exceed plane.v_min_m_s",
+    ),
     "base in fire area": (
         ("base_north_m = 400.0", "base_north_m = 2400.0", "base_east_m = 400.0",
          "base_east_m = 2000.0"), "team.base", "outside the monitoring",

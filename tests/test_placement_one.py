@@ -39,7 +39,7 @@ MAPS = [_maps(s) for s in range(4)]
     coincident=st.booleans(),
     velocity=st.tuples(st.floats(-25, 25), st.floats(-25, 25)),
     d=st.floats(50.0, 600.0), tau=st.sampled_from([0.0, 5.0]), realised=st.booleans(),
-    constrained=st.booleans(), gradient=st.booleans(), patrol=st.sampled_from([0.0, 8.0]),
+    constrained=st.booleans(), gradient=st.booleans(), patrol=st.sampled_from([0.0, 8.0, -8.0]),
 )  # fmt: skip
 def test_one_va_step_equals_the_reference(
     which, va, sources, coincident, velocity, d, tau, realised, constrained, gradient, patrol
@@ -72,7 +72,7 @@ def test_one_va_step_equals_the_reference(
     which=st.integers(0, 3), seed=st.integers(0, 2**32 - 1), n=st.integers(1, 8),
     teams=st.integers(1, 3), realised=st.booleans(), constrained=st.booleans(),
     tau=st.sampled_from([0.0, 5.0]), coincident=st.booleans(), gradient=st.booleans(),
-    patrol=st.sampled_from([0.0, 8.0]),
+    patrol=st.sampled_from([0.0, 8.0, -8.0]),
 )  # fmt: skip
 def test_a_batch_of_teams_equals_the_reference(
     which, seed, n, teams, realised, constrained, tau, coincident, gradient, patrol

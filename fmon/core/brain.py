@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import airspace, avoidance, failsafe, fires, guidance, placement, refinement
+from fmon.core import airspace, arrival, avoidance, failsafe, fires, guidance, placement, refinement
 from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
 from fmon.core.fire_map import FireMaps
@@ -106,6 +106,7 @@ class Brain:
         self._inside = False  #: the VA has been inside the operation area's VA box
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self.patrolling = False  #: the VA moves along the fire's edge (placement.py)
+        self._sector: float | bool | None = None  #: arrival's bearing; False: arrived
         self._fires: list[fires.Fire] = []  #: the map's fires, if several (``_fires_now``)
         self._fires_version, self._fires_t = -1, -math.inf
         self._next_place_t = -math.inf
@@ -242,16 +243,39 @@ class Brain:
                 va = np.array(to)
                 self.va, self.va_vel = va, (va - self.va) / dt
                 return
+        # patrol: every VA at the one speed, so the team circles the fire as a whole and no
+        # UAV overtakes another (one behind its VA catches up: guidance.pace_thrust)
+        along = f.patrol_m_s if patrol else self._arrival(q, centre, in_area, d, len(many) > 1)
         rules = placement.PlacementRules(
             d, f.vel_max_m_s, dt, f.realised_minima, f.va_tau_s, f.fire_constraint,
-            # every VA patrols at the one speed: the team circles the fire as a whole, no
-            # UAV overtakes another, and one behind its VA catches up (guidance.pace_thrust)
-            f.fire_gradient, f.patrol_m_s if patrol else 0.0,
+            f.fire_gradient, along,
         )  # fmt: skip
         placed = placement.place_one(
             q, centre, in_area, others, f.constants, rules, self.maps, tuple(self.va_vel.tolist())
         )
         self.va, self.va_vel = np.array(placed.q), np.array(placed.velocity)
+
+    def _arrival(
+        self, q: tuple[float, float], centre: tuple[float, float], in_area: bool, d: float,
+        several: bool,
+    ) -> float:  # fmt: skip
+        """The VA's speed along the fire's edge to its sector (``arrival``), until it has
+        reached it: 0 from then on, and with several fires (their quotas share the team)."""
+        f = self.cfg.formation
+        if (
+            self._sector is False or f.arrival_m_s <= 0.0 or several
+            or self.cfg.team < f.arrival_min_team
+        ):  # fmt: skip
+            return 0.0
+        if self._sector is None:
+            sector = arrival.sector_bearing(self.uav, self.cfg.guidance.homes, centre)
+            self._sector = False if sector is None else sector
+        if self._sector is False or not in_area:
+            return 0.0
+        along = arrival.drift_m_s(q, centre, self._sector, d, f.arrival_m_s)
+        if along == 0.0:
+            self._sector = False  # arrived: the paper's forces alone from now on
+        return along
 
     def _fires_now(self, t: float) -> list[fires.Fire]:
         """The fires of this UAV's map when it holds several (``fires.separate_fires``),

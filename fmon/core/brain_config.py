@@ -40,6 +40,10 @@ class FormationConfig:
     #: a team too small to ring the fire circles it at this VA speed (placement.py); 0: parks
     patrol_m_s: float = 0.0
     patrol_below_share: float = 1.0  #: ... when its discs span less than this of the ring
+    #: a team reaching a fire spreads round it first, each VA to its sector at this speed
+    #: (arrival.py); 0: the paper's forces alone
+    arrival_m_s: float = 0.0
+    arrival_min_team: int = 2  #: ... for teams of at least this many
     #: (east_min, north_min, east_max, north_max): where a VA may be, its loiter circle
     #: inside the operation area; None: anywhere (the paper)
     inside: tuple[float, float, float, float] | None = None

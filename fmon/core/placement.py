@@ -56,7 +56,8 @@ Beyond the paper, each behind a switch that the paper profile turns off
   it along the augmentation map's edge as before. Its UAV flies along the fire's edge
   abreast of it (``guidance.follow_edge``, ``brain``): loitering over a VA that moves near
   its own speed, a UAV locks on the outer side of its circle, where its camera misses the
-  edge.
+  edge. The same speed, signed and for one VA, carries a VA of an arriving team to its
+  sector of the ring (``fmon.core.arrival``).
 """
 
 from __future__ import annotations
@@ -105,7 +106,9 @@ class PlacementRules(NamedTuple):
     tau_s: float = 0.0
     fire_constraint: bool = True
     fire_gradient: bool = True  #: "away from fire" down the fire-count gradient
-    patrol_m_s: float = 0.0  #: the VA's speed along the fire's edge (0: the paper's forces)
+    #: the VA's speed along the fire's edge, anticlockwise (negative: clockwise), within
+    #: reach of the fire: a patrol, or an arrival's drift to its sector (0: the paper's)
+    patrol_m_s: float = 0.0
 
 
 class FireField(Protocol):
@@ -259,7 +262,7 @@ def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, counts, c
           realised, ve0, vn0, tau, constrained, gradient, patrol):  # fmt: skip
     """One placement step of one VA (eq. 10-13): new position, realised velocity, whether
     it was in a local minimum. ``k`` holds c1..c5, e3, t1, t2; ``patrol`` the speed along
-    the fire's edge."""
+    the fire's edge (anticlockwise positive)."""
     c1, c2, c3, c4, c5, e3, t1, t2 = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]
     ae, an = _away(qe, qn, ce, cn, counts, cell_m, gradient)
     in_aug = _augmented_at(aug, cell_m, qe, qn)
@@ -271,7 +274,7 @@ def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, counts, c
     rep = c4 if in_aug else 0.0  # eq. 9
     te = oe + inward * ae + rep * ae
     tn = on + inward * an + rep * an
-    if patrol > 0.0 and in_area and not in_aug:  # along the edge, anticlockwise
+    if patrol != 0.0 and in_area and not in_aug:  # along the edge, anticlockwise
         te -= patrol * an
         tn += patrol * ae
     weak = _norm(te, tn) < t1  # eq. 10-11

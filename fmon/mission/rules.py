@@ -158,6 +158,13 @@ def _plane(m: Mission) -> None:
             f"{p.v_min_m_s:g} and plane.v_max_m_s {p.v_max_m_s:g} (a UAV flies abreast of its "
             f"patrolling VA) and within uav.vel_max_m_s {m.uav.vel_max_m_s:g}, or be 0"
         )
+    arrival = m.arrival_speed_m_s
+    if arrival > min(p.v_min_m_s, m.uav.vel_max_m_s):
+        raise ValueError(
+            f"formation.arrival_speed_m_s {arrival:g} must not exceed plane.v_min_m_s "
+            f"{p.v_min_m_s:g} (a UAV keeps its loiter circle round a VA moving this fast) "
+            f"nor uav.vel_max_m_s {m.uav.vel_max_m_s:g}"
+        )
     g_turn = 9.81 * math.tan(math.radians(m.plane.max_bank_deg))
     if m.plane.v_max_m_s**2 / g_turn >= m.uav.loiter_radius_m:
         raise ValueError(

@@ -169,6 +169,15 @@ class Mission(_Section, kw_only=True):
         return 0.5 * (self.plane.v_min_m_s + min(self.plane.v_max_m_s, self.uav.vel_max_m_s))
 
     @property
+    def arrival_speed_m_s(self) -> float:
+        """``[formation] arrival_speed_m_s``, or its default: the lesser of the plane's
+        v_min and the VA speed limit."""
+        given = self.formation.arrival_speed_m_s
+        if given is not msgspec.UNSET:
+            return given
+        return min(self.plane.v_min_m_s, self.uav.vel_max_m_s)
+
+    @property
     def formation_constants(self) -> FormationConstants:
         f = self.formation
         return FormationConstants(f.c1, f.c2, f.c3, f.c4, f.c5, f.e3, f.t1, f.t2)
@@ -272,6 +281,7 @@ class Mission(_Section, kw_only=True):
                 refine=f.refine, refine_after_s=f.refine_after_s, inside=self._va_box(),
                 inside_shape=self._va_shape(), inside_fence=self._fence(),
                 patrol_m_s=self.patrol_speed_m_s, patrol_below_share=f.patrol_below_share,
+                arrival_m_s=self.arrival_speed_m_s, arrival_min_team=f.arrival_min_team,
             ),
             guidance=GuidanceConfig(
                 alt_m=u.alt_m, loiter_radius_m=u.loiter_radius_m, heading_gain=g.heading_gain,

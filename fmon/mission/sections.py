@@ -200,6 +200,15 @@ class Formation(_Section, kw_only=True):
     #: "too small": its discs side by side span less than this share of the ring (at 1, a
     #: team with any gap patrols; docs/results/patrol.md has the trade-off)
     patrol_below_share: Annotated[float, msgspec.Meta(gt=0, le=1)] = 0.67
+    #: a team reaching a fire it can ring spreads round it first: each VA drifts along the
+    #: fire's edge at this speed to a sector of its own (core/arrival.py); default: the
+    #: plane's v_min (or uav.vel_max_m_s if lower); 0: the paper's forces alone
+    arrival_speed_m_s: Annotated[float, msgspec.Meta(ge=0, le=100)] | msgspec.UnsetType = (
+        msgspec.UNSET
+    )
+    #: ... for teams of at least this many UAVs (a smaller team's crowd is spread by the
+    #: lattice in its transit, and sectors only add crossings: docs/results/large-team.md)
+    arrival_min_team: Annotated[int, msgspec.Meta(ge=2)] = 16
 
 
 class Plane(_Section, kw_only=True):
