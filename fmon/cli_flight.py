@@ -82,6 +82,13 @@ def simplane(
             "datagrams lost each way (radio packet loss, seeded).",
         ),
     ] = 0.0,
+    gcs: Annotated[
+        str,
+        typer.Option(
+            help="Ground-station link: every plane also streams to UDP HOST:PORT and takes "
+            "commands there, as PX4 SITL does (QGroundControl listens on 14550); 'off': none."
+        ),
+    ] = "127.0.0.1:14550",
     quiet: Annotated[bool, typer.Option(help="Log warnings only.")] = False,
 ) -> None:
     """Kinematic fixed-wing planes that speak MAVLink like PX4 SITL (a stand-in for it).
@@ -91,6 +98,7 @@ def simplane(
     planes stop two minutes after the mission's end unless --duration says otherwise.
     """
     log_to_stderr("warning" if quiet else "info")
+    gcs_addr = _gcs_address(gcs)
     signing_key = None
     if mavlink_key is not None:
         from fmon.ports import credentials as credentials_mod
@@ -111,7 +119,7 @@ def simplane(
         planes = stack.enter_context(_open_planes(
             m, n, host=host, base_port=base_port, speed=speed,
             gps_fix_after_s=gps_fix_after, battery_mah=battery_mah, signing_key=signing_key,
-            drop=drop,
+            drop=drop, gcs=gcs_addr,
         ))  # fmt: skip
         if announce is not None:
             _attach_world(planes, announce, m, mesh)
@@ -155,6 +163,17 @@ def world(
         sim.run(stop, m.mission.duration_s)
 
 
+def _gcs_address(text: str) -> tuple[str, int] | None:
+    """``--gcs HOST:PORT`` (or ``off``), or one clear line."""
+    if text.strip().lower() == "off":
+        return None
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise fail(f"--gcs {text!r}: expected HOST:PORT (e.g. 127.0.0.1:14550) or off",
+                   EXIT_BAD_INPUT)  # fmt: skip
+    return host.strip("[]"), int(port)
+
+
 def _open_planes(m: Mission, n: int, *, host: str, base_port: int, **options) -> Simplane:
     """``Simplane`` on its sockets, or one clear line: ports past 65535, sockets refused."""
     from fmon.simplane.server import Simplane
@@ -182,6 +201,10 @@ def _print_planes(planes: Simplane, m: Mission, speed: float) -> None:
     for k, (h, port) in enumerate(planes.dests):
         lat, lon = m.origin.to_geo(*planes.planes[k].home_m)
         typer.echo(f"plane {k + 1}: sysid {k + 1} -> udp {h}:{port}, home {lat:.6f} {lon:.6f}")
+    if planes.gcs is not None:
+        h, port = planes.gcs
+        typer.echo(f"ground station: every plane -> udp {h}:{port} (QGroundControl: a UDP link "
+                   f"on port {port}, its default)")  # fmt: skip
     typer.echo(f"{len(planes.dests)} planes of mission {m.name} flying at {speed:g}x real time; "
                "Ctrl-C stops")  # fmt: skip
     sys.stdout.flush()

@@ -106,7 +106,8 @@ class SimplaneProcess:
 
 @pytest.fixture
 def simplane():
-    """Factory: ``simplane(n, speed=2.0, *extra_args)`` starts planes on free loopback ports.
+    """Factory: ``simplane(n, speed=2.0, *extra_args)`` starts planes on free loopback ports
+    (no ground-station stream unless ``extra_args`` ask for one with ``--gcs``).
 
     Every child started is stopped when the test ends, whatever happens.
     """
@@ -116,6 +117,8 @@ def simplane():
 
     def start(n: int = 1, speed: float = 2.0, *extra: str) -> SimplaneProcess:
         base = free_udp_base(n)
+        if "--gcs" not in extra:  # no stream to a real ground station's port from a test
+            extra = (*extra, "--gcs", "off")
         # a file, not a pipe: a chatty child never blocks; closed in the fixture's finally
         log = tempfile.TemporaryFile("w+")  # noqa: SIM115
         proc = subprocess.Popen(

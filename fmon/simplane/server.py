@@ -5,6 +5,12 @@ Plane ``k`` (0-based, MAVLink system id ``k + 1``) sends to UDP ``base_port + k`
 client) listens with ``udpin://127.0.0.1:<base_port + k>`` exactly as for PX4 SITL instance
 ``k``. Homes are the mission's start line (``Mission.start_line``) at its geographic origin.
 
+Ground station. With ``gcs`` (``fmon simplane``'s default: UDP 127.0.0.1:14550, where PX4
+SITL sends every instance's ground-station link and QGroundControl listens) each plane also
+streams its telemetry from a second socket of its own to that address, and takes commands
+on it (RTL, Hold, Land...), answering whoever sent them: a ground station sees every plane
+of the team and can command each, beside the agents.
+
 Time. The planes share one clock, their time since boot, which is what every message's
 ``time_boot_ms``/``time_usec`` carries. It runs ``speed`` times faster than the wall clock:
 physics (50 Hz of plane time), telemetry rates, setpoint time-outs (0.5 s to enter offboard,
@@ -45,6 +51,7 @@ class Simplane:
         self, m: Mission, n: int, *, host: str = "127.0.0.1", base_port: int = 14540,
         speed: float = 1.0, gps_fix_after_s: float = 2.0, battery_mah: float = 16000.0,
         signing_key: bytes | None = None, drop: float = 0.0, drop_seed: int = 0,
+        gcs: tuple[str, int] | None = None,
     ) -> None:  # fmt: skip
         if speed <= 0:
             raise ValueError("speed must be positive")
@@ -70,21 +77,26 @@ class Simplane:
             for k in range(n)
         ]  # fmt: skip
         self.dests = [(host, base_port + k) for k in range(n)]
-        self.sockets: list[socket.socket] = []
+        self.gcs = gcs
+        self.sockets: list[socket.socket] = []  #: plane k's API link
+        self.gcs_sockets: list[socket.socket] = []  #: plane k's ground-station link
         try:
             for _ in range(n):
                 self.sockets.append(_udp_socket(host))
+                if gcs is not None:
+                    self.gcs_sockets.append(_udp_socket(gcs[0]))
         except OSError:
             self.close()
             raise
-        self._by_fd = {s.fileno(): k for k, s in enumerate(self.sockets)}
+        self._by_fd = {s.fileno(): (k, s) for k, s in enumerate(self.sockets)}
+        self._by_fd |= {s.fileno(): (k, s) for k, s in enumerate(self.gcs_sockets)}
         self.world: World | None = None  #: the world sim, ticked after every physics step
         self._send_log = ThrottledLog("simplane:")
 
     def close(self) -> None:
-        for s in self.sockets:
+        for s in self.sockets + self.gcs_sockets:
             s.close()
-        self.sockets = []
+        self.sockets, self.gcs_sockets = [], []
 
     def __enter__(self) -> Simplane:
         return self
@@ -109,14 +121,25 @@ class Simplane:
             return True
         return False
 
-    def _send(self, k: int, packets: list[bytes], dest: tuple[str, int] | None = None) -> None:
+    def _send(
+        self, k: int, packets: list[bytes], dest: tuple[str, int] | None = None,
+        sock: socket.socket | None = None,
+    ) -> None:  # fmt: skip
+        """``packets`` from plane ``k``'s API socket (or ``sock``) to ``dest`` (default: its
+        agent's port)."""
         for data in packets:
             if self._lost():
                 continue
             try:
-                self.sockets[k].sendto(data, dest or self.dests[k])
+                (sock or self.sockets[k]).sendto(data, dest or self.dests[k])
             except OSError as err:  # nobody listening (ICMP), buffer full, network down
                 self._send_log.warning(f"send{k}", f"plane {k + 1}: send failed: {err}")
+
+    def _stream(self, k: int, packets: list[bytes]) -> None:
+        """Telemetry to plane ``k``'s agent and, with ``gcs``, to the ground station."""
+        self._send(k, packets)
+        if self.gcs is not None:
+            self._send(k, packets, self.gcs, self.gcs_sockets[k])
 
     def step(self) -> None:
         """One physics step of every plane, then the telemetry that fell due."""
@@ -126,16 +149,18 @@ class Simplane:
                         self.params, PHYSICS_DT_S)  # fmt: skip
         self.t += PHYSICS_DT_S
         for k, plane in enumerate(self.planes):
-            self._send(k, plane.after_step(self.t, PHYSICS_DT_S, float(alt_before[k]),
-                                          float(commands[k, 2])))  # fmt: skip
-            self._send(k, plane.telemetry())
+            self._stream(k, plane.after_step(self.t, PHYSICS_DT_S, float(alt_before[k]),
+                                            float(commands[k, 2])))  # fmt: skip
+            self._stream(k, plane.telemetry())
         if self.world is not None:
             self.world.tick(self.states, [p.in_air for p in self.planes])
 
     def _receive(self, timeout_s: float) -> None:
-        readable, _, _ = select.select(self.sockets, [], [], max(0.0, timeout_s))
-        for sock in readable:
-            k = self._by_fd[sock.fileno()]
+        readable, _, _ = select.select(
+            self.sockets + self.gcs_sockets, [], [], max(0.0, timeout_s)
+        )  # fmt: skip
+        for ready in readable:
+            k, sock = self._by_fd[ready.fileno()]
             for _ in range(256):  # drain, bounded
                 try:
                     data, sender = sock.recvfrom(65535)
@@ -145,7 +170,7 @@ class Simplane:
                     self._send_log.warning(f"recv{k}", f"plane {k + 1}: receive error: {err}")
                     break
                 if not self._lost():
-                    self._send(k, self.planes[k].receive(data), sender)
+                    self._send(k, self.planes[k].receive(data), sender, sock)
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> None:
         """Fly until ``stop`` is set (or ``duration_s`` of plane time has passed)."""
