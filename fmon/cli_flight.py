@@ -295,6 +295,13 @@ def agent(
             "serial:///dev/ttyUSB0:57600 for a radio)."
         ),
     ] = None,
+    gcs: Annotated[
+        str | None,
+        typer.Option(
+            help="Forward the autopilot link to a ground station at this MAVSDK URL "
+            "(udpout://HOST:PORT, e.g. QGroundControl's udpout://127.0.0.1:14550)."
+        ),
+    ] = None,
     zenoh: ZenohOpt = None,
     listen: Annotated[
         list[str] | None, typer.Option(help="Zenoh endpoint to listen on (repeatable).")
@@ -327,7 +334,7 @@ def agent(
     autopilot_mod.route_mavsdk_logs()
     opts = runtime.AgentOptions(
         uav=uav, mission_id=mission_id,
-        autopilot_url=autopilot or f"udpin://127.0.0.1:{14540 + uav}",
+        autopilot_url=autopilot or f"udpin://127.0.0.1:{14540 + uav}", gcs_url=gcs,
         zenoh_connect=tuple(zenoh or [mesh_mod.default_endpoint(creds)]),
         zenoh_listen=tuple(listen or []),
         mission_timeout_s=mission_timeout, autopilot_timeout_s=autopilot_timeout,

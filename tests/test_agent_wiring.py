@@ -99,9 +99,16 @@ def test_the_agent_flies_the_cadence_of_the_offline_engine() -> None:
 
 
 def test_offboard_lost_is_asked_for_again_and_the_states_say_so() -> None:
-    script = [(15.0, lambda ap: ap.leave_offboard("HOLD"))]
+    # the link drops for 1.2 s, too briefly to call it lost (LINK_TIMEOUT_S), long enough
+    # for the autopilot's offboard-loss action (COM_OF_LOSS_T, 1 s): it holds
+    script = [
+        (14.0, FakeAutopilot.lose_link), (15.0, lambda ap: ap.leave_offboard("HOLD")),
+        (15.2, FakeAutopilot.restore_link),
+    ]  # fmt: skip
     agent, ap, peer, _ = _agent(30.0, script=script)
     asyncio.run(agent.fly())
+    assert agent.link.losses == 0
+    assert agent.takeover.takeovers == 0  # the autopilot's own action on the lost setpoints
     assert agent.offboard.requests == 1
     assert ap.status.mode == OFFBOARD
     modes = [(s.t, s.mode) for s in peer.drain().states]
@@ -110,6 +117,48 @@ def test_offboard_lost_is_asked_for_again_and_the_states_say_so() -> None:
     assert min(autopilot) >= 15.0
     assert max(autopilot) <= 17.5
     assert modes[-1][1] == "formation"
+
+
+@pytest.mark.parametrize("mode", ["RETURN_TO_LAUNCH", "HOLD", "LAND"])
+def test_a_ground_station_taking_the_plane_takes_it_out_of_the_formation(mode, caplog) -> None:
+    """A mode change while the setpoints flow is someone else's command: the agent stands
+    back for good (no setpoint, no offboard request, no relaunch after a landing), its
+    states say "operator" so its peers re-spread, until the plane is back in offboard."""
+    caplog.set_level("WARNING", "fmon.agent")
+    script = [(15.0, lambda ap: ap.leave_offboard(mode))]
+    landed = mode == "LAND"
+    if landed:  # and then it is on the ground, and stays there
+        script.append((20.0, lambda ap: setattr(ap.status, "in_air", False)))
+    else:
+        script.append((25.0, lambda ap: ap.leave_offboard(OFFBOARD)))  # handed back
+    agent, ap, peer, _ = _agent(35.0, script=script)
+    setpoints_at = []
+    real_set = ap.set_attitude
+
+    async def set_attitude(c):
+        setpoints_at.append(agent.clock.now())
+        await real_set(c)
+
+    ap.set_attitude = set_attitude
+    asyncio.run(agent.fly())
+    assert agent.takeover.takeovers == 1
+    assert agent.offboard.requests == 0
+    assert agent.relaunch.attempts == 0
+    back = 35.0 if landed else 25.0
+    assert not [t for t in setpoints_at if 15.3 < t < back]
+    modes = [(s.t, s.mode) for s in peer.drain().states]
+    operator = [t for t, m in modes if m == "operator"]
+    assert min(operator) < 15.5
+    assert max(operator) > back - 0.5
+    assert not [t for t, m in modes if m != "operator" and 15.5 < t < back]
+    assert f"the plane was put in {mode}" in caplog.text
+    if landed:
+        assert ap.status.mode == "LAND"
+        assert agent.takeover.active
+    else:
+        assert max(operator) < 25.1
+        assert modes[-1][1] == "formation"  # rejoined
+        assert "back in offboard: rejoining" in caplog.text
 
 
 def test_a_lost_autopilot_link_pauses_the_brain_until_it_is_back() -> None:

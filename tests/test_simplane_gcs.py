@@ -46,11 +46,11 @@ def test_a_ground_station_sees_every_plane_and_commands_each(simplane) -> None:
             sysid = msg.get_srcSystem()
             senders.setdefault(sysid, sender)
             kinds.setdefault(sysid, set()).add(msg.get_type())
-            if len(senders) == 3 and all(DRAWN <= k for k in kinds.values()):
+            if len(senders) == 3 and all(k >= DRAWN for k in kinds.values()):
                 break
         assert set(senders) == {1, 2, 3}
         for k in kinds.values():
-            assert DRAWN <= k
+            assert k >= DRAWN
         assert len(set(senders.values())) == 3  # a socket of its own per plane, as PX4's
         # a command from the ground station to plane 2 is answered there, by plane 2
         rtl = parser.command_long_encode(2, 1, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0,

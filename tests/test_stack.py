@@ -428,3 +428,81 @@ def test_the_ground_bases_duration_is_the_teams(tmp_path):
     r = run_fmon(["groundbase", "start", "--mission", "small", "--insecure", "--duration", "0.5",
                   "--listen", zenoh, "--log", str(tmp_path / "x.fmonlog")])  # fmt: skip
     assert r.returncode == 2  # shorter than any mission may be
+
+
+class _GroundStation:
+    """A ground station on a loopback UDP port: records who sends what (pymavlink), and
+    sends commands back to a plane's own socket, as QGroundControl does."""
+
+    def __init__(self) -> None:
+        from pymavlink.dialects.v20 import common as mavlink
+
+        self.mavlink = mavlink
+        self.port = free_udp_base(1)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", self.port))
+        self.sock.settimeout(0.1)
+        self.parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.parser.robust_parsing = True
+        self.senders: dict[int, tuple[str, int]] = {}
+        self.heartbeats: dict[tuple[int, int], object] = {}  #: (sysid, compid) -> newest
+
+    def listen(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            try:
+                data, sender = self.sock.recvfrom(65535)
+            except TimeoutError:
+                continue
+            for msg in self.parser.parse_buffer(data) or []:
+                self.senders.setdefault(msg.get_srcSystem(), sender)
+                if msg.get_type() == "HEARTBEAT":
+                    self.heartbeats[(msg.get_srcSystem(), msg.get_srcComponent())] = msg
+
+    def command(self, sysid: int, cmd: int) -> None:
+        msg = self.parser.command_long_encode(sysid, 1, cmd, 0, 0, 0, 0, 0, 0, 0, 0)
+        self.sock.sendto(msg.pack(self.parser), self.senders[sysid])
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def test_a_ground_station_sees_the_team_and_its_rtl_takes_a_plane_out_of_the_formation(tmp_path):
+    """simplane streams every plane to the ground station's port; an agent forwards its own
+    link there too (--gcs), as a companion computer. An RTL from the ground station takes
+    its plane: its agent stops commanding it and asks for offboard no more."""
+    from fmon.simplane.px4_modes import Mode
+
+    gcs, forwarded = _GroundStation(), _GroundStation()
+    sup = Supervisor(tmp_path)
+    try:
+        _, _, stack = start_stack(sup, "small", "gcs", 2, tmp_path / "gcs.fmonlog", 600,
+                                  "--speed", "3", gcs=f"127.0.0.1:{gcs.port}")  # fmt: skip
+        a0 = sup.start("agent0", stack.agent_args(0), tier=2)
+        a1 = sup.start("agent1", stack.agent_args(1, "--gcs", f"udpout://127.0.0.1:{forwarded.port}"),
+                       tier=2)  # fmt: skip
+        for a in (a0, a1):
+            sup.wait_for_line(a, IN_OFFBOARD, 60)
+        gcs.listen(3.0)
+        forwarded.listen(3.0)
+        assert {1, 2} <= {sysid for sysid, _ in gcs.heartbeats}  # every plane, from simplane
+        assert (2, 1) in forwarded.heartbeats  # plane 2 through its agent's MAVSDK
+        companions = [
+            hb for hb in forwarded.heartbeats.values()
+            if hb.type == gcs.mavlink.MAV_TYPE_ONBOARD_CONTROLLER
+        ]  # fmt: skip
+        assert companions  # the agent speaks as a companion computer, not a ground station
+        gcs.command(2, gcs.mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+        sup.wait_for_line(a1, "the plane was put in RETURN_TO_LAUNCH", 15)
+        gcs.listen(8.0)  # 24 s of mission time: it stays where the ground station put it
+        custom = gcs.heartbeats[(2, 1)].custom_mode
+        assert Mode.from_px4((custom >> 16) & 0xFF, (custom >> 24) & 0xFF) is Mode.RTL
+        assert sup.failed() is None
+    finally:
+        sup.stop_all()
+        gcs.close()
+        forwarded.close()
+    text = (tmp_path / "agent1.log").read_text()
+    assert "asking again" not in text
+    assert "the plane stays in RETURN_TO_LAUNCH" in text  # not commanded at the exit either
+    assert "put in" not in (tmp_path / "agent0.log").read_text()

@@ -227,6 +227,63 @@ class OffboardKeeper:
             await self.ap.resume_offboard()
 
 
+class Takeover:
+    """Whether someone else has the plane: it left offboard while the agent's setpoints
+    were flowing, so not for their loss -- a ground station's command (RTL, Hold, Land), an
+    RC pilot, or the autopilot's own failsafe (battery, geofence). Those take precedence
+    over the formation: the agent stops commanding the plane, asks for offboard no more and
+    relaunches nothing, and its states say mode "operator" (its peers re-spread without it
+    and still avoid it) until the plane is put back in offboard. A plane that left offboard
+    because the setpoints stopped (the agent stalled, the link dropped) is the autopilot's
+    offboard-loss action, which ``OffboardKeeper`` undoes; one found disarmed on the ground
+    rebooted (``Relaunch``).
+
+    "Flowing": the agent has flown in offboard, and over the last ``loss_s`` + 1 wall
+    seconds neither its setpoints nor the autopilot's positions paused for half of
+    ``loss_s`` (the autopilot's ``COM_OF_LOSS_T`` in wall seconds): a link that dropped
+    for a second, too briefly for ``LinkWatch``, may have let the autopilot act on its own.
+    """
+
+    def __init__(self, ap: Autopilot, loss_s: float) -> None:
+        self.ap, self.gap_s, self.doubt_s = ap, 0.5 * loss_s, loss_s + 1.0
+        self.active = False
+        self.by: str | None = None  #: the mode the plane was taken into
+        self.takeovers = 0
+        self._setpoint_wall: float | None = None
+        self._doubt_until = -math.inf
+
+    def setpoint_sent(self) -> None:
+        self._setpoint_wall = self.ap.wall_time()
+
+    def _flowing(self) -> bool:
+        if self._setpoint_wall is None:
+            return False
+        now = self.ap.wall_time()
+        pause = max(now - self._setpoint_wall, now - self.ap.status.pose_wall_s)
+        if pause > self.gap_s:
+            self._doubt_until = now + self.doubt_s
+        return now >= self._doubt_until
+
+    def taken(self) -> bool:
+        """Whether the agent must leave the plane alone now (checked every control step)."""
+        mode = self.ap.status.mode
+        if self.active:
+            if mode == OFFBOARD:
+                log.warning("the plane is back in offboard: rejoining the formation")
+                self.active, self.by, self._setpoint_wall = False, None, None
+            return self.active
+        flowing = self._flowing()
+        st = self.ap.status
+        flying = st.in_air is not False and st.armed is not False  # not a rebooted autopilot
+        if mode is not None and mode != OFFBOARD and flowing and flying:
+            self.active, self.by = True, mode
+            self.takeovers += 1
+            log.warning("the plane was put in %s while fmon's setpoints flowed (a ground "
+                        "station, a pilot or the autopilot's own failsafe): fmon stops "
+                        "commanding it, out of the formation", mode)  # fmt: skip
+        return self.active
+
+
 class Relaunch:
     """Takes off again a plane found on the ground mid-mission: its autopilot rebooted (a
     power cycle, an emulator restart) or it landed (a battery RTL, a pilot). ``watch``, every

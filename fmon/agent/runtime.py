@@ -35,6 +35,7 @@ from fmon.agent.flight import (
     Relaunch,
     StartPoint,
     TakeoffTimeouts,
+    Takeover,
     airframe_limits,
     take_off,
 )
@@ -64,6 +65,7 @@ class AgentOptions:
     uav: int
     mission_id: str
     autopilot_url: str
+    gcs_url: str | None = None  #: a ground station the autopilot link is forwarded to
     zenoh_connect: tuple[str, ...] = ()
     zenoh_listen: tuple[str, ...] = ()
     mission_timeout_s: float = 30.0
@@ -92,6 +94,7 @@ class Agent:
         self.offboard = OffboardKeeper(ap, clock)
         self.timeouts = TakeoffTimeouts.at_scale(clock.time_scale)
         self.relaunch = Relaunch(ap, clock, self._launch)
+        self.takeover = Takeover(ap, m.failsafe.offboard_loss_s / clock.time_scale)  # wall s
         self.heat_c = 20.0
         self.stats = PeriodStats()
         self.gc = GcWatch()
@@ -152,8 +155,10 @@ class Agent:
             k += 1
             if not self.link.ok():
                 pass
+            elif self.takeover.taken():  # before a relaunch: a plane landed by an operator
+                self._publish_as(started, k, "operator")
             elif self.relaunch.watch():
-                self._publish_grounded(started, k)
+                self._publish_as(started, k, self.relaunch.mode)
             else:
                 await self._step(started, k)
                 await self.offboard.keep()
@@ -177,6 +182,7 @@ class Agent:
         out = self.brain.step(obs)
         c = out.command
         await self.ap.set_attitude(c)
+        self.takeover.setpoint_sent()
         self.steps += 1
         if out.fire_delta is not None:
             self.mesh.publish(out.fire_delta)
@@ -189,14 +195,15 @@ class Agent:
         if self.cadence.map_due(k):
             self.mesh.publish(self.brain.snapshot(t))
 
-    def _publish_grounded(self, t: float, k: int) -> None:
-        """A plane on the ground or climbing out again: its states say so (mode "ground" or
-        "takeoff"), its VA waits where it was in the formation."""
+    def _publish_as(self, t: float, k: int, mode: str) -> None:
+        """A plane the agent does not command now: on the ground or climbing out again (mode
+        "ground" or "takeoff": its VA waits where it was in the formation), or taken by
+        someone else ("operator", ``Takeover``). Its states say so, with its position."""
         pose = self.ap.status.pose
         if self.brain is None or pose is None or not self.cadence.state_due(k):
             return
         self.mesh.publish(msgspec.structs.replace(
-            self.brain.state(t, pose), mode=self.relaunch.mode, thrust=0.0,
+            self.brain.state(t, pose), mode=mode, thrust=0.0,
         ))  # fmt: skip
 
     def report(
@@ -211,7 +218,7 @@ class Agent:
             "uav": self.uav, "control": self.stats.summary(nominal), "gc": self.gc.summary(),
             "cpu_s": round(usage.ru_utime + usage.ru_stime, 3), "rejected": rejected,
             "refused": refused, "noted": noted or {}, "link_losses": self.link.losses,
-            "relaunches": self.relaunch.done,
+            "relaunches": self.relaunch.done, "takeovers": self.takeover.takeovers,
         }  # fmt: skip
 
 
@@ -255,7 +262,13 @@ async def run(opts: AgentOptions) -> dict[str, object]:
                  m.name, announce.uavs, announce.time_scale)  # fmt: skip
         try:
             link = await stack.enter_async_context(
-                AutopilotLink(opts.autopilot_url, opts.autopilot_timeout_s)
+                # the aircraft's MAVLink system id is uav + 1 (PX4 SITL instance uav's)
+                AutopilotLink(
+                    opts.autopilot_url,
+                    opts.autopilot_timeout_s,
+                    opts.gcs_url,
+                    system_id=opts.uav + 1,
+                )
             )
         except AutopilotError as err:
             raise AgentError(f"uav {opts.uav}: {err}") from None
@@ -266,7 +279,10 @@ async def run(opts: AgentOptions) -> dict[str, object]:
         try:
             await agent.fly()
         finally:
-            if agent.armed:
+            if agent.takeover.active:  # someone else flies it: theirs to bring home
+                log.warning("uav %d: the plane stays in %s, as it was put", opts.uav,
+                            agent.takeover.by)  # fmt: skip
+            elif agent.armed:
                 await ap.land_safely()
         report = agent.report(peers.rejected, dict(peers.gate.refused), dict(peers.gate.noted))
         agent.gc.close()

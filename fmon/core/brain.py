@@ -74,6 +74,9 @@ LEVEL_M = 5.0  #: within this of its target altitude a UAV flies level
 #: to the mission altitude, climbing away from heat, or descending
 PHASES = ("station", "transit", "climb", "heat_climb", "descent")
 LEVEL_PHASES = ("station", "transit")  #: synchronisation acts in these (``sync_when_level``)
+#: a neighbour in these modes flies for someone else (``agent.flight.Takeover``): an obstacle
+#: still, but its VA pushes no other and its loiter phase is not synchronised with
+OUT_OF_FORMATION = frozenset({"operator"})
 
 
 class Brain:
@@ -214,6 +217,7 @@ class Brain:
         others = [
             (s.va_east_m, s.va_north_m)
             for s in self._neighbours_within(pose, f.comm_radius_m)
+            if s.mode not in OUT_OF_FORMATION
         ]  # fmt: skip
         d = f.lattice_d_m
         cells, cell_m, team = self.maps.augmentation_cells, self.cfg.maps.grid.cell_m, self.cfg.team
@@ -358,7 +362,9 @@ class Brain:
             self.phase in LEVEL_PHASES or not g.sync_when_level
         ):
             phase = guidance.polar_angle(east, north, va_e, va_n)
-            thrust = guidance.sync_thrust(phase, [s.phase_rad for s in near])
+            thrust = guidance.sync_thrust(
+                phase, [s.phase_rad for s in near if s.mode not in OUT_OF_FORMATION]
+            )  # fmt: skip
         else:
             thrust = guidance.THRUST_NOMINAL
         omega = self._safe_turn(

@@ -22,6 +22,7 @@ from mavsdk.asyncio import (
 from mavsdk.asyncio import (
     ComponentType,
     Configuration,
+    ForwardingOption,
     Mavsdk,
     MavsdkConnectionError,
     Vehicle,
@@ -83,10 +84,20 @@ async def first(
 
 
 class AutopilotLink:
-    """One MAVSDK instance connected to one autopilot: ``async with AutopilotLink(url)``."""
+    """One MAVSDK instance connected to one autopilot: ``async with AutopilotLink(url)``.
 
-    def __init__(self, url: str, connect_timeout_s: float = 10.0) -> None:
-        self.url, self.connect_timeout_s = url, connect_timeout_s
+    Given the aircraft's ``system_id`` it speaks as the aircraft's companion computer (the
+    agent: MAVLink component type, on its vehicle's system id); without, as a ground station
+    (``fmon autopilot check``, a tool on the ground). With ``gcs_url`` MAVSDK also opens
+    that connection and forwards every message both ways between it and the autopilot: a
+    ground station on the far end sees the aircraft and commands it through the link."""
+
+    def __init__(
+        self, url: str, connect_timeout_s: float = 10.0, gcs_url: str | None = None,
+        system_id: int | None = None,
+    ) -> None:  # fmt: skip
+        self.url, self.connect_timeout_s, self.gcs_url = url, connect_timeout_s, gcs_url
+        self.system_id = system_id
         self._mavsdk: Mavsdk | None = None
         self.system: Any = None
         self.telemetry: Any = None  #: the plugins, once connected
@@ -94,20 +105,28 @@ class AutopilotLink:
         self.offboard: Any = None
 
     async def __aenter__(self) -> AutopilotLink:
-        cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        if self.system_id is None:
+            cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+        else:
+            cfg = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+            cfg.system_id = self.system_id
         self._mavsdk = Mavsdk(cfg)
-        try:
-            await self._mavsdk.add_any_connection(self.url)
-        except MavsdkConnectionError as err:
-            await self.__aexit__()
-            reason = str(err).removeprefix("Connection failed: ")
-            if "URL_INVALID" in reason:
-                raise BadUrlError(
-                    f"invalid autopilot URL {self.url!r} (e.g. udpin://127.0.0.1:14540)"
-                ) from None
-            if "BIND" in reason:
-                raise AutopilotError(f"cannot listen on {self.url}: port in use") from None
-            raise AutopilotError(f"cannot open {self.url}: {reason}") from None
+        forward = ForwardingOption.ON if self.gcs_url else ForwardingOption.OFF
+        for what, url in (("autopilot", self.url), ("ground-station", self.gcs_url)):
+            if url is None:
+                continue
+            try:
+                await self._mavsdk.add_any_connection(url, forward)
+            except MavsdkConnectionError as err:
+                await self.__aexit__()
+                reason = str(err).removeprefix("Connection failed: ")
+                if "URL_INVALID" in reason:
+                    raise BadUrlError(
+                        f"invalid {what} URL {url!r} (e.g. udpin://127.0.0.1:14540)"
+                    ) from None
+                if "BIND" in reason:
+                    raise AutopilotError(f"cannot listen on {url}: port in use") from None
+                raise AutopilotError(f"cannot open {url}: {reason}") from None
         self.system = await self._mavsdk.first_autopilot(timeout_s=self.connect_timeout_s)
         if self.system is None:
             await self.__aexit__()

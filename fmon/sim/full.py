@@ -190,6 +190,8 @@ class Stack:
     zenoh: str
     base_port: int
     team_dir: Path | None = None
+    #: where the planes stream their ground-station link (``fmon simplane --gcs``)
+    gcs: str = "127.0.0.1:14550"
 
     def member(self, name: str) -> list[str]:
         """The command-line options that make a child the team's member ``name``."""
@@ -206,12 +208,13 @@ class Stack:
         """The emulated planes and the world sim, joining the ground base's mission."""
         return [*FMON, "simplane", "--world", "--mission-id", self.mission_id, "--zenoh",
                 self.zenoh, "--base-port", str(self.base_port), "--host", "127.0.0.1",
-                "--quiet", *self.member(WORLD)]  # fmt: skip
+                "--gcs", self.gcs, "--quiet", *self.member(WORLD)]  # fmt: skip
 
 
 def start_stack(
     sup: Supervisor, mission_arg: str, mission_id: str, uavs: int, log_path: Path,
     duration_s: float, *ground_base_args: str, secure: bool = True,
+    gcs: str = "127.0.0.1:14550",
 ) -> tuple[Child, Child, Stack]:  # fmt: skip
     """Ground base (tier 0) then simplane + world (tier 1) on free loopback ports, each
     waited for; the agents (tier 2, ``Stack.agent_args``) are the caller's. ``secure``:
@@ -225,7 +228,7 @@ def start_stack(
             raise FullRunError(str(err)) from None
     scheme = "tls" if secure else "tcp"
     stack = Stack(mission_id, f"{scheme}/127.0.0.1:{free_tcp_port()}", free_udp_range(uavs),
-                  team_dir)  # fmt: skip
+                  team_dir, gcs)  # fmt: skip
     base = sup.start("groundbase", [
         *FMON, "groundbase", "start", "--mission", mission_arg, "--mission-id", mission_id,
         "--listen", stack.zenoh, "--uavs", str(uavs), "--log", str(log_path),

@@ -53,7 +53,7 @@ log = logging.getLogger("fmon.simplane")
 
 M = mavlink
 FORCE_MAGIC = 21196  #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces it
-MAVSDK_GCS_SYSID = 245  #: the system id MAVSDK takes as a ground station (the agent today)
+MAVSDK_GCS_SYSID = 245  #: the system id MAVSDK takes as a ground station (autopilot check)
 GCS_SYSID = 255  #: QGroundControl's system id
 TRUSTED_SYSIDS = frozenset({MAVSDK_GCS_SYSID, GCS_SYSID})  #: obeyed by default (+ its own)
 SETPOINT_FRESH_S = 0.5  #: OFFBOARD needs a setpoint this recent
