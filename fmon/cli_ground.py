@@ -105,6 +105,13 @@ def groundbase_start(
             "holes allowed), in place of the mission's."
         ),
     ] = None,
+    cot: Annotated[
+        str | None,
+        typer.Option(
+            help="Send the team to TAK clients as Cursor-on-Target every 3 s: UAV tracks, "
+            "VAs, the known fire (udp://HOST:PORT; ATAK's SA multicast: udp://239.2.3.1:6969)."
+        ),
+    ] = None,
     quiet: Annotated[bool, typer.Option(help="No live table.")] = False,
     paper: PaperOpt = False,
     credentials: CredentialsOpt = None,
@@ -117,6 +124,8 @@ def groundbase_start(
     (--force), or refused."""
     from fmon.core.fire_spread import FireGrowthError
     from fmon.groundbase.base import GroundBase
+    from fmon.groundbase.cot import CotUrlError
+    from fmon.groundbase.cot import parse_url as parse_cot_url
     from fmon.groundbase.monitor import live_table
     from fmon.ports import zenoh_mesh as mesh_mod
 
@@ -126,11 +135,16 @@ def groundbase_start(
     if not re.fullmatch(r"[\w.-]{1,64}", mid):
         raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
     log_path = log or Path(f"{mid}.fmonlog")
+    if cot is not None:
+        try:
+            parse_cot_url(cot)
+        except CotUrlError as err:
+            raise fail(str(err), EXIT_BAD_INPUT) from None
     try:
         base = GroundBase(
             m, mid, m.mission.seed if seed is None else seed, uavs or m.team.uavs, listen,
             log_path, speed, creds, None if resume else duration, resume=announce,
-            replace_log=force,
+            replace_log=force, cot_url=cot,
         )  # fmt: skip
     except mesh_mod.MeshError as err:
         raise fail(str(err)) from None

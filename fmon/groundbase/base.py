@@ -18,9 +18,11 @@ import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import msgspec
 import numpy as np
+import numpy.typing as npt
 
 from fmon.core import fire_spread, messages, metrics
 from fmon.core.admission import Gate
@@ -32,6 +34,9 @@ from fmon.ports.clock import WallClock
 from fmon.ports.credentials import Credentials
 from fmon.ports.protocols import Clock
 from fmon.ports.zenoh_mesh import Mesh, MeshError, decode_mission, kind_of, uav_of
+
+if TYPE_CHECKING:
+    from fmon.groundbase.cot import CotFeed
 
 
 def announcement(
@@ -131,6 +136,7 @@ class Watch:
     clock: Clock | None = None
     grid_shape: tuple[int, int] | None = None
     states: dict[int, tuple[float, messages.UavState]] = field(default_factory=dict)
+    maps: dict[int, bytes] = field(default_factory=dict)  #: each UAV's latest snapshot bits
     truth: messages.Truth | None = None
     messages: int = 0
     rejected: int = 0  #: malformed or refused
@@ -152,9 +158,28 @@ class Watch:
                 return False
             if kind == "state":
                 self.states[msg.uav] = (time.monotonic(), msg)
+            elif kind == "map":
+                self.maps[msg.uav] = msg.bits
             elif kind == "truth":
                 self.truth = msg
             return True
+
+    def recent_states(self) -> list[messages.UavState]:
+        """The newest state of each UAV heard within ``SILENT_AFTER_S``."""
+        recent = time.monotonic() - SILENT_AFTER_S / self.time_scale
+        with self.lock:
+            return [s for heard, s in sorted(self.states.values(), key=lambda v: v[1].uav)
+                    if heard >= recent]  # fmt: skip
+
+    def known_fire(self, first: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+        """The fire the team knows: ``first`` (the announced map) and every UAV's latest
+        snapshot, united -- what a real flight has, without a world sim's truth."""
+        with self.lock:
+            snapshots = list(self.maps.values())
+        fire = first.copy()
+        for bits in snapshots:
+            fire |= messages.unpack_map(bits, first.shape)
+        return fire
 
     def rows(self) -> list[tuple[str, ...]]:
         """UAV, mode, position, VA, altitude, thrust, age of the last state (s)."""
@@ -206,17 +231,19 @@ class GroundBase:
         self, m: Mission, mission_id: str, seed: int, uavs: int, listen: str, log_path: Path,
         time_scale: float = 1.0, creds: Credentials | None = None,
         duration_s: float | None = None, *, resume: messages.MissionAnnounce | None = None,
-        replace_log: bool = False,
+        replace_log: bool = False, cot_url: str | None = None,
     ) -> None:  # fmt: skip
         """``duration_s`` overrides the mission's length in what is announced
         (``Mission.cut_to``): the agents, the world and the planes all end the mission
         then. The log must not be an existing file (``FileExistsError``; a device such as
         a pipe is written to) unless ``replace_log``; with
         ``resume`` (the announcement of a mission in flight, ``resumable``) the ground base
-        announces it again, with its clock, and appends to its log."""
+        announces it again, with its clock, and appends to its log. ``cot_url``: send the
+        team's picture to TAK clients there (``groundbase.cot``; ``CotUrlError``)."""
         if duration_s is not None:
             m = m.cut_to(duration_s)
         self.m = m
+        self.cot: CotFeed | None = None  #: the TAK picture, with ``cot_url``
         if resume is not None:
             self.announce = resume
             uavs, time_scale = resume.uavs, resume.time_scale
@@ -249,11 +276,27 @@ class GroundBase:
         self.mesh.subscribe("**", record)
         self.mesh.serve("mission", lambda: self.payload)
         self.mesh.put(self.payload, "mission")
+        if cot_url is not None:
+            from fmon.groundbase.cot import CotFeed  # pytak: only for a ground base that sends
+
+            first = messages.unpack_map(self.announce.fire_bits, m.grid.shape)
+            try:
+                self.cot = CotFeed(
+                    cot_url,
+                    m,
+                    mission_id,
+                    lambda: (self.watch.recent_states(), self.watch.known_fire(first)),
+                )
+            except (ValueError, OSError):
+                self.close()
+                raise
 
     def mission_time(self) -> float:
         return (time.time() - self.announce.start_unix_s) * self.announce.time_scale
 
     def close(self) -> None:
+        if self.cot is not None:
+            self.cot.close()
         self.mesh.close()
         self.log.close()
 
