@@ -27,6 +27,7 @@ import numpy.typing as npt
 from fmon.core import fire_spread, messages, metrics
 from fmon.core.admission import Gate
 from fmon.core.fire_map import FireMaps
+from fmon.core.geo import GeoOrigin
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.log import MissionLog
 from fmon.mission import Mission
@@ -137,11 +138,15 @@ class Watch:
     grid_shape: tuple[int, int] | None = None
     states: dict[int, tuple[float, messages.UavState]] = field(default_factory=dict)
     maps: dict[int, bytes] = field(default_factory=dict)  #: each UAV's latest snapshot bits
+    #: the announced first fire: with ``maps``, the fire the team knows (``known_fire``)
+    first: npt.NDArray[np.bool_] | None = None
     truth: messages.Truth | None = None
     messages: int = 0
     rejected: int = 0  #: malformed or refused
     lock: threading.Lock = field(default_factory=threading.Lock)
     _area: tuple[int, int, metrics.MonitoringArea] | None = None  #: (fire_updates, cells, area)
+    _maps_seen: int = 0  #: snapshots taken, the version of ``known_fire``
+    _known: tuple[int, int, metrics.MonitoringArea] | None = None  #: (version, cells, area)
 
     def see(self, key: str, payload: bytes) -> bool:
         """Take one record off the mesh; whether it was admitted (the mission's own
@@ -160,6 +165,7 @@ class Watch:
                 self.states[msg.uav] = (time.monotonic(), msg)
             elif kind == "map":
                 self.maps[msg.uav] = msg.bits
+                self._maps_seen += 1
             elif kind == "truth":
                 self.truth = msg
             return True
@@ -171,9 +177,12 @@ class Watch:
             return [s for heard, s in sorted(self.states.values(), key=lambda v: v[1].uav)
                     if heard >= recent]  # fmt: skip
 
-    def known_fire(self, first: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
-        """The fire the team knows: ``first`` (the announced map) and every UAV's latest
-        snapshot, united -- what a real flight has, without a world sim's truth."""
+    def known_fire(self, first: npt.NDArray[np.bool_] | None = None) -> npt.NDArray[np.bool_]:
+        """The fire the team knows: ``first`` (default: the announced map) and every UAV's
+        latest snapshot, united -- what a real flight has, without a world sim's truth."""
+        first = self.first if first is None else first
+        if first is None:
+            raise ValueError("no first fire to start the known fire from")
         with self.lock:
             snapshots = list(self.maps.values())
         fire = first.copy()
@@ -181,17 +190,40 @@ class Watch:
             fire |= messages.unpack_map(bits, first.shape)
         return fire
 
-    def rows(self) -> list[tuple[str, ...]]:
-        """UAV, mode, position, VA, altitude, thrust, age of the last state (s)."""
+    def known(self, m: Mission) -> tuple[int, float | None] | None:
+        """Fire cells the team knows, and the VA coverage of the UAVs heard lately
+        measured against it (None without states); None without the first fire. Rebuilt
+        when a snapshot arrived."""
+        if self.first is None:
+            return None
+        with self.lock:
+            version = self._maps_seen
+        if self._known is None or self._known[0] != version:
+            fire = self.known_fire()
+            live = metrics.LiveArea(m.grid, FireMaps(m.grid, m.map_radii, fire))
+            self._known = (version, int(fire.sum()), live.area)
+        _, cells, area = self._known
+        states = self.recent_states()
+        if not states:
+            return cells, None
+        vas = np.array([[s.va_east_m, s.va_north_m] for s in states])
+        return cells, float(area.share(area.within(vas, m.r_cov_m)))
+
+    def rows(self, origin: GeoOrigin | None = None) -> list[tuple[str, ...]]:
+        """UAV, mode, position (latitude and longitude with ``origin``, and local metres),
+        VA, altitude, thrust, age of the last state (s)."""
         now = time.monotonic()
         with self.lock:
             states = sorted(self.states.items())
-        return [
-            (str(uav), s.mode, f"{s.east_m:.0f} {s.north_m:.0f}",
-             f"{s.va_east_m:.0f} {s.va_north_m:.0f}", f"{s.alt_m:.0f}", f"{s.thrust:.2f}",
-             f"{now - seen:.1f}")
-            for uav, (seen, s) in states
-        ]  # fmt: skip
+        rows = []
+        for uav, (seen, s) in states:
+            where = [f"{s.east_m:.0f} {s.north_m:.0f}"]
+            if origin is not None:
+                lat, lon = origin.to_geo(s.east_m, s.north_m)
+                where.insert(0, f"{lat:.5f} {lon:.5f}")
+            rows.append((str(uav), s.mode, *where, f"{s.va_east_m:.0f} {s.va_north_m:.0f}",
+                         f"{s.alt_m:.0f}", f"{s.thrust:.2f}", f"{now - seen:.1f}"))  # fmt: skip
+        return rows
 
     def _truth_area(self, m: Mission) -> tuple[int, metrics.MonitoringArea] | None:
         """Fire cells and monitoring area of the latest truth, rebuilt only when the fire
@@ -261,7 +293,13 @@ class GroundBase:
             self.mesh.close()
             raise
         clock = WallClock(self.announce.start_unix_s, time_scale)
-        self.watch = Watch(time_scale, Gate(m.admission(uavs)), clock, m.grid.shape)
+        self.watch = Watch(
+            time_scale,
+            Gate(m.admission(uavs)),
+            clock,
+            m.grid.shape,
+            first=messages.unpack_map(self.announce.fire_bits, m.grid.shape),
+        )
         self.refused_bytes = 0  #: of refused records written to the log
         self.unlogged = 0  #: refused records past the quota, counted only
 
@@ -279,7 +317,7 @@ class GroundBase:
         if cot_url is not None:
             from fmon.groundbase.cot import CotFeed  # pytak: only for a ground base that sends
 
-            first = messages.unpack_map(self.announce.fire_bits, m.grid.shape)
+            first = self.watch.first
             try:
                 self.cot = CotFeed(
                     cot_url,

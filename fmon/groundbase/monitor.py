@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.live import Live
 from rich.table import Table
 
+from fmon.core import messages
 from fmon.core.admission import Gate
 from fmon.groundbase.base import GroundBase, Watch
 from fmon.mission import Mission
@@ -17,17 +18,36 @@ from fmon.ports import zenoh_mesh as mesh_mod
 from fmon.ports.clock import WallClock
 from fmon.ports.credentials import Credentials
 
-COLUMNS = ("UAV", "mode", "east north (m)", "VA east north (m)", "alt (m)", "thrust", "age (s)")
+COLUMNS = ("UAV", "mode", "lat lon", "east north (m)", "VA east north (m)", "alt (m)", "thrust",
+           "age (s)")  # fmt: skip
+
+
+def _coverage(cov: float | None) -> str:
+    return "?" if cov is None else f"{cov:.3f}"
+
+
+def caption(watch: Watch, m: Mission, t: float) -> str:
+    """The team's figures, each saying what it is measured against: the fire the team
+    knows (the first fire and the UAVs' maps: a real flight has it), and the true fire
+    only where a world sim publishes one."""
+    parts = [f"t {t:.0f} s"]
+    known = watch.known(m)
+    if known is not None:
+        parts.append(f"known fire {known[0]} cells, VA coverage {_coverage(known[1])} "
+                     "(the team's maps)")  # fmt: skip
+    fire = watch.fire_cells(m)
+    if fire is None:
+        parts.append("true fire and coverage: need a world sim")
+    else:
+        parts.append(f"true fire {fire} cells, VA coverage {_coverage(watch.va_coverage(m))} "
+                     "(world sim)")  # fmt: skip
+    parts.append(f"{watch.messages} messages, {watch.rejected} rejected")
+    return "   ".join(parts)
 
 
 def render(title: str, watch: Watch, m: Mission, t: float) -> Table:
-    fire = watch.fire_cells(m)
-    cov = watch.va_coverage(m)
-    caption = (f"t {t:.0f} s   fire {'?' if fire is None else fire} cells   "
-               f"VA coverage {'?' if cov is None else f'{cov:.3f}'}   "
-               f"{watch.messages} messages, {watch.rejected} rejected")  # fmt: skip
-    table = Table(*COLUMNS, title=title, caption=caption)
-    for row in watch.rows():
+    table = Table(*COLUMNS, title=title, caption=caption(watch, m, t))
+    for row in watch.rows(m.origin):
         table.add_row(*row)
     return table
 
@@ -54,7 +74,9 @@ def monitor(
     try:
         announce, m = mesh_mod.wait_for_mission(mesh, 30.0, stop.is_set)
         clock = WallClock(announce.start_unix_s, announce.time_scale)
-        watch = Watch(announce.time_scale, Gate(m.admission(announce.uavs)), clock, m.grid.shape)
+        first = messages.unpack_map(announce.fire_bits, m.grid.shape)
+        watch = Watch(announce.time_scale, Gate(m.admission(announce.uavs)), clock, m.grid.shape,
+                      first=first)  # fmt: skip
         mesh.subscribe("**", watch.see)
         title = f"fmon monitor: {mission_id}"
         with Live(console=Console(), auto_refresh=False) as live:
