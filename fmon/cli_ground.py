@@ -225,6 +225,36 @@ def monitor(
         raise fail(str(err)) from None
 
 
+@command("dashboard")
+def dashboard(
+    mission_id: Annotated[str, typer.Option(help="Mission id to watch.")],
+    zenoh: ZenohOpt = None,
+    host: Annotated[
+        str, typer.Option(help="Address to serve the page on (loopback: this machine only).")
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option(min=1, max=65535, help="TCP port of the page.")] = 8080,
+    credentials: CredentialsOpt = None,
+    insecure: InsecureOpt = False,
+) -> None:
+    """The live operations picture in a browser: the fire, the UAVs, their VAs and the
+    team's figures, from the mesh (http://HOST:PORT/; no internet needed).
+
+    It is the team's read-only ``monitor`` member."""
+    import asyncio
+
+    from fmon.groundbase import dashboard as dashboard_mod
+    from fmon.ports import zenoh_mesh as mesh_mod
+
+    creds = member_credentials(credentials, insecure, "monitor")
+    stop = stop_on_signals()
+    try:
+        asyncio.run(dashboard_mod.serve(
+            mission_id, zenoh or [mesh_mod.default_endpoint(creds)], host, port, stop, creds,
+        ))  # fmt: skip
+    except (mesh_mod.MeshError, dashboard_mod.DashboardError) as err:
+        raise fail(str(err)) from None
+
+
 @command("replay")
 def replay_log(
     log: Annotated[Path, typer.Argument(help="Mission log written by the ground base.")],

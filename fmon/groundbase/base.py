@@ -170,6 +170,12 @@ class Watch:
                 self.truth = msg
             return True
 
+    @property
+    def maps_seen(self) -> int:
+        """Snapshots taken so far: the version of ``known_fire``."""
+        with self.lock:
+            return self._maps_seen
+
     def recent_states(self) -> list[messages.UavState]:
         """The newest state of each UAV heard within ``SILENT_AFTER_S``."""
         recent = time.monotonic() - SILENT_AFTER_S / self.time_scale
@@ -196,8 +202,7 @@ class Watch:
         when a snapshot arrived."""
         if self.first is None:
             return None
-        with self.lock:
-            version = self._maps_seen
+        version = self.maps_seen
         if self._known is None or self._known[0] != version:
             fire = self.known_fire()
             live = metrics.LiveArea(m.grid, FireMaps(m.grid, m.map_radii, fire))
