@@ -215,18 +215,18 @@ class Watch:
         return cells, float(area.share(area.within(vas, m.r_cov_m)))
 
     def rows(self, origin: GeoOrigin | None = None) -> list[tuple[str, ...]]:
-        """UAV, mode, position (latitude and longitude with ``origin``, and local metres),
+        """UAV, mode, position (latitude and longitude with ``origin``, else local metres),
         VA, altitude, thrust, age of the last state (s)."""
         now = time.monotonic()
         with self.lock:
             states = sorted(self.states.items())
         rows = []
         for uav, (seen, s) in states:
-            where = [f"{s.east_m:.0f} {s.north_m:.0f}"]
+            where = f"{s.east_m:.0f} {s.north_m:.0f}"
             if origin is not None:
                 lat, lon = origin.to_geo(s.east_m, s.north_m)
-                where.insert(0, f"{lat:.5f} {lon:.5f}")
-            rows.append((str(uav), s.mode, *where, f"{s.va_east_m:.0f} {s.va_north_m:.0f}",
+                where = f"{lat:.5f} {lon:.5f}"
+            rows.append((str(uav), s.mode, where, f"{s.va_east_m:.0f} {s.va_north_m:.0f}",
                          f"{s.alt_m:.0f}", f"{s.thrust:.2f}", f"{now - seen:.1f}"))  # fmt: skip
         return rows
 

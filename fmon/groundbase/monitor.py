@@ -18,8 +18,7 @@ from fmon.ports import zenoh_mesh as mesh_mod
 from fmon.ports.clock import WallClock
 from fmon.ports.credentials import Credentials
 
-COLUMNS = ("UAV", "mode", "lat lon", "east north (m)", "VA east north (m)", "alt (m)", "thrust",
-           "age (s)")  # fmt: skip
+COLUMNS = ("UAV", "mode", "lat lon", "VA east north (m)", "alt (m)", "thrust", "age (s)")
 
 
 def _coverage(cov: float | None) -> str:
