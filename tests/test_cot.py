@@ -103,3 +103,23 @@ def test_a_bad_cot_url_is_one_line_and_exit_2(tmp_path) -> None:
     assert len(lines) == 1, r.stderr
     assert "expected udp://HOST:PORT" in lines[0]
     assert not (tmp_path / "x.fmonlog").exists()  # refused before any work
+
+
+def test_the_ground_base_feeds_tak_from_its_start(tmp_path) -> None:
+    from fmon.groundbase.base import GroundBase
+    from fmon.sim.full import free_tcp_port
+
+    port = free_udp_base(1)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", port))
+    sock.settimeout(0.1)
+    try:
+        zenoh, url = f"tcp/127.0.0.1:{free_tcp_port()}", f"udp://127.0.0.1:{port}"
+        with GroundBase(SMALL, "tak", 1, 2, zenoh, tmp_path / "tak.fmonlog", cot_url=url) as base:
+            assert base.cot is not None
+            datagrams = _receive(sock, 1.0)
+    finally:
+        sock.close()
+    uids = {takproto.parse_proto(takproto.xml2proto(d.decode())).cotEvent.uid for d in datagrams}
+    assert "fmon.tak.fire-0" in uids  # the first fire, before any UAV is heard
+    assert base.cot._thread.is_alive() is False  # closed with the ground base

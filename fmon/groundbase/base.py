@@ -320,19 +320,19 @@ class GroundBase:
         self.mesh.serve("mission", lambda: self.payload)
         self.mesh.put(self.payload, "mission")
         if cot_url is not None:
-            from fmon.groundbase.cot import CotFeed  # pytak: only for a ground base that sends
-
-            first = self.watch.first
             try:
-                self.cot = CotFeed(
-                    cot_url,
-                    m,
-                    mission_id,
-                    lambda: (self.watch.recent_states(), self.watch.known_fire(first)),
-                )
+                self.cot = self._tak_feed(cot_url, mission_id)
             except (ValueError, OSError):
                 self.close()
                 raise
+
+    def _tak_feed(self, url: str, mission_id: str) -> CotFeed:
+        """The team's picture to TAK clients at ``url``: the UAVs heard lately and the
+        fire the team knows."""
+        from fmon.groundbase.cot import CotFeed  # pytak: only for a ground base that sends
+
+        watch = self.watch
+        return CotFeed(url, self.m, mission_id, lambda: (watch.recent_states(), watch.known_fire()))
 
     def mission_time(self) -> float:
         return (time.time() - self.announce.start_unix_s) * self.announce.time_scale
