@@ -95,6 +95,7 @@ def test_the_agent_flies_the_cadence_of_the_offline_engine() -> None:
     assert len(box.states) == pytest.approx(steps / cadence.state_every, abs=1)
     assert len(box.maps) == pytest.approx(steps / cadence.map_every, abs=1)
     assert {s.mode for s in box.states} == {"formation"}
+    assert {s.battery_pct for s in box.states} == {100.0}  # what the autopilot reports
     assert all(0.0 <= c.thrust <= 1.0 for c in ap.setpoints)
 
 

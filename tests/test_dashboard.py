@@ -110,6 +110,10 @@ def test_the_page_shows_the_team_moving_in_a_real_browser(tmp_path) -> None:
             updates + 2
         )  # live at >= 1 Hz, no reload  # fmt: skip
         assert "live" in driver.find_element(By.ID, "status").text
+        cells = driver.find_elements(By.CSS_SELECTOR, "#uavs tr:first-child td")
+        battery, airspeed = cells[8].text, cells[7].text  # reported by the autopilot
+        assert 0 < float(battery) <= 100
+        assert float(airspeed) > 5.0
         # the stack's world sim publishes the truth: its figures shown, labelled so
         assert driver.find_element(By.ID, "needs").text == ""
         assert "(world sim)" in driver.find_element(By.ID, "truth").text

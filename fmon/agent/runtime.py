@@ -19,6 +19,7 @@ import asyncio
 import contextlib
 import dataclasses
 import logging
+import math
 import os
 import resource
 import signal
@@ -49,7 +50,14 @@ from fmon.mission import Mission
 from fmon.ports.clock import WallClock
 from fmon.ports.credentials import Credentials
 from fmon.ports.mavsdk_autopilot import AutopilotLink, MavsdkAutopilot
-from fmon.ports.protocols import OFFBOARD, Autopilot, AutopilotError, Clock, Mesh
+from fmon.ports.protocols import (
+    OFFBOARD,
+    Autopilot,
+    AutopilotError,
+    AutopilotStatus,
+    Clock,
+    Mesh,
+)
 from fmon.ports.zenoh_mesh import Mesh as ZenohSession
 from fmon.ports.zenoh_mesh import MeshError, PeerMesh, wait_for_mission
 
@@ -187,10 +195,11 @@ class Agent:
         if out.fire_delta is not None:
             self.mesh.publish(out.fire_delta)
         if self.cadence.state_due(k):
-            mode = "formation" if self.ap.status.mode == OFFBOARD else "autopilot"
+            st = self.ap.status
+            mode = "formation" if st.mode == OFFBOARD else "autopilot"
             self.mesh.publish(msgspec.structs.replace(
                 self.brain.state(t, pose), thrust=c.thrust, conflicts=list(out.conflicts),
-                mode=mode,
+                mode=mode, **reported(st),
             ))  # fmt: skip
         if self.cadence.map_due(k):
             self.mesh.publish(self.brain.snapshot(t))
@@ -203,7 +212,7 @@ class Agent:
         if self.brain is None or pose is None or not self.cadence.state_due(k):
             return
         self.mesh.publish(msgspec.structs.replace(
-            self.brain.state(t, pose), mode=mode, thrust=0.0,
+            self.brain.state(t, pose), mode=mode, thrust=0.0, **reported(self.ap.status),
         ))  # fmt: skip
 
     def report(
@@ -220,6 +229,16 @@ class Agent:
             "refused": refused, "noted": noted or {}, "link_losses": self.link.losses,
             "relaunches": self.relaunch.done, "takeovers": self.takeover.takeovers,
         }  # fmt: skip
+
+
+def reported(st: AutopilotStatus) -> dict[str, float | None]:
+    """The airspeed and battery an autopilot reports, in the range a state may carry."""
+
+    def within(x: float | None, hi: float) -> float | None:
+        return None if x is None or not math.isfinite(x) else min(max(x, 0.0), hi)
+
+    return {"airspeed_m_s": within(st.airspeed_m_s, 500.0),
+            "battery_pct": within(st.battery_pct, 100.0)}  # fmt: skip
 
 
 async def fetch_mission(

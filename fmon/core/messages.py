@@ -72,6 +72,9 @@ class UavState(_Message, frozen=True, kw_only=True):
     conflicts: Annotated[list[UavId], msgspec.Meta(max_length=256)] = []  #: RVO conflicts now
     #: circling the fire along its edge with its VA (``core/placement.py``), not loitering
     patrolling: bool = False
+    #: what its autopilot reports, for the people watching (None: not reported)
+    airspeed_m_s: Annotated[float, msgspec.Meta(ge=0, le=500)] | None = None
+    battery_pct: Annotated[float, msgspec.Meta(ge=0, le=100)] | None = None
 
 
 Bits = Annotated[bytes, msgspec.Meta(max_length=MAX_CELLS // 8 + 1)]

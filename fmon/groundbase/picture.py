@@ -85,6 +85,8 @@ def picture(
             "uav": s.uav, "mode": s.mode, "lat": lat, "lon": lon, "alt_m": round(s.alt_m, 1),
             "heading_deg": round(yaw_to_heading_deg(s.yaw_rad), 1),
             "speed_m_s": round(s.speed_m_s, 1), "thrust": round(s.thrust, 2),
+            "airspeed_m_s": None if s.airspeed_m_s is None else round(s.airspeed_m_s, 1),
+            "battery_pct": None if s.battery_pct is None else round(s.battery_pct),
             "age_s": round(heard.get(s.uav, 0.0) * watch.time_scale, 1),
             "va": list(m.origin.to_geo(s.va_east_m, s.va_north_m)),
             "trail": [list(p) for p in trails.get(s.uav, [])],

@@ -65,7 +65,7 @@ class FakeAutopilot:
         alt = 50.0 if self.in_air else 0.0
         self._status = AutopilotStatus(
             pose=self.home._replace(alt_m=alt), mode="HOLD", armed=self.in_air,
-            in_air=self.in_air, armable=self.armable,
+            in_air=self.in_air, armable=self.armable, battery_pct=100.0,
         )  # fmt: skip
 
     # -- what the port promises ---------------------------------------------------------

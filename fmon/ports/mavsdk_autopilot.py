@@ -275,7 +275,8 @@ class MavsdkAutopilot:
 
     async def __aenter__(self) -> MavsdkAutopilot:
         loops = (self._position, self._velocity_ned, self._attitude, self._mode, self._armed,
-                 self._in_air, self._health, self._connection, self._airspeed)  # fmt: skip
+                 self._in_air, self._health, self._connection, self._airspeed,
+                 self._battery)  # fmt: skip
         self._tasks = [asyncio.create_task(f(), name=f"telemetry{f.__name__}") for f in loops]
         return self
 
@@ -306,6 +307,11 @@ class MavsdkAutopilot:
         async for fw in self.link.telemetry.subscribe_fixedwing_metrics():
             if math.isfinite(fw.airspeed_m_s):
                 self.status.airspeed_m_s = fw.airspeed_m_s
+
+    async def _battery(self) -> None:
+        async for b in self.link.telemetry.subscribe_battery():
+            if math.isfinite(b.remaining_percent):
+                self.status.battery_pct = b.remaining_percent
 
     async def _mode(self) -> None:
         async for fm in self.link.telemetry.subscribe_flight_mode():

@@ -74,6 +74,7 @@ class AutopilotStatus:
     armable: bool | None = None  #: the autopilot's pre-arm checks pass
     connected: bool = True  #: the link's own heartbeat judgement
     airspeed_m_s: float | None = None  #: the autopilot's airspeed (VFR_HUD)
+    battery_pct: float | None = None  #: the battery's remaining charge, percent
 
 
 class Autopilot(Protocol):
