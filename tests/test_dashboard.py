@@ -8,6 +8,7 @@ import shutil
 import time
 import urllib.request
 
+import msgspec
 import numpy as np
 import pytest
 from conftest import disc_fire
@@ -110,6 +111,7 @@ def test_the_page_shows_the_team_moving_in_a_real_browser(tmp_path) -> None:
             updates + 2
         )  # live at >= 1 Hz, no reload  # fmt: skip
         assert "live" in driver.find_element(By.ID, "status").text
+        assert driver.find_element(By.ID, "edge-age").text.endswith(" s")
         cells = driver.find_elements(By.CSS_SELECTOR, "#uavs tr:first-child td")
         battery, airspeed = cells[8].text, cells[7].text  # reported by the autopilot
         assert 0 < float(battery) <= 100
@@ -127,3 +129,19 @@ def test_the_page_shows_the_team_moving_in_a_real_browser(tmp_path) -> None:
         if driver is not None:
             driver.quit()
         sup.stop_all()
+
+
+def test_the_edge_age_counts_from_the_start_until_a_camera_looks() -> None:
+    fire = disc_fire(SMALL, 4.0)  # 40 m: one footprint covers its edge
+    watch, history = Watch(first=fire), History()
+    history.sample(SMALL, watch, 10.0)  # nobody heard: the whole edge 10 s old
+    assert history.series[-1]["edge_age_mean_s"] == pytest.approx(10.0)
+    c = SMALL.grid.width_m / 2
+    assert watch.see("fmon/m/state/0", _state(0, c, c))  # a UAV right over the fire
+    history.sample(SMALL, watch, 25.0)
+    assert history.series[-1]["edge_age_max_s"] == pytest.approx(0.0)
+    far = messages.UavState(**{**msgspec.structs.asdict(messages.decode(
+        _state(0, 100.0, 100.0), messages.UavState)), "seq": 2, "t": 26.0})  # fmt: skip
+    assert watch.see("fmon/m/state/0", messages.encode(far))  # gone far from the fire
+    history.sample(SMALL, watch, 40.0)
+    assert history.series[-1]["edge_age_max_s"] == pytest.approx(15.0)  # last seen at 25 s

@@ -14,6 +14,7 @@ import time
 
 import numpy as np
 
+from fmon.core import metrics, sensing
 from fmon.core.fire_map import FireMaps
 from fmon.core.geo import yaw_to_heading_deg
 from fmon.groundbase.base import SILENT_AFTER_S, Watch
@@ -23,14 +24,20 @@ from fmon.mission import Mission
 TRAIL_POINTS = 120  #: positions kept per UAV, one per ``History.sample`` (a second)
 SERIES_POINTS = 3600  #: samples of the team's figures kept
 #: what a picture cannot show without a world sim's truth
-NEEDS_WORLD = ("true fire", "true VA coverage", "edge-information age")
+NEEDS_WORLD = ("true fire", "true VA coverage")
 
 
 class History:
-    """Each UAV's trail and the team's figures over time, sampled about once a second."""
+    """Each UAV's trail and the team's figures over time, sampled about once a second.
+
+    The edge-information age is measured on the fire the team knows, its cells seen by the
+    camera footprint (``core.sensing``) of each UAV's reported pose at each sample: no
+    camera frames need reach the ground."""
 
     def __init__(self) -> None:
         self.trails: dict[int, collections.deque] = {}
+        self._seen: np.ndarray | None = None  #: mission time each cell was last seen
+        self._edge: tuple[int, np.ndarray] | None = None  #: (maps version, edge cell ids)
         self.series: collections.deque = collections.deque(maxlen=SERIES_POINTS)
         self.lock = threading.Lock()
         #: (snapshots seen, fire outlines, augmentation outlines): redrawn on a new map
@@ -39,8 +46,10 @@ class History:
     def sample(self, m: Mission, watch: Watch, t: float) -> None:
         known = watch.known(m)
         truth = watch.va_coverage(m)
+        states = watch.recent_states()
+        edge = self._edge_age(m, watch, t, states)
         with self.lock:
-            for s in watch.recent_states():
+            for s in states:
                 trail = self.trails.setdefault(s.uav, collections.deque(maxlen=TRAIL_POINTS))
                 trail.append(m.origin.to_geo(s.east_m, s.north_m))
             self.series.append({
@@ -48,7 +57,30 @@ class History:
                 "known_fire_cells": None if known is None else known[0],
                 "known_va_coverage": None if known is None else known[1],
                 "true_va_coverage": truth,
+                "edge_age_mean_s": None if edge is None else edge[0],
+                "edge_age_max_s": None if edge is None else edge[1],
             })  # fmt: skip
+
+    def _edge_age(
+        self, m: Mission, watch: Watch, t: float, states: list
+    ) -> tuple[float, float] | None:
+        """Mean and largest age (s) of the known fire's edge, after marking what the UAVs'
+        cameras see now; None without the first fire. Never seen counts from the start."""
+        if watch.first is None:
+            return None
+        if self._seen is None:
+            self._seen = np.zeros(m.grid.size)  # the first map is the ground base's, at 0
+        for s in states:
+            width = sensing.footprint_width_m(s.alt_m, m.uav.camera_hfov_rad)
+            self._seen[sensing.footprint_cells(m.grid, s.east_m, s.north_m, s.yaw_rad, width)] = t
+        version = watch.maps_seen
+        if self._edge is None or self._edge[0] != version:
+            self._edge = (version, np.flatnonzero(metrics.edge_cells(watch.known_fire())))
+        ids = self._edge[1]
+        if ids.size == 0:
+            return None
+        age = t - self._seen[ids]
+        return round(float(age.mean()), 1), round(float(age.max()), 1)
 
 
 def _outlines(m: Mission, mask: np.ndarray) -> list[list[list[float]]]:
