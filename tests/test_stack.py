@@ -506,3 +506,14 @@ def test_a_ground_station_sees_the_team_and_its_rtl_takes_a_plane_out_of_the_for
     assert "asking again" not in text
     assert "the plane stays in RETURN_TO_LAUNCH" in text  # not commanded at the exit either
     assert "put in" not in (tmp_path / "agent0.log").read_text()
+    # what its peers heard (the ground base's log): UAV 1 out of the formation from then on,
+    # so no brain takes its VA any more (tests/test_takeover.py); UAV 0 flies on in it
+    modes: dict[int, list[str]] = {0: [], 1: []}
+    for _, key, payload in mission_log.read(tmp_path / "gcs.fmonlog"):
+        if "/state/" in key:
+            s = decode(payload, UavState)
+            modes[s.uav].append(s.mode)
+    assert "operator" in modes[1]
+    assert modes[1][-1] == "operator"
+    assert set(modes[1][modes[1].index("operator"):]) == {"operator"}
+    assert "operator" not in modes[0]
