@@ -145,3 +145,23 @@ def test_the_edge_age_counts_from_the_start_until_a_camera_looks() -> None:
     assert watch.see("fmon/m/state/0", messages.encode(far))  # gone far from the fire
     history.sample(SMALL, watch, 40.0)
     assert history.series[-1]["edge_age_max_s"] == pytest.approx(15.0)  # last seen at 25 s
+
+
+def test_a_dashboard_on_a_port_in_use_is_one_line_and_exit_1() -> None:
+    import socket
+
+    from conftest import run_fmon
+
+    busy = socket.socket()
+    busy.bind(("127.0.0.1", 0))
+    busy.listen()
+    try:
+        port = busy.getsockname()[1]
+        r = run_fmon(["dashboard", "--mission-id", "nobody", "--insecure", "--port", str(port)],
+                     timeout=20)  # fmt: skip
+    finally:
+        busy.close()
+    assert r.returncode == 1, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert f"cannot serve on 127.0.0.1:{port}" in lines[0]

@@ -515,5 +515,5 @@ def test_a_ground_station_sees_the_team_and_its_rtl_takes_a_plane_out_of_the_for
             modes[s.uav].append(s.mode)
     assert "operator" in modes[1]
     assert modes[1][-1] == "operator"
-    assert set(modes[1][modes[1].index("operator"):]) == {"operator"}
+    assert set(modes[1][modes[1].index("operator") :]) == {"operator"}
     assert "operator" not in modes[0]

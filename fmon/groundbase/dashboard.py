@@ -36,46 +36,53 @@ def page() -> bytes:
 
 async def serve(
     mission_id: str, connect: list[str], host: str, port: int, stop: threading.Event,
-    creds: Credentials | None = None, ready: threading.Event | None = None,
+    creds: Credentials | None = None,
 ) -> None:  # fmt: skip
-    """Join the mesh, fetch the mission, serve the page until ``stop``."""
-    mesh = mesh_mod.Mesh(mission_id, connect, [], creds)
+    """Serve the page at once (a port in use is one line, before any wait), then join the
+    mesh and fetch the mission; until it arrives the data answers 503. Until ``stop``."""
+    live: dict[str, object] = {}  # the mission's picture makers, once it is known
+    html = page()
+
+    async def index(_: web.Request) -> web.Response:
+        return web.Response(body=html, content_type="text/html")
+
+    async def data(_: web.Request) -> web.Response:
+        if not live:
+            return web.json_response({"waiting": f"for mission {mission_id!r}"}, status=503)
+        m, watch, history, clock = live["m"], live["watch"], live["history"], live["clock"]
+        body = picture(m, mission_id, watch, history, clock.now())
+        return web.json_response(body, headers={"Cache-Control": "no-store"})
+
+    app = web.Application()
+    app.router.add_get("/", index)
+    app.router.add_get("/picture.json", data)
+    runner = web.AppRunner(app, access_log=None)
+    await runner.setup()
     try:
-        announce, m = await asyncio.to_thread(mesh_mod.wait_for_mission, mesh, 30.0, stop.is_set)
-        clock = WallClock(announce.start_unix_s, announce.time_scale)
-        first = messages.unpack_map(announce.fire_bits, m.grid.shape)
-        watch = Watch(announce.time_scale, Gate(m.admission(announce.uavs)), clock, m.grid.shape,
-                      first=first)  # fmt: skip
-        mesh.subscribe("**", watch.see)
-        history = History()
-        html = page()
-
-        async def index(_: web.Request) -> web.Response:
-            return web.Response(body=html, content_type="text/html")
-
-        async def data(_: web.Request) -> web.Response:
-            body = picture(m, mission_id, watch, history, clock.now())
-            return web.json_response(body, headers={"Cache-Control": "no-store"})
-
-        app = web.Application()
-        app.router.add_get("/", index)
-        app.router.add_get("/picture.json", data)
-        runner = web.AppRunner(app, access_log=None)
-        await runner.setup()
         try:
-            site = web.TCPSite(runner, host, port)
-            try:
-                await site.start()
-            except OSError as err:
-                raise DashboardError(f"cannot serve on {host}:{port}: {err.strerror}") from None
+            await web.TCPSite(runner, host, port).start()
+        except OSError as err:
+            raise DashboardError(f"cannot serve on {host}:{port}: {err.strerror}") from None
+        mesh = mesh_mod.Mesh(mission_id, connect, [], creds)
+        try:
+            print(f"fmon dashboard: http://{host}:{port}/ waiting for mission {mission_id!r}",
+                  flush=True)  # fmt: skip
+            announce, m = await asyncio.to_thread(
+                mesh_mod.wait_for_mission, mesh, 30.0, stop.is_set
+            )  # fmt: skip
+            clock = WallClock(announce.start_unix_s, announce.time_scale)
+            first = messages.unpack_map(announce.fire_bits, m.grid.shape)
+            watch = Watch(announce.time_scale, Gate(m.admission(announce.uavs)), clock,
+                          m.grid.shape, first=first)  # fmt: skip
+            mesh.subscribe("**", watch.see)
+            history = History()
+            live.update(m=m, watch=watch, history=history, clock=clock)
             print(f"fmon dashboard: mission {mission_id!r} ({m.name}) on http://{host}:{port}/",
                   flush=True)  # fmt: skip
-            if ready is not None:
-                ready.set()
             while not stop.is_set():
                 history.sample(m, watch, clock.now())
                 await asyncio.sleep(SAMPLE_S)
         finally:
-            await runner.cleanup()
+            mesh.close()
     finally:
-        mesh.close()
+        await runner.cleanup()
