@@ -205,14 +205,9 @@ class Watch:
         version = self.maps_seen
         if self._known is None or self._known[0] != version:
             fire = self.known_fire()
-            live = metrics.LiveArea(m.grid, FireMaps(m.grid, m.map_radii, fire))
-            self._known = (version, int(fire.sum()), live.area)
+            self._known = (version, int(fire.sum()), _monitoring_area(m, fire))
         _, cells, area = self._known
-        states = self.recent_states()
-        if not states:
-            return cells, None
-        vas = np.array([[s.va_east_m, s.va_north_m] for s in states])
-        return cells, float(area.share(area.within(vas, m.r_cov_m)))
+        return cells, self._va_share(m, area)
 
     def rows(self, origin: GeoOrigin | None = None) -> list[tuple[str, ...]]:
         """UAV, mode, position (latitude and longitude with ``origin``, else local metres),
@@ -239,8 +234,7 @@ class Watch:
             return None
         if self._area is None or self._area[0] != truth.fire_updates:
             fire = messages.unpack_map(truth.bits, m.grid.shape)
-            live = metrics.LiveArea(m.grid, FireMaps(m.grid, m.map_radii, fire))
-            self._area = (truth.fire_updates, int(fire.sum()), live.area)
+            self._area = (truth.fire_updates, int(fire.sum()), _monitoring_area(m, fire))
         return self._area[1], self._area[2]
 
     def fire_cells(self, m: Mission) -> int | None:
@@ -251,14 +245,19 @@ class Watch:
         """VA coverage against the latest truth, when a world sim publishes one, of the
         UAVs heard from within ``SILENT_AFTER_S``."""
         seen = self._truth_area(m)
-        recent = time.monotonic() - SILENT_AFTER_S / self.time_scale
-        with self.lock:
-            states = [s for heard, s in self.states.values() if heard >= recent]
-        if seen is None or not states:
+        return None if seen is None else self._va_share(m, seen[1])
+
+    def _va_share(self, m: Mission, area: metrics.MonitoringArea) -> float | None:
+        """The share of ``area`` the VAs of the UAVs heard lately cover (None: none)."""
+        states = self.recent_states()
+        if not states:
             return None
-        area = seen[1]
         vas = np.array([[s.va_east_m, s.va_north_m] for s in states])
         return float(area.share(area.within(vas, m.r_cov_m)))
+
+
+def _monitoring_area(m: Mission, fire: npt.NDArray[np.bool_]) -> metrics.MonitoringArea:
+    return metrics.LiveArea(m.grid, FireMaps(m.grid, m.map_radii, fire)).area
 
 
 class GroundBase:

@@ -36,7 +36,7 @@ class History:
 
     def __init__(self) -> None:
         self.trails: dict[int, collections.deque] = {}
-        self._seen: np.ndarray | None = None  #: mission time each cell was last seen
+        self._seen: metrics.SeenWindow | None = None  #: when each cell was last seen
         self._edge: tuple[int, np.ndarray] | None = None  #: (maps version, edge cell ids)
         self.series: collections.deque = collections.deque(maxlen=SERIES_POINTS)
         self.lock = threading.Lock()
@@ -69,17 +69,19 @@ class History:
         if watch.first is None:
             return None
         if self._seen is None:
-            self._seen = np.zeros(m.grid.size)  # the first map is the ground base's, at 0
+            self._seen = metrics.SeenWindow(m.grid, window_s=0.0)
         for s in states:
             width = sensing.footprint_width_m(s.alt_m, m.uav.camera_hfov_rad)
-            self._seen[sensing.footprint_cells(m.grid, s.east_m, s.north_m, s.yaw_rad, width)] = t
+            self._seen.saw(t, sensing.footprint_cells(m.grid, s.east_m, s.north_m, s.yaw_rad,
+                                                      width))  # fmt: skip
         version = watch.maps_seen
         if self._edge is None or self._edge[0] != version:
             self._edge = (version, np.flatnonzero(metrics.edge_cells(watch.known_fire())))
         ids = self._edge[1]
         if ids.size == 0:
             return None
-        age = t - self._seen[ids]
+        # as metrics.EdgeAge: never seen counts from the start (the first map is the base's)
+        age = t - np.maximum(self._seen.last_seen(ids), 0.0)
         return round(float(age.mean()), 1), round(float(age.max()), 1)
 
 
