@@ -142,3 +142,19 @@ def simplane():
         for sp in started:
             sp.stop()
             sp.log.close()
+
+
+#: modules whose tests start processes, bind loopback ports or fly in real time: under
+#: pytest-xdist they share one worker (``--dist loadgroup``), one at a time, so their ports
+#: never race and their clocks are not starved by one another; the offline tests fill the
+#: other workers
+LIVE_MODULES = frozenset({
+    "test_cot", "test_dashboard", "test_groundbase", "test_mesh_security", "test_simplane_cli",
+    "test_simplane_gcs", "test_simplane_mavsdk", "test_stack", "test_state_world",
+})  # fmt: skip
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.module is not None and item.module.__name__.rpartition(".")[2] in LIVE_MODULES:
+            item.add_marker(pytest.mark.xdist_group("live"))
