@@ -22,7 +22,17 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import airspace, arrival, avoidance, failsafe, fires, guidance, placement, refinement
+from fmon.core import (
+    airspace,
+    arrival,
+    avoidance,
+    failsafe,
+    fires,
+    guidance,
+    placement,
+    refinement,
+    standoff,
+)
 from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
 from fmon.core.fire_map import FireMaps
@@ -112,6 +122,10 @@ class Brain:
         self._sector: float | bool | None = None  #: arrival's bearing; False: arrived
         self._fires: list[fires.Fire] = []  #: the map's fires, if several (``_fires_now``)
         self._fires_version, self._fires_t = -1, -math.inf
+        self._over_capacity = False  #: the team outnumbers what the ring holds
+        self._side = standoff.Side()  #: in the reserve at a stand-off, or on the ring
+        self._profile: standoff.Profile | None = None  #: the fire seen from its centre
+        self._profile_version, self._profile_t = -1, -math.inf
         self._next_place_t = -math.inf
         #: coverage refinement's timing (None: the paper's forces throughout)
         self._climber = refinement.Climber(f.refine_after_s) if f.refine else None
@@ -214,11 +228,12 @@ class Brain:
         if centre is None:
             self.va_vel = np.zeros(2)
             return
-        others = [
-            (s.va_east_m, s.va_north_m)
+        known = [
+            (s.uav, (s.va_east_m, s.va_north_m))
             for s in self._neighbours_within(pose, f.comm_radius_m)
             if s.mode not in OUT_OF_FORMATION
         ]  # fmt: skip
+        others = [va for _, va in known]
         d = f.lattice_d_m
         cells, cell_m, team = self.maps.augmentation_cells, self.cfg.maps.grid.cell_m, self.cfg.team
         many = self._fires_now(obs.t)
@@ -233,6 +248,10 @@ class Brain:
         )  # fmt: skip
         self.patrolling = patrol
         q = tuple(self.va.tolist())
+        if patrol or len(many) > 1:
+            self._side.judge(None, settle=False)
+        elif self._reserve(obs.t, q, known, cells):
+            return
         in_area = self.maps.va_reach_at(*q)
         if self._climber is not None and not patrol:  # coverage refinement (beyond the paper)
             look = functools.partial(
@@ -267,7 +286,7 @@ class Brain:
         reached it: 0 from then on, and with several fires (their quotas share the team)."""
         f = self.cfg.formation
         if (
-            self._sector is False or f.arrival_m_s <= 0.0 or several
+            self._sector is False or f.arrival_m_s <= 0.0 or several or self._over_capacity
             or self.cfg.team < f.arrival_min_team
         ):  # fmt: skip
             return 0.0
@@ -280,6 +299,46 @@ class Brain:
         if along == 0.0:
             self._sector = False  # arrived: the paper's forces alone from now on
         return along
+
+    def _reserve(
+        self, t: float, q: tuple[float, float], known: list[tuple[int, tuple[float, float]]],
+        cells: int,
+    ) -> bool:  # fmt: skip
+        """With far more UAVs than the ring round the fire holds, whether this VA is in the
+        reserve (``standoff``), having moved it towards the stand-off if so."""
+        f = self.cfg.formation
+        cap = standoff.capacity(
+            placement.ring_length(cells, self.cfg.maps.grid.cell_m), f.lattice_d_m
+        )  # fmt: skip
+        self._over_capacity = f.reserve and self.cfg.team >= standoff.RESERVE_ABOVE * cap
+        if not self._over_capacity:
+            return self._side.judge(None, settle=False) is not None
+        prof = self._fire_profile(t)
+        ranks = standoff.reserve_ranks([(self.uav, q), *known], prof, cap, f.reserve_depth_m)
+        if self._side.judge(ranks.get(self.uav)) is None:
+            return False
+        placed, vel = standoff.hold(
+            self.uav, q, prof, f.reserve_depth_m, [(j, va) for j, va in known if j in ranks],
+            f.lattice_d_m, f.constants, f.vel_max_m_s, f.step_s,
+        )  # fmt: skip
+        self.va, self.va_vel = np.array(placed), np.array(vel)
+        return True
+
+    @property
+    def reserve(self) -> int | None:
+        """This VA's place in the reserve at a stand-off (0: the next in), or None."""
+        return self._side.rank
+
+    def _fire_profile(self, t: float) -> standoff.Profile:
+        """The fire seen from its centre (``standoff.profile``), drawn again when the map
+        has changed and ``FIRES_EVERY_S`` have passed."""
+        if self._profile is None or (
+            self.maps.version != self._profile_version and t >= self._profile_t + FIRES_EVERY_S
+        ):  # fmt: skip
+            centre = self.maps.centre_m() or (0.0, 0.0)
+            self._profile = standoff.profile(self.maps.fire, self.cfg.maps.grid.cell_m, centre)
+            self._profile_version, self._profile_t = self.maps.version, t
+        return self._profile
 
     def _fires_now(self, t: float) -> list[fires.Fire]:
         """The fires of this UAV's map when it holds several (``fires.separate_fires``),
@@ -475,5 +534,5 @@ class Brain:
             phase_rad=guidance.polar_angle(
                 pose.east_m, pose.north_m, float(self.va[0]), float(self.va[1])
             ),
-            patrolling=self.patrolling,
+            patrolling=self.patrolling, reserve=self.reserve is not None,
         )  # fmt: skip

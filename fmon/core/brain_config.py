@@ -44,6 +44,10 @@ class FormationConfig:
     #: (arrival.py); 0: the paper's forces alone
     arrival_m_s: float = 0.0
     arrival_min_team: int = 2  #: ... for teams of at least this many
+    #: more UAVs than the ring holds: the surplus in reserve at a stand-off this far outside
+    #: the fire (standoff.py); False: every VA on the ring (the paper)
+    reserve: bool = False
+    reserve_depth_m: float = 0.0
     #: (east_min, north_min, east_max, north_max): where a VA may be, its loiter circle
     #: inside the operation area; None: anywhere (the paper)
     inside: tuple[float, float, float, float] | None = None

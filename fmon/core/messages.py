@@ -72,9 +72,19 @@ class UavState(_Message, frozen=True, kw_only=True):
     conflicts: Annotated[list[UavId], msgspec.Meta(max_length=256)] = []  #: RVO conflicts now
     #: circling the fire along its edge with its VA (``core/placement.py``), not loitering
     patrolling: bool = False
+    #: held in reserve at a stand-off, the ring round the fire full (``core/standoff.py``)
+    reserve: bool = False
     #: what its autopilot reports, for the people watching (None: not reported)
     airspeed_m_s: Annotated[float, msgspec.Meta(ge=0, le=500)] | None = None
     battery_pct: Annotated[float, msgspec.Meta(ge=0, le=100)] | None = None
+
+    @property
+    def activity(self) -> str:
+        """What the people watching read: its mode, or within the formation whether it
+        patrols the fire's edge or is held in reserve."""
+        if self.mode == "formation" and (self.reserve or self.patrolling):
+            return "reserve" if self.reserve else "patrol"
+        return self.mode
 
 
 Bits = Annotated[bytes, msgspec.Meta(max_length=MAX_CELLS // 8 + 1)]

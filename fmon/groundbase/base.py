@@ -221,7 +221,7 @@ class Watch:
             if origin is not None:
                 lat, lon = origin.to_geo(s.east_m, s.north_m)
                 where = f"{lat:.5f} {lon:.5f}"
-            rows.append((str(uav), s.mode, where, f"{s.va_east_m:.0f} {s.va_north_m:.0f}",
+            rows.append((str(uav), s.activity, where, f"{s.va_east_m:.0f} {s.va_north_m:.0f}",
                          f"{s.alt_m:.0f}", f"{s.thrust:.2f}", f"{now - seen:.1f}"))  # fmt: skip
         return rows
 

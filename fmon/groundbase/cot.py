@@ -84,7 +84,9 @@ def uav_events(m: Mission, mission_id: str, s: UavState, stale_s: float) -> list
     track.set("speed", f"{s.speed_m_s:.1f}")  # m/s, as CoT's track wants
     uav = _event(
         f"fmon.{mission_id}.uav-{s.uav}", UAV_TYPE, lat, lon, stale_s, track,
-        _remarks(f"fmon mission {mission_id}: UAV {s.uav}, mode {s.mode}, thrust {s.thrust:.2f}"),
+        _remarks(
+            f"fmon mission {mission_id}: UAV {s.uav}, mode {s.activity}, thrust {s.thrust:.2f}"
+        ),
         hae=m.origin.alt_amsl_m + s.alt_m, callsign=f"UAV {s.uav}",
     )  # fmt: skip
     va_lat, va_lon = m.origin.to_geo(s.va_east_m, s.va_north_m)

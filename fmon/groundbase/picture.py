@@ -116,7 +116,7 @@ def picture(
     for s in watch.recent_states():
         lat, lon = m.origin.to_geo(s.east_m, s.north_m)
         uavs.append({
-            "uav": s.uav, "mode": s.mode, "lat": lat, "lon": lon, "alt_m": round(s.alt_m, 1),
+            "uav": s.uav, "mode": s.activity, "lat": lat, "lon": lon, "alt_m": round(s.alt_m, 1),
             "heading_deg": round(yaw_to_heading_deg(s.yaw_rad), 1),
             "speed_m_s": round(s.speed_m_s, 1), "thrust": round(s.thrust, 2),
             "airspeed_m_s": None if s.airspeed_m_s is None else round(s.airspeed_m_s, 1),

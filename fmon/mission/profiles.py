@@ -12,6 +12,7 @@ PAPER = {
         "adaptive_spacing": False, "minimum_test": "paper", "va_tau_s": 0.0,
         "fire_margin_m": 0.0, "refine": False, "fire_constraint": False, "away_from": "centre",
         "keep_inside": False, "patrol_speed_m_s": 0.0, "arrival_speed_m_s": 0.0,
+        "reserve": False,
     },
     "guidance": {"fire_safe_turns": False, "sync_when_level": False},
     "mission": {"profile": "paper"},

@@ -95,6 +95,14 @@ class Mission(_Section, kw_only=True):
             self.area.cell_m, self.uav.loiter_radius_m, self.monitoring.distance_m, self.r_cov_m
         )
 
+    def _reserve_depth_m(self) -> float:
+        """How far outside the fire a reserve VA stands off (core/standoff.py): the ring's
+        VAs sit at the edge of the augmentation map; the reserve's loiter circles clear
+        theirs by two safety radii."""
+        u = self.uav
+        ring = self.brain_radii.augmentation * self.grid.cell_m
+        return ring + 2.0 * u.loiter_radius_m + 2.0 * u.safety_radius_m
+
     @property
     def brain_radii(self) -> MapRadii:
         """The radii a UAV's own maps use: the augmentation widened by ``fire_margin_m``."""
@@ -282,6 +290,7 @@ class Mission(_Section, kw_only=True):
                 inside_shape=self._va_shape(), inside_fence=self._fence(),
                 patrol_m_s=self.patrol_speed_m_s, patrol_below_share=f.patrol_below_share,
                 arrival_m_s=self.arrival_speed_m_s, arrival_min_team=f.arrival_min_team,
+                reserve=f.reserve, reserve_depth_m=self._reserve_depth_m(),
             ),
             guidance=GuidanceConfig(
                 alt_m=u.alt_m, loiter_radius_m=u.loiter_radius_m, heading_gain=g.heading_gain,

@@ -209,6 +209,10 @@ class Formation(_Section, kw_only=True):
     #: ... for teams of at least this many UAVs (a smaller team's crowd is spread by the
     #: lattice in its transit, and sectors only add crossings: docs/results/large-team.md)
     arrival_min_team: Annotated[int, msgspec.Meta(ge=2)] = 16
+    #: a team of 1.5 times what the ring round the fire holds (its length over the lattice
+    #: spacing) or more keeps the surplus in reserve, spread round a ring a loiter diameter
+    #: and two safety radii outside the others' (core/standoff.py); False: all on one ring
+    reserve: bool = True
 
 
 class Plane(_Section, kw_only=True):
