@@ -149,10 +149,11 @@ def write_series(path: Path, series: list[dict[str, float]]) -> None:
 def summary(name: str, n: int, result, series: Path, figures: list[Path]) -> str:
     f = result.final
     lost = int(result.stats.get("uavs_lost", 0))
+    wall = result.wall_seconds
+    rate = f" ({result.sim_seconds / wall:.0f}x real time)" if wall > 0 else ""
     return (
         f"{name}: {n} UAVs{f' ({lost} lost on the way)' if lost else ''}, "
-        f"{result.sim_seconds:.0f} s simulated in "
-        f"{result.wall_seconds:.1f} s ({result.sim_seconds / result.wall_seconds:.0f}x real time)\n"
+        f"{result.sim_seconds:.0f} s of mission in {wall:.1f} s{rate}\n"
         f"  VA coverage {f['va_coverage']:.3f}  UAV coverage {f['uav_coverage']:.3f}  "
         f"efficiency {f['uav_coverage_efficiency']:.3f}\n"
         f"  conflicts {f['conflicts']:.0f}  collisions {f['collisions']:.0f}  "

@@ -194,11 +194,40 @@ def test_fmon_replay_turns_a_log_into_the_engine_json_and_rejects_junk(tmp_path)
     assert r.returncode == 0, r.stderr
     record = json.loads(r.stdout)
     assert (record["engine"], record["uavs"], record["sim_seconds"]) == ("replay", 2, 3.0)
+    # the human summary too (a replay takes no mission time: no "x real time" to divide)
+    r = run_fmon(["replay", str(log_path), "--duration", "3", "--out", str(tmp_path)])
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("small: 2 UAVs, 3 s of mission in ")
     junk = tmp_path / "junk.fmonlog"
     junk.write_bytes(b"\x05\x00\x00\x00hello")
     r = run_fmon(["replay", str(junk)])
     assert r.returncode == 2
     assert "no mission announcement" in one_error_line(r.stderr)
+
+
+def test_a_replay_lasts_as_long_as_its_log(tmp_path):
+    """A ground base stopped a few seconds into a 240 s mission: the replay is those few
+    seconds, not 240 of a team gone silent."""
+    log_path = tmp_path / "short.fmonlog"
+    zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with GroundBase(SMALL, "short", 1, 2, zenoh, log_path) as base, Mesh("short", [zenoh]) as uav0:
+        deadline = time.monotonic() + 2.5
+        while time.monotonic() < deadline:
+            t = (time.time() - base.announce.start_unix_s) * base.announce.time_scale
+            uav0.put(encode(UavState(
+                uav=0, seq=int(t * 10) + 1, t=t, east_m=100, north_m=100, alt_m=150,
+                yaw_rad=0, speed_m_s=16, vel_east_m_s=16, vel_north_m_s=0, va_east_m=300,
+                va_north_m=300, phase_rad=0,
+            )), "state", 0)  # fmt: skip
+            time.sleep(0.2)
+        time.sleep(0.5)  # the last state recorded
+        heard = base.watch.states[0][1]
+    r = run_fmon(["replay", str(log_path), "--out", str(tmp_path), "--json"])
+    assert r.returncode == 0, r.stderr
+    record = json.loads(r.stdout)
+    assert record["sim_seconds"] == math.ceil(heard.t)
+    assert record["sim_seconds"] < SMALL.mission.duration_s
+    assert record["metrics"]["va_coverage"] > 0.0  # UAV 0's VA was heard to the end
 
 
 def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path, team):

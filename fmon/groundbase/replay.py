@@ -19,6 +19,8 @@ frames and map count no more (the offline engine's ``lost`` UAVs, seen from the 
 
 from __future__ import annotations
 
+import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -66,6 +68,13 @@ def _decoded(path: Path):
         out.append((kind, msg))
     out.sort(key=lambda rec: rec[1].t)
     return announce, m, out, skipped
+
+
+def _recorded_s(m: Mission, records: list) -> float:
+    """The mission seconds the log holds: its mission's length, or less when the recording
+    ended sooner (a ground base stopped early), to the last record's second."""
+    last = max((rec[1].t for rec in records), default=0.0)
+    return min(m.mission.duration_s, math.ceil(last))
 
 
 def replay(path: str | Path, duration_s: float | None = None) -> RunResult:
@@ -154,9 +163,10 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
         announce, m, records, skipped = _decoded(path)
     except OSError as err:
         raise ReplayError(f"{path}: cannot read: {err}") from None
+    wall0 = time.perf_counter()
     fire = messages.unpack_map(announce.fire_bits, m.grid.shape)
     now = _Picture(m, announce.uavs, fire)
-    end = int(m.mission.duration_s if duration_s is None else duration_s)
+    end = int(_recorded_s(m, records) if duration_s is None else duration_s)
     series: list[dict[str, float]] = []
     tracks: dict[str, list] = {"t": [], "uav": [], "va": [], "alt": []}
     at = 0
@@ -173,7 +183,8 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
         tracks["t"].append(float(second))
     return m, RunResult(
         mission=m.name, uavs=announce.uavs, seed=announce.seed, sim_seconds=float(end),
-        wall_seconds=0.0, series=series, tracks={k: np.array(v) for k, v in tracks.items()},
+        wall_seconds=time.perf_counter() - wall0, series=series,
+        tracks={k: np.array(v) for k, v in tracks.items()},
         fire_start=_cell_states(fire), fire_end=_cell_states(now.truth.fire),
         stats={"collisions": float(now.collisions), "records_skipped": float(skipped),
                **now.edge_age.stats()},
