@@ -40,6 +40,26 @@ fire_app = typer.Typer(help="The true fire world (cellular automaton, paper sec.
 app.add_typer(fire_app, name="fire")
 
 
+def _version(value: bool) -> None:
+    if value:
+        import fmon
+
+        commit = fmon.commit()
+        typer.echo(f"fmon {fmon.__version__}" + (f" (commit {commit})" if commit else ""))
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True,
+                     help="Print fmon's version (and the git commit of a checkout) and exit."),
+    ] = False,
+) -> None:  # fmt: skip
+    """Persistent wildfire monitoring with a team of fixed-wing UAVs."""
+
+
 @fire_app.command("preview")
 def fire_preview(
     mission: MissionOpt = "exp1",
