@@ -109,11 +109,12 @@ def fire_preview(
 
 
 def _run_with_progress(engine, label: str):
+    from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     with Progress(
         TextColumn(label), BarColumn(), TextColumn("{task.completed:.0f}/{task.total:.0f} s"),
-        TimeRemainingColumn(),
+        TimeRemainingColumn(), console=Console(stderr=True),  # stdout: the results only
     ) as bar:  # fmt: skip
         task = bar.add_task("sim", total=engine.duration_s)
         return engine.run(lambda t: bar.update(task, completed=t))
@@ -177,9 +178,9 @@ def sim(
     if full:
         n = uavs or m.team.uavs
         seed = m.mission.seed if seed is None else seed
+        engine_name, stem = "full", f"{run_stem(m, n, seed, duration, lost)}_full"
         result = _fly_full(mission, m, n, seed, duration, speed, out, json_out, lost,
-                           not insecure)  # fmt: skip
-        engine_name, stem = "full", f"{run_stem(m, n, seed)}_full"
+                           not insecure, stem)  # fmt: skip
     else:
         try:
             engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost,
@@ -189,14 +190,15 @@ def sim(
         except RuntimeError as err:
             raise fail(f"{m.name}: {err}") from None
         n, seed = engine.n, engine.seed
-        engine_name, stem = "offline", run_stem(m, n, seed)
+        engine_name, stem = "offline", run_stem(m, n, seed, duration, lost, lost_plane)
         result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {n} UAVs")
-    report(m, n, seed, engine_name, stem, result, out, json_out)
+    extra = {"duration_s": duration, "lost_plane": lost_plane if lost else None}
+    report(m, n, seed, engine_name, stem, result, out, json_out, mission, lost, extra)
 
 
 def _fly_full(
     name: str, m, n: int, seed: int, duration: float | None, speed: float, out: Path,
-    json_out: bool, lost: dict[int, float], secure: bool,
+    json_out: bool, lost: dict[int, float], secure: bool, stem: str,
 ):  # fmt: skip
     """``fmon sim --full``: the distributed stack on loopback; its run result."""
     from fmon.sim.full import FullRunError, run_full
@@ -206,7 +208,7 @@ def _fly_full(
         typer.echo(f"{m.name}: full stack, {n} agents, time x{speed:g}, {mesh} ...", err=True)
     try:
         return run_full(name, m, n, seed, duration or m.mission.duration_s, speed, out, lost,
-                        secure)  # fmt: skip
+                        secure, stem)  # fmt: skip
     except FullRunError as err:
         raise fail(str(err)) from None
 
@@ -320,11 +322,13 @@ def tune_cmd(
 def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):
     if quiet:
         return tuning.tune(run, ckpt, workers)
+    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
     with Progress(
         TextColumn("GA"), BarColumn(), MofNCompleteColumn(),
         TextColumn("best {task.fields[best]:.4f} mean {task.fields[mean]:.4f}"),
+        console=Console(stderr=True),
     ) as bar:  # fmt: skip
         task = bar.add_task("ga", total=run.generations, completed=run.generation, best=0.0,
                             mean=0.0)  # fmt: skip

@@ -130,10 +130,22 @@ def load_mission(name: str, paper: bool = False) -> mission_mod.Mission:
     return mission_mod.paper_profile(m) if paper else m
 
 
-def run_stem(m: mission_mod.Mission, n: int, seed: int) -> str:
-    """The file stem of a run's outputs: mission, team, seed, and the profile if not fmon's."""
+def run_stem(
+    m: mission_mod.Mission, n: int, seed: int, duration_s: float | None = None,
+    lost: dict[int, float] | None = None, lost_plane: str = "vanish",
+) -> str:  # fmt: skip
+    """The file stem of a run's outputs: mission, team, seed, and whatever else makes this
+    run differ from the mission's own (the profile if not fmon's, a duration, losses and
+    what a lost plane does), so no two kinds of run share a name."""
     profile = "" if m.mission.profile == "fmon" else f"_{m.mission.profile}"
-    return f"{m.name}{profile}_{n}uav_seed{seed}"
+    stem = f"{m.name}{profile}_{n}uav_seed{seed}"
+    if duration_s is not None:
+        stem += f"_{duration_s:g}s"
+    for uav, at in sorted((lost or {}).items()):
+        stem += f"_lose{uav}at{at:g}"
+    if lost and lost_plane != "vanish":
+        stem += f"_{lost_plane}"
+    return stem
 
 
 def write_series(path: Path, series: list[dict[str, float]]) -> None:
@@ -163,19 +175,32 @@ def summary(name: str, n: int, result, series: Path, figures: list[Path]) -> str
     )
 
 
-def report(m, n: int, seed: int, engine_name: str, stem: str, result, out: Path,
-            json_out: bool) -> None:  # fmt: skip
-    """Series CSV, figures, and the JSON object or the human summary of a run."""
-    from fmon import plots
+def report(
+    m, n: int, seed: int, engine_name: str, stem: str, result, out: Path, json_out: bool,
+    source: str | None = None, lost: dict[int, float] | None = None,
+    extra: dict[str, object] | None = None,
+) -> None:  # fmt: skip
+    """Series CSV, trajectory table, manifest, figures, and the JSON object or the human
+    summary of a run. ``source``: the mission as given (a name or a file), ``lost``: the
+    UAVs taken out and when, ``extra``: more for the manifest (``cli_outputs``)."""
+    from fmon import cli_outputs, plots
 
+    lost = lost or {}
+    run = {"engine": engine_name, "mission": cli_outputs.mission_identity(m, source),
+           "uavs": n, "seed": seed, "sim_seconds": result.sim_seconds,
+           "lost": {str(k): v for k, v in sorted(lost.items())}, **(extra or {})}  # fmt: skip
     try:
         series = out / f"{stem}.csv"
         write_series(series, result.series)
+        trajectory = cli_outputs.write_trajectory(out / f"{stem}_trajectory.csv", m, result.tracks)
         title = f"{m.name}: {n} UAVs, seed {seed} ({engine_name})"
         figures = [
             plots.run_tracks(m.grid, result, out / f"{stem}_tracks.png", title),
             plots.metric_curves({stem: result.series}, out / f"{stem}_metrics.png", m.name),
         ]
+        manifest = cli_outputs.write_manifest(out / f"{stem}_manifest.json", {
+            **run, "outputs": [str(p) for p in (series, trajectory, *figures)],
+        })  # fmt: skip
     except OSError as err:
         raise fail(f"cannot write to {out}: {err}") from None
     if json_out:
@@ -183,11 +208,13 @@ def report(m, n: int, seed: int, engine_name: str, stem: str, result, out: Path,
             "mission": m.name, "profile": m.mission.profile, "uavs": n, "seed": seed,
             "engine": engine_name,
             "sim_seconds": result.sim_seconds, "wall_seconds": round(result.wall_seconds, 3),
-            "metrics": result.final, "stats": result.stats, "series": str(series),
+            "lost": run["lost"], "metrics": result.final, "stats": result.stats,
+            "series": str(series), "trajectory": str(trajectory), "manifest": str(manifest),
         }  # fmt: skip
         typer.echo(json.dumps(record))
     else:
         typer.echo(summary(m.name, n, result, series, figures))
+        typer.echo(f"  trajectory {trajectory}\n  manifest {manifest}")
 
 
 def log_to_stderr(level: str) -> None:

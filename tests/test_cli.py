@@ -49,3 +49,19 @@ def test_missions_lists_the_bundled_ones() -> None:
     assert result.returncode == 0
     names = [line.split()[0] for line in result.stdout.splitlines()]
     assert {"exp1", "exp2", "exp2_1", "exp3", "exp3_1", "exp4", "exp5", "small"} <= set(names)
+
+
+def test_version_names_the_release_and_the_checkout() -> None:
+    import re
+    import subprocess
+
+    import fmon
+
+    r = run_fmon(["--version"])
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"fmon {fmon.__version__}")
+    assert re.fullmatch(r"\d+\.\d+\.\d+", fmon.__version__)
+    git = subprocess.run(["git", "-C", str(Path(fmon.__file__).parent), "rev-parse",
+                          "--short=12", "HEAD"], capture_output=True, text=True)  # fmt: skip
+    if git.returncode == 0:  # run from a checkout (CI's clean clone is one)
+        assert f"(commit {git.stdout.strip()}" in r.stdout

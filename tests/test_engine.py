@@ -102,7 +102,8 @@ def test_sim_json_csv_and_figures(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     record = json.loads(result.stdout)
     assert set(record) == {"mission", "profile", "uavs", "seed", "engine", "sim_seconds", "stats",
-                           "wall_seconds", "metrics", "series"}  # fmt: skip
+                           "wall_seconds", "lost", "metrics", "series", "trajectory",
+                           "manifest"}  # fmt: skip
     assert (record["mission"], record["uavs"], record["seed"]) == ("small", 3, 2)
     assert record["profile"] == "fmon"
     assert record["stats"]["below_min_airspeed_s"] == 0.0  # the safety figures ride along
@@ -115,6 +116,27 @@ def test_sim_json_csv_and_figures(tmp_path: Path) -> None:
     assert len(rows) == 31
     assert float(rows[-1]["va_coverage"]) == pytest.approx(record["metrics"]["va_coverage"])
     assert len(list(out.glob("*.png"))) == 2
+    # the trajectory table: a row per UAV per second, WGS84 beside the local metres
+    with Path(record["trajectory"]).open() as f:
+        track = list(csv.DictReader(f))
+    assert len(track) == 30 * 3
+    assert {r["uav"] for r in track} == {"0", "1", "2"}
+    assert {r["mode"] for r in track} <= {"formation", "patrol", "reserve"}
+    m = mission.load("small")
+    last = track[-1]
+    lat, lon = m.origin.to_geo(float(last["east_m"]), float(last["north_m"]))
+    assert float(last["lat_deg"]) == pytest.approx(lat, abs=1e-7)  # ~1 cm
+    assert float(last["lon_deg"]) == pytest.approx(lon, abs=1e-7)
+    # the manifest: what produced it
+    manifest = json.loads(Path(record["manifest"]).read_text())
+    import fmon
+
+    assert manifest["fmon_version"] == fmon.__version__
+    assert manifest["command"][1:4] == ["sim", "--mission", "small"]
+    assert manifest["mission"]["name"] == "small"
+    assert manifest["mission"]["file"].endswith("small.toml")
+    assert len(manifest["mission"]["file_sha256"]) == 64
+    assert (manifest["engine"], manifest["seed"], manifest["duration_s"]) == ("offline", 2, 30.0)
 
 
 def test_sim_bad_arguments_are_one_line() -> None:
@@ -200,10 +222,24 @@ def test_lost_uavs_must_be_in_the_team() -> None:
         Engine(mission.load("small"), lost={4: 10.0})
 
 
-def test_sim_lose_option() -> None:
-    result = run_fmon(["sim", "-m", "small", "--duration", "30", "--lose", "1@10", "--json"])
+def test_sim_lose_option(tmp_path: Path) -> None:
+    out = ["--duration", "30", "--out", str(tmp_path), "--json"]
+    result = run_fmon(["sim", "-m", "small", "--lose", "1@10", *out])
     assert result.returncode == 0, result.stderr
-    assert json.loads(result.stdout)["uavs"] == 4
+    lost = json.loads(result.stdout)
+    assert lost["uavs"] == 4
+    assert lost["lost"] == {"1": 10.0}  # the JSON says a UAV was lost, and when
+    # the baseline run beside it keeps its own outputs: no name is shared
+    whole = json.loads(run_fmon(["sim", "-m", "small", *out]).stdout)
+    assert whole["lost"] == {}
+    for key in ("series", "trajectory", "manifest"):
+        assert lost[key] != whole[key]
+        assert Path(lost[key]).exists()
+    assert json.loads(Path(lost["manifest"]).read_text())["lost"] == {"1": 10.0}
+    with Path(lost["trajectory"]).open() as f:
+        assert {
+            r["mode"] for r in csv.DictReader(f) if r["uav"] == "1" and float(r["t_s"]) > 11
+        } == {"lost"}
     for bad in ("9@10", "x", "1@-1"):
         result = run_fmon(["sim", "-m", "small", "--lose", bad])
         assert result.returncode == 2

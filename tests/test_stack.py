@@ -6,12 +6,14 @@ port, and everything started is stopped in a ``finally``. Mission time runs 3x r
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
 import socket
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -119,7 +121,8 @@ def test_full_stack_loses_an_agent_and_the_rest_fly_on(tmp_path):
                  timeout=170)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
     full = json.loads(r.stdout)
-    va = replay(tmp_path / f"small_3uav_seed{full['seed']}_full.fmonlog", 150).tracks["va"]
+    log = tmp_path / f"small_3uav_seed{full['seed']}_150s_lose1at60_full.fmonlog"
+    va = replay(log, 150).tracks["va"]
     assert np.isfinite(va[55, 1]).all()  # flying before its end
     assert np.isnan(va[80:, 1]).all()  # silent 10 s after it (and a second or two late)
     assert np.isfinite(va[-1, [0, 2]]).all()  # the others to the end
@@ -194,6 +197,9 @@ def test_fmon_replay_turns_a_log_into_the_engine_json_and_rejects_junk(tmp_path)
     assert r.returncode == 0, r.stderr
     record = json.loads(r.stdout)
     assert (record["engine"], record["uavs"], record["sim_seconds"]) == ("replay", 2, 3.0)
+    manifest = json.loads(Path(record["manifest"]).read_text())
+    assert (manifest["engine"], manifest["log"]) == ("replay", str(log_path))
+    assert manifest["log_sha256"] == hashlib.sha256(log_path.read_bytes()).hexdigest()
     # the human summary too (a replay takes no mission time: no "x real time" to divide)
     r = run_fmon(["replay", str(log_path), "--duration", "3", "--out", str(tmp_path)])
     assert r.returncode == 0, r.stderr

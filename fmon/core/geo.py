@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+import numpy.typing as npt
 import pymap3d
 
 WGS84_A = 6_378_137.0  #: semi-major axis, m
@@ -31,6 +33,15 @@ def _flat_offset(lat_deg: float, lon_deg: float, east_m: float, north_m: float):
     m = WGS84_A * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * s2) ** 1.5
     n = WGS84_A / math.sqrt(1.0 - WGS84_E2 * s2) * math.cos(phi)
     return lat_deg + math.degrees(north_m / m), lon_deg + math.degrees(east_m / n)
+
+
+def _flat_offset_arrays(lat_deg, lon_deg, east_m, north_m):
+    """``_flat_offset`` of numpy arrays."""
+    phi = np.radians(lat_deg)
+    s2 = np.sin(phi) ** 2
+    m = WGS84_A * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * s2) ** 1.5
+    n = WGS84_A / np.sqrt(1.0 - WGS84_E2 * s2) * np.cos(phi)
+    return lat_deg + np.degrees(north_m / m), lon_deg + np.degrees(east_m / n)
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +75,21 @@ class GeoOrigin:
             if abs(e - east_m) < 1e-6 and abs(n - north_m) < 1e-6:
                 break
             lat, lon = _flat_offset(lat, lon, east_m - e, north_m - n)
+        return lat, lon
+
+    def to_geo_points(
+        self, east_m: npt.ArrayLike, north_m: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """``to_geo`` of arrays of points at once (NaN in, NaN out): tracks, exports."""
+        east, north = np.asarray(east_m, dtype=np.float64), np.asarray(north_m, dtype=np.float64)
+        lat0, lon0 = self._tangent
+        lat, lon = _flat_offset_arrays(lat0, lon0, east + self._corner[0],
+                                       north + self._corner[1])  # fmt: skip
+        for _ in range(3):
+            e, n, _ = pymap3d.geodetic2enu(lat, lon, self.alt_amsl_m, lat0, lon0,
+                                           self.alt_amsl_m)  # fmt: skip
+            lat, lon = _flat_offset_arrays(lat, lon, east - (e - self._corner[0]),
+                                           north - (n - self._corner[1]))  # fmt: skip
         return lat, lon
 
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:

@@ -97,6 +97,7 @@ class _Picture:
         self.heard = np.full(n, -np.inf)  #: mission time of each UAV's latest state
         self.pos = np.full((n, 2), np.nan)
         self.alt = np.full(n, np.nan)
+        self.mode = [""] * n  #: each UAV's latest activity (``UavState.activity``)
         self.footprints: list[np.ndarray] = [np.empty(0, np.int64)] * n
         self.maps: dict[int, np.ndarray] = {}
         self.collisions = 0
@@ -115,6 +116,7 @@ class _Picture:
             self.va[msg.uav] = (msg.va_east_m, msg.va_north_m)
             self.pos[msg.uav] = (msg.east_m, msg.north_m)
             self.alt[msg.uav] = msg.alt_m
+            self.mode[msg.uav] = msg.activity
             self.pairs.update((msg.uav, j) for j in msg.conflicts)
         elif kind == "sense":
             if self.silent(msg.t)[msg.uav]:
@@ -168,7 +170,7 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
     now = _Picture(m, announce.uavs, fire)
     end = int(_recorded_s(m, records) if duration_s is None else duration_s)
     series: list[dict[str, float]] = []
-    tracks: dict[str, list] = {"t": [], "uav": [], "va": [], "alt": []}
+    tracks: dict[str, list] = {"t": [], "uav": [], "va": [], "alt": [], "mode": []}
     at = 0
     for second in range(end + 1):
         while at < len(records) and records[at][1].t <= second:
@@ -181,6 +183,8 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
             value[silent] = np.nan  # a silent UAV's track ends where it was last heard
             tracks[name].append(value)
         tracks["t"].append(float(second))
+        tracks["mode"].append(["silent" if gone else mode
+                               for mode, gone in zip(now.mode, silent, strict=True)])  # fmt: skip
     return m, RunResult(
         mission=m.name, uavs=announce.uavs, seed=announce.seed, sim_seconds=float(end),
         wall_seconds=time.perf_counter() - wall0, series=series,

@@ -167,7 +167,7 @@ class Engine:
         next_fire = fire_every
         start_state = self.world.state.copy()
         series: list[dict[str, float]] = [self._sample(0.0)]
-        tracks: dict[str, list] = {"t": [], "uav": [], "va": [], "alt": []}
+        tracks: dict[str, list] = {"t": [], "uav": [], "va": [], "alt": [], "mode": []}
         wall0 = time.perf_counter()
         for k in range(1, steps + 1):
             t = k * dt
@@ -228,6 +228,11 @@ class Engine:
         tracks["uav"].append(pos)
         tracks["va"].append(vas)
         tracks["alt"].append(alt)
+        modes = ["reserve" if b.reserve is not None else "patrol" if b.patrolling else "formation"
+                 for b in self.brains]  # fmt: skip
+        if self.live is not None:
+            modes = ["lost" if gone else mode for mode, gone in zip(modes, self.gone, strict=True)]
+        tracks["mode"].append(modes)
 
     def _vas(self, vas: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float64]:
         """(L, 2): the VAs of the UAVs still in the mission (of ``vas`` if given, (N, 2))."""

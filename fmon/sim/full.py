@@ -256,17 +256,19 @@ def _fly(
 def run_full(
     mission_arg: str, m: Mission, uavs: int, seed: int, duration_s: float, speed: float,
     out: Path, lost: dict[int, float] | None = None, secure: bool = True,
+    stem: str | None = None,
 ) -> RunResult:  # fmt: skip
     """Fly ``m`` with the full stack; the metrics as the offline engine reports them.
 
     ``secure``: throw-away credentials and mutual TLS (``start_stack``); False: an open mesh.
+    ``stem``: the name of the mission log in ``out`` (default from mission, team and seed).
     ``lost``: agent -> mission time (s) it is killed (SIGKILL, a crash: its plane falls into
     the autopilot's offboard-loss Hold, as PX4's does), a second or two after the time asked
     (the clock is read from the wall since the planes came up). Not a failure of the run.
     """
     out.mkdir(parents=True, exist_ok=True)
     mission_id = f"{m.name}-{os.getpid()}-{secrets.token_hex(3)}"
-    log_path = out / f"{m.name}_{uavs}uav_seed{seed}_full.fmonlog"
+    log_path = out / f"{stem or f'{m.name}_{uavs}uav_seed{seed}_full'}.fmonlog"
     log_path.unlink(missing_ok=True)
     sup = Supervisor(out)
     wall0 = time.monotonic()
