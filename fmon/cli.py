@@ -339,12 +339,35 @@ def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):
         return tuning.tune(run, ckpt, workers, tick)
 
 
-@app.command("missions")
-def list_missions() -> None:
-    """List the bundled missions."""
-    for name in mission_mod.bundled_names():
-        m = mission_mod.load(name)
-        typer.echo(f"{name:8s} {m.mission.description}")
+missions_app = typer.Typer(
+    help="The bundled missions: list them (no command), or show one as a mission file.",
+    invoke_without_command=True,
+)
+app.add_typer(missions_app, name="missions")
+
+
+@missions_app.callback()
+def list_missions(ctx: typer.Context) -> None:
+    """The bundled missions: list them (no command), or show one as a mission file."""
+    if ctx.invoked_subcommand is None:
+        for name in mission_mod.bundled_names():
+            m = mission_mod.load(name)
+            typer.echo(f"{name:9s} {m.mission.description}")
+
+
+@missions_app.command("show")
+def show_mission(
+    mission: Annotated[str, typer.Argument(help="A bundled mission's name or a mission file.")],
+    paper: PaperOpt = False,
+) -> None:
+    """Print a mission as a self-contained file (the files it names inlined): `fmon missions
+    show exp2_1 > my.toml` is a copy to edit and fly from anywhere."""
+    import fmon
+
+    m = load_mission(mission, paper)
+    typer.echo(f"# fmon missions show {mission}{' --paper' if paper else ''} (fmon "
+               f"{fmon.__version__}): self-contained, the files it names inlined\n")  # fmt: skip
+    typer.echo(mission_mod.to_toml(m), nl=False)
 
 
 cli_flight.register(app)

@@ -65,3 +65,32 @@ def test_version_names_the_release_and_the_checkout() -> None:
                           "--short=12", "HEAD"], capture_output=True, text=True)  # fmt: skip
     if git.returncode == 0:  # run from a checkout (CI's clean clone is one)
         assert f"(commit {git.stdout.strip()}" in r.stdout
+
+
+def test_a_shown_mission_is_a_self_contained_copy_that_flies(tmp_path: Path) -> None:
+    """``fmon missions show NAME > copy.toml``, the copy somewhere else: it loads to the
+    same mission as the bundled one (the files the bundled one names inlined, their names
+    dropped), and flies."""
+    import msgspec
+
+    from fmon import mission
+
+    def flown(m: mission.Mission) -> bytes:  # the mission less the names of its files
+        blank = {sec: msgspec.structs.replace(getattr(m, sec), **dict.fromkeys(keys, ""))
+                 for sec, keys in mission.files.REFERENCES.items()}  # fmt: skip
+        return msgspec.msgpack.encode(msgspec.structs.replace(m, **blank))
+
+    for name in mission.bundled_names():
+        r = run_fmon(["missions", "show", name])
+        assert r.returncode == 0, r.stderr
+        copy = tmp_path / name / "copy.toml"
+        copy.parent.mkdir()
+        copy.write_text(r.stdout)
+        assert flown(mission.load(copy)) == flown(mission.load(name)), name
+    r = run_fmon(["sim", "--mission", str(tmp_path / "ridge" / "copy.toml"), "--duration", "20",
+                  "--out", str(tmp_path / "out"), "--json"])  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["mission"] == "ridge"
+    r = run_fmon(["missions", "show", "nope"])
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1

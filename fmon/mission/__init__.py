@@ -16,6 +16,7 @@ from fmon.mission.files import (
     load,
     parse,
     resolve,
+    to_toml,
     with_perimeter,
 )
 from fmon.mission.profiles import PAPER, paper_profile
@@ -36,5 +37,5 @@ from fmon.mission.schema import (
 __all__ = [
     "GENES", "PAPER", "Area", "Fire", "Formation", "Guidance", "Mission", "MissionError",
     "MissionInfo", "Modules", "Monitoring", "Plane", "Team", "Uav", "bundled_dir",
-    "bundled_names", "load", "paper_profile", "parse", "resolve", "with_perimeter",
+    "bundled_names", "load", "paper_profile", "parse", "resolve", "to_toml", "with_perimeter",
 ]  # fmt: skip

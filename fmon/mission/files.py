@@ -49,7 +49,9 @@ def bundled_names() -> list[str]:
 def resolve(path_or_name: str | Path) -> Path:
     """A mission file path from a path, or from the name of a bundled mission."""
     text = str(path_or_name)
-    if text.endswith(".toml") or "/" in text or Path(text).exists():
+    # a bare name is a bundled mission unless a FILE of that name is here (a folder named
+    # like a mission -- an experiment's output -- is not a mission file)
+    if text.endswith(".toml") or "/" in text or Path(text).is_file():
         return Path(text)
     path = bundled_dir() / f"{text}.toml"
     if not path.exists():
@@ -209,6 +211,33 @@ def parse(text: str, source: str = "<mission>") -> Mission:
             mission, mission=msgspec.structs.replace(mission.mission, name=stem)
         )
     return mission
+
+
+#: keys that name a file whose content the loaded mission holds itself (``parse``)
+REFERENCES = {"formation": ("constants",), "fire": ("perimeter", "unburnable", "raster"),
+              "area": ("operation",)}  # fmt: skip
+
+
+def _no_none(x: object) -> object:
+    if isinstance(x, dict):
+        return {k: _no_none(v) for k, v in x.items() if v is not None}
+    if isinstance(x, list):
+        return [_no_none(v) for v in x]
+    return x
+
+
+def to_toml(m: Mission) -> str:
+    """``m`` as a self-contained mission file: every key, the files it referenced inlined
+    (the constants as ``[formation]`` keys, GeoJSON polygons as ``*_polygons`` arrays of
+    WGS84 rings, a raster as ``raster_bits``) and the references dropped, so the text loads
+    to the same mission from anywhere. TOML has no null: keys left unset are left out."""
+    import tomli_w
+
+    raw = _no_none(msgspec.to_builtins(m))
+    for section, keys in REFERENCES.items():
+        for key in keys:
+            raw.get(section, {}).pop(key, None)
+    return tomli_w.dumps(raw)
 
 
 def load(path_or_name: str | Path) -> Mission:
