@@ -339,6 +339,37 @@ def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):
         return tuning.tune(run, ckpt, workers, tick)
 
 
+@app.command("export")
+def export(
+    kind: Annotated[str, typer.Argument(help="geojson or kml.")],
+    source: Annotated[Path, typer.Argument(
+        help="A mission log (.fmonlog) or an offline run's *_manifest.json.")],
+    out: Annotated[Path | None, typer.Option(
+        help="File to write [out/<source>.geojson|.kml].")] = None,
+) -> None:  # fmt: skip
+    """A run for GIS tools, in WGS84: the fire's perimeter each minute, UAV and VA tracks,
+    loiter circles and coverage discs (an offline run is flown again from its manifest)."""
+    from fmon.sim import export as ex
+
+    if kind not in ("geojson", "kml"):
+        raise fail(f"export {kind!r}: geojson or kml", EXIT_BAD_INPUT)
+    if not source.is_file():
+        raise fail(f"{source}: no such file", EXIT_BAD_INPUT)
+    try:
+        m, result = ex.load_run(source)
+    except ex.ExportError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
+    stem = source.name.removesuffix("_manifest.json").removesuffix(".fmonlog")
+    out = out or Path("out") / f"{stem}.{kind}"
+    text = ex.geojson(m, result) if kind == "geojson" else ex.kml(m, result)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
+    except OSError as err:
+        raise fail(f"cannot write {out}: {err}") from None
+    typer.echo(f"{out}: {m.name}, {result.uavs} UAVs, {result.sim_seconds:.0f} s ({kind})")
+
+
 missions_app = typer.Typer(
     help="The bundled missions: list them (no command), or show one as a mission file.",
     invoke_without_command=True,

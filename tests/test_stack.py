@@ -234,6 +234,15 @@ def test_a_replay_lasts_as_long_as_its_log(tmp_path):
     assert record["sim_seconds"] == math.ceil(heard.t)
     assert record["sim_seconds"] < SMALL.mission.duration_s
     assert record["metrics"]["va_coverage"] > 0.0  # UAV 0's VA was heard to the end
+    # the log for GIS tools: its UAV's track (KML, read back by fastkml)
+    from fastkml import kml
+
+    r = run_fmon(["export", "kml", str(log_path), "--out", str(tmp_path / "short.kml")])
+    assert r.returncode == 0, r.stderr
+    doc = kml.KML.from_string((tmp_path / "short.kml").read_bytes()).features[0]
+    folders = {f.name: f for f in doc.features}
+    assert [p.name for p in folders["uav_track"].features] == ["uav_track UAV 0"]
+    assert "fire" in folders
 
 
 def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path, team):

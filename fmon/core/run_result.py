@@ -14,6 +14,9 @@ METRIC_NAMES = (
 )  # fmt: skip
 
 
+FRAME_EVERY_S = 60  #: how often a run keeps the fire as it was (``RunResult.fire_frames``)
+
+
 @dataclass
 class RunResult:
     """What a run measured."""
@@ -28,6 +31,9 @@ class RunResult:
     fire_start: npt.NDArray[np.uint8]
     fire_end: npt.NDArray[np.uint8]
     stats: dict[str, float] = field(default_factory=dict)
+    #: the fire (cells on fire, as the truth's maps hold it) once every ``FRAME_EVERY_S``
+    #: of mission time from 0 and at the end: mission second -> (rows, cols) bool
+    fire_frames: dict[int, npt.NDArray[np.bool_]] = field(default_factory=dict)
 
     @property
     def final(self) -> dict[str, float]:

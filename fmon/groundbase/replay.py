@@ -30,7 +30,7 @@ from fmon.core import messages, metrics
 from fmon.core.admission import Gate
 from fmon.core.fire_map import FireMaps
 from fmon.core.fire_spread import CellState
-from fmon.core.run_result import RunResult
+from fmon.core.run_result import FRAME_EVERY_S, RunResult
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import SILENT_AFTER_S, admitted, announced
 from fmon.mission import Mission
@@ -170,6 +170,7 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
     now = _Picture(m, announce.uavs, fire)
     end = int(_recorded_s(m, records) if duration_s is None else duration_s)
     series: list[dict[str, float]] = []
+    frames: dict[int, np.ndarray] = {}
     tracks: dict[str, list] = {"t": [], "uav": [], "va": [], "alt": [], "mode": []}
     at = 0
     for second in range(end + 1):
@@ -183,6 +184,8 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
             value[silent] = np.nan  # a silent UAV's track ends where it was last heard
             tracks[name].append(value)
         tracks["t"].append(float(second))
+        if second % FRAME_EVERY_S == 0 or second == end:
+            frames[second] = now.truth.fire.copy()
         tracks["mode"].append(["silent" if gone else mode
                                for mode, gone in zip(now.mode, silent, strict=True)])  # fmt: skip
     return m, RunResult(
@@ -190,6 +193,7 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
         wall_seconds=time.perf_counter() - wall0, series=series,
         tracks={k: np.array(v) for k, v in tracks.items()},
         fire_start=_cell_states(fire), fire_end=_cell_states(now.truth.fire),
+        fire_frames=frames,
         stats={"collisions": float(now.collisions), "records_skipped": float(skipped),
                **now.edge_age.stats()},
     )  # fmt: skip

@@ -24,7 +24,7 @@ from fmon.core.brain import Brain, Pose, own_maps
 from fmon.core.cadence import Cadence, observe
 from fmon.core.fire_map import FireMaps
 from fmon.core.guidance import THRUST_NOMINAL
-from fmon.core.run_result import RunResult
+from fmon.core.run_result import FRAME_EVERY_S, RunResult
 from fmon.mission import Mission
 from fmon.ports.memory_bus import Faults, MemoryBus
 
@@ -166,6 +166,7 @@ class Engine:
         sample_every = max(1, round(m.guidance.control_hz))
         next_fire = fire_every
         start_state = self.world.state.copy()
+        self.fire_frames = {0: self.truth.fire.copy()}
         series: list[dict[str, float]] = [self._sample(0.0)]
         tracks: dict[str, list] = {"t": [], "uav": [], "va": [], "alt": [], "mode": []}
         wall0 = time.perf_counter()
@@ -190,6 +191,7 @@ class Engine:
             mission=m.name, uavs=n, seed=self.seed, sim_seconds=steps * dt, wall_seconds=wall,
             series=series, tracks={k: np.array(v) for k, v in tracks.items()},
             fire_start=start_state, fire_end=self.world.state.copy(),
+            fire_frames=self.fire_frames,
             stats={"min_separation_m": self.min_separation_m,
                    "va_in_augmentation_s": self.va_in_augmentation_s,
                    "uav_over_fire_s": self.uav_over_fire_s,
@@ -233,6 +235,9 @@ class Engine:
         if self.live is not None:
             modes = ["lost" if gone else mode for mode, gone in zip(modes, self.gone, strict=True)]
         tracks["mode"].append(modes)
+        second = round(t)
+        if second % FRAME_EVERY_S == 0 or second >= round(self.duration_s):
+            self.fire_frames[second] = self.truth.fire.copy()
 
     def _vas(self, vas: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float64]:
         """(L, 2): the VAs of the UAVs still in the mission (of ``vas`` if given, (N, 2))."""
