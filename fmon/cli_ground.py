@@ -272,18 +272,10 @@ def replay_log(
     except ReplayError as err:
         raise fail(str(err), EXIT_BAD_INPUT) from None
     stem = f"{log.stem}_replay"
-    extra = {"log": str(log), "log_sha256": _file_sha256(log), "duration_s": duration}
+    from fmon.cli_outputs import file_sha256
+
+    extra = {"log": str(log), "log_sha256": file_sha256(log), "duration_s": duration}
     report(m, result.uavs, result.seed, "replay", stem, result, out, json_out, extra=extra)
-
-
-def _file_sha256(path: Path) -> str:
-    import hashlib
-
-    digest = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def register(app: typer.Typer) -> None:

@@ -22,7 +22,6 @@ import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
-import msgspec
 import numpy as np
 
 import fmon
@@ -59,8 +58,13 @@ def write_trajectory(path: Path, m: mission_mod.Mission, tracks: dict[str, np.nd
     return path
 
 
-def _sha256(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes, read a megabyte at a time (a mission log may be large)."""
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def mission_identity(m: mission_mod.Mission, source: str | None) -> dict[str, object]:
@@ -72,10 +76,10 @@ def mission_identity(m: mission_mod.Mission, source: str | None) -> dict[str, ob
         try:
             path = mission_mod.resolve(source)
             out["file"] = str(path)
-            out["file_sha256"] = _sha256(path.read_bytes())
+            out["file_sha256"] = file_sha256(path)
         except (mission_mod.MissionError, OSError):
             out["file"] = source
-    out["resolved_sha256"] = _sha256(msgspec.msgpack.encode(m))
+    out["resolved_sha256"] = mission_mod.digest(m)
     return out
 
 

@@ -13,6 +13,7 @@ from fmon.mission.files import (
     MissionError,
     bundled_dir,
     bundled_names,
+    digest,
     load,
     parse,
     resolve,
@@ -37,5 +38,6 @@ from fmon.mission.schema import (
 __all__ = [
     "GENES", "PAPER", "Area", "Fire", "Formation", "Guidance", "Mission", "MissionError",
     "MissionInfo", "Modules", "Monitoring", "Plane", "Team", "Uav", "bundled_dir",
-    "bundled_names", "load", "paper_profile", "parse", "resolve", "to_toml", "with_perimeter",
+    "bundled_names", "digest", "load", "paper_profile", "parse", "resolve", "to_toml",
+    "with_perimeter",
 ]  # fmt: skip

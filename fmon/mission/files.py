@@ -226,6 +226,14 @@ def _no_none(x: object) -> object:
     return x
 
 
+def digest(m: Mission) -> str:
+    """SHA-256 of the mission as resolved (its files merged, overrides applied): two runs
+    with one digest flew the same mission (a run's manifest records it)."""
+    import hashlib
+
+    return hashlib.sha256(msgspec.msgpack.encode(m)).hexdigest()
+
+
 def to_toml(m: Mission) -> str:
     """``m`` as a self-contained mission file: every key, the files it referenced inlined
     (the constants as ``[formation]`` keys, GeoJSON polygons as ``*_polygons`` arrays of

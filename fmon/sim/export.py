@@ -30,6 +30,7 @@ from fmon import mission as mission_mod
 from fmon.core import perimeter
 from fmon.core.run_result import RunResult
 from fmon.mission import Mission
+from fmon.sim.engine import Engine
 
 CIRCLE_POINTS = 64  #: vertices of an exported circle
 
@@ -52,8 +53,6 @@ def load_run(source: Path) -> tuple[Mission, RunResult]:
 
 
 def _refly(path: Path) -> tuple[Mission, RunResult]:
-    from fmon.sim.engine import Engine
-
     try:
         manifest = json.loads(path.read_text())
         engine, spec = manifest["engine"], manifest["mission"]
@@ -67,11 +66,7 @@ def _refly(path: Path) -> tuple[Mission, RunResult]:
         raise ExportError(f"{path}: its mission: {err}") from None
     if spec.get("profile") == "paper":
         m = mission_mod.paper_profile(m)
-    import hashlib
-
-    import msgspec
-
-    if hashlib.sha256(msgspec.msgpack.encode(m)).hexdigest() != spec.get("resolved_sha256"):
+    if mission_mod.digest(m) != spec.get("resolved_sha256"):
         raise ExportError(f"{path}: the mission {spec['file']} has changed since the run")
     lost = {int(k): float(v) for k, v in manifest.get("lost", {}).items()}
     e = Engine(m, uavs=manifest["uavs"], seed=manifest["seed"],
