@@ -19,6 +19,7 @@ from fmon.cli_common import (
     MissionOpt,
     PaperOpt,
     SeedOpt,
+    SpeedOpt,
     TeamOpt,
     add_commands,
     die_with_parent,
@@ -134,9 +135,7 @@ def sim(
             "world and N agents over MAVSDK and Zenoh (wall clock)."
         ),
     ] = False,
-    speed: Annotated[
-        float, typer.Option(min=0.1, max=20.0, help="--full: mission time per wall second.")
-    ] = 1.0,
+    speed: SpeedOpt = 1.0,
     lose: Annotated[
         list[str] | None,
         typer.Option(

@@ -34,6 +34,13 @@ PaperOpt = Annotated[
     ),
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+#: how fast mission time runs, the same range for every command that has a clock: above 20x
+#: an agent's control loop no longer keeps up on one core (docs/results)
+SpeedOpt = Annotated[
+    float,
+    typer.Option(min=0.1, max=20.0,
+                 help="Mission seconds per wall second (0.1-20; 1: real time)."),
+]  # fmt: skip
 ZenohOpt = Annotated[
     list[str] | None,
     typer.Option(

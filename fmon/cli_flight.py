@@ -19,6 +19,7 @@ from fmon.cli_common import (
     InsecureOpt,
     JsonOpt,
     MissionOpt,
+    SpeedOpt,
     ZenohOpt,
     command,
     fail,
@@ -47,9 +48,7 @@ def simplane(
         int, typer.Option(min=1, max=65535, help="Plane k sends to UDP base-port + k.")
     ] = 14540,
     host: Annotated[str, typer.Option(help="Host the agents listen on.")] = "127.0.0.1",
-    speed: Annotated[
-        float, typer.Option(min=0.01, max=100.0, help="Plane time per wall second.")
-    ] = 1.0,
+    speed: SpeedOpt = 1.0,
     duration: Annotated[
         float | None, typer.Option(min=0.1, help="Stop after this much plane time (s).")
     ] = None,

@@ -18,6 +18,7 @@ from fmon.cli_common import (
     MissionOpt,
     PaperOpt,
     SeedOpt,
+    SpeedOpt,
     TeamOpt,
     ZenohOpt,
     command,
@@ -77,9 +78,7 @@ def groundbase_start(
     ] = None,
     uavs: Annotated[int | None, typer.Option(min=1, max=256, help="Team size.")] = None,
     seed: SeedOpt = None,
-    speed: Annotated[
-        float, typer.Option(min=0.01, max=100.0, help="Mission time per wall second.")
-    ] = 1.0,
+    speed: SpeedOpt = 1.0,
     log: Annotated[Path | None, typer.Option(help="Mission log file.")] = None,
     duration: Annotated[
         float | None,

@@ -148,6 +148,16 @@ def test_a_mission_nobody_serves_ends_with_one_line(team):
     assert "no ground base answered for mission 'nobody' within 2 s" in one_error_line(r.stderr)
 
 
+@pytest.mark.parametrize("endpoint", ["bogus", "tcp/127.0.0.1:99999"])
+def test_a_bad_zenoh_endpoint_is_one_line_in_plain_words(tmp_path, endpoint):
+    r = run_fmon(["groundbase", "start", "--mission", "small", "--quiet", "--insecure",
+                  "--listen", endpoint, "--log", str(tmp_path / "x.log")])  # fmt: skip
+    assert r.returncode != 0
+    line = one_error_line(r.stderr)
+    assert endpoint in line or "invalid port" in line
+    assert ".rs" not in line  # not the Rust source locations zenoh's errors carry
+
+
 def test_a_ground_base_on_a_port_in_use_ends_with_one_line(tmp_path):
     blocker = socket.socket()
     blocker.bind(("127.0.0.1", 0))

@@ -71,6 +71,9 @@ def monitor(
     """``fmon monitor``: join the mesh, fetch the mission, show the table until ``stop``."""
     mesh = mesh_mod.Mesh(mission_id, connect, [], creds)
     try:
+        where = ", ".join(connect) or "the default endpoint"
+        Console(stderr=True).print(f"fmon monitor: waiting for mission {mission_id!r} on "
+                                   f"{where} (up to 30 s) ...", highlight=False)  # fmt: skip
         announce, m = mesh_mod.wait_for_mission(mesh, 30.0, stop.is_set)
         clock = WallClock(announce.start_unix_s, announce.time_scale)
         first = messages.unpack_map(announce.fire_bits, m.grid.shape)

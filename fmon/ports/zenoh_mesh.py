@@ -22,6 +22,7 @@ import contextlib
 import json
 import logging
 import math
+import re
 import time
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -111,8 +112,18 @@ def access_control(team: int) -> dict[str, Any]:
             "subjects": subjects, "policies": policies}  # fmt: skip
 
 
+def _zenoh_reason(err: Exception) -> str:
+    """Zenoh's own words from one of its errors, without the Rust source locations."""
+    text = str(err).splitlines()[0] if str(err) else type(err).__name__
+    found = re.search(r'msg: "(.*?)(?: at /\S+)?"', text)
+    text = found.group(1) if found else text
+    return re.sub(r"\s+at /\S+\.rs:\d+\.?", "", text).strip()
+
+
 def _check_schemes(endpoints: Sequence[str], creds: Credentials | None) -> None:
     for e in endpoints:
+        if not re.fullmatch(r"[a-z0-9]+/[^/\s].*", e):
+            raise MeshError(f"endpoint {e!r}: not PROTOCOL/ADDRESS, e.g. tls/127.0.0.1:7447")
         tls = e.startswith("tls/")
         if creds is not None and not tls:
             raise MeshError(f"endpoint {e}: with credentials the mesh runs on TLS "
@@ -134,8 +145,12 @@ def config(
     c = zenoh.Config()
     c.insert_json5("mode", json.dumps("peer"))
     c.insert_json5("scouting/multicast/enabled", "false")
-    c.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    c.insert_json5("listen/endpoints", json.dumps(listen))
+    for key, endpoints in (("connect", list(connect)), ("listen", listen)):
+        try:
+            c.insert_json5(f"{key}/endpoints", json.dumps(endpoints))
+        except zenoh.ZError as err:
+            raise MeshError(f"{key} endpoints {', '.join(endpoints)}: "
+                            f"{_zenoh_reason(err)}") from None  # fmt: skip
     if creds is not None:
         files = {"root_ca_certificate": creds.ca, "listen_private_key": creds.key,
                  "listen_certificate": creds.cert, "connect_private_key": creds.key,
@@ -166,9 +181,9 @@ class Mesh:
             if "Address already in use" in text:
                 where = ", ".join(listen) or "loopback"
                 raise MeshError(f"cannot listen on {where}: address already in use") from None
-            raise MeshError(f"cannot open the Zenoh session: {text.splitlines()[0]}") from None
+            raise MeshError(f"cannot open the Zenoh session: {_zenoh_reason(err)}") from None
         except Exception as err:  # malformed endpoints are reported as other errors
-            raise MeshError(f"cannot open the Zenoh session: {err}") from None
+            raise MeshError(f"cannot open the Zenoh session: {_zenoh_reason(err)}") from None
         self._publishers: dict[str, Any] = {}
         self._subscribers: list[Any] = []
 
