@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import sys
@@ -202,12 +203,28 @@ def _fly_full(
     """``fmon sim --full``: the distributed stack on loopback; its run result."""
     from fmon.sim.full import FullRunError, run_full
 
-    if not json_out:
+    total = duration or m.mission.duration_s
+    if json_out:
+        bar = contextlib.nullcontext()
+    else:
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
         mesh = "mutual TLS, throw-away credentials" if secure else "open mesh"
         typer.echo(f"{m.name}: full stack, {n} agents, time x{speed:g}, {mesh} ...", err=True)
+        bar = Progress(
+            TextColumn(f"{m.name}, {n} agents"), BarColumn(),
+            TextColumn("{task.completed:.0f}/{task.total:.0f} s"), TimeRemainingColumn(),
+            console=Console(stderr=True),
+        )  # fmt: skip
     try:
-        return run_full(name, m, n, seed, duration or m.mission.duration_s, speed, out, lost,
-                        secure, stem)  # fmt: skip
+        with bar:
+            task = None if json_out else bar.add_task("full", total=total)
+            tick = None if task is None else (lambda t: bar.update(task, completed=min(t, total)))
+            result = run_full(name, m, n, seed, total, speed, out, lost, secure, stem, tick)
+            if task is not None:
+                bar.update(task, completed=total)
+            return result
     except FullRunError as err:
         raise fail(str(err)) from None
 

@@ -26,6 +26,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
@@ -242,26 +243,38 @@ def start_stack(
 
 
 def _fly(
-    sup: Supervisor, base: Child, agents: list[Child], lost: dict[int, float], speed: float
+    sup: Supervisor,
+    base: Child,
+    agents: list[Child],
+    lost: dict[int, float],
+    speed: float,
+    progress: Callable[[float], None] | None = None,
 ) -> None:
-    """Until the ground base ends the mission, killing the ``lost`` agents on the way."""
+    """Until the ground base ends the mission, killing the ``lost`` agents on the way;
+    ``progress`` is told the mission time (from the wall since the planes came up) each
+    second."""
     t0 = time.monotonic()
-    for k, at in sorted(lost.items(), key=lambda loss: loss[1]):
-        if sup.wait(base, t0 + at / speed - time.monotonic()):
-            return  # the mission ended first
-        sup.kill(agents[k])
-    sup.wait_for_exit(base)
+    kills = sorted(lost.items(), key=lambda loss: loss[1])
+    while True:
+        due = t0 + kills[0][1] / speed if kills else math.inf
+        if sup.wait(base, min(1.0, max(0.0, due - time.monotonic()))):
+            return  # the mission has ended
+        if kills and time.monotonic() >= due:
+            sup.kill(agents[kills.pop(0)[0]])
+        if progress is not None:
+            progress((time.monotonic() - t0) * speed)
 
 
 def run_full(
     mission_arg: str, m: Mission, uavs: int, seed: int, duration_s: float, speed: float,
     out: Path, lost: dict[int, float] | None = None, secure: bool = True,
-    stem: str | None = None,
+    stem: str | None = None, progress: Callable[[float], None] | None = None,
 ) -> RunResult:  # fmt: skip
     """Fly ``m`` with the full stack; the metrics as the offline engine reports them.
 
     ``secure``: throw-away credentials and mutual TLS (``start_stack``); False: an open mesh.
-    ``stem``: the name of the mission log in ``out`` (default from mission, team and seed).
+    ``stem``: the name of the mission log in ``out`` (default from mission, team and seed);
+    ``progress``: told the mission time once a second while the team flies.
     ``lost``: agent -> mission time (s) it is killed (SIGKILL, a crash: its plane falls into
     the autopilot's offboard-loss Hold, as PX4's does), a second or two after the time asked
     (the clock is read from the wall since the planes came up). Not a failure of the run.
@@ -282,7 +295,7 @@ def run_full(
                       tier=2)
             for k in range(uavs)
         ]  # fmt: skip
-        _fly(sup, base, agents, lost or {}, speed)
+        _fly(sup, base, agents, lost or {}, speed, progress)
     finally:
         sup.stop_all()
     result = replay(log_path, duration_s)
