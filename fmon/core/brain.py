@@ -22,22 +22,13 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import (
-    airspace,
-    arrival,
-    avoidance,
-    failsafe,
-    fires,
-    guidance,
-    placement,
-    refinement,
-    standoff,
-)
+from fmon.core import airspace, avoidance, failsafe, fires, guidance, placement, refinement
 from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
 from fmon.core.fire_map import FireMaps
 from fmon.core.map_sync import MapSync
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
+from fmon.core.roles import Roles
 
 
 @dataclass(slots=True)
@@ -78,7 +69,6 @@ OFF_STATION = 1.5  #: a UAV farther than this many r_l from its VA is off statio
 PATROL_STANDOFF_M = 90.0
 PATROL_APPROACH_M = 80.0
 PATROL_SEARCH = 2.0
-FIRES_EVERY_S = 10.0  #: how often a brain looks again for the fires of its map
 LEVEL_M = 5.0  #: within this of its target altitude a UAV flies level
 #: what a UAV is doing (``Brain.phase``): on station over its VA, on the way to it, climbing
 #: to the mission altitude, climbing away from heat, or descending
@@ -119,13 +109,8 @@ class Brain:
         self._inside = False  #: the VA has been inside the operation area's VA box
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self.patrolling = False  #: the VA moves along the fire's edge (placement.py)
-        self._sector: float | bool | None = None  #: arrival's bearing; False: arrived
-        self._fires: list[fires.Fire] = []  #: the map's fires, if several (``_fires_now``)
-        self._fires_version, self._fires_t = -1, -math.inf
-        self._over_capacity = False  #: the team outnumbers what the ring holds
-        self._side = standoff.Side()  #: in the reserve at a stand-off, or on the ring
-        self._profile: standoff.Profile | None = None  #: the fire seen from its centre
-        self._profile_version, self._profile_t = -1, -math.inf
+        #: which fire it serves, its arrival sector, the reserve (beyond the paper)
+        self.roles = Roles(uav, cfg)
         self._next_place_t = -math.inf
         #: coverage refinement's timing (None: the paper's forces throughout)
         self._climber = refinement.Climber(f.refine_after_s) if f.refine else None
@@ -236,7 +221,7 @@ class Brain:
         others = [va for _, va in known]
         d = f.lattice_d_m
         cells, cell_m, team = self.maps.augmentation_cells, self.cfg.maps.grid.cell_m, self.cfg.team
-        many = self._fires_now(obs.t)
+        many = self.roles.fires_now(obs.t, self.maps)
         if len(many) > 1:  # several fires: this VA serves one, with its share of the team
             quota = fires.quotas(many, team)
             k = fires.choose(tuple(self.va.tolist()), others, many, quota)
@@ -249,8 +234,9 @@ class Brain:
         self.patrolling = patrol
         q = tuple(self.va.tolist())
         if patrol or len(many) > 1:
-            self._side.judge(None, settle=False)
-        elif self._reserve(obs.t, q, known, cells):
+            self.roles.side.judge(None, settle=False)
+        elif (held := self.roles.reserve(obs.t, q, known, cells, self.maps)) is not None:
+            self.va, self.va_vel = held
             return
         in_area = self.maps.va_reach_at(*q)
         if self._climber is not None and not patrol:  # coverage refinement (beyond the paper)
@@ -268,7 +254,7 @@ class Brain:
                 return
         # patrol: every VA at the one speed, so the team circles the fire as a whole and no
         # UAV overtakes another (one behind its VA catches up: guidance.pace_thrust)
-        along = f.patrol_m_s if patrol else self._arrival(q, centre, in_area, d, len(many) > 1)
+        along = f.patrol_m_s if patrol else self.roles.arrival(q, centre, in_area, d, len(many) > 1)
         rules = placement.PlacementRules(
             d, f.vel_max_m_s, dt, f.realised_minima, f.va_tau_s, f.fire_constraint,
             f.fire_gradient, along,
@@ -278,76 +264,10 @@ class Brain:
         )
         self.va, self.va_vel = np.array(placed.q), np.array(placed.velocity)
 
-    def _arrival(
-        self, q: tuple[float, float], centre: tuple[float, float], in_area: bool, d: float,
-        several: bool,
-    ) -> float:  # fmt: skip
-        """The VA's speed along the fire's edge to its sector (``arrival``), until it has
-        reached it: 0 from then on, and with several fires (their quotas share the team)."""
-        f = self.cfg.formation
-        if (
-            self._sector is False or f.arrival_m_s <= 0.0 or several or self._over_capacity
-            or self.cfg.team < f.arrival_min_team
-        ):  # fmt: skip
-            return 0.0
-        if self._sector is None:
-            sector = arrival.sector_bearing(self.uav, self.cfg.guidance.homes, centre)
-            self._sector = False if sector is None else sector
-        if self._sector is False or not in_area:
-            return 0.0
-        along = arrival.drift_m_s(q, centre, self._sector, d, f.arrival_m_s)
-        if along == 0.0:
-            self._sector = False  # arrived: the paper's forces alone from now on
-        return along
-
-    def _reserve(
-        self, t: float, q: tuple[float, float], known: list[tuple[int, tuple[float, float]]],
-        cells: int,
-    ) -> bool:  # fmt: skip
-        """With far more UAVs than the ring round the fire holds, whether this VA is in the
-        reserve (``standoff``), having moved it towards the stand-off if so."""
-        f = self.cfg.formation
-        cap = standoff.capacity(
-            placement.ring_length(cells, self.cfg.maps.grid.cell_m), f.lattice_d_m
-        )  # fmt: skip
-        self._over_capacity = f.reserve and self.cfg.team >= standoff.RESERVE_ABOVE * cap
-        if not self._over_capacity:
-            return self._side.judge(None, settle=False) is not None
-        prof = self._fire_profile(t)
-        ranks = standoff.reserve_ranks([(self.uav, q), *known], prof, cap, f.reserve_depth_m)
-        if self._side.judge(ranks.get(self.uav)) is None:
-            return False
-        placed, vel = standoff.hold(
-            self.uav, q, prof, f.reserve_depth_m, [(j, va) for j, va in known if j in ranks],
-            f.lattice_d_m, f.constants, f.vel_max_m_s, f.step_s,
-        )  # fmt: skip
-        self.va, self.va_vel = np.array(placed), np.array(vel)
-        return True
-
     @property
     def reserve(self) -> int | None:
         """This VA's place in the reserve at a stand-off (0: the next in), or None."""
-        return self._side.rank
-
-    def _fire_profile(self, t: float) -> standoff.Profile:
-        """The fire seen from its centre (``standoff.profile``), drawn again when the map
-        has changed and ``FIRES_EVERY_S`` have passed."""
-        if self._profile is None or (
-            self.maps.version != self._profile_version and t >= self._profile_t + FIRES_EVERY_S
-        ):  # fmt: skip
-            centre = self.maps.centre_m() or (0.0, 0.0)
-            self._profile = standoff.profile(self.maps.fire, self.cfg.maps.grid.cell_m, centre)
-            self._profile_version, self._profile_t = self.maps.version, t
-        return self._profile
-
-    def _fires_now(self, t: float) -> list[fires.Fire]:
-        """The fires of this UAV's map when it holds several (``fires.separate_fires``),
-        looked for again when the map has changed and ``FIRES_EVERY_S`` have passed."""
-        if self.maps.version != self._fires_version and t >= self._fires_t + FIRES_EVERY_S:
-            self._fires = fires.separate_fires(self.maps.fire, self.maps.augmentation,
-                                           self.cfg.maps.grid.cell_m)  # fmt: skip
-            self._fires_version, self._fires_t = self.maps.version, t
-        return self._fires
+        return self.roles.side.rank
 
     def _keep_inside(self) -> None:
         """Once inside the operation area's VA box or shape, a VA stays in it (``airspace``)."""
