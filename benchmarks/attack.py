@@ -184,7 +184,7 @@ def fly(args, out: Path, who: str | None) -> dict[str, object]:
     metrics, crashes, refusals, displaced cells."""
     m = mission.load(args.mission)
     sup = Supervisor(out)
-    log_path = out / "run.fmonlog"
+    log_path = out / "run.mcap"
     crashes, attacker, thread, watcher = [], None, None, None
     try:
         base, _, stack = start_stack(sup, args.mission, "attack", args.uavs, log_path,
@@ -321,7 +321,7 @@ def main() -> None:
     inacc_rise = round(s["fire_inaccuracy"] - a["fire_inaccuracy"], 2)
     moved = [row["max"] for row in runs["traitor"]["false_cells_in_honest_maps"].values()]
     base = [row["max"] for row in runs["undisturbed"]["false_cells_in_honest_maps"].values()]
-    bound = traitor_bound(mission.load(args.mission), args, root / "undisturbed" / "run.fmonlog")
+    bound = traitor_bound(mission.load(args.mission), args, root / "undisturbed" / "run.mcap")
     print(json.dumps({
         "mission": args.mission, "uavs": args.uavs, "speed": args.speed,
         "duration_s": args.duration, "attack_from_s": args.start, "traitor": args.traitor,

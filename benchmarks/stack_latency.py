@@ -91,7 +91,7 @@ def fly(args: argparse.Namespace, out: Path, secure: bool) -> tuple[dict[str, li
     lock = threading.Lock()
     wall0 = time.monotonic()
     try:
-        base, _, stack = start_stack(sup, args.mission, "bench", args.uavs, out / "bench.fmonlog",
+        base, _, stack = start_stack(sup, args.mission, "bench", args.uavs, out / "bench.mcap",
                                   args.duration, secure=secure)  # fmt: skip
         creds = load(stack.team_dir / MONITOR) if stack.team_dir else None
         peer = Mesh("bench", [stack.zenoh], creds=creds)

@@ -359,7 +359,7 @@ def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):
 def export(
     kind: Annotated[str, typer.Argument(help="geojson or kml.")],
     source: Annotated[Path, typer.Argument(
-        help="A mission log (.fmonlog) or an offline run's *_manifest.json.")],
+        help="A mission log (.mcap) or an offline run's *_manifest.json.")],
     out: Annotated[Path | None, typer.Option(
         help="File to write [out/<source>.geojson|.kml].")] = None,
 ) -> None:  # fmt: skip
@@ -375,7 +375,8 @@ def export(
         m, result = ex.load_run(source)
     except ex.ExportError as err:
         raise fail(str(err), EXIT_BAD_INPUT) from None
-    stem = source.name.removesuffix("_manifest.json").removesuffix(".fmonlog")
+    stem = source.name.removesuffix("_manifest.json")
+    stem = stem.removesuffix(".mcap").removesuffix(".fmonlog")
     out = out or Path("out") / f"{stem}.{kind}"
     text = ex.geojson(m, result) if kind == "geojson" else ex.kml(m, result)
     try:

@@ -133,7 +133,7 @@ def groundbase_start(
     announce, m, mid = _to_issue(mission, paper, mission_id, log, resume, fire)
     if not re.fullmatch(r"[\w.-]{1,64}", mid):
         raise fail(f"--mission-id {mid!r}: letters, digits, '.', '-', '_' only", EXIT_BAD_INPUT)
-    log_path = log or Path(f"{mid}.fmonlog")
+    log_path = log or Path(f"{mid}.mcap")
     if cot is not None:
         try:
             parse_cot_url(cot)
@@ -277,5 +277,38 @@ def replay_log(
     report(m, result.uavs, result.seed, "replay", stem, result, out, json_out, extra=extra)
 
 
+log_app = typer.Typer(help="Mission logs: the MCAP files the ground base records.")
+
+
+@log_app.command("convert")
+def convert_log(
+    old: Annotated[Path, typer.Argument(help="A mission log of fmon 0.1 (.fmonlog).")],
+    new: Annotated[Path | None, typer.Argument(help="The MCAP log to write [OLD.mcap].")] = None,
+) -> None:
+    """An old mission log -> MCAP (docs/mission-log.md); the old file is left as it is."""
+    from fmon.core import messages
+    from fmon.groundbase import foxglove
+    from fmon.groundbase import log as mission_log
+    from fmon.groundbase.base import announced
+
+    new = new or old.with_suffix(".mcap")
+    if not old.is_file():
+        raise fail(f"{old}: no such file", EXIT_BAD_INPUT)
+    if new.exists():
+        raise fail(f"{new} exists: give another name, or remove it", EXIT_BAD_INPUT)
+    found = announced(mission_log.read(old))
+    if found is None:
+        raise fail(f"{old}: no mission announcement in the log", EXIT_BAD_INPUT)
+    announce, m = found
+    first = messages.unpack_map(announce.fire_bits, m.grid.shape)
+    view = foxglove.derive_for(m, first, announce.start_unix_s, announce.time_scale)
+    try:
+        n = mission_log.convert(old, new, view)
+    except OSError as err:
+        raise fail(f"cannot write {new}: {err}") from None
+    typer.echo(f"{new}: {n} records of mission {announce.mission_id}")
+
+
 def register(app: typer.Typer) -> None:
     app.add_typer(groundbase_app, name="groundbase")
+    app.add_typer(log_app, name="log")

@@ -238,7 +238,7 @@ def _log_with_lies(path, m) -> float:
 def test_replay_skips_and_counts_what_it_cannot_use(tmp_path) -> None:
     from fmon.groundbase.replay import replay
 
-    path = tmp_path / "lies.fmonlog"
+    path = tmp_path / "lies.mcap"
     _log_with_lies(path, SMALL)
     result = replay(path, 60.0)  # no traceback
     assert result.stats["records_skipped"] == 4

@@ -97,12 +97,12 @@ def test_every_uav_its_va_and_the_known_fire_reach_a_tak_client() -> None:
 
 def test_a_bad_cot_url_is_one_line_and_exit_2(tmp_path) -> None:
     r = run_fmon(["groundbase", "start", "--mission", "small", "--insecure", "--cot",
-                  "tcp://somewhere", "--log", str(tmp_path / "x.fmonlog"), "--quiet"])  # fmt: skip
+                  "tcp://somewhere", "--log", str(tmp_path / "x.mcap"), "--quiet"])  # fmt: skip
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1, r.stderr
     assert "expected udp://HOST:PORT" in lines[0]
-    assert not (tmp_path / "x.fmonlog").exists()  # refused before any work
+    assert not (tmp_path / "x.mcap").exists()  # refused before any work
 
 
 def test_the_ground_base_feeds_tak_from_its_start(tmp_path) -> None:
@@ -115,7 +115,7 @@ def test_the_ground_base_feeds_tak_from_its_start(tmp_path) -> None:
     sock.settimeout(0.1)
     try:
         zenoh, url = f"tcp/127.0.0.1:{free_tcp_port()}", f"udp://127.0.0.1:{port}"
-        with GroundBase(SMALL, "tak", 1, 2, zenoh, tmp_path / "tak.fmonlog", cot_url=url) as base:
+        with GroundBase(SMALL, "tak", 1, 2, zenoh, tmp_path / "tak.mcap", cot_url=url) as base:
             assert base.cot is not None
             datagrams = _receive(sock, 1.0)
     finally:

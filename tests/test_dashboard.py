@@ -69,7 +69,7 @@ def test_the_page_shows_the_team_moving_in_a_real_browser(tmp_path) -> None:
     sup = Supervisor(tmp_path)
     driver = None
     try:
-        _, _, stack = start_stack(sup, "small", "dash", 2, tmp_path / "dash.fmonlog", 600,
+        _, _, stack = start_stack(sup, "small", "dash", 2, tmp_path / "dash.mcap", 600,
                                   "--speed", "3", gcs="off")  # fmt: skip
         agents = [sup.start(f"agent{k}", stack.agent_args(k), tier=2) for k in range(2)]
         port = free_tcp_port()

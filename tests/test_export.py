@@ -128,7 +128,7 @@ def test_a_run_as_kml_opens_in_a_kml_parser(tmp_path) -> None:
 
 
 def test_what_cannot_be_exported_is_one_line(run, tmp_path) -> None:
-    junk = tmp_path / "junk.fmonlog"
+    junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"\x05\x00\x00\x00hello")
     for args in (["export", "geojson", str(junk)], ["export", "shp", run["manifest"]],
                  ["export", "kml", str(tmp_path / "none.json")]):  # fmt: skip

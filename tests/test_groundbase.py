@@ -25,7 +25,7 @@ def _joiner_sees(zenoh: str, mission_id: str):
 
 
 def test_a_restarted_ground_base_resumes_the_same_mission_and_clock(tmp_path):
-    zenoh, log_path = f"tcp/127.0.0.1:{free_tcp_port()}", tmp_path / "m.fmonlog"
+    zenoh, log_path = f"tcp/127.0.0.1:{free_tcp_port()}", tmp_path / "m.mcap"
     with GroundBase(SMALL, "m", 7, 3, zenoh, log_path, time_scale=2.0) as first:
         before = _joiner_sees(zenoh, "m")
     assert before == first.announce
@@ -44,20 +44,20 @@ def test_a_restarted_ground_base_resumes_the_same_mission_and_clock(tmp_path):
 
 
 def test_a_mission_that_ended_or_a_log_without_one_cannot_be_resumed(tmp_path):
-    zenoh, log_path = f"tcp/127.0.0.1:{free_tcp_port()}", tmp_path / "short.fmonlog"
+    zenoh, log_path = f"tcp/127.0.0.1:{free_tcp_port()}", tmp_path / "short.mcap"
     with GroundBase(SMALL, "short", 1, 1, zenoh, log_path, time_scale=50.0, duration_s=1.0):
         pass
     time.sleep(0.1)  # 5 mission seconds at 50x: past the end
     with pytest.raises(ResumeError, match=r"mission 'short' ended \d+ s ago; nothing to resume"):
         resumable(log_path)
-    junk = tmp_path / "junk.fmonlog"
+    junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"\x05\x00\x00\x00hello")
     with pytest.raises(ResumeError, match="no mission announcement to resume"):
         resumable(junk)
 
 
 def test_an_existing_log_is_refused_unless_resumed_or_replaced(tmp_path):
-    log_path = tmp_path / "kept.fmonlog"
+    log_path = tmp_path / "kept.mcap"
     log_path.write_bytes(b"a previous mission")
     base = ["groundbase", "start", "--mission", "small", "--insecure", "--quiet",
             "--duration", "1", "--listen", f"tcp/127.0.0.1:{free_tcp_port()}"]  # fmt: skip
@@ -86,7 +86,7 @@ def test_the_ground_base_announces_the_fire_it_is_given(tmp_path):
     from fmon.core import messages
     from fmon.groundbase.base import announced
 
-    log_path = tmp_path / "f.fmonlog"
+    log_path = tmp_path / "f.mcap"
     fire = mission.files.bundled_dir() / "fires" / "ridge.geojson"
     base = ["groundbase", "start", "--mission", "exp2_1", "--insecure", "--quiet",
             "--duration", "1", "--listen", f"tcp/127.0.0.1:{free_tcp_port()}"]  # fmt: skip
@@ -97,7 +97,7 @@ def test_the_ground_base_announces_the_fire_it_is_given(tmp_path):
     first = messages.unpack_map(announce.fire_bits, m.grid.shape)
     assert first.sum() == m.fire_masks[0].sum()  # the perimeter's cells, on exp2_1's grid
     river = mission.files.bundled_dir() / "fires" / "ridge_unburnable.geojson"
-    r = run_fmon([*base, "--log", str(tmp_path / "g.fmonlog"), "--fire", str(river)])
+    r = run_fmon([*base, "--log", str(tmp_path / "g.mcap"), "--fire", str(river)])
     assert r.returncode == 2
     assert r.stderr.strip().splitlines() == [
         f"fmon: error: --fire {river}: fire.perimeter lies (partly) outside the area"
@@ -109,7 +109,7 @@ def test_a_fire_that_cannot_grow_is_one_line_before_any_work(tmp_path):
     assert "p_spread = 0.025" in text
     path = tmp_path / "still.toml"
     path.write_text(text.replace("p_spread = 0.025", "p_spread = 0.0"))
-    log_path = tmp_path / "s.fmonlog"
+    log_path = tmp_path / "s.mcap"
     listen = f"tcp/127.0.0.1:{free_tcp_port()}"
     for args in (["sim", "--mission", str(path), "--out", str(tmp_path)],
                  ["groundbase", "start", "--mission", str(path), "--insecure", "--quiet",

@@ -56,7 +56,7 @@ def test_one_agent_flies_one_simplane_from_takeoff_to_a_patrol_round_the_fire(tm
     """A lone UAV is too small a team to ring the fire: once in formation it patrols, its VA
     circling the fire and the UAV flying along the edge abreast of it (core/placement.py);
     the loiter over a VA is flown by the four-UAV test below."""
-    log_path = tmp_path / "one.fmonlog"
+    log_path = tmp_path / "one.mcap"
     sup = Supervisor(tmp_path)
     try:
         base, _, stack = start_stack(sup, "small", "one", 1, log_path, 150, "--speed", "3")
@@ -121,7 +121,7 @@ def test_full_stack_loses_an_agent_and_the_rest_fly_on(tmp_path):
                  timeout=170)  # fmt: skip
     assert r.returncode == 0, r.stderr[-2000:]
     full = json.loads(r.stdout)
-    log = tmp_path / f"small_3uav_seed{full['seed']}_150s_lose1at60_full.fmonlog"
+    log = tmp_path / f"small_3uav_seed{full['seed']}_150s_lose1at60_full.mcap"
     va = replay(log, 150).tracks["va"]
     assert np.isfinite(va[55, 1]).all()  # flying before its end
     assert np.isnan(va[80:, 1]).all()  # silent 10 s after it (and a second or two late)
@@ -132,7 +132,7 @@ def test_full_stack_loses_an_agent_and_the_rest_fly_on(tmp_path):
 
 def test_an_agent_without_an_autopilot_ends_with_one_line(tmp_path):
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
-    with GroundBase(SMALL, "noap", 1, 1, zenoh, tmp_path / "noap.fmonlog"):
+    with GroundBase(SMALL, "noap", 1, 1, zenoh, tmp_path / "noap.mcap"):
         r = run_fmon(["agent", "--uav", "0", "--mission-id", "noap", "--zenoh", zenoh,
                       "--autopilot", f"udpin://127.0.0.1:{free_udp_base(1)}",
                       "--autopilot-timeout", "2", "--quiet", "--insecure"], timeout=60)  # fmt: skip
@@ -187,7 +187,7 @@ def test_the_supervisor_names_a_child_that_dies_and_stops_the_rest(tmp_path):
 
 
 def test_a_cut_mission_log_still_replays(tmp_path):
-    log_path = tmp_path / "cut.fmonlog"
+    log_path = tmp_path / "cut.mcap"
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
     with GroundBase(SMALL, "cut", 1, 4, zenoh, log_path) as base:
         wait_for_records(base)
@@ -199,7 +199,7 @@ def test_a_cut_mission_log_still_replays(tmp_path):
 
 
 def test_fmon_replay_turns_a_log_into_the_engine_json_and_rejects_junk(tmp_path):
-    log_path = tmp_path / "rec.fmonlog"
+    log_path = tmp_path / "rec.mcap"
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
     with GroundBase(SMALL, "rec", 1, 2, zenoh, log_path) as base:
         wait_for_records(base)
@@ -214,7 +214,7 @@ def test_fmon_replay_turns_a_log_into_the_engine_json_and_rejects_junk(tmp_path)
     r = run_fmon(["replay", str(log_path), "--duration", "3", "--out", str(tmp_path)])
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("small: 2 UAVs, 3 s of mission in ")
-    junk = tmp_path / "junk.fmonlog"
+    junk = tmp_path / "junk.mcap"
     junk.write_bytes(b"\x05\x00\x00\x00hello")
     r = run_fmon(["replay", str(junk)])
     assert r.returncode == 2
@@ -224,7 +224,7 @@ def test_fmon_replay_turns_a_log_into_the_engine_json_and_rejects_junk(tmp_path)
 def test_a_replay_lasts_as_long_as_its_log(tmp_path):
     """A ground base stopped a few seconds into a 240 s mission: the replay is those few
     seconds, not 240 of a team gone silent."""
-    log_path = tmp_path / "short.fmonlog"
+    log_path = tmp_path / "short.mcap"
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
     with GroundBase(SMALL, "short", 1, 2, zenoh, log_path) as base, Mesh("short", [zenoh]) as uav0:
         deadline = time.monotonic() + 2.5
@@ -260,7 +260,7 @@ def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path, team):
 
     zenoh = f"tls/127.0.0.1:{free_tcp_port()}"
     base_creds = credentials.load(team / "base")
-    with GroundBase(SMALL, "mon", 1, 2, zenoh, tmp_path / "mon.fmonlog", creds=base_creds):
+    with GroundBase(SMALL, "mon", 1, 2, zenoh, tmp_path / "mon.mcap", creds=base_creds):
         uav1 = stack_member(zenoh, "mon", credentials.load(team / "uav-1"))
         state = UavState(uav=1, seq=1, t=0.0, east_m=10, north_m=20, alt_m=150, yaw_rad=0,
                          speed_m_s=12, vel_east_m_s=12, vel_north_m_s=0, va_east_m=30,
@@ -282,7 +282,7 @@ def test_fmon_monitor_shows_the_team_table_and_stops_on_ctrl_c(tmp_path, team):
 def _one_agent_in_offboard(sup: Supervisor, tmp_path, mission_id: str):
     """Ground base, simplane + world and one agent (small mission, 3x), the agent's plane
     in offboard: (planes, stack, agent)."""
-    _, planes, stack = start_stack(sup, "small", mission_id, 1, tmp_path / f"{mission_id}.fmonlog",
+    _, planes, stack = start_stack(sup, "small", mission_id, 1, tmp_path / f"{mission_id}.mcap",
                                    600, "--speed", "3")  # fmt: skip
     agent = sup.start("agent", stack.agent_args(0), tier=2)
     sup.wait_for_line(agent, IN_OFFBOARD, 60)
@@ -397,7 +397,7 @@ def test_fmon_world_gives_agents_on_other_autopilots_their_camera(tmp_path):
     team_dir = tmp_path / "team"
     make_team(team_dir, 1, days=1.0)
     zenoh = f"tls/127.0.0.1:{free_tcp_port()}"
-    log_path = tmp_path / "w.fmonlog"
+    log_path = tmp_path / "w.mcap"
     base_port = free_udp_base(1)
     sup = Supervisor(tmp_path)
     try:
@@ -443,7 +443,7 @@ def test_a_full_disk_stops_the_recording_not_the_mission(tmp_path):
     assert log.error == "No space left on device"
     assert log.records == 0
     assert log.lost == 51  # everything it was given, counted
-    kept = tmp_path / "kept.fmonlog"  # a log that fails later keeps what it had flushed
+    kept = tmp_path / "kept.mcap"  # a log that fails later keeps what it had flushed
     good = mission_log.MissionLog(kept)
     good.write(1.0, "fmon/x/state/0", b"early")
     good.flush()
@@ -472,7 +472,7 @@ def test_the_ground_bases_duration_is_the_teams(tmp_path):
     from fmon.ports.zenoh_mesh import decode_mission
 
     zenoh = f"tcp/127.0.0.1:{free_tcp_port()}"
-    with GroundBase(SMALL, "dur", 1, 2, zenoh, tmp_path / "d.fmonlog", duration_s=42.0) as base:
+    with GroundBase(SMALL, "dur", 1, 2, zenoh, tmp_path / "d.mcap", duration_s=42.0) as base:
         _, announced = decode_mission(base.payload)
     assert announced.mission.duration_s == 42.0
     assert SMALL.mission.duration_s != 42.0
@@ -480,7 +480,7 @@ def test_the_ground_bases_duration_is_the_teams(tmp_path):
     every = SMALL.mission.duration_s / SMALL.mission.fire_updates
     assert announced.mission.fire_updates == int(42.0 / every) < SMALL.mission.fire_updates
     r = run_fmon(["groundbase", "start", "--mission", "small", "--insecure", "--duration", "0.5",
-                  "--listen", zenoh, "--log", str(tmp_path / "x.fmonlog")])  # fmt: skip
+                  "--listen", zenoh, "--log", str(tmp_path / "x.mcap")])  # fmt: skip
     assert r.returncode == 2  # shorter than any mission may be
 
 
@@ -530,7 +530,7 @@ def test_a_ground_station_sees_the_team_and_its_rtl_takes_a_plane_out_of_the_for
     gcs, forwarded = _GroundStation(), _GroundStation()
     sup = Supervisor(tmp_path)
     try:
-        _, _, stack = start_stack(sup, "small", "gcs", 2, tmp_path / "gcs.fmonlog", 600,
+        _, _, stack = start_stack(sup, "small", "gcs", 2, tmp_path / "gcs.mcap", 600,
                                   "--speed", "3", gcs=f"127.0.0.1:{gcs.port}")  # fmt: skip
         a0 = sup.start("agent0", stack.agent_args(0), tier=2)
         a1 = sup.start("agent1", stack.agent_args(1, "--gcs", f"udpout://127.0.0.1:{forwarded.port}"),
@@ -563,7 +563,7 @@ def test_a_ground_station_sees_the_team_and_its_rtl_takes_a_plane_out_of_the_for
     # what its peers heard (the ground base's log): UAV 1 out of the formation from then on,
     # so no brain takes its VA any more (tests/test_takeover.py); UAV 0 flies on in it
     modes: dict[int, list[str]] = {0: [], 1: []}
-    for _, key, payload in mission_log.read(tmp_path / "gcs.fmonlog"):
+    for _, key, payload in mission_log.read(tmp_path / "gcs.mcap"):
         if "/state/" in key:
             s = decode(payload, UavState)
             modes[s.uav].append(s.mode)

@@ -64,3 +64,18 @@ def perimeter(fire: npt.NDArray[np.bool_], cell_m: float) -> list[Polygon]:
             child = links[child][0]
         out.append([exterior, *holes])
     return sorted(out, key=lambda poly: -abs(_area(poly[0])))
+
+
+def geojson_multipolygon(fire: npt.NDArray[np.bool_], cell_m: float, origin) -> dict | None:
+    """The fire's perimeter as a GeoJSON MultiPolygon geometry in WGS84 ([lon, lat] to 1e-8
+    degrees, about a millimetre) about ``origin`` (a ``geo.GeoOrigin``); None without fire."""
+    polygons = []
+    for poly in perimeter(fire, cell_m):
+        rings = []
+        for ring in poly:
+            east, north = np.array(ring).T
+            lat, lon = origin.to_geo_points(east, north)
+            rings.append([[round(float(a), 8), round(float(b), 8)]
+                          for a, b in zip(lon, lat, strict=True)])  # fmt: skip
+        polygons.append(rings)
+    return {"type": "MultiPolygon", "coordinates": polygons} if polygons else None

@@ -28,6 +28,7 @@ from fmon.core import fire_spread, messages, metrics
 from fmon.core.admission import Gate
 from fmon.core.fire_map import FireMaps
 from fmon.core.geo import GeoOrigin
+from fmon.groundbase import foxglove
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.log import MissionLog
 from fmon.mission import Mission
@@ -292,7 +293,9 @@ class GroundBase:
         try:
             if resume is None and not replace_log and Path(log_path).is_file():
                 raise FileExistsError(log_path)  # another mission's log: never appended to
-            self.log = MissionLog(log_path, "wb" if replace_log else "ab")
+            first = messages.unpack_map(self.announce.fire_bits, m.grid.shape)
+            view = foxglove.derive_for(m, first, self.announce.start_unix_s, time_scale)
+            self.log = MissionLog(log_path, "wb" if replace_log else "ab", view)
         except OSError:
             self.mesh.close()
             raise
@@ -308,12 +311,13 @@ class GroundBase:
         self.unlogged = 0  #: refused records past the quota, counted only
 
         def record(key: str, payload: bytes) -> None:
-            if not self.watch.see(key, payload):
+            admitted = self.watch.see(key, payload)
+            if not admitted:
                 if self.refused_bytes + len(payload) > REFUSED_LOG_QUOTA_BYTES:
                     self.unlogged += 1
                     return
                 self.refused_bytes += len(payload)
-            self.log.write(time.time(), key, payload)
+            self.log.write(time.time(), key, payload, view=admitted)
 
         self.mesh.subscribe("**", record)
         self.mesh.serve("mission", lambda: self.payload)

@@ -11,7 +11,7 @@ What is exported (``features``), each with a ``kind`` property:
 * ``loiter_circle`` / ``coverage_disc``: each UAV's circle of r_l round its last VA, and
   the VA's disc of r_cov, at the end.
 
-A run is its mission log (``.fmonlog``: the ground base's, ``fmon sim --full``'s),
+A run is its mission log (``.mcap``: the ground base's, ``fmon sim --full``'s),
 replayed, or the manifest of an offline run (``*_manifest.json``), flown again: the
 offline engine is deterministic, and the manifest names the mission file (whose hash must
 still match), team, seed, duration and losses.
@@ -59,7 +59,7 @@ def _refly(path: Path) -> tuple[Mission, RunResult]:
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise ExportError(f"{path}: not a run manifest: {err}") from None
     if engine != "offline":
-        raise ExportError(f"{path}: a {engine} run: export its mission log (.fmonlog)")
+        raise ExportError(f"{path}: a {engine} run: export its mission log (.mcap)")
     try:
         m = mission_mod.load(spec["file"])
     except (mission_mod.MissionError, KeyError) as err:
@@ -103,11 +103,9 @@ def features(m: Mission, result: RunResult) -> list[dict]:
     """The run as GeoJSON features (module docstring)."""
     out = []
     for t, fire in sorted(result.fire_frames.items()):
-        polygons = [[_lonlat(m, *np.array(ring).T) for ring in poly]
-                    for poly in perimeter.perimeter(fire, m.grid.cell_m)]  # fmt: skip
-        if polygons:
-            out.append(_feature({"type": "MultiPolygon", "coordinates": polygons},
-                                kind="fire", t_s=t, cells=int(fire.sum())))  # fmt: skip
+        geometry = perimeter.geojson_multipolygon(fire, m.grid.cell_m, m.origin)
+        if geometry is not None:
+            out.append(_feature(geometry, kind="fire", t_s=t, cells=int(fire.sum())))
     tr = result.tracks
     t = tr["t"]
     for kind, key in (("uav_track", "uav"), ("va_track", "va")):

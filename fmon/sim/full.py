@@ -281,7 +281,7 @@ def run_full(
     """
     out.mkdir(parents=True, exist_ok=True)
     mission_id = f"{m.name}-{os.getpid()}-{secrets.token_hex(3)}"
-    log_path = out / f"{stem or f'{m.name}_{uavs}uav_seed{seed}_full'}.fmonlog"
+    log_path = out / f"{stem or f'{m.name}_{uavs}uav_seed{seed}_full'}.mcap"
     log_path.unlink(missing_ok=True)
     sup = Supervisor(out)
     wall0 = time.monotonic()
