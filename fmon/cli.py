@@ -27,6 +27,7 @@ from fmon.cli_common import (
     fail,
     load_mission,
     parse_losses,
+    plural,
     report,
     run_stem,
 )  # fmt: skip
@@ -191,7 +192,11 @@ def sim(
             raise fail(f"{m.name}: {err}") from None
         n, seed = engine.n, engine.seed
         engine_name, stem = "offline", run_stem(m, n, seed, duration, lost, lost_plane)
-        result = engine.run() if json_out else _run_with_progress(engine, f"{m.name}, {n} UAVs")
+        result = (
+            engine.run()
+            if json_out
+            else _run_with_progress(engine, f"{m.name}, {plural(n, 'UAV')}")
+        )
     extra = {"duration_s": duration, "lost_plane": lost_plane if lost else None}
     report(m, n, seed, engine_name, stem, result, out, json_out, mission, lost, extra)
 
@@ -211,9 +216,11 @@ def _fly_full(
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
         mesh = "mutual TLS, throw-away credentials" if secure else "open mesh"
-        typer.echo(f"{m.name}: full stack, {n} agents, time x{speed:g}, {mesh} ...", err=True)
+        typer.echo(
+            f"{m.name}: full stack, {plural(n, 'agent')}, time x{speed:g}, {mesh} ...", err=True
+        )
         bar = Progress(
-            TextColumn(f"{m.name}, {n} agents"), BarColumn(),
+            TextColumn(f"{m.name}, {plural(n, 'agent')}"), BarColumn(),
             TextColumn("{task.completed:.0f}/{task.total:.0f} s"), TimeRemainingColumn(),
             console=Console(stderr=True),
         )  # fmt: skip
@@ -321,9 +328,10 @@ def tune_cmd(
     held = tuning.held_out_fitness(best, run.seed, held_out) if held_out else float("nan")
     train = run.history[-1]["best"]
     note = (f"fmon tune: GA of sec. 5.2.6, population {run.population_size}, "
-            f"{run.generations} generations, {run.scenarios} scenarios, seed {run.seed}\n"
+            f"{plural(run.generations, 'generation')}, {plural(run.scenarios, 'scenario')}, "
+            f"seed {run.seed}\n"
             f"training fitness {train:.4f}, "
-            f"held-out fitness ({held_out} scenarios) {held:.4f}")  # fmt: skip
+            f"held-out fitness ({plural(held_out, 'scenario')}) {held:.4f}")  # fmt: skip
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(tuning.constants_toml(best, note))
@@ -384,7 +392,9 @@ def export(
         out.write_text(text)
     except OSError as err:
         raise fail(f"cannot write {out}: {err}") from None
-    typer.echo(f"{out}: {m.name}, {result.uavs} UAVs, {result.sim_seconds:.0f} s ({kind})")
+    typer.echo(
+        f"{out}: {m.name}, {plural(result.uavs, 'UAV')}, {result.sim_seconds:.0f} s ({kind})"
+    )
 
 
 missions_app = typer.Typer(

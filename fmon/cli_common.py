@@ -128,6 +128,11 @@ def parse_losses(items: list[str] | None, n: int) -> dict[int, float]:
     return lost
 
 
+def plural(n: int, word: str) -> str:
+    """``1 UAV``, ``2 UAVs``: a count and its noun."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
 def load_mission(name: str, paper: bool = False) -> mission_mod.Mission:
     """The mission, in the paper's profile if ``paper``; one error line if it is bad."""
     try:
@@ -171,7 +176,7 @@ def summary(name: str, n: int, result, series: Path, figures: list[Path]) -> str
     wall = result.wall_seconds
     rate = f" ({result.sim_seconds / wall:.0f}x real time)" if wall > 0 else ""
     return (
-        f"{name}: {n} UAVs{f' ({lost} lost on the way)' if lost else ''}, "
+        f"{name}: {plural(n, 'UAV')}{f' ({lost} lost on the way)' if lost else ''}, "
         f"{result.sim_seconds:.0f} s of mission in {wall:.1f} s{rate}\n"
         f"  VA coverage {f['va_coverage']:.3f}  UAV coverage {f['uav_coverage']:.3f}  "
         f"efficiency {f['uav_coverage_efficiency']:.3f}\n"
@@ -200,7 +205,7 @@ def report(
         series = out / f"{stem}.csv"
         write_series(series, result.series)
         trajectory = cli_outputs.write_trajectory(out / f"{stem}_trajectory.csv", m, result.tracks)
-        title = f"{m.name}: {n} UAVs, seed {seed} ({engine_name})"
+        title = f"{m.name}: {plural(n, 'UAV')}, seed {seed} ({engine_name})"
         figures = [
             plots.run_tracks(m.grid, result, out / f"{stem}_tracks.png", title),
             plots.metric_curves({stem: result.series}, out / f"{stem}_metrics.png", m.name),

@@ -26,6 +26,7 @@ from fmon.cli_common import (
     load_mission,
     log_to_stderr,
     member_credentials,
+    plural,
     stop_on_signals,
 )  # fmt: skip
 
@@ -55,7 +56,7 @@ def simplane(
     gps_fix_after: Annotated[
         float, typer.Option(min=0.0, help="Seconds from boot before GPS fix (not armable).")
     ] = 2.0,
-    battery_mah: Annotated[float, typer.Option(min=1.0, help="Battery capacity.")] = 16000.0,
+    battery_mah: Annotated[float, typer.Option(min=1.0, help="Battery capacity (mAh).")] = 16000.0,
     world: Annotated[
         bool, typer.Option(help="Also run the world sim (true fire, cameras) on Zenoh.")
     ] = False,
@@ -157,7 +158,8 @@ def world(
         except ValueError as err:
             raise fail(str(err)) from None
         stop = stop_on_signals()
-        typer.echo(f"world: mission {mission_id!r} ({m.name}, {announce.uavs} UAVs) from the "
+        team = plural(announce.uavs, "UAV")
+        typer.echo(f"world: mission {mission_id!r} ({m.name}, {team}) from the "
                    "agents' states; Ctrl-C stops", err=True)  # fmt: skip
         sim.run(stop, m.mission.duration_s)
 

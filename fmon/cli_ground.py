@@ -25,6 +25,7 @@ from fmon.cli_common import (
     fail,
     load_mission,
     member_credentials,
+    plural,
     report,
     stop_on_signals,
 )  # fmt: skip
@@ -56,7 +57,7 @@ def keys(
         raise fail(str(err), EXIT_BAD_INPUT) from None
     for c in made:
         typer.echo(f"{c.name}: --credentials {c.directory}")
-    typer.echo(f"team of {n} UAVs, valid {days:g} days; keep {out / 'ca.key'} off the "
+    typer.echo(f"team of {plural(n, 'UAV')}, valid {days:g} days; keep {out / 'ca.key'} off the "
                "aircraft: it makes new members")  # fmt: skip
 
 
@@ -160,11 +161,14 @@ def groundbase_start(
     end = base.m.mission.duration_s
     stop = stop_on_signals()
     how = "resumed" if resume else "mission"
-    typer.echo(f"ground base: {how} {mid!r} ({m.name}, {base.announce.uavs} UAVs) on {listen}, "
+    team = plural(base.announce.uavs, "UAV")
+    typer.echo(f"ground base: {how} {mid!r} ({m.name}, {team}) on {listen}, "
                f"log {log_path}", err=True)  # fmt: skip
     with base:
         live_table(base, stop, end, quiet)
-    typer.echo(f"ground base: {base.log.records} messages recorded in {log_path}", err=True)
+    typer.echo(
+        f"ground base: {plural(base.log.records, 'message')} recorded in {log_path}", err=True
+    )
     if base.log.error is not None:  # the mission flew on; the recording is short
         raise fail(f"the mission log lost {base.log.lost} messages after a write error "
                    f"({base.log.error})")  # fmt: skip
@@ -306,7 +310,7 @@ def convert_log(
         n = mission_log.convert(old, new, view)
     except OSError as err:
         raise fail(f"cannot write {new}: {err}") from None
-    typer.echo(f"{new}: {n} records of mission {announce.mission_id}")
+    typer.echo(f"{new}: {plural(n, 'record')} of mission {announce.mission_id}")
 
 
 def register(app: typer.Typer) -> None:

@@ -94,3 +94,14 @@ def test_a_shown_mission_is_a_self_contained_copy_that_flies(tmp_path: Path) -> 
     r = run_fmon(["missions", "show", "nope"])
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1
+
+
+def test_counts_read_as_words(tmp_path: Path) -> None:
+    from fmon.cli_common import plural
+
+    assert [plural(n, "UAV") for n in (0, 1, 2)] == ["0 UAVs", "1 UAV", "2 UAVs"]
+    r = run_fmon(["sim", "--mission", "small", "--uavs", "1", "--duration", "5", "--out",
+                  str(tmp_path)])  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("small: 1 UAV, 5 s of mission in ")
+    assert "━" not in r.stdout  # the progress bar went to stderr
