@@ -89,12 +89,14 @@ def test_the_page_shows_the_team_moving_in_a_real_browser(tmp_path) -> None:
         driver.set_page_load_timeout(30)
         driver.get(f"http://127.0.0.1:{port}/")
 
+        # the page rebuilds its rows every second: each read is one script, so it never
+        # holds an element the next refresh has replaced
         def rows() -> dict[str, tuple[float, float]]:
-            return {
-                r.get_attribute("data-uav"): (float(r.get_attribute("data-lat")),
-                                              float(r.get_attribute("data-lon")))
-                for r in driver.find_elements(By.CSS_SELECTOR, "#uavs tr")
-            }  # fmt: skip
+            found = driver.execute_script(
+                "return Array.from(document.querySelectorAll('#uavs tr'))"
+                ".map(r => [r.dataset.uav, r.dataset.lat, r.dataset.lon])"
+            )  # fmt: skip
+            return {uav: (float(lat), float(lon)) for uav, lat, lon in found}
 
         deadline = time.monotonic() + 30
         while len(rows()) < 2 and time.monotonic() < deadline:
@@ -112,8 +114,11 @@ def test_the_page_shows_the_team_moving_in_a_real_browser(tmp_path) -> None:
         )  # live at >= 1 Hz, no reload  # fmt: skip
         assert "live" in driver.find_element(By.ID, "status").text
         assert driver.find_element(By.ID, "edge-age").text.endswith(" s")
-        cells = driver.find_elements(By.CSS_SELECTOR, "#uavs tr:first-child td")
-        battery, airspeed = cells[8].text, cells[7].text  # reported by the autopilot
+        cells = driver.execute_script(
+            "return Array.from(document.querySelectorAll('#uavs tr:first-child td'))"
+            ".map(td => td.innerText)"
+        )  # fmt: skip
+        battery, airspeed = cells[8], cells[7]  # reported by the autopilot
         assert 0 < float(battery) <= 100
         assert float(airspeed) > 5.0
         # the stack's world sim publishes the truth: its figures shown, labelled so
