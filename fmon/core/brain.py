@@ -233,9 +233,8 @@ class Brain:
         )  # fmt: skip
         self.patrolling = patrol
         q = tuple(self.va.tolist())
-        if patrol or len(many) > 1:
-            self.roles.side.judge(None, settle=False)
-        elif (held := self.roles.reserve(obs.t, q, known, cells, self.maps)) is not None:
+        held = self.roles.reserve(obs.t, q, known, cells, self.maps, not patrol and len(many) < 2)
+        if held is not None:
             self.va, self.va_vel = held
             return
         in_area = self.maps.va_reach_at(*q)

@@ -92,6 +92,15 @@ class GeoOrigin:
                                            north - (n - self._corner[1]))  # fmt: skip
         return lat, lon
 
+    def lonlat(self, east_m, north_m, alt_m=None) -> list[list[float]]:
+        """GeoJSON positions of local points: [lon, lat] to 1e-8 degrees (about a
+        millimetre), with ``alt_m`` [lon, lat, alt] to the centimetre."""
+        lat, lon = self.to_geo_points(east_m, north_m)
+        if alt_m is None:
+            return [[round(float(a), 8), round(float(b), 8)] for a, b in zip(lon, lat, strict=True)]
+        return [[round(float(a), 8), round(float(b), 8), round(float(h), 2)]
+                for a, b, h in zip(lon, lat, alt_m, strict=True)]  # fmt: skip
+
     def to_local(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """(east_m, north_m) of a WGS84 point (at the origin's height)."""
         lat0, lon0 = self._tangent

@@ -54,6 +54,14 @@ class FireDelta(_Message, frozen=True, kw_only=True):
     off: CellIds = []
 
 
+def activity(mode: str, patrolling: bool, reserve: bool) -> str:
+    """What a UAV is doing, for the people watching: its mode, or within the formation
+    whether it patrols the fire's edge or is held in reserve."""
+    if mode == "formation" and (reserve or patrolling):
+        return "reserve" if reserve else "patrol"
+    return mode
+
+
 class UavState(_Message, frozen=True, kw_only=True):
     """A UAV's pose, velocity and VA: what neighbours need for formation, sync, avoidance."""
 
@@ -80,11 +88,8 @@ class UavState(_Message, frozen=True, kw_only=True):
 
     @property
     def activity(self) -> str:
-        """What the people watching read: its mode, or within the formation whether it
-        patrols the fire's edge or is held in reserve."""
-        if self.mode == "formation" and (self.reserve or self.patrolling):
-            return "reserve" if self.reserve else "patrol"
-        return self.mode
+        """What the people watching read (``activity``)."""
+        return activity(self.mode, self.patrolling, self.reserve)
 
 
 Bits = Annotated[bytes, msgspec.Meta(max_length=MAX_CELLS // 8 + 1)]

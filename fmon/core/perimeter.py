@@ -71,11 +71,5 @@ def geojson_multipolygon(fire: npt.NDArray[np.bool_], cell_m: float, origin) -> 
     degrees, about a millimetre) about ``origin`` (a ``geo.GeoOrigin``); None without fire."""
     polygons = []
     for poly in perimeter(fire, cell_m):
-        rings = []
-        for ring in poly:
-            east, north = np.array(ring).T
-            lat, lon = origin.to_geo_points(east, north)
-            rings.append([[round(float(a), 8), round(float(b), 8)]
-                          for a, b in zip(lon, lat, strict=True)])  # fmt: skip
-        polygons.append(rings)
+        polygons.append([origin.lonlat(*np.array(ring).T) for ring in poly])
     return {"type": "MultiPolygon", "coordinates": polygons} if polygons else None

@@ -64,15 +64,19 @@ class Roles:
         return along
 
     def reserve(
-        self, t: float, q: Vec, known: list[tuple[int, Vec]], cells: int, maps: FireMaps
-    ) -> tuple[np.ndarray, np.ndarray] | None:
+        self, t: float, q: Vec, known: list[tuple[int, Vec]], cells: int, maps: FireMaps,
+        eligible: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
         """With far more UAVs than the ring round the fire holds and this VA in the reserve
-        (``standoff``), its next position and velocity towards the stand-off; else None."""
+        (``standoff``), its next position and velocity towards the stand-off; else None.
+        Not ``eligible`` (a patrolling team, several fires): on the ring at once."""
         f = self.cfg.formation
         cap = standoff.capacity(
             placement.ring_length(cells, self.cfg.maps.grid.cell_m), f.lattice_d_m
         )  # fmt: skip
-        self.over_capacity = f.reserve and self.cfg.team >= standoff.RESERVE_ABOVE * cap
+        self.over_capacity = (
+            eligible and f.reserve and self.cfg.team >= standoff.RESERVE_ABOVE * cap
+        )  # fmt: skip
         if not self.over_capacity:
             self.side.judge(None, settle=False)
             return None

@@ -17,6 +17,12 @@ METRIC_NAMES = (
 FRAME_EVERY_S = 60  #: how often a run keeps the fire as it was (``RunResult.fire_frames``)
 
 
+def is_frame(second: int, end: int) -> bool:
+    """Whether a run keeps the fire of this mission second: every ``FRAME_EVERY_S`` from 0,
+    and the last."""
+    return second % FRAME_EVERY_S == 0 or second >= end
+
+
 @dataclass
 class RunResult:
     """What a run measured."""

@@ -97,10 +97,8 @@ SILENT_AFTER_S = 10.0
 
 
 #: the message type of each key kind the ground base checks (the mission is its own)
-CHECKED = {
-    "fire": messages.FireDelta, "state": messages.UavState, "map": messages.MapSnapshot,
-    "sense": messages.Sense, "truth": messages.Truth,
-}  # fmt: skip
+#: the kinds whose every record passes the admission checks (all but the announcement)
+CHECKED = {kind: t for kind, t in mission_log.TYPES.items() if kind != "mission"}
 #: bytes of refused records the mission log keeps (then it counts them only): a flood
 #: cannot fill the disk
 REFUSED_LOG_QUOTA_BYTES = 1 << 20

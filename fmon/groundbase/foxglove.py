@@ -16,6 +16,7 @@ import numpy.typing as npt
 
 from fmon.core import messages, perimeter
 from fmon.mission import Mission
+from fmon.ports.zenoh_mesh import kind_of
 
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer", "minimum": 0},
                                            "nsec": {"type": "integer", "minimum": 0}}}  # fmt: skip
@@ -52,7 +53,7 @@ def derive_for(m: Mission, first: npt.NDArray[np.bool_], start_unix_s: float, ti
         return [(topic, "foxglove.GeoJSON", GEOJSON, {"geojson": json.dumps(doc)})]
 
     def derive(key: str, payload: bytes) -> list[tuple[str, str, dict, dict]]:
-        kind = key.split("/", 3)[2] if key.count("/") >= 2 else ""
+        kind = kind_of(key)
         try:
             if kind == "state":
                 s = messages.decode(payload, messages.UavState)

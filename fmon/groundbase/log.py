@@ -42,6 +42,7 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from fmon.core import messages
+from fmon.ports.zenoh_mesh import kind_of
 
 log = logging.getLogger("fmon.groundbase")
 MAGIC = b"\x89MCAP0\r\n"
@@ -57,11 +58,6 @@ TYPES: dict[str, type[msgspec.Struct]] = {
 ZLIB_KINDS = frozenset({"mission", "map", "truth"})  #: sent compressed (``messages``)
 #: derived records for viewers: (topic, schema name, JSON schema, message) per wire record
 Derive = Callable[[str, bytes], list[tuple[str, str, dict, dict]]]
-
-
-def _kind(key: str) -> str:
-    parts = key.split("/", 3)
-    return parts[2] if len(parts) > 2 else ""
 
 
 class MissionLog:
@@ -146,7 +142,7 @@ class MissionLog:
         return self._channels[topic]
 
     def _add(self, t: float, key: str, payload: bytes, view: bool = False) -> None:
-        kind = _kind(key)
+        kind = kind_of(key)
         if key not in self._channels:
             kind_type = TYPES.get(kind)
             schema = 0 if kind_type is None else self._schema(

@@ -30,7 +30,7 @@ from fmon.core import messages, metrics
 from fmon.core.admission import Gate
 from fmon.core.fire_map import FireMaps
 from fmon.core.fire_spread import CellState
-from fmon.core.run_result import FRAME_EVERY_S, RunResult
+from fmon.core.run_result import RunResult, is_frame
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import SILENT_AFTER_S, admitted, announced
 from fmon.mission import Mission
@@ -184,7 +184,7 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
             value[silent] = np.nan  # a silent UAV's track ends where it was last heard
             tracks[name].append(value)
         tracks["t"].append(float(second))
-        if second % FRAME_EVERY_S == 0 or second == end:
+        if is_frame(second, end):
             frames[second] = now.truth.fire.copy()
         tracks["mode"].append(["silent" if gone else mode
                                for mode, gone in zip(now.mode, silent, strict=True)])  # fmt: skip

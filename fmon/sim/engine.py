@@ -19,12 +19,12 @@ import numpy as np
 import numpy.typing as npt
 import shapely
 
-from fmon.core import aircraft, failsafe, fire_spread, metrics, navigator, sensing
+from fmon.core import aircraft, failsafe, fire_spread, messages, metrics, navigator, sensing
 from fmon.core.brain import Brain, Pose, own_maps
 from fmon.core.cadence import Cadence, observe
 from fmon.core.fire_map import FireMaps
 from fmon.core.guidance import THRUST_NOMINAL
-from fmon.core.run_result import FRAME_EVERY_S, RunResult
+from fmon.core.run_result import RunResult, is_frame
 from fmon.mission import Mission
 from fmon.ports.memory_bus import Faults, MemoryBus
 
@@ -230,14 +230,13 @@ class Engine:
         tracks["uav"].append(pos)
         tracks["va"].append(vas)
         tracks["alt"].append(alt)
-        modes = ["reserve" if b.reserve is not None else "patrol" if b.patrolling else "formation"
+        modes = [messages.activity("formation", b.patrolling, b.reserve is not None)
                  for b in self.brains]  # fmt: skip
         if self.live is not None:
             modes = ["lost" if gone else mode for mode, gone in zip(modes, self.gone, strict=True)]
         tracks["mode"].append(modes)
-        second = round(t)
-        if second % FRAME_EVERY_S == 0 or second >= round(self.duration_s):
-            self.fire_frames[second] = self.truth.fire.copy()
+        if is_frame(round(t), round(self.duration_s)):
+            self.fire_frames[round(t)] = self.truth.fire.copy()
 
     def _vas(self, vas: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float64]:
         """(L, 2): the VAs of the UAVs still in the mission (of ``vas`` if given, (N, 2))."""

@@ -75,18 +75,10 @@ def _refly(path: Path) -> tuple[Mission, RunResult]:
     return m, e.run()
 
 
-def _lonlat(m: Mission, east, north, alt=None) -> list[list[float]]:
-    lat, lon = m.origin.to_geo_points(east, north)
-    if alt is None:
-        return [[round(float(a), 8), round(float(b), 8)] for a, b in zip(lon, lat, strict=True)]
-    return [[round(float(a), 8), round(float(b), 8), round(float(h), 2)]
-            for a, b, h in zip(lon, lat, alt, strict=True)]  # fmt: skip
-
-
 def _circle(m: Mission, centre: np.ndarray, radius: float) -> list[list[list[float]]]:
     a = np.linspace(0.0, 2.0 * math.pi, CIRCLE_POINTS + 1)
     a[-1] = 0.0  # closed exactly
-    return [_lonlat(m, centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a))]
+    return [m.origin.lonlat(centre[0] + radius * np.cos(a), centre[1] + radius * np.sin(a))]
 
 
 def _runs(valid: np.ndarray) -> list[tuple[int, int]]:
@@ -116,7 +108,7 @@ def features(m: Mission, result: RunResult) -> list[dict]:
                 valid &= np.isfinite(tr["alt"][:, k])
             for a, b in _runs(valid):
                 alt = tr["alt"][a:b, k] if key == "uav" else None
-                coords = _lonlat(m, pts[a:b, k, 0], pts[a:b, k, 1], alt)
+                coords = m.origin.lonlat(pts[a:b, k, 0], pts[a:b, k, 1], alt)
                 line = {"type": "LineString", "coordinates": coords}
                 out.append(_feature(line, kind=kind, uav=k, t_start_s=float(t[a]),
                                     t_end_s=float(t[b - 1])))  # fmt: skip
