@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import signal
 import sys
 import threading
@@ -223,7 +222,7 @@ def report(
             "lost": run["lost"], "metrics": result.final, "stats": result.stats,
             "series": str(series), "trajectory": str(trajectory), "manifest": str(manifest),
         }  # fmt: skip
-        typer.echo(json.dumps(record))
+        typer.echo(cli_outputs.strict_json(record))
     else:
         typer.echo(summary(m.name, n, result, series, figures))
         typer.echo(f"  trajectory {trajectory}\n  manifest {manifest}")

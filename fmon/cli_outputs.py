@@ -83,6 +83,22 @@ def mission_identity(m: mission_mod.Mission, source: str | None) -> dict[str, ob
     return out
 
 
+def strict_json(obj: object, indent: int | None = None) -> str:
+    """``obj`` as standard JSON: a float that is not finite (the closest approach of a team
+    of one, inf) becomes null rather than Python's ``Infinity``, which JSON readers refuse."""
+
+    def finite(o: object) -> object:
+        if isinstance(o, float):
+            return o if math.isfinite(o) else None
+        if isinstance(o, dict):
+            return {k: finite(v) for k, v in o.items()}
+        if isinstance(o, list | tuple):
+            return [finite(v) for v in o]
+        return o
+
+    return json.dumps(finite(obj), indent=indent, allow_nan=False)
+
+
 def write_manifest(path: Path, record: dict[str, object]) -> Path:
     """``record`` (the run's own fields) with fmon's version, commit, command line and the
     time it was written, as JSON."""
@@ -92,5 +108,5 @@ def write_manifest(path: Path, record: dict[str, object]) -> Path:
         "written_utc": datetime.now(UTC).isoformat(timespec="seconds"), **record,
     }  # fmt: skip
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(manifest, indent=2) + "\n")
+    path.write_text(strict_json(manifest, indent=2) + "\n")
     return path

@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import msgspec
 import numpy as np
 import pytest
 from conftest import fmon_child, free_udp_base, run_fmon
@@ -398,17 +399,22 @@ def test_fmon_world_gives_agents_on_other_autopilots_their_camera(tmp_path):
     make_team(team_dir, 1, days=1.0)
     zenoh = f"tls/127.0.0.1:{free_tcp_port()}"
     log_path = tmp_path / "w.mcap"
+    # the small mission's fire, spreading ten times as fast: the base's first map holds the
+    # fire at t = 0, so the camera has news to report once the plane is there
+    fast = msgspec.structs.replace(SMALL, fire=msgspec.structs.replace(SMALL.fire, p_spread=0.25))
+    mission_file = tmp_path / "fast.toml"
+    mission_file.write_text(mission.to_toml(fast))
     base_port = free_udp_base(1)
     sup = Supervisor(tmp_path)
     try:
         base = sup.start("groundbase", [
-            *FMON, "groundbase", "start", "--mission", "small", "--mission-id", "w",
-            "--listen", zenoh, "--uavs", "1", "--log", str(log_path), "--duration", "150",
+            *FMON, "groundbase", "start", "--mission", str(mission_file), "--mission-id", "w",
+            "--listen", zenoh, "--uavs", "1", "--log", str(log_path), "--duration", "900",
             "--quiet", "--speed", "3", "--credentials", str(team_dir / "base"),
         ])  # fmt: skip
         sup.wait_for_line(base, "ground base: mission", 30)
         planes = sup.start("planes", [
-            *FMON, "simplane", "--uavs", "1", "--mission", "small", "--base-port",
+            *FMON, "simplane", "--uavs", "1", "--mission", str(mission_file), "--base-port",
             str(base_port), "--speed", "3", "--quiet",
         ], tier=1)  # fmt: skip
         sup.wait_for_line(planes, "flying at", 30)
@@ -417,12 +423,15 @@ def test_fmon_world_gives_agents_on_other_autopilots_their_camera(tmp_path):
             "--credentials", str(team_dir / "world"),
         ], tier=1)  # fmt: skip
         sup.wait_for_line(world, "from the agents' states", 30)
-        sup.start("agent", [
+        agent = sup.start("agent", [
             *FMON, "agent", "--uav", "0", "--mission-id", "w", "--zenoh", zenoh,
             "--autopilot", f"udpin://127.0.0.1:{base_port}",
             "--credentials", str(team_dir / "uav-0"),
         ], tier=2)  # fmt: skip
-        sup.wait_for_exit(base, 120)
+        # until its camera reports the fire (the flight there takes ~100 mission-s), not
+        # a fixed mission length that a loaded machine's slow start-up eats into
+        sup.wait_for_line(agent, "first fire delta", 200)
+        time.sleep(2.0)  # its delta on its way to the base's log
     finally:
         sup.stop_all()
     kinds = {k.split("/")[2] for _, k, _ in mission_log.read(log_path)}

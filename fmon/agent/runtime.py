@@ -108,6 +108,7 @@ class Agent:
         self.gc = GcWatch()
         self.armed = False  #: armed (or taken over) by this agent: bring it home on the way out
         self.steps = 0
+        self.reported_fire = False  #: this agent has sent its camera's first fire delta
 
     async def _take_off(self) -> bool:
         return await take_off(
@@ -194,6 +195,11 @@ class Agent:
         self.steps += 1
         if out.fire_delta is not None:
             self.mesh.publish(out.fire_delta)
+            if not self.reported_fire:  # the operator's sign that the camera works
+                self.reported_fire = True
+                d = out.fire_delta
+                log.info("uav %d: first fire delta from the camera, %d cells on, %d off "
+                         "(t = %.0f s)", self.uav, len(d.on), len(d.off), t)  # fmt: skip
         if self.cadence.state_due(k):
             st = self.ap.status
             mode = "formation" if st.mode == OFFBOARD else "autopilot"

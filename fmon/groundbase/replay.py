@@ -101,6 +101,7 @@ class _Picture:
         self.footprints: list[np.ndarray] = [np.empty(0, np.int64)] * n
         self.maps: dict[int, np.ndarray] = {}
         self.collisions = 0
+        self.min_separation_m = math.inf  #: the world sim's closest approach of two planes
         self.pairs: set[tuple[int, int]] = set()  #: conflicts reported in this second
 
     def take(self, kind: str, msg) -> None:
@@ -109,6 +110,7 @@ class _Picture:
             changed = new != self.truth.fire
             self.truth.apply(np.flatnonzero(changed & new), np.flatnonzero(changed & ~new))
             self.collisions = msg.collisions
+            self.min_separation_m = min(self.min_separation_m, msg.min_separation_m)
         elif msg.uav >= self.n:
             return
         elif kind == "state":
@@ -195,5 +197,6 @@ def replay_mission(path: str | Path, duration_s: float | None = None) -> tuple[M
         fire_start=_cell_states(fire), fire_end=_cell_states(now.truth.fire),
         fire_frames=frames,
         stats={"collisions": float(now.collisions), "records_skipped": float(skipped),
+               "min_separation_m": now.min_separation_m,
                **now.edge_age.stats()},
     )  # fmt: skip

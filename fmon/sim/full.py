@@ -104,7 +104,7 @@ class Supervisor:
         while text not in child.log_path.read_text(errors="replace"):
             self.check()
             if time.monotonic() > deadline:
-                raise FullRunError(f"{child.name} did not start within {timeout_s:g} s: "
+                raise FullRunError(f"{child.name} did not say {text!r} within {timeout_s:g} s: "
                                    f"{child.last_line()}")  # fmt: skip
             time.sleep(0.05)
 
