@@ -12,7 +12,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from fmon import cli_data, cli_flight, cli_ground
+from fmon import cli_data, cli_flight, cli_ground, cli_outputs
 from fmon.cli_common import (
     EXIT_BAD_INPUT,
     JsonOpt,
@@ -288,10 +288,37 @@ def experiments(
 
 @app.command("tune")
 def tune_cmd(
-    population: Annotated[int, typer.Option(min=4, max=10_000)] = 50,
-    generations: Annotated[int, typer.Option(min=1, max=100_000)] = 200,
-    scenarios: Annotated[int, typer.Option(min=1, max=1000)] = 6,
-    seed: Annotated[int, typer.Option(min=0)] = 0,
+    population: Annotated[
+        int,
+        typer.Option(
+            min=4,
+            max=10_000,
+            help="Individuals (sets of the eight constants) per generation.",
+        ),
+    ] = 50,
+    generations: Annotated[
+        int,
+        typer.Option(
+            min=1,
+            max=100_000,
+            help="Generations to evolve (each scores the whole population).",
+        ),
+    ] = 200,
+    scenarios: Annotated[
+        int,
+        typer.Option(
+            min=1,
+            max=1000,
+            help="Training scenarios (missions flown) each individual is scored on.",
+        ),
+    ] = 6,
+    seed: Annotated[
+        int,
+        typer.Option(
+            min=0,
+            help="Random seed of the GA and of its scenarios.",
+        ),
+    ] = 0,
     workers: Annotated[int, typer.Option(min=1, help="Worker processes.")] = 2,
     out: Annotated[Path, typer.Option(help="Constants TOML to write.")] = Path(
         "constants/tuned.toml"
@@ -339,7 +366,7 @@ def tune_cmd(
     record = {"constants": dict(zip(tuning.ga.GENES, best.tolist(), strict=True)),
               "training_fitness": train, "held_out_fitness": held, "out": str(out),
               "checkpoint": str(ckpt), "generations": run.generations}  # fmt: skip
-    typer.echo(json.dumps(record) if json_out else f"{note}\nconstants {out}")
+    typer.echo(cli_outputs.strict_json(record) if json_out else f"{note}\nconstants {out}")
 
 
 def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):

@@ -86,7 +86,7 @@ def groundbase_start(
         typer.Option(
             min=1.0,
             max=86_400.0,
-            help="The mission's length, announced to the team (default: the file's).",
+            help="The mission's length (mission s), announced to the team (default: the file's).",
         ),
     ] = None,
     resume: Annotated[

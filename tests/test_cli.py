@@ -105,3 +105,36 @@ def test_counts_read_as_words(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("small: 1 UAV, 5 s of mission in ")
     assert "━" not in r.stdout  # the progress bar went to stderr
+
+
+def _parameters():
+    import typer
+
+    from fmon.cli import app
+
+    def walk(cmd, path):
+        if hasattr(cmd, "commands"):
+            for name, sub in cmd.commands.items():
+                yield from walk(sub, [*path, name])
+        else:
+            for p in cmd.params:
+                yield " ".join(path), p
+
+    yield from walk(typer.main.get_command(app), [])
+
+
+def test_every_option_says_what_it_is_and_every_quantity_its_unit() -> None:
+    import re
+
+    unit = re.compile(r"\b(s|seconds?|mission s|m|m/s|mAh|days?|fraction|per wall second)\b",
+                      re.IGNORECASE)  # fmt: skip
+    params = list(_parameters())
+    assert len(params) > 100  # the whole tree was walked
+    quantities = 0
+    for where, p in params:
+        text = getattr(p, "help", None) or ""
+        assert text.strip(), f"fmon {where} {p.name}: no help"
+        if p.type_descriptor.annotation is float:  # a quantity: seconds, metres, a ratio
+            assert unit.search(text), f"fmon {where} --{p.name}: no unit in {text!r}"
+            quantities += 1
+    assert quantities >= 15
