@@ -15,6 +15,7 @@ import typer
 from fmon import cli_data, cli_flight, cli_ground, cli_outputs
 from fmon.cli_common import (
     EXIT_BAD_INPUT,
+    ClusterOpt,
     JsonOpt,
     MissionOpt,
     PaperOpt,
@@ -237,7 +238,9 @@ def _fly_full(
 
 @app.command("experiments")
 def experiments(
-    reps: Annotated[int, typer.Option(min=1, max=100, help="Repetitions (seeds 0..reps-1).")] = 3,
+    reps: Annotated[
+        int, typer.Option(min=1, max=100_000, help="Repetitions (seeds 0..reps-1).")
+    ] = 3,
     out: Annotated[
         Path | None,
         typer.Option(help="Directory for the tables and figures [out/experiments(-paper)]."),
@@ -248,13 +251,19 @@ def experiments(
     workers: Annotated[int, typer.Option(min=1, help="Worker processes.")] = 2,
     duration: Annotated[float | None, typer.Option(min=1.0, help="Simulated seconds.")] = None,
     paper: PaperOpt = False,
+    cluster: ClusterOpt = None,
 ) -> None:
     """Run the paper's experiments (table 2) x repetitions: CSV, Markdown, figures 8-12."""
     from fmon import plots
     from fmon.sim import experiments as ex
+    from fmon.sim.pool import ClusterError, check
 
     out = out or Path("out/experiments-paper" if paper else "out/experiments")
     names = tuple(only) if only else ex.EXPERIMENTS
+    try:
+        check(cluster)
+    except ClusterError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
     for name in names:
         load_mission(name)  # fail early, one line, on a bad name
     done = 0
@@ -269,10 +278,14 @@ def experiments(
             err=True,
         )
 
-    runs = ex.run_all(names, reps, workers, duration, tick, paper)
+    try:
+        runs = ex.run_all(names, reps, workers, duration, tick, paper, cluster)
+    except ClusterError as err:
+        raise fail(str(err)) from None
     rows = ex.summary_rows(runs)
     try:
         table = ex.write_csv(rows, out / "summary.csv")
+        per_run = ex.write_runs_csv(runs, out / "runs.csv")
         md = out / "summary.md"
         md.write_text(ex.markdown(rows))
         curves = ex.mean_curves(runs)
@@ -283,7 +296,7 @@ def experiments(
     except OSError as err:
         raise fail(f"cannot write to {out}: {err}") from None
     typer.echo(ex.markdown(rows))
-    typer.echo(f"tables {table} {md}\nfigures {' '.join(str(f) for f in figs)}")
+    typer.echo(f"tables {table} {md} {per_run}\nfigures {' '.join(str(f) for f in figs)}")
 
 
 @app.command("tune")
@@ -331,10 +344,16 @@ def tune_cmd(
         int, typer.Option(min=0, help="Held-out scenarios to score the best on.")
     ] = 6,
     json_out: JsonOpt = False,
+    cluster: ClusterOpt = None,
 ) -> None:
     """Tune the eight formation constants with the paper's GA (sec. 5.2.6)."""
     from fmon.sim import tune as tuning
+    from fmon.sim.pool import ClusterError, check
 
+    try:
+        check(cluster)
+    except ClusterError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
     ckpt = checkpoint or resume or out.with_suffix(".ckpt.json")
     if resume is not None:
         try:
@@ -348,7 +367,9 @@ def tune_cmd(
     except OSError as err:
         raise fail(f"cannot write checkpoint {ckpt}: {err}") from None
     try:
-        run, best = _tune_with_progress(tuning, run, ckpt, workers, quiet=json_out)
+        run, best = _tune_with_progress(tuning, run, ckpt, workers, cluster, quiet=json_out)
+    except ClusterError as err:
+        raise fail(str(err)) from None
     except KeyboardInterrupt:
         raise fail(f"interrupted; resume with --resume {ckpt}", 130) from None
     held = tuning.held_out_fitness(best, run.seed, held_out) if held_out else float("nan")
@@ -369,9 +390,10 @@ def tune_cmd(
     typer.echo(cli_outputs.strict_json(record) if json_out else f"{note}\nconstants {out}")
 
 
-def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):
+def _tune_with_progress(tuning, run, ckpt: Path, workers: int, cluster: str | None,
+                        quiet: bool):  # fmt: skip
     if quiet:
-        return tuning.tune(run, ckpt, workers)
+        return tuning.tune(run, ckpt, workers, cluster=cluster)
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
 
@@ -386,7 +408,7 @@ def _tune_with_progress(tuning, run, ckpt: Path, workers: int, quiet: bool):
         def tick(r: dict[str, float]) -> None:
             bar.update(task, completed=r["generation"] + 1, best=r["best"], mean=r["mean"])
 
-        return tuning.tune(run, ckpt, workers, tick)
+        return tuning.tune(run, ckpt, workers, tick, cluster)
 
 
 cli_flight.register(app)

@@ -33,6 +33,14 @@ PaperOpt = Annotated[
     ),
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+ClusterOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--cluster",
+        help="Run on a Dask cluster: 'local' (a LocalCluster of --workers processes) or a "
+        "scheduler's tcp://HOST:PORT (docs/sweeps.md; needs fmon[cluster]).",
+    ),
+]
 #: how fast mission time runs, the same range for every command that has a clock: above 20x
 #: an agent's control loop no longer keeps up on one core (docs/results)
 SpeedOpt = Annotated[

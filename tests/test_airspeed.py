@@ -142,7 +142,7 @@ def test_the_experiments_summary_takes_the_lowest_airspeed_of_its_runs(tmp_path)
     metrics = dict.fromkeys(METRIC_NAMES, 1.0)
 
     def run(exp: str, seed: int, stats: dict[str, float]) -> RunSummary:
-        return RunSummary(exp, seed, metrics, metrics, stats, [], 1.0)
+        return RunSummary(exp, seed, metrics, metrics, stats, np.empty((0, 0)), 1.0)
 
     rows = summary_rows([
         run("a", 0, {"min_separation_m": 80.0, "min_airspeed_station_m_s": 16.4}),

@@ -107,7 +107,11 @@ def test_full_stack_matches_the_offline_engine_on_the_small_mission(tmp_path):
     assert full["uavs"] == 4
     offline = Engine(SMALL, uavs=4, seed=full["seed"]).run().final
     assert abs(full["metrics"]["va_coverage"] - offline["va_coverage"]) <= 0.10
-    assert full["metrics"]["collisions"] == 0
+    # the world's own account of any collision (time, pair, distance) when there is one
+    world_log = (tmp_path / "simplane.log").read_text()
+    assert full["metrics"]["collisions"] == 0, [ln for ln in world_log.splitlines()
+                                                 if "collision" in ln]  # fmt: skip
+    assert full["stats"]["min_separation_m"] > 2 * SMALL.uav.safety_radius_m
     assert 0.0 <= full["metrics"]["uav_coverage"] <= 1.0
     for k in range(4):
         report = json.loads((tmp_path / f"agent-{k}.json").read_text())

@@ -273,6 +273,11 @@ class PairEpisodes:
         """Whether some pair is in an episode now."""
         return bool(self._active)
 
+    @property
+    def pairs(self) -> frozenset[tuple[int, int]]:
+        """The (lower, higher) pairs in an episode now."""
+        return frozenset(self._active)
+
     def update(self, pairs: Iterable[tuple[int, int]]) -> int:
         """Give the pairs for which the condition holds now; return the new onsets."""
         now = {(min(a, b), max(a, b)) for a, b in pairs if a != b}

@@ -1,8 +1,9 @@
 """The paper's experiments (table 2) with repetitions: tables and figures like figs. 8-12.
 
 Each experiment runs ``reps`` times with seeds 0..reps-1 on the offline engine, in worker
-processes. The summary holds, per experiment, the mean (and spread) over repetitions of the
-final and of the time-averaged metrics; the curves are the per-second means.
+processes or on a Dask cluster (``sim/pool.py``). The summary holds, per experiment, the
+mean (and spread) over repetitions of the final and of the time-averaged metrics; the
+curves are the per-second means; ``runs.csv`` has every run.
 """
 
 from __future__ import annotations
@@ -15,9 +16,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from fmon import mission as mission_mod
-from fmon.core.run_result import METRIC_NAMES
+from fmon.core.run_result import METRIC_NAMES, RunResult
+from fmon.sim import pool as pool_mod
 from fmon.sim.engine import Engine
 
 EXPERIMENTS = ("exp1", "exp2", "exp2_1", "exp3", "exp3_1", "exp4", "exp5")
@@ -30,8 +33,18 @@ class RunSummary:
     final: dict[str, float]
     averaged: dict[str, float]
     stats: dict[str, float]
-    series: list[dict[str, float]]
+    #: (seconds, columns) per-second rows as one float array: a thousand-seed sweep holds
+    #: every run's curve (``mean_curves``) in a tenth of what a list of dicts takes
+    series: npt.NDArray[np.float64]
     wall_seconds: float
+    columns: tuple[str, ...] = ()
+
+    @classmethod
+    def of(cls, experiment: str, seed: int, r: RunResult) -> RunSummary:
+        columns = tuple(r.series[0]) if r.series else ()
+        rows = np.array([[row[k] for k in columns] for row in r.series], dtype=np.float64)
+        return cls(experiment, seed, r.final, r.averaged(), r.stats,
+                   rows.reshape(len(r.series), len(columns)), r.wall_seconds, columns)  # fmt: skip
 
 
 def run_one(
@@ -41,21 +54,26 @@ def run_one(
     m = mission_mod.load(experiment)
     if paper:
         m = mission_mod.paper_profile(m)
-    r = Engine(m, seed=seed, duration_s=duration_s).run()
-    return RunSummary(experiment, seed, r.final, r.averaged(), r.stats, r.series, r.wall_seconds)
+    return RunSummary.of(experiment, seed, Engine(m, seed=seed, duration_s=duration_s).run())
 
 
 def run_all(
     experiments: tuple[str, ...], reps: int, workers: int, duration_s: float | None = None,
     progress: Callable[[RunSummary], None] | None = None, paper: bool = False,
+    cluster: str | None = None,
 ) -> list[RunSummary]:  # fmt: skip
-    """Every experiment x repetition, in ``workers`` processes; results in a stable order."""
+    """Every experiment x repetition, in ``workers`` processes or on a Dask cluster
+    (``sim/pool.py``); results in a stable order whichever finishes first."""
     jobs = [(e, s) for e in experiments for s in range(reps)]
     out: dict[tuple[str, int], RunSummary] = {}
-    with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+    with pool_mod.executor(workers, cluster) as pool:
         futures = {pool.submit(run_one, e, s, duration_s, paper): (e, s) for e, s in jobs}
         for fut in cf.as_completed(futures):
-            res = fut.result()
+            try:
+                res = fut.result()
+            except Exception as err:  # a worker's failure, whatever it was: one line
+                e, s = futures[fut]
+                raise pool_mod.RunError.of(f"{e} seed {s}", err) from err
             out[futures[fut]] = res
             if progress:
                 progress(res)
@@ -66,13 +84,23 @@ def mean_curves(runs: list[RunSummary]) -> dict[str, list[dict[str, float]]]:
     """Per experiment, the per-second mean of every metric over its repetitions."""
     curves: dict[str, list[dict[str, float]]] = {}
     for exp in dict.fromkeys(r.experiment for r in runs):
-        group = [r.series for r in runs if r.experiment == exp]
-        length = min(len(s) for s in group)
-        curves[exp] = [
-            {k: float(np.mean([s[i][k] for s in group])) for k in group[0][0]}
-            for i in range(length)
-        ]
+        group = [r for r in runs if r.experiment == exp]
+        length = min(len(r.series) for r in group)
+        mean = np.mean([r.series[:length] for r in group], axis=0)
+        columns = group[0].columns
+        curves[exp] = [dict(zip(columns, map(float, row), strict=True)) for row in mean]
     return curves
+
+
+def write_runs_csv(runs: list[RunSummary], path: Path) -> Path:
+    """One row per run (experiment, seed, final metrics, stats, wall seconds): the whole
+    distribution of a sweep, where ``summary_rows`` keeps mean and spread."""
+    stats = list(dict.fromkeys(k for r in runs for k in r.stats))
+    rows = [{"experiment": r.experiment, "seed": r.seed,
+             **{f"final_{k}": r.final[k] for k in METRIC_NAMES},
+             **{k: r.stats.get(k, math.nan) for k in stats},
+             "wall_seconds": round(r.wall_seconds, 3)} for r in runs]  # fmt: skip
+    return write_csv(rows, path)
 
 
 def summary_rows(runs: list[RunSummary]) -> list[dict[str, float | str]]:

@@ -42,6 +42,7 @@ from fmon.core import fire_spread, metrics, placement
 from fmon.core.fire_map import FireMaps, MapRadii
 from fmon.core.grid import Grid
 from fmon.sim import ga
+from fmon.sim import pool as pool_mod
 
 PENALTY = 10.0  #: fitness lost per unit of the share of VA-steps inside the augmentation map
 KINDS = {"small": (50, 60.0, 250), "large": (100, 40.0, 500)}  # cells, cell_m, steps
@@ -164,7 +165,10 @@ def evaluate(
     if pool is None:
         scores = [score(population, s, kind) for s, kind in plan]
     else:
-        scores = list(pool.map(score, [population] * len(plan), *zip(*plan, strict=True)))
+        try:
+            scores = list(pool.map(score, [population] * len(plan), *zip(*plan, strict=True)))
+        except Exception as err:  # a worker's failure, whatever it was: one line
+            raise pool_mod.RunError.of("a GA scenario", err) from err
     return np.mean(scores, axis=0)
 
 
@@ -221,41 +225,48 @@ class Run:
 
 def tune(
     run: Run, checkpoint: Path | None, workers: int,
-    progress: Callable[[dict[str, float]], None] | None = None,
+    progress: Callable[[dict[str, float]], None] | None = None, cluster: str | None = None,
 ) -> tuple[Run, npt.NDArray[np.float64]]:  # fmt: skip
     """Run (or continue) the GA to its last generation; return the run and the best genes.
 
-    Each generation: evaluate, record best and mean, breed (not after the last), checkpoint.
+    Each generation: evaluate (inline for one worker and no cluster, else in ``workers``
+    processes or on the Dask cluster: ``sim/pool.py``), record best and mean, breed (not
+    after the last), checkpoint.
     """
+    if cluster is None and workers <= 1:
+        return _tune(run, checkpoint, None, progress)
+    with pool_mod.executor(workers, cluster) as pool:
+        return _tune(run, checkpoint, pool, progress)
+
+
+def _tune(
+    run: Run, checkpoint: Path | None, pool: cf.Executor | None,
+    progress: Callable[[dict[str, float]], None] | None,
+) -> tuple[Run, npt.NDArray[np.float64]]:  # fmt: skip
     plan = scenario_plan(run.seed, run.scenarios)
     rng = np.random.default_rng()
     rng.bit_generator.state = run.rng_state
-    pool = cf.ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
-    try:
-        fitness = evaluate(run.population, plan, pool)
-        while True:
-            best = int(np.argmax(fitness))
-            record = {
-                "generation": run.generation, "best": float(fitness[best]),
-                "mean": float(fitness.mean()), "genes": run.population[best].tolist(),
-            }  # fmt: skip
-            if len(run.history) <= run.generation:
-                run.history.append(record)
-            if progress:
-                progress(record)
-            if run.generation + 1 >= run.generations:
-                if checkpoint is not None:
-                    run.save(checkpoint)
-                return run, run.population[best].copy()
-            run.population = ga.next_generation(run.population, fitness, rng)
-            run.generation += 1
-            run.rng_state = rng.bit_generator.state
+    fitness = evaluate(run.population, plan, pool)
+    while True:
+        best = int(np.argmax(fitness))
+        record = {
+            "generation": run.generation, "best": float(fitness[best]),
+            "mean": float(fitness.mean()), "genes": run.population[best].tolist(),
+        }  # fmt: skip
+        if len(run.history) <= run.generation:
+            run.history.append(record)
+        if progress:
+            progress(record)
+        if run.generation + 1 >= run.generations:
             if checkpoint is not None:
                 run.save(checkpoint)
-            fitness = evaluate(run.population, plan, pool)
-    finally:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
+            return run, run.population[best].copy()
+        run.population = ga.next_generation(run.population, fitness, rng)
+        run.generation += 1
+        run.rng_state = rng.bit_generator.state
+        if checkpoint is not None:
+            run.save(checkpoint)
+        fitness = evaluate(run.population, plan, pool)
 
 
 def held_out_fitness(genes: npt.NDArray[np.float64], seed: int, scenarios: int) -> float:

@@ -59,7 +59,7 @@ class World:
         while t >= self.next_fire and self.fire.steps < m.mission.fire_updates:
             self.fire.step()
             self.next_fire += self.fire_every
-        self._separation(states, airborne)
+        self._separation(t, states, airborne)
         if t >= self.next_sense:
             self.next_sense = max(self.next_sense + self.sense_period, t)
             for k, up in enumerate(airborne):
@@ -89,7 +89,7 @@ class World:
         )
         self.mesh.put(messages.encode(frame), "sense", k)
 
-    def _separation(self, s: PlaneStates, airborne: list[bool]) -> None:
+    def _separation(self, t: float, s: PlaneStates, airborne: list[bool]) -> None:
         up = np.flatnonzero(airborne)
         if up.size < 2:
             return
@@ -98,7 +98,11 @@ class World:
         d[np.diag_indices(up.size)] = np.inf
         self.min_separation_m = min(self.min_separation_m, float(d.min()))
         pairs = metrics.close_pairs(pos, 2.0 * self.m.uav.safety_radius_m)
-        before = self.collisions.count
+        before = set(self.collisions.pairs)
         self.collisions.update([(int(up[i]), int(up[j])) for i, j in pairs])
-        if self.collisions.count > before:
-            log.warning("world: collision, %d so far", self.collisions.count)
+        for a, b in sorted(set(self.collisions.pairs) - before):  # who, when, where
+            log.warning("world: collision at t = %.1f s: planes %d and %d %.1f m apart at "
+                        "%.0f and %.0f m, %d so far", t, a, b,
+                        math.dist((s.east_m[a], s.north_m[a], s.alt_m[a]),
+                                  (s.east_m[b], s.north_m[b], s.alt_m[b])),
+                        s.alt_m[a], s.alt_m[b], self.collisions.count)  # fmt: skip
