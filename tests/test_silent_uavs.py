@@ -8,6 +8,8 @@ import time
 import msgspec
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fmon import mission
 from fmon.core import messages, metrics
@@ -78,6 +80,40 @@ def test_the_orphans_track_is_its_course_then_straight_home() -> None:
     assert (e, n) == pytest.approx((20.0, -200.0))  # 1 s on course, then 10 s south at 20 m/s
     assert (ve, vn) == pytest.approx((0.0, -20.0))
     assert orphan_position(*here, 100.0, (20.0, -1000.0), 1.0) == (20.0, -1000.0, 0.0, 0.0)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(-3000, 3000),
+            st.floats(-3000, 3000),
+            st.floats(-25, 25),
+            st.floats(-25, 25),
+            st.floats(0, 120),
+        ),
+        max_size=12,
+    ),
+    st.floats(50, 2000),
+)
+def test_orphans_near_finds_exactly_the_orphans_flown_within_the_radius(peers, radius) -> None:
+    """The far-away shortcut (at most speed x age from its last state) drops none."""
+    from fmon.core.failsafe import orphan_position, orphans_near
+
+    homes = ((-500.0, -500.0), (2500.0, 0.0))
+    t = 200.0
+    silent = [msgspec.structs.replace(_state(0, t - age), uav=k, east_m=e, north_m=n,
+                                      vel_east_m_s=ve, vel_north_m_s=vn)
+              for k, (e, n, ve, vn, age) in enumerate(peers)]  # fmt: skip
+    found = orphans_near(silent, 100.0, 50.0, t, radius, homes, 1.0)
+    brute = []
+    for s in silent:
+        home = homes[s.uav] if s.uav < len(homes) else (s.east_m, s.north_m)
+        e, n, _, _ = orphan_position(s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s,
+                                     t - s.t, home, 1.0)  # fmt: skip
+        if np.hypot(e - 100.0, n - 50.0) < radius:
+            brute.append(s.uav)
+    assert [o.uav for o in found] == brute
 
 
 def test_a_silent_peer_stays_an_obstacle_until_it_has_climbed_out() -> None:

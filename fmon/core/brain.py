@@ -124,8 +124,11 @@ class Brain:
         self._previous: dict[int, UavState] = {}
         self._avoid_until = -math.inf
         self._next_sweep_t = -math.inf
-        #: when this UAV's own camera last saw each cell (its eyes beat a peer's old map)
-        self._seen_t = np.full(cfg.maps.grid.size, -np.inf, dtype=np.float64)
+        #: when this UAV's own camera last saw each cell (mission s: its eyes beat a peer's
+        #: old map). float32: half the memory of the largest per-UAV map, and steps 8 ms
+        #: apart at a day's mission time, far finer than the camera's frames; compared only
+        #: with float32 times (``MapSync``)
+        self._seen_t = np.full(cfg.maps.grid.size, -np.inf, dtype=np.float32)
         #: snapshots and repair
         self._sync = MapSync(uav, self.maps, self._seen_t, cfg.maps.max_repair_cells)
         self._fire_grid = avoidance.FireGrid(self.maps.fire, cfg.maps.grid.cell_m)

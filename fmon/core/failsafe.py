@@ -118,9 +118,15 @@ def orphans_near(
     where it was last heard if unknown): obstacles for collision avoidance."""
     out = []
     for s in silent:
+        age = t - s.t
+        # its failsafe flies it at its speed, so it is within speed x age of where it was
+        # last heard: a peer that fell silent far away (out of radio range) costs one hypot
+        reach = math.hypot(s.vel_east_m_s, s.vel_north_m_s) * abs(age)
+        if math.hypot(s.east_m - east_m, s.north_m - north_m) - reach >= radius_m:
+            continue
         home = homes[s.uav] if s.uav < len(homes) else (s.east_m, s.north_m)
         e, n, ve, vn = orphan_position(
-            s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s, t - s.t, home, offboard_loss_s
+            s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s, age, home, offboard_loss_s
         )
         if math.hypot(e - east_m, n - north_m) < radius_m:
             out.append(Neighbour(s.uav, e, n, ve, vn))

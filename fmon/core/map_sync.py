@@ -26,7 +26,7 @@ class MapSync:
     repair of its map from its peers'."""
 
     def __init__(
-        self, uav: int, maps: FireMaps, seen_t: npt.NDArray[np.float64], max_cells: int
+        self, uav: int, maps: FireMaps, seen_t: npt.NDArray[np.float32], max_cells: int
     ) -> None:
         """``seen_t``: when this UAV's camera last saw each cell (kept by the brain);
         ``max_cells``: the most cells one snapshot may add."""
@@ -39,8 +39,9 @@ class MapSync:
         self._packed_digest: str | None = None
         self._packed_version = -1
         #: when each cell was added from a snapshot (hearsay), -inf if it was not; cleared
-        #: once this UAV's own camera sees the cell
-        self._hearsay_t = np.full(maps.grid.size, -np.inf)
+        #: once this UAV's own camera sees the cell. float32, as ``seen_t``: times of the
+        #: two are compared rounded alike
+        self._hearsay_t = np.full(maps.grid.size, -np.inf, dtype=np.float32)
         self._hearsay = np.zeros(maps.grid.size, dtype=bool)
 
     def repair(self, snap: MapSnapshot) -> None:
@@ -63,7 +64,7 @@ class MapSync:
             ids = cells_only_in(snap.bits, ours, self.maps.grid.size)
         except MessageError:
             return  # a map for another grid: another mission's message
-        ids = ids[self._seen_t[ids] < snap.t]
+        ids = ids[self._seen_t[ids] < np.float32(snap.t)]
         near = ids[self._near_known_fire()[ids]][: self.max_cells]
         self.refused += int(ids.size - near.size)
         ids = near
