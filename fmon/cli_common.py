@@ -57,6 +57,14 @@ ZenohOpt = Annotated[
 ]
 
 
+ZenohModeOpt = Annotated[
+    str,
+    typer.Option(
+        "--zenoh-mode",
+        help="peer: one of the flat mesh; client: reach the team through the one relay "
+        "--zenoh names (fmon relay, docs/relays.md).",
+    ),
+]
 CredentialsOpt = Annotated[
     Path | None,
     typer.Option(
@@ -70,9 +78,10 @@ InsecureOpt = Annotated[
 ]
 
 
-def member_credentials(path: Path | None, insecure: bool, name: str):
-    """The checked credentials of member ``name`` at ``path``; None with ``--insecure``; one
-    error line if neither or both are given, or the folder is not ``name``'s."""
+def member_credentials(path: Path | None, insecure: bool, name: str | list[str]):
+    """The checked credentials of member ``name`` (or one of the names) at ``path``; None
+    with ``--insecure``; one error line if neither or both are given, or the folder is not
+    ``name``'s."""
     if insecure:
         if path is not None:
             raise fail("--credentials and --insecure: choose one", EXIT_BAD_INPUT)
@@ -87,8 +96,10 @@ def member_credentials(path: Path | None, insecure: bool, name: str):
         creds = credentials.load(path)
     except credentials.CredentialError as err:
         raise fail(str(err), EXIT_BAD_INPUT) from None
-    if creds.name != name:
-        raise fail(f"credentials {path} belong to {creds.name!r}; this process is {name!r}",
+    names = [name] if isinstance(name, str) else name
+    if creds.name not in names:
+        who = repr(name) if isinstance(name, str) else f"one of {names[0]!r}..{names[-1]!r}"
+        raise fail(f"credentials {path} belong to {creds.name!r}; this process is {who}",
                    EXIT_BAD_INPUT)  # fmt: skip
     return creds
 

@@ -20,6 +20,7 @@ from fmon.cli_common import (
     JsonOpt,
     MissionOpt,
     SpeedOpt,
+    ZenohModeOpt,
     ZenohOpt,
     command,
     fail,
@@ -307,6 +308,7 @@ def agent(
     listen: Annotated[
         list[str] | None, typer.Option(help="Zenoh endpoint to listen on (repeatable).")
     ] = None,
+    zenoh_mode: ZenohModeOpt = "peer",
     mission_timeout: Annotated[
         float, typer.Option(min=0.1, help="Seconds to wait for the ground base.")
     ] = 30.0,
@@ -337,7 +339,7 @@ def agent(
         uav=uav, mission_id=mission_id,
         autopilot_url=autopilot or f"udpin://127.0.0.1:{14540 + uav}", gcs_url=gcs,
         zenoh_connect=tuple(zenoh or [mesh_mod.default_endpoint(creds)]),
-        zenoh_listen=tuple(listen or []),
+        zenoh_listen=tuple(listen or []), zenoh_mode=zenoh_mode,
         mission_timeout_s=mission_timeout, autopilot_timeout_s=autopilot_timeout,
         stats_path=str(stats) if stats else None, credentials=creds,
     )  # fmt: skip

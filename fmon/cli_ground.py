@@ -43,22 +43,66 @@ def keys(
     days: Annotated[
         float, typer.Option(min=0.01, max=3650.0, help="Days the credentials are valid.")
     ] = 30.0,
+    relays: Annotated[
+        int, typer.Option(min=0, max=16, help="Relays to make (fmon relay, docs/relays.md).")
+    ] = 0,
 ) -> None:
     """Make a team's mesh credentials (docs/security.md).
 
     An authority and one folder per member (the ground base, the world sim, a monitor,
-    each UAV) to pass as --credentials, and a MAVLink signing key."""
+    each UAV, each relay) to pass as --credentials, and a MAVLink signing key."""
     from fmon.ports import credentials
 
     n = uavs or load_mission(mission).team.uavs
     try:
-        made = credentials.make_team(out, n, days)
+        made = credentials.make_team(out, n, days, relays=relays)
     except credentials.CredentialError as err:
         raise fail(str(err), EXIT_BAD_INPUT) from None
     for c in made:
         typer.echo(f"{c.name}: --credentials {c.directory}")
     typer.echo(f"team of {plural(n, 'UAV')}, valid {days:g} days; keep {out / 'ca.key'} off the "
                "aircraft: it makes new members")  # fmt: skip
+
+
+@command("relay")
+def relay(
+    listen: Annotated[
+        list[str],
+        typer.Option(
+            help="Zenoh endpoint to listen on (repeatable), e.g. "
+            "tls/0.0.0.0:7448: where agents and other relays connect."
+        ),
+    ],
+    connect: Annotated[
+        list[str] | None,
+        typer.Option(
+            help="Zenoh endpoint to connect to (repeatable): the ground base, or the "
+            "relay nearer to it."
+        ),
+    ] = None,
+    credentials: CredentialsOpt = None,
+    insecure: InsecureOpt = False,
+) -> None:
+    """A Zenoh router between agents and the ground base, for a team spread beyond one
+    radio's range (docs/relays.md): it forwards the team's messages, and applies the team's
+    access rules to what each link brings in.
+
+    It is one of the team's ``relay-<k>`` members (fmon keys --relays)."""
+    from fmon.ports import zenoh_mesh as mesh_mod
+    from fmon.ports.credentials import relay_names
+
+    creds = member_credentials(credentials, insecure, relay_names())
+    stop = stop_on_signals()
+    try:
+        router = mesh_mod.Mesh("", connect or [], listen, creds, mode="router")
+    except mesh_mod.MeshError as err:
+        raise fail(str(err)) from None
+    name = creds.name if creds else "relay"
+    to = f", connected to {', '.join(connect)}" if connect else ""
+    typer.echo(f"{name}: routing on {', '.join(listen)}{to}; Ctrl-C stops", err=True)
+    with router:
+        while not stop.wait(0.5):
+            pass
 
 
 groundbase_app = typer.Typer(help="The ground base: issues the mission, watches, records.")

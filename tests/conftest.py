@@ -7,6 +7,8 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
+import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO
@@ -38,12 +40,38 @@ def small() -> mission.Mission:
 
 @pytest.fixture(scope="session")
 def team(tmp_path_factory) -> Path:
-    """A team of 4's credentials (``fmon keys``): ``team / "uav-0"`` is UAV 0's folder."""
+    """A team of 4's credentials and two relays' (``fmon keys --relays 2``): ``team /
+    "uav-0"`` is UAV 0's folder, ``team / "relay-1"`` relay 1's."""
     from fmon.ports.credentials import make_team
 
     out = tmp_path_factory.mktemp("team") / "creds"
-    make_team(out, 4, days=1.0)
+    make_team(out, 4, days=1.0, relays=2)
     return out
+
+
+class Heard:
+    """What one Zenoh session received, thread-safe; ``wait_for`` a payload, bounded."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[str, bytes]] = []
+        self._cv = threading.Condition()
+
+    def __call__(self, key: str, payload: bytes) -> None:
+        with self._cv:
+            self.items.append((key, payload))
+            self._cv.notify_all()
+
+    def wait_for(self, payload: bytes, timeout_s: float = 10.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        with self._cv:
+            while not any(p == payload for _, p in self.items):
+                left = deadline - time.monotonic()
+                assert left > 0, f"{payload!r} never arrived; heard {self.items}"
+                self._cv.wait(left)
+
+    def payloads(self) -> set[bytes]:
+        with self._cv:
+            return {p for _, p in self.items}
 
 
 def disc_fire(m: mission.Mission, radius_cells: float = 12.0) -> np.ndarray:
@@ -151,6 +179,7 @@ def simplane():
 LIVE_MODULES = frozenset({
     "test_cot", "test_dashboard", "test_groundbase", "test_mesh_security", "test_simplane_cli",
     "test_simplane_gcs", "test_simplane_mavsdk", "test_stack", "test_state_world",
+    "test_relays",
 })  # fmt: skip
 
 

@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import datetime as dt
 import shutil
-import threading
 import time
 from collections.abc import Iterator
 
 import pytest
-from conftest import run_fmon
+from conftest import Heard, run_fmon
 
 from fmon.ports import credentials
 from fmon.ports.credentials import CredentialError, load, make_team
@@ -23,31 +22,6 @@ from fmon.ports.zenoh_mesh import Mesh, MeshError, access_control, wait_for_miss
 from fmon.sim.full import free_tcp_port
 
 pytestmark = pytest.mark.integration
-
-
-class Heard:
-    """What one session received, thread-safe; ``wait_for`` a key, bounded."""
-
-    def __init__(self) -> None:
-        self.items: list[tuple[str, bytes]] = []
-        self._cv = threading.Condition()
-
-    def __call__(self, key: str, payload: bytes) -> None:
-        with self._cv:
-            self.items.append((key, payload))
-            self._cv.notify_all()
-
-    def wait_for(self, payload: bytes, timeout_s: float = 10.0) -> None:
-        deadline = time.monotonic() + timeout_s
-        with self._cv:
-            while not any(p == payload for _, p in self.items):
-                left = deadline - time.monotonic()
-                assert left > 0, f"{payload!r} never arrived; heard {self.items}"
-                self._cv.wait(left)
-
-    def payloads(self) -> set[bytes]:
-        with self._cv:
-            return {p for _, p in self.items}
 
 
 @pytest.fixture
@@ -152,8 +126,12 @@ def test_the_rules_name_every_member_and_deny_the_rest():
     assert by_id["uav-2"]["flows"] == ["ingress"]
     assert "put" not in by_id["team-asks"]["messages"]  # a monitor may ask, never write
     team = next(s for s in acl["subjects"] if s["id"] == "team")
+    relays = {f"relay-{k}" for k in range(16)}  # docs/relays.md: they forward, as members
     assert set(team["cert_common_names"]) == {"base", "world", "monitor", "uav-0", "uav-1",
-                                              "uav-2"}  # fmt: skip
+                                              "uav-2"} | relays  # fmt: skip
+    assert by_id["relay"]["flows"] == ["ingress"]
+    policies = {p["rules"][0]: p["subjects"] for p in acl["policies"]}
+    assert policies["relay"] == ["relays"]
 
 
 def test_credentials_are_checked_before_the_mesh_opens(tmp_path, team):

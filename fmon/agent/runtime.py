@@ -76,6 +76,7 @@ class AgentOptions:
     gcs_url: str | None = None  #: a ground station the autopilot link is forwarded to
     zenoh_connect: tuple[str, ...] = ()
     zenoh_listen: tuple[str, ...] = ()
+    zenoh_mode: str = "peer"  #: "client": the team through one relay (``fmon relay``)
     mission_timeout_s: float = 30.0
     autopilot_timeout_s: float = 20.0
     stats_path: str | None = None
@@ -270,7 +271,11 @@ async def run(opts: AgentOptions) -> dict[str, object]:
         try:
             session = stack.enter_context(
                 ZenohSession(
-                    opts.mission_id, opts.zenoh_connect, opts.zenoh_listen, opts.credentials
+                    opts.mission_id,
+                    opts.zenoh_connect,
+                    opts.zenoh_listen,
+                    opts.credentials,
+                    opts.zenoh_mode,
                 )
             )
         except MeshError as err:

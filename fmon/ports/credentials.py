@@ -37,6 +37,9 @@ from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 BASE, WORLD, MONITOR = "base", "world", "monitor"
 MAX_TEAM = 256
+#: relays (Zenoh routers between the agents and the ground base, ``fmon relay``) a team's
+#: access rules know by name; ``make_team`` issues the first ``relays`` of them
+MAX_RELAYS = 16
 CA_NAME = "fmon team authority"
 
 
@@ -44,9 +47,20 @@ def uav_name(k: int) -> str:
     return f"uav-{k}"
 
 
-def team_names(team: int) -> list[str]:
-    """Every identity of a team of ``team`` UAVs, in the order ``make_team`` writes them."""
-    return [BASE, WORLD, MONITOR, *(uav_name(k) for k in range(team))]
+def relay_name(k: int) -> str:
+    return f"relay-{k}"
+
+
+def relay_names() -> list[str]:
+    """Every relay's name the access rules admit (``MAX_RELAYS``)."""
+    return [relay_name(k) for k in range(MAX_RELAYS)]
+
+
+def team_names(team: int, relays: int = 0) -> list[str]:
+    """Every identity of a team of ``team`` UAVs and ``relays`` relays, in the order
+    ``make_team`` writes them."""
+    return [BASE, WORLD, MONITOR, *(uav_name(k) for k in range(team)),
+            *(relay_name(k) for k in range(relays))]  # fmt: skip
 
 
 class CredentialError(ValueError):
@@ -143,12 +157,16 @@ def _member(
 
 
 def make_team(
-    out: Path, team: int, days: float = 30.0, hosts: tuple[str, ...] = ("localhost", "127.0.0.1")
-) -> list[Credentials]:
-    """Write a new authority and one bundle per member of a team of ``team`` UAVs into
-    ``out`` (created; existing credentials there are refused, never overwritten)."""
+    out: Path, team: int, days: float = 30.0, hosts: tuple[str, ...] = ("localhost", "127.0.0.1"),
+    relays: int = 0,
+) -> list[Credentials]:  # fmt: skip
+    """Write a new authority and one bundle per member of a team of ``team`` UAVs (and
+    ``relays`` relays) into ``out`` (created; existing credentials there are refused, never
+    overwritten)."""
     if not 1 <= team <= MAX_TEAM:
         raise CredentialError(f"a team has 1..{MAX_TEAM} UAVs, not {team}")
+    if not 0 <= relays <= MAX_RELAYS:
+        raise CredentialError(f"a team has 0..{MAX_RELAYS} relays, not {relays}")
     if not days > 0:
         raise CredentialError(f"credentials must be valid for some time, not {days} days")
     if (out / "ca.pem").exists():
@@ -162,7 +180,7 @@ def make_team(
         _write(out / "ca.key", _pem_key(ca_key), secret=True)
         _write(out / "mavlink.key", (secrets.token_hex(32) + "\n").encode(), secret=True)
         made = []
-        for name in team_names(team):
+        for name in team_names(team, relays):
             key, cert = _member(name, ca_key, ca, now, days, hosts)
             d = out / name
             d.mkdir(mode=0o700, exist_ok=True)
@@ -207,7 +225,7 @@ def load(directory: Path, now: dt.datetime | None = None) -> Credentials:
         name, team = str(roster["name"]), int(roster["team"])
     except (ValueError, KeyError, TypeError):
         raise CredentialError(f"{where}: roster.json is not a roster") from None
-    if not 1 <= team <= MAX_TEAM or name not in team_names(team):
+    if not 1 <= team <= MAX_TEAM or name not in team_names(team, MAX_RELAYS):
         raise CredentialError(f"{where}: {name!r} is not a member of a team of {team}")
     creds = Credentials(name, team, directory)
     pems = [_read(p) for p in (creds.ca, creds.cert, creds.key)]

@@ -34,7 +34,14 @@ from fmon.core import messages
 from fmon.core.admission import Gate
 from fmon.core.cadence import Inbox
 from fmon.mission import Mission
-from fmon.ports.credentials import BASE, WORLD, Credentials, team_names, uav_name
+from fmon.ports.credentials import (
+    BASE,
+    WORLD,
+    Credentials,
+    relay_names,
+    team_names,
+    uav_name,
+)
 from fmon.ports.protocols import Clock, PeerMessage
 
 log = logging.getLogger("fmon.mesh")
@@ -76,6 +83,11 @@ def access_control(team: int) -> dict[str, Any]:
     and ask. Anything not allowed is denied. Keys match any mission id (``fmon/*/``): one
     team's credentials serve each of its missions. Peers talk directly (Zenoh's default
     ``peer_to_peer`` routing, no forwarding), so the name on a link is the sender's.
+
+    A relay (``fmon relay``: a Zenoh router between agents and the ground base) forwards
+    what others said, so it may put any fmon key: the sender's own rules were applied where
+    it came in, at the first relay or peer it reached, which runs these same rules. A
+    relay's credentials are the team's trust in its forwarding (docs/security.md).
     """
     anyk = "fmon/*"
     rules = [
@@ -85,16 +97,19 @@ def access_control(team: int) -> dict[str, Any]:
         _rule("to-team", ["egress"], ["put", "reply", "declare_queryable"], [f"{anyk}/**"]),
         _rule("base", ["ingress"], ["put", "reply", "declare_queryable"], [f"{anyk}/mission"]),
         _rule("world", ["ingress"], ["put"], [f"{anyk}/sense/*", f"{anyk}/truth"]),
+        _rule("relay", ["ingress"], ["put", "reply", "declare_queryable"], [f"{anyk}/**"]),
     ]  # fmt: skip
     subjects = [
-        {"id": "team", "cert_common_names": team_names(team)},
+        {"id": "team", "cert_common_names": team_names(team) + relay_names()},
         {"id": BASE, "cert_common_names": [BASE]},
         {"id": WORLD, "cert_common_names": [WORLD]},
+        {"id": "relays", "cert_common_names": relay_names()},
     ]
     policies = [
         {"rules": ["team-asks", "to-team"], "subjects": ["team"]},
         {"rules": ["base"], "subjects": [BASE]},
         {"rules": ["world"], "subjects": [WORLD]},
+        {"rules": ["relay"], "subjects": ["relays"]},
     ]
     for k in range(team):
         name = uav_name(k)
@@ -132,18 +147,33 @@ def _check_schemes(endpoints: Sequence[str], creds: Credentials | None) -> None:
             raise MeshError(f"endpoint {e}: a TLS endpoint needs credentials (fmon keys)")
 
 
+#: Zenoh session modes a process may take: ``peer`` (the flat mesh), ``client`` (an agent,
+#: monitor or dashboard reaching the team through one relay), ``router`` (``fmon relay``)
+MODES = ("peer", "client", "router")
+
+
 def config(
-    connect: Sequence[str] = (), listen: Sequence[str] = (), creds: Credentials | None = None
-) -> zenoh.Config:
-    """A peer configuration: connect to ``connect``, listen on ``listen``, no multicast.
+    connect: Sequence[str] = (), listen: Sequence[str] = (), creds: Credentials | None = None,
+    mode: str = "peer",
+) -> zenoh.Config:  # fmt: skip
+    """A session configuration: connect to ``connect``, listen on ``listen`` (a peer or a
+    router; a client listens nowhere), no multicast.
 
     With ``creds``: mutual TLS (each side proves a certificate of the team's authority) and
     the team's ``access_control``; without, an open mesh anyone on the network can join.
     """
-    listen = list(listen) or [default_endpoint(creds).rsplit(":", 1)[0] + ":0"]
+    if mode not in MODES:
+        raise MeshError(f"Zenoh mode {mode!r}: one of {', '.join(MODES)}")
+    if mode == "client":
+        if listen:
+            raise MeshError("a Zenoh client listens nowhere: drop --listen, or be a peer")
+        if not connect:
+            raise MeshError("a Zenoh client needs a relay or peer to connect to")
+    else:
+        listen = list(listen) or [default_endpoint(creds).rsplit(":", 1)[0] + ":0"]
     _check_schemes([*connect, *listen], creds)
     c = zenoh.Config()
-    c.insert_json5("mode", json.dumps("peer"))
+    c.insert_json5("mode", json.dumps(mode))
     c.insert_json5("scouting/multicast/enabled", "false")
     for key, endpoints in (("connect", list(connect)), ("listen", listen)):
         try:
@@ -169,11 +199,11 @@ class Mesh:
 
     def __init__(
         self, mission_id: str, connect: Sequence[str] = (), listen: Sequence[str] = (),
-        creds: Credentials | None = None,
+        creds: Credentials | None = None, mode: str = "peer",
     ) -> None:  # fmt: skip
         self.mission_id = mission_id
         self.creds = creds
-        cfg = config(connect, listen, creds)
+        cfg = config(connect, listen, creds, mode)
         try:
             self.session = zenoh.open(cfg)
         except zenoh.ZError as err:
