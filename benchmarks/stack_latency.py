@@ -19,7 +19,13 @@ credentials, mutual TLS, the access rules; the listening peer is the team's moni
 an open one (plain TCP, no rules), so the cost of the security is measured on the same
 machine under the same load. The last line is one JSON object: both runs and the ratios.
 
-    python benchmarks/stack_latency.py [--uavs 8] [--duration 300] [--mission exp2_1]
+- Zenoh traffic: the payload bytes per second of each UAV's keys (fire, state, map) that
+  reached the listening peer, per UAV (what each agent adds to every link it is on).
+
+With several ``--uavs`` (``--uavs 4 8 16``) the whole measurement repeats per team size and
+the last line also says how CPU per agent and traffic per UAV grow with it.
+
+    python benchmarks/stack_latency.py [--uavs 8 ...] [--duration 300] [--mission exp2_1]
                                        [--modes secure,open]
 
 (The UAVs reach the exp2_1 fire after about two minutes; fire deltas flow from then on.)
@@ -88,6 +94,7 @@ def fly(args: argparse.Namespace, out: Path, secure: bool) -> tuple[dict[str, li
     out.mkdir(parents=True, exist_ok=True)
     sup = Supervisor(out)
     latencies: dict[str, list[float]] = {"fire": [], "state": []}
+    traffic: dict[str, int] = {}  #: payload bytes received, per kind of the UAVs' keys
     lock = threading.Lock()
     wall0 = time.monotonic()
     try:
@@ -111,6 +118,14 @@ def fly(args: argparse.Namespace, out: Path, secure: bool) -> tuple[dict[str, li
 
         peer.subscribe("fire/*", recorder("fire", messages.FireDelta))
         peer.subscribe("state/*", recorder("state", messages.UavState))
+
+        def count(key: str, payload: bytes) -> None:
+            kind = key.split("/")[2]
+            with lock:
+                traffic[kind] = traffic.get(kind, 0) + len(payload)
+
+        for kind in ("fire", "state", "map"):
+            peer.subscribe(f"{kind}/*", count)
         for k in range(args.uavs):
             sup.start(f"agent-{k}", stack.agent_args(
                 k, "--quiet", "--stats", str(out / f"agent-{k}.json")), tier=2)  # fmt: skip
@@ -125,12 +140,13 @@ def fly(args: argparse.Namespace, out: Path, secure: bool) -> tuple[dict[str, li
         peer.close()
     finally:
         sup.stop_all()
+    latencies["traffic"] = traffic  # type: ignore[assignment]
     return latencies, time.monotonic() - wall0
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--uavs", type=int, default=8)
+    parser.add_argument("--uavs", type=int, nargs="+", default=[8])
     parser.add_argument("--duration", type=float, default=300.0)
     parser.add_argument("--mission", default="exp2_1")
     parser.add_argument(
@@ -145,23 +161,39 @@ def main() -> None:
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     if not modes or set(modes) - {"secure", "open"}:
         parser.error("--modes: secure, open or secure,open")
-    out = Path(tempfile.mkdtemp(prefix="fmon-stack-"))
-    floor = machine_floor(args.uavs, args.floor_seconds, out)
-    results = {}
-    for mode in modes:
-        latencies, wall = fly(args, out / mode, mode == "secure")
-        print(f"--- {mode} mesh: {wall:.0f} s wall")
-        results[mode] = report(args, out / mode, floor, latencies, wall)
-    record: dict[str, object] = dict(results)
-    if len(results) == 2:
-        s, o = results["secure"], results["open"]
-        record["secure_over_open"] = {
-            k: round(s[k] / o[k], 3) if o[k] else None
-            for k in ("wall_seconds", "period_p99_ms_worst_agent", "cpu_percent_per_agent",
-                      "fire_delta_latency_p50_ms", "fire_delta_latency_p99_ms",
-                      "state_latency_p50_ms", "state_latency_p99_ms")
-        }  # fmt: skip
-    print(json.dumps(record))
+    top = Path(tempfile.mkdtemp(prefix="fmon-stack-"))
+    sizes, records = list(args.uavs), {}
+    for n in sizes:
+        args.uavs, out = n, top / f"{n}uav"
+        print(f"=== {n} agents")
+        floor = machine_floor(n, args.floor_seconds, out)
+        results = {}
+        for mode in modes:
+            latencies, wall = fly(args, out / mode, mode == "secure")
+            print(f"--- {mode} mesh: {wall:.0f} s wall")
+            results[mode] = report(args, out / mode, floor, latencies, wall)
+        record: dict[str, object] = dict(results)
+        if len(results) == 2:
+            s, o = results["secure"], results["open"]
+            record["secure_over_open"] = {
+                k: round(s[k] / o[k], 3) if o[k] else None
+                for k in ("wall_seconds", "period_p99_ms_worst_agent", "cpu_percent_per_agent",
+                          "fire_delta_latency_p50_ms", "fire_delta_latency_p99_ms",
+                          "state_latency_p50_ms", "state_latency_p99_ms")
+            }  # fmt: skip
+        records[n] = record
+    if len(sizes) == 1:
+        print(json.dumps(records[sizes[0]]))
+        return
+    first = modes[0]
+    growth = {}
+    for figure in ("cpu_percent_per_agent", "traffic_bytes_per_s_per_uav"):
+        values = [records[n][first][figure] for n in sizes]
+        slope = np.polyfit(np.log(sizes), np.log(values), 1)[0]
+        growth[figure] = {"by_uavs": dict(zip(map(str, sizes), values, strict=True)),
+                          "exponent": round(float(slope), 2)}  # fmt: skip
+        print(f"{figure} ({first} mesh): {values} at {sizes} agents, ~ N^{slope:.2f}")
+    print(json.dumps({"by_uavs": {str(n): r for n, r in records.items()}, "growth": growth}))
 
 
 def report(
@@ -204,7 +236,16 @@ def report(
     )
     worst = max(p99)
     floor_worst = max(floor["idle_sleeper_period_p99_ms"])
+    traffic = latencies["traffic"]  # type: ignore[call-overload]
+    per_uav = {k: round(v / wall / args.uavs, 1) for k, v in sorted(traffic.items())}
+    total = round(sum(traffic.values()) / wall / args.uavs, 1)
+    print(f"Zenoh payload per UAV: {total} B/s ({per_uav}); agents' period p99 worst "
+          f"{worst:.1f} ms = {worst / floor_worst:.2f} x the idle machine's sleepers' "
+          f"{floor_worst:.1f} ms")  # fmt: skip
     return {
+        "traffic_bytes_per_s_per_uav": total,
+        "traffic_bytes_per_s_per_uav_by_kind": per_uav,
+        "period_p99_over_idle_floor": round(worst / floor_worst, 3),
         "uavs": args.uavs, "mission_seconds": args.duration, "wall_seconds": round(wall, 1),
         "nominal_period_ms": nominal,
         "period_p50_ms": round(float(np.median(p50)), 2),

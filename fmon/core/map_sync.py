@@ -38,11 +38,10 @@ class MapSync:
         self._packed_bits = b""
         self._packed_digest: str | None = None
         self._packed_version = -1
-        #: when each cell was added from a snapshot (hearsay), -inf if it was not; cleared
-        #: once this UAV's own camera sees the cell. float32, as ``seen_t``: times of the
-        #: two are compared rounded alike
-        self._hearsay_t = np.full(maps.grid.size, -np.inf, dtype=np.float32)
-        self._hearsay = np.zeros(maps.grid.size, dtype=bool)
+        #: the cells added from snapshots (hearsay) and when, until this UAV's own camera
+        #: sees them: a few cells at most (a snapshot adds only what deltas missed), so a
+        #: dict, not two whole-grid maps per UAV; times float32-rounded, as ``seen_t``
+        self._hearsay: dict[int, np.float32] = {}
 
     def repair(self, snap: MapSnapshot) -> None:
         """Close the gap of a lost fire delta (the paper's sec. 7) from a peer's whole map.
@@ -71,18 +70,21 @@ class MapSync:
         if ids.size:
             added = self.maps.apply(ids, ())[0]
             self.repaired += int(added.size)
-            self._hearsay[added] = True
-            self._hearsay_t[added] = snap.t
+            at = np.float32(snap.t)
+            self._hearsay.update(dict.fromkeys(added.tolist(), at))
 
     def _near_known_fire(self) -> npt.NDArray[np.bool_]:
         """Cells within the augmentation kernel of the fire this UAV knows first-hand or
         from deltas (flat). The augmentation map itself while no hearsay is held."""
-        held = self._hearsay
-        if held.any():
-            held &= ~(self._seen_t >= self._hearsay_t)  # seen since: its own now
-        if not held.any():
+        if self._hearsay:
+            ids = np.fromiter(self._hearsay, np.int64, len(self._hearsay))
+            at = np.fromiter(self._hearsay.values(), np.float32, len(self._hearsay))
+            for cell in ids[self._seen_t[ids] >= at].tolist():  # seen since: its own now
+                del self._hearsay[cell]
+        if not self._hearsay:
             return self.maps.augmentation.reshape(-1)
-        known = self.maps.fire.reshape(-1) & ~held
+        known = self.maps.fire.reshape(-1).copy()
+        known[np.fromiter(self._hearsay, np.int64, len(self._hearsay))] = False
         shape = self.maps.grid.shape
         kernel = self.maps.kernels.augmentation
         near = cv2.dilate(known.reshape(shape).astype(np.uint8), kernel, borderValue=0)
