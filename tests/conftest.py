@@ -49,6 +49,19 @@ def team(tmp_path_factory) -> Path:
     return out
 
 
+def stop_processes(procs: Sequence[subprocess.Popen], grace_s: float = 15.0) -> None:
+    """SIGTERM every process, then wait for each; SIGKILL whoever outlives ``grace_s``."""
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(timeout=10)
+
+
 class Heard:
     """What one Zenoh session received, thread-safe; ``wait_for`` a payload, bounded."""
 

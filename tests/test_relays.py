@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from conftest import Heard, free_udp_base, run_fmon
+from conftest import Heard, free_udp_base, run_fmon, stop_processes
 
 from fmon.core import messages
 from fmon.ports.credentials import load
@@ -64,14 +64,7 @@ def chain(team: Path, tmp_path: Path) -> Iterator[dict[str, Mesh]]:
     finally:
         for m in opened:
             m.close()
-        for p in relays:
-            p.terminate()
-        for p in relays:
-            try:
-                p.wait(timeout=15)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=10)
+        stop_processes(relays)
 
 
 def _delta(uav: int, seq: int, cell: int) -> bytes:

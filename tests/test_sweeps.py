@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from fmon.sim import experiments, pool, tune
-from tests.conftest import run_fmon
+from tests.conftest import run_fmon, stop_processes
 
 pytest.importorskip("distributed")
 
@@ -74,14 +74,7 @@ def scheduler(tmp_path: Path) -> Iterator[str]:
             client.wait_for_workers(2, timeout=60)
         yield address
     finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=10)
+        stop_processes(procs[::-1])  # the workers before their scheduler
 
 
 def test_experiments_on_a_dask_scheduler_write_the_same_tables(tmp_path: Path,
