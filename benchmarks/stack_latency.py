@@ -165,6 +165,7 @@ def main() -> None:
     sizes, records = list(args.uavs), {}
     for n in sizes:
         args.uavs, out = n, top / f"{n}uav"
+        out.mkdir()
         print(f"=== {n} agents")
         floor = machine_floor(n, args.floor_seconds, out)
         results = {}
