@@ -104,6 +104,7 @@ def test_counts_use_int16_only_where_every_count_fits() -> None:
     can hold more fire cells than int16 can count gets int32, and a grid all on fire under
     it counts every cell (no wrap-around)."""
     assert count_dtype(disc_kernel(65.3)) is np.int16
+    assert count_dtype(np.ones((3, 3), np.uint8)) is np.int8  # the neighbours: at most 9
     big = disc_kernel(110.0)
     assert int(big.sum()) > np.iinfo(np.int16).max
     assert count_dtype(big) is np.int32

@@ -39,7 +39,7 @@ import numpy.typing as npt
 from fmon.core.grid import Grid
 
 BoolMap = npt.NDArray[np.bool_]
-CountMap = npt.NDArray[np.int16] | npt.NDArray[np.int32]
+CountMap = npt.NDArray[np.int8] | npt.NDArray[np.int16] | npt.NDArray[np.int32]
 ChangeObserver = Callable[[npt.NDArray[np.int64], npt.NDArray[np.int64]], None]
 
 RING_PRIORITY = 1.0
@@ -100,10 +100,17 @@ class Kernels:
         return {n: getattr(self, n) for n in ("adjacent", "augmentation", "va_area", "monitoring")}
 
 
-def count_dtype(kernel: npt.NDArray[np.uint8]) -> type[np.int16] | type[np.int32]:
-    """The narrowest integer that holds every count under ``kernel`` (at most its sum): int16
-    for the missions' (VA-area disc: 13,581), half the memory and bandwidth of int32."""
-    return np.int16 if int(kernel.sum()) <= np.iinfo(np.int16).max else np.int32
+def count_dtype(
+    kernel: npt.NDArray[np.uint8],
+) -> type[np.int8] | type[np.int16] | type[np.int32]:
+    """The narrowest integer that holds every count under ``kernel`` (at most its sum): int8
+    for the 3 x 3 neighbours, int16 for the missions' discs (VA area: 13,581), int32 beyond:
+    each UAV holds four count maps of the whole grid."""
+    total = int(kernel.sum())
+    for dtype in (np.int8, np.int16):
+        if total <= np.iinfo(dtype).max:
+            return dtype
+    return np.int32
 
 
 def convolve_count(fire: BoolMap, kernel: npt.NDArray[np.uint8]) -> CountMap:
