@@ -9,9 +9,11 @@ logged rejection (``Inbox``), never an exception in Zenoh's thread.
 
 Sessions are peers: the ground base listens (others connect to it), agents connect to the
 given endpoints and listen on loopback or the given endpoints; multicast scouting is off
-so that a test on loopback never reaches another machine. A process with credentials
-(``fmon.ports.credentials``) speaks only mutual TLS and applies the team's access rules
-(``access_control``): a stranger cannot join, and a member may publish only its own keys.
+so that a test on loopback never reaches another machine. Across relays (docs/relays.md)
+an agent is a client of one relay, and a relay (``fmon relay``) is a router. A process
+with credentials (``fmon.ports.credentials``) speaks only mutual TLS and applies the team's
+access rules (``access_control``): a stranger cannot join, and a member may publish only
+its own keys.
 """
 
 from __future__ import annotations
@@ -147,8 +149,8 @@ def _check_schemes(endpoints: Sequence[str], creds: Credentials | None) -> None:
             raise MeshError(f"endpoint {e}: a TLS endpoint needs credentials (fmon keys)")
 
 
-#: Zenoh session modes a process may take: ``peer`` (the flat mesh), ``client`` (an agent,
-#: monitor or dashboard reaching the team through one relay), ``router`` (``fmon relay``)
+#: Zenoh session modes a process may take: ``peer`` (the flat mesh), ``client`` (an agent
+#: reaching the team through one relay), ``router`` (``fmon relay``)
 MODES = ("peer", "client", "router")
 
 
