@@ -60,7 +60,8 @@ def keys(
         raise fail(str(err), EXIT_BAD_INPUT) from None
     for c in made:
         typer.echo(f"{c.name}: --credentials {c.directory}")
-    typer.echo(f"team of {plural(n, 'UAV')}, valid {days:g} days; keep {out / 'ca.key'} off the "
+    team = plural(n, "UAV") + (f" and {plural(relays, 'relay')}" if relays else "")
+    typer.echo(f"team of {team}, valid {days:g} days; keep {out / 'ca.key'} off the "
                "aircraft: it makes new members")  # fmt: skip
 
 
