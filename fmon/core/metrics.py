@@ -273,16 +273,15 @@ class PairEpisodes:
         """Whether some pair is in an episode now."""
         return bool(self._active)
 
-    @property
-    def pairs(self) -> frozenset[tuple[int, int]]:
-        """The (lower, higher) pairs in an episode now."""
-        return frozenset(self._active)
-
     def update(self, pairs: Iterable[tuple[int, int]]) -> int:
-        """Give the pairs for which the condition holds now; return the new onsets."""
+        """Give the pairs for which the condition holds now; return how many began now."""
+        return len(self.onsets(pairs))
+
+    def onsets(self, pairs: Iterable[tuple[int, int]]) -> list[tuple[int, int]]:
+        """``update``, returning the (lower, higher) pairs whose episode began now, sorted."""
         now = {(min(a, b), max(a, b)) for a, b in pairs if a != b}
-        new = len(now - self._active)
-        self.count += new
+        new = sorted(now - self._active)
+        self.count += len(new)
         self._active = now
         return new
 

@@ -98,11 +98,8 @@ class World:
         d[np.diag_indices(up.size)] = np.inf
         self.min_separation_m = min(self.min_separation_m, float(d.min()))
         pairs = metrics.close_pairs(pos, 2.0 * self.m.uav.safety_radius_m)
-        before = set(self.collisions.pairs)
-        self.collisions.update([(int(up[i]), int(up[j])) for i, j in pairs])
-        for a, b in sorted(set(self.collisions.pairs) - before):  # who, when, where
+        at = {int(plane): i for i, plane in enumerate(up)}  # plane -> row of d
+        for a, b in self.collisions.onsets([(int(up[i]), int(up[j])) for i, j in pairs]):
             log.warning("world: collision at t = %.1f s: planes %d and %d %.1f m apart at "
-                        "%.0f and %.0f m, %d so far", t, a, b,
-                        math.dist((s.east_m[a], s.north_m[a], s.alt_m[a]),
-                                  (s.east_m[b], s.north_m[b], s.alt_m[b])),
+                        "%.0f and %.0f m, %d so far", t, a, b, d[at[a], at[b]],
                         s.alt_m[a], s.alt_m[b], self.collisions.count)  # fmt: skip
