@@ -76,15 +76,17 @@ class MapSync:
     def _near_known_fire(self) -> npt.NDArray[np.bool_]:
         """Cells within the augmentation kernel of the fire this UAV knows first-hand or
         from deltas (flat). The augmentation map itself while no hearsay is held."""
-        if self._hearsay:
-            ids = np.fromiter(self._hearsay, np.int64, len(self._hearsay))
-            at = np.fromiter(self._hearsay.values(), np.float32, len(self._hearsay))
-            for cell in ids[self._seen_t[ids] >= at].tolist():  # seen since: its own now
-                del self._hearsay[cell]
+        if not self._hearsay:
+            return self.maps.augmentation.reshape(-1)
+        ids = np.fromiter(self._hearsay, np.int64, len(self._hearsay))
+        at = np.fromiter(self._hearsay.values(), np.float32, ids.size)
+        seen = self._seen_t[ids] >= at  # seen since: its own now
+        for cell in ids[seen].tolist():
+            del self._hearsay[cell]
         if not self._hearsay:
             return self.maps.augmentation.reshape(-1)
         known = self.maps.fire.reshape(-1).copy()
-        known[np.fromiter(self._hearsay, np.int64, len(self._hearsay))] = False
+        known[ids[~seen]] = False
         shape = self.maps.grid.shape
         kernel = self.maps.kernels.augmentation
         near = cv2.dilate(known.reshape(shape).astype(np.uint8), kernel, borderValue=0)
