@@ -39,14 +39,11 @@ def experiments(
     """Run the paper's experiments (table 2) x repetitions: CSV, Markdown, figures 8-12."""
     from fmon import plots
     from fmon.sim import experiments as ex
-    from fmon.sim.pool import ClusterError, check
+    from fmon.sim.pool import ClusterError
 
     out = out or Path("out/experiments-paper" if paper else "out/experiments")
     names = tuple(only) if only else ex.EXPERIMENTS
-    try:
-        check(cluster)
-    except ClusterError as err:
-        raise fail(str(err), EXIT_BAD_INPUT) from None
+    _check_cluster(cluster)
     for name in names:
         load_mission(name)  # fail early, one line, on a bad name
     done = 0
@@ -130,12 +127,9 @@ def tune_cmd(
 ) -> None:
     """Tune the eight formation constants with the paper's GA (sec. 5.2.6)."""
     from fmon.sim import tune as tuning
-    from fmon.sim.pool import ClusterError, check
+    from fmon.sim.pool import ClusterError
 
-    try:
-        check(cluster)
-    except ClusterError as err:
-        raise fail(str(err), EXIT_BAD_INPUT) from None
+    _check_cluster(cluster)
     ckpt = checkpoint or resume or out.with_suffix(".ckpt.json")
     if resume is not None:
         try:
@@ -191,6 +185,16 @@ def _tune_with_progress(tuning, run, ckpt: Path, workers: int, cluster: str | No
             bar.update(task, completed=r["generation"] + 1, best=r["best"], mean=r["mean"])
 
         return tuning.tune(run, ckpt, workers, tick, cluster)
+
+
+def _check_cluster(cluster: str | None) -> None:
+    """One error line, before any run, for a --cluster that is no cluster's address."""
+    from fmon.sim.pool import ClusterError, check
+
+    try:
+        check(cluster)
+    except ClusterError as err:
+        raise fail(str(err), EXIT_BAD_INPUT) from None
 
 
 def register(app: typer.Typer) -> None:
