@@ -37,8 +37,12 @@ class RunError(ClusterError):
 
     @classmethod
     def of(cls, what: str, err: BaseException) -> RunError:
-        reason = str(err).strip().splitlines()[0] if str(err).strip() else ""
-        return cls(f"{what} failed: {type(err).__name__}: {reason}".rstrip(": "))
+        return cls(f"{what} failed: {type(err).__name__}: {_first_line(err)}".rstrip(": "))
+
+
+def _first_line(err: BaseException) -> str:
+    text = str(err).strip()
+    return text.splitlines()[0] if text else ""
 
 
 def check(cluster: str | None) -> None:
@@ -89,7 +93,7 @@ def _dask_client(workers: int, cluster: str) -> Iterator[object]:
     try:
         client = Client(cluster, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as err:
-        reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        reason = _first_line(err) or type(err).__name__
         raise ClusterError(f"cannot reach the Dask scheduler at {cluster}: {reason}") from None
     with client:
         yield client
