@@ -7,8 +7,8 @@
    seconds (default 300) from the start line, so they include the transit.
 
 3. ``--big``: 256 UAVs on a 2000 x 2000 grid (20 km, a disc fire of ~56 km perimeter). Its
-   memory is measured first, on a team of 4 on the same grid (tracemalloc, per UAV), and
-   projected to 256; it runs only within ``--budget-gib`` (default 8), else the projection
+   memory is measured first, on teams of 2 and 6 on the same grid (tracemalloc, per UAV),
+   and projected to 256; it runs only within ``--budget-gib`` (default 8), else the projection
    is the figure. Target >= 5 within 8 GiB.
 
 One core (the engine is single-threaded). Each run is repeated (``--repeat``, default 3)
@@ -52,11 +52,17 @@ def big_fire_mission(n: int, seed: int = 0) -> tuple[mission.Mission, fire_sprea
         fire=msgspec.structs.replace(base.fire, initial_cells=int(math.pi * (fire_r / 10) ** 2)),
         team=msgspec.structs.replace(base.team, uavs=n, base_east_m=500.0, base_north_m=500.0),
     )
+    return m, disc_world(m, fire_r, seed)
+
+
+def disc_world(m: mission.Mission, fire_r: float, seed: int) -> fire_spread.FireWorld:
+    """A disc fire of radius ``fire_r`` at the grid's centre: burned core, a burning rim
+    30 m wide, spreading by ``seed``."""
     grid = m.grid
     state = np.full(grid.shape, fire_spread.CellState.BURNABLE, dtype=np.uint8)
     state[grid.disc(fire_r)] = fire_spread.CellState.BURNING  # the rim, 30 m wide
     state[grid.disc(fire_r - 30.0)] = fire_spread.CellState.BURNED
-    return m, fire_spread.world_of(grid, m.spread_law, np.random.default_rng(seed), state)
+    return fire_spread.world_of(grid, m.spread_law, np.random.default_rng(seed), state)
 
 
 def big_area_mission(n: int = 256, cells: int = 2000, fire_r: float = 9000.0, seed: int = 0):
@@ -71,11 +77,7 @@ def big_area_mission(n: int = 256, cells: int = 2000, fire_r: float = 9000.0, se
         fire=msgspec.structs.replace(base.fire, initial_cells=1000),
         team=msgspec.structs.replace(base.team, uavs=n, base_east_m=800.0, base_north_m=800.0),
     )
-    grid = m.grid
-    state = np.full(grid.shape, fire_spread.CellState.BURNABLE, dtype=np.uint8)
-    state[grid.disc(fire_r)] = fire_spread.CellState.BURNING
-    state[grid.disc(fire_r - 30.0)] = fire_spread.CellState.BURNED
-    return m, fire_spread.world_of(grid, m.spread_law, np.random.default_rng(seed), state)
+    return m, disc_world(m, fire_r, seed)
 
 
 def bytes_per_uav(m: mission.Mission, world: fire_spread.FireWorld) -> float:
