@@ -49,6 +49,18 @@ def team(tmp_path_factory) -> Path:
     return out
 
 
+def fast_fire_mission(folder: Path) -> Path:
+    """The small mission as a file whose fire spreads ten times as fast: the base's first
+    map holds the fire at t = 0, so a camera has news to report soon after it gets there."""
+    import msgspec
+
+    small = mission.load("small")
+    fast = msgspec.structs.replace(small, fire=msgspec.structs.replace(small.fire, p_spread=0.25))
+    path = folder / "fast.toml"
+    path.write_text(mission.to_toml(fast))
+    return path
+
+
 def stop_processes(procs: Sequence[subprocess.Popen], grace_s: float = 15.0) -> None:
     """SIGTERM every process, then wait for each; SIGKILL whoever outlives ``grace_s``."""
     for p in procs:

@@ -17,7 +17,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from conftest import Heard, free_udp_base, run_fmon, stop_processes
+from conftest import Heard, fast_fire_mission, free_udp_base, run_fmon, stop_processes
 
 from fmon.core import messages
 from fmon.ports.credentials import load
@@ -138,8 +138,6 @@ def test_a_mission_flown_through_two_relays_keeps_the_agents_maps_agreeing(tmp_p
     one), fly the small mission's fire spreading fast: every fire cell one reported is in
     the other's later map snapshots (the deltas crossed the relays), and the base recorded
     both agents' deltas and states through them."""
-    import msgspec
-
     from fmon import mission
     from fmon.groundbase import log as mission_log
     from fmon.ports.credentials import make_team
@@ -147,10 +145,7 @@ def test_a_mission_flown_through_two_relays_keeps_the_agents_maps_agreeing(tmp_p
 
     team = tmp_path / "team"
     make_team(team, 2, days=1.0, relays=2)
-    small = mission.load("small")
-    fast = msgspec.structs.replace(small, fire=msgspec.structs.replace(small.fire, p_spread=0.25))
-    mission_file = tmp_path / "fast.toml"
-    mission_file.write_text(mission.to_toml(fast))
+    mission_file = fast_fire_mission(tmp_path)
     e0, e1, e2 = (f"tls/127.0.0.1:{free_tcp_port()}" for _ in range(3))
     log_path = tmp_path / "r.mcap"
     port = free_udp_base(2)
@@ -200,7 +195,7 @@ def test_a_mission_flown_through_two_relays_keeps_the_agents_maps_agreeing(tmp_p
             states[messages.decode(payload, messages.UavState).uav] += 1
     assert min(states.values()) > 100  # both flew, heard by the base through the relays
     assert all(fire.values())  # both cameras reported fire, each delta recorded at the base
-    shape = fast.grid.shape
+    shape = mission.load(mission_file).grid.shape
     for sender, receiver in ((0, 1), (1, 0)):
         last = maps[receiver][-1]
         known = messages.unpack_map(last.bits, shape).reshape(-1)

@@ -15,10 +15,9 @@ import sys
 import time
 from pathlib import Path
 
-import msgspec
 import numpy as np
 import pytest
-from conftest import fmon_child, free_udp_base, run_fmon
+from conftest import fast_fire_mission, fmon_child, free_udp_base, run_fmon
 
 from fmon import mission
 from fmon.core.messages import Sense, UavState, decode, encode
@@ -403,11 +402,7 @@ def test_fmon_world_gives_agents_on_other_autopilots_their_camera(tmp_path):
     make_team(team_dir, 1, days=1.0)
     zenoh = f"tls/127.0.0.1:{free_tcp_port()}"
     log_path = tmp_path / "w.mcap"
-    # the small mission's fire, spreading ten times as fast: the base's first map holds the
-    # fire at t = 0, so the camera has news to report once the plane is there
-    fast = msgspec.structs.replace(SMALL, fire=msgspec.structs.replace(SMALL.fire, p_spread=0.25))
-    mission_file = tmp_path / "fast.toml"
-    mission_file.write_text(mission.to_toml(fast))
+    mission_file = fast_fire_mission(tmp_path)
     base_port = free_udp_base(1)
     sup = Supervisor(tmp_path)
     try:
