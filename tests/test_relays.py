@@ -10,52 +10,44 @@ UAV 0's messages cross two relays to the base, UAV 1's one; each hears the other
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from conftest import Heard, fast_fire_mission, free_udp_base, run_fmon, stop_processes
+from conftest import Heard, fast_fire_mission, free_udp_base, run_fmon
 
 from fmon.core import messages
 from fmon.ports.credentials import load
 from fmon.ports.zenoh_mesh import Mesh, MeshError, access_control, kind_of
-from fmon.sim.full import free_tcp_port
+from fmon.sim.full import FMON, Supervisor, free_tcp_port
 
 pytestmark = pytest.mark.integration
 
 
-def _relay(team: Path, k: int, listen: str, connect: str, log: Path) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, "-m", "fmon", "relay", "--listen", listen, "--connect", connect,
-         "--credentials", str(team / f"relay-{k}")],
-        stdout=subprocess.DEVNULL, stderr=log.open("w"),
-    )  # fmt: skip
-
-
-def _wait_line(log: Path, text: str, proc: subprocess.Popen, timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while text not in log.read_text():
-        assert proc.poll() is None, f"exited {proc.returncode}: {log.read_text()}"
-        assert time.monotonic() < deadline, f"no {text!r}: {log.read_text()}"
-        time.sleep(0.05)
+def _start_relays(sup: Supervisor, team: Path, base: str) -> tuple[str, str]:
+    """relay-0 connected to the base at ``base``, relay-1 to relay-0 (each waited for);
+    the endpoints they listen on."""
+    e1, e2 = (f"tls/127.0.0.1:{free_tcp_port()}" for _ in range(2))
+    for k, (listen, connect) in enumerate(((e1, base), (e2, e1))):
+        relay = sup.start(f"relay-{k}", [
+            *FMON, "relay", "--listen", listen, "--connect", connect,
+            "--credentials", str(team / f"relay-{k}"),
+        ], tier=1)  # fmt: skip
+        sup.wait_for_line(relay, "routing on", 30)
+    return e1, e2
 
 
 @pytest.fixture
 def chain(team: Path, tmp_path: Path) -> Iterator[dict[str, Mesh]]:
     """The base, two relays in a chain, and a UAV client on each relay; all closed after."""
-    e0, e1, e2 = (f"tls/127.0.0.1:{free_tcp_port()}" for _ in range(3))
+    e0 = f"tls/127.0.0.1:{free_tcp_port()}"
     opened: list[Mesh] = []
-    relays: list[subprocess.Popen] = []
+    sup = Supervisor(tmp_path)
     try:
         base = Mesh("r", [], [e0], load(team / "base"))
         opened.append(base)
-        for k, (listen, connect) in enumerate(((e1, e0), (e2, e1))):
-            log = tmp_path / f"relay-{k}.log"
-            relays.append(_relay(team, k, listen, connect, log))
-            _wait_line(log, "routing on", relays[-1])
+        e1, e2 = _start_relays(sup, team, e0)
         uav0 = Mesh("r", [e2], [], load(team / "uav-0"), mode="client")
         uav1 = Mesh("r", [e1], [], load(team / "uav-1"), mode="client")
         monitor = Mesh("r", [e2], [], load(team / "monitor"))  # a peer on the far relay
@@ -64,7 +56,7 @@ def chain(team: Path, tmp_path: Path) -> Iterator[dict[str, Mesh]]:
     finally:
         for m in opened:
             m.close()
-        stop_processes(relays)
+        sup.stop_all()
 
 
 def _delta(uav: int, seq: int, cell: int) -> bytes:
@@ -141,12 +133,11 @@ def test_a_mission_flown_through_two_relays_keeps_the_agents_maps_agreeing(tmp_p
     from fmon import mission
     from fmon.groundbase import log as mission_log
     from fmon.ports.credentials import make_team
-    from fmon.sim.full import FMON, Supervisor
 
     team = tmp_path / "team"
     make_team(team, 2, days=1.0, relays=2)
     mission_file = fast_fire_mission(tmp_path)
-    e0, e1, e2 = (f"tls/127.0.0.1:{free_tcp_port()}" for _ in range(3))
+    e0 = f"tls/127.0.0.1:{free_tcp_port()}"
     log_path = tmp_path / "r.mcap"
     port = free_udp_base(2)
     sup = Supervisor(tmp_path)
@@ -157,12 +148,7 @@ def test_a_mission_flown_through_two_relays_keeps_the_agents_maps_agreeing(tmp_p
             "--quiet", "--speed", "4", "--credentials", str(team / "base"),
         ])  # fmt: skip
         sup.wait_for_line(base, "ground base: mission", 30)
-        for k, (listen, connect) in enumerate(((e1, e0), (e2, e1))):
-            relay = sup.start(f"relay-{k}", [
-                *FMON, "relay", "--listen", listen, "--connect", connect,
-                "--credentials", str(team / f"relay-{k}"),
-            ], tier=1)  # fmt: skip
-            sup.wait_for_line(relay, "routing on", 30)
+        e1, e2 = _start_relays(sup, team, e0)
         planes = sup.start("simplane", [
             # the world sim (the cameras, which real planes carry) joins at the near relay:
             # its frames must reach agents on both relays, and a peer forwards nothing
