@@ -87,10 +87,13 @@ def coincidence(
     }
 
 
-def fly(args: argparse.Namespace, out: Path, secure: bool) -> tuple[dict[str, list[float]], float]:
+def fly(
+    args: argparse.Namespace, out: Path, secure: bool
+) -> tuple[dict[str, list[float]], dict[str, int], float]:
     """Run the stack with ``args.uavs`` agents and two bare sleepers beside them: the
-    latencies (seconds) of the fire deltas and states a listening peer received, and the
-    wall seconds. Agents and sleepers leave their reports in ``out``."""
+    latencies (seconds) of the fire deltas and states a listening peer received, the
+    payload bytes it received per kind, and the wall seconds. Agents and sleepers leave
+    their reports in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     sup = Supervisor(out)
     latencies: dict[str, list[float]] = {"fire": [], "state": []}
@@ -140,8 +143,7 @@ def fly(args: argparse.Namespace, out: Path, secure: bool) -> tuple[dict[str, li
         peer.close()
     finally:
         sup.stop_all()
-    latencies["traffic"] = traffic  # type: ignore[assignment]
-    return latencies, time.monotonic() - wall0
+    return latencies, traffic, time.monotonic() - wall0
 
 
 def main() -> None:
@@ -170,9 +172,9 @@ def main() -> None:
         floor = machine_floor(n, args.floor_seconds, out)
         results = {}
         for mode in modes:
-            latencies, wall = fly(args, out / mode, mode == "secure")
+            latencies, traffic, wall = fly(args, out / mode, mode == "secure")
             print(f"--- {mode} mesh: {wall:.0f} s wall")
-            results[mode] = report(args, out / mode, floor, latencies, wall)
+            results[mode] = report(args, out / mode, floor, latencies, traffic, wall)
         record: dict[str, object] = dict(results)
         if len(results) == 2:
             s, o = results["secure"], results["open"]
@@ -199,7 +201,7 @@ def main() -> None:
 
 def report(
     args: argparse.Namespace, out: Path, floor: dict, latencies: dict[str, list[float]],
-    wall: float,
+    traffic: dict[str, int], wall: float,
 ) -> dict[str, object]:  # fmt: skip
     """Print the agents', the mesh's and the sleepers' figures; return them as a dict."""
     reports = [json.loads((out / f"agent-{k}.json").read_text()) for k in range(args.uavs)]
@@ -237,7 +239,6 @@ def report(
     )
     worst = max(p99)
     floor_worst = max(floor["idle_sleeper_period_p99_ms"])
-    traffic = latencies["traffic"]  # type: ignore[call-overload]
     per_uav = {k: round(v / wall / args.uavs, 1) for k, v in sorted(traffic.items())}
     total = round(sum(traffic.values()) / wall / args.uavs, 1)
     print(f"Zenoh payload per UAV: {total} B/s ({per_uav}); agents' period p99 worst "
