@@ -14,6 +14,7 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
+from fmon.core.fire_map import Kernels, convolve_count
 from fmon.core.placement import EPS, FormationConstants
 
 Points = npt.NDArray[np.float64]  # (N, 2) east/north metres
@@ -81,13 +82,16 @@ class FireField(Protocol):
     def in_augmentation(self, points: Points) -> npt.NDArray[np.bool_]: ...
 
     @property
-    def va_counts(self) -> npt.NDArray[np.integer]: ...
+    def fire(self) -> npt.NDArray[np.bool_]: ...
+
+    kernels: Kernels
 
 
 def toward_fire(field: FireField, points: Points) -> Points:
     """(N, 2) unit vectors up the gradient of the fire-cell count within the VA-area kernel
-    (central differences, clamped a cell inside the grid); zero where it is flat or outside."""
-    counts = field.va_counts
+    (central differences, clamped a cell inside the grid); zero where it is flat or outside.
+    The counts by the paper's convolution of the whole map."""
+    counts = convolve_count(field.fire, field.kernels.va_area).astype(np.int64)
     rows, cols = counts.shape
     cell = field.grid.cell_m
     r = np.floor(points[..., 1] / cell).astype(np.int64)

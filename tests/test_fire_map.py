@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fmon import mission
-from fmon.core import placement
+from fmon.core import dilation, placement
 from fmon.core.fire_map import (
     NEAR_PRIORITY,
     RING_PRIORITY,
@@ -47,6 +47,8 @@ def _assert_matches_scratch(maps: FireMaps) -> None:
     assert np.array_equal(maps.va_area, ref.va_area)
     if maps.has_priority:
         assert np.array_equal(maps.priority, ref.priority)
+        window = (slice(3, 30), slice(5, 40))
+        assert np.array_equal(maps.priority_windows[window], ref.priority[window])
     else:
         with pytest.raises(LookupError, match="without the priority map"):
             maps.priority  # noqa: B018
@@ -78,6 +80,23 @@ def test_any_delta_sequence_equals_recompute(deltas, start, uav) -> None:
     for on, off in deltas:
         maps.apply(on, off)
         _assert_matches_scratch(maps)
+
+
+@settings(max_examples=60, deadline=None)
+@given(start=st.lists(cells, max_size=300), radius=st.sampled_from([0.0, 1.0, 2.6, 7.5, 30.0]))
+def test_count_gradient_is_the_count_maps_central_difference(start, radius) -> None:
+    """The gradient summed from the fire map at a cell (``dilation.count_gradient``) equals
+    the difference of the paper's count map (a constant border of no fire) at every cell a
+    cell inside the grid's edge (where placement asks: ``placement._toward_fire_at``)."""
+    fire = np.zeros(GRID.shape, dtype=bool)
+    fire.reshape(-1)[start] = True
+    kernel = disc_kernel(radius)
+    counts = convolve_count(fire, kernel).astype(np.int64)
+    widths = dilation.half_widths(kernel)
+    for r in range(1, GRID.rows - 1):
+        for c in range(1, GRID.cols - 1):
+            want = (counts[r, c + 1] - counts[r, c - 1], counts[r + 1, c] - counts[r - 1, c])
+            assert dilation.count_gradient(fire, widths, r, c) == want
 
 
 def test_full_size_random_deltas_equal_recompute(exp1: mission.Mission) -> None:
@@ -114,7 +133,7 @@ def test_counts_use_int16_only_where_every_count_fits() -> None:
     maps = FireMaps(Grid(230, 230, 10.0), MapRadii(3.0, 110.0, 4.0), priority=False)
     maps.apply(np.arange(230 * 230))
     assert maps.within_va_reach(np.array([[1150.0, 1150.0]])).all()
-    flat = placement._toward_fire_at(maps.va_counts, 10.0, 1150.0, 1150.0)
+    flat = placement._toward_fire_at(maps.fire, maps.va_widths, 10.0, 1150.0, 1150.0)
     assert flat == (0.0, 0.0)  # flat: fire all around
 
 

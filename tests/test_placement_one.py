@@ -113,7 +113,8 @@ def test_point_queries_match_the_array_queries() -> None:
     for p, a, r, t in zip(points, aug, reach, toward, strict=True):
         assert maps.augmented_at(*p) == a
         assert maps.va_reach_at(*p) == r
-        assert placement._toward_fire_at(maps.va_counts, maps.grid.cell_m, *p) == tuple(t)
+        got = placement._toward_fire_at(maps.fire, maps.va_widths, maps.grid.cell_m, *p)
+        assert got == tuple(t)
 
 
 def _far_brain(east_m: float) -> tuple[Brain, Observation]:

@@ -15,14 +15,18 @@ offsets (2, 1) at 2.24 cells: we read a radius of R cells as "offsets with
 dr^2 + dc^2 <= (R + 0.5)^2", i.e. the cell centre lies within R of the fire cell's edge.
 This reproduces the example for R = 2.
 
-Incremental update. Instead of booleans we keep, per kernel, the COUNT of fire cells under
-the kernel at every cell. A delta of k cells adds or subtracts the kernel around each of them
-and each derived map is re-thresholded only in the window its kernels let the delta reach,
-so any sequence of deltas (including corrections back to not-on-fire) leaves exactly what a
-from-scratch convolution gives (``recompute``). A UAV keeps the priority map only to refine
-its VA (``own_maps``); the whole VA-area map is derived from its counts when asked for.
+Incremental update. Each derived map is kept as the fire map dilated by its kernel (a bool
+per cell: "a fire cell lies under the kernel here", the paper's convolution >= 1), never as
+counts: a UAV's maps of a 20 km grid then cost 1 byte per cell and map. Cells coming on fire
+OR their kernel into each dilation (``dilation.or_discs``); a correction back to
+not-on-fire convolves the fire afresh in the window its kernel lets the change reach (rare:
+fire only spreads). So any sequence of deltas leaves exactly what a from-scratch
+convolution gives (``recompute``). The priority map is derived from its two dilations when
+asked for, in windows for a brain's refinement (``priority_windows``), whole for the truth's
+metrics (``priority``, kept per map version). The fire-count gradient that placement follows
+is summed from the fire map at the point (``dilation.count_gradient``).
 
-Pure: numpy and OpenCV arithmetic only.
+Pure: numpy, OpenCV and numba arithmetic only.
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ import cv2
 import numpy as np
 import numpy.typing as npt
 
+from fmon.core import dilation
 from fmon.core.grid import Grid
 
 BoolMap = npt.NDArray[np.bool_]
@@ -125,15 +130,16 @@ def convolve_count(fire: BoolMap, kernel: npt.NDArray[np.uint8]) -> CountMap:
     return np.rint(out).astype(count_dtype(kernel))
 
 
-def _va_area(fire: BoolMap, counts: dict[str, CountMap]) -> BoolMap:
-    return ~fire & (counts["va_area"] > 0)
-
-
-def _priority(fire: BoolMap, counts: dict[str, CountMap]) -> npt.NDArray[np.float32]:
+def _priority(
+    fire: BoolMap, ring: BoolMap, near: BoolMap
+) -> npt.NDArray[np.float32]:  # fmt: skip
+    """The priority map from the fire map and its dilations by the 8-adjacency ring and by
+    the monitoring distance."""
     not_fire = ~fire
-    ring = not_fire & (counts["adjacent"] > 0)
-    near = not_fire & (counts["monitoring"] > 0)
-    return np.where(ring, RING_PRIORITY, np.where(near, NEAR_PRIORITY, 0.0)).astype(np.float32)
+    out = np.zeros(fire.shape, dtype=np.float32)
+    out[not_fire & near] = NEAR_PRIORITY
+    out[not_fire & ring] = RING_PRIORITY
+    return out
 
 
 #: The kernels only the priority map needs (a UAV's own maps do without them).
@@ -151,12 +157,32 @@ class DerivedMaps:
 
 def derive(fire: BoolMap, counts: dict[str, CountMap]) -> DerivedMaps:
     """Threshold the kernel counts into the augmentation, VA area and priority maps."""
-    return DerivedMaps(counts["augmentation"] > 0, _va_area(fire, counts), _priority(fire, counts))
+    near = {name: c > 0 for name, c in counts.items()}
+    return DerivedMaps(
+        near["augmentation"], ~fire & near["va_area"],
+        _priority(fire, near["adjacent"], near["monitoring"]),
+    )  # fmt: skip
 
 
 def recompute(fire: BoolMap, kernels: Kernels) -> DerivedMaps:
     """All derived maps from scratch, the paper's way: each kernel convolved over the map."""
     return derive(fire, {name: convolve_count(fire, k) for name, k in kernels.all().items()})
+
+
+class PriorityWindows:
+    """The priority map of a ``FireMaps``, computed for the window asked for
+    (``windows[r0:r1, c0:c1]``): a brain's refinement reads a few hundred cells round its
+    VA, not the whole grid it would otherwise keep in float32."""
+
+    def __init__(
+        self, fire: BoolMap, ring: BoolMap, near: BoolMap
+    ) -> None:  # fmt: skip
+        self._maps = (fire, ring, near)
+        self.shape = fire.shape
+
+    def __getitem__(self, key: tuple[slice, slice]) -> npt.NDArray[np.float32]:
+        fire, ring, near = self._maps
+        return _priority(fire[key], ring[key], near[key])
 
 
 class FireMaps:
@@ -175,24 +201,26 @@ class FireMaps:
         kernels = {
             n: k for n, k in self.kernels.all().items() if priority or n not in PRIORITY_KERNELS
         }
-        self._stamps = {n: k.astype(count_dtype(k)) for n, k in kernels.items()}
-        self._counts = {n: convolve_count(self._fire, k) for n, k in kernels.items()}
-        self._aug = self._counts["augmentation"] > 0
-        self._priority = _priority(self._fire, self._counts) if priority else None
+        self._kept = kernels
+        self._widths = {n: dilation.half_widths(k) for n, k in kernels.items()}
+        #: per kernel, the fire map dilated by it (True: a fire cell lies under the kernel)
+        self._near = {n: convolve_count(self._fire, k) > 0 for n, k in kernels.items()}
+        self._aug = self._near["augmentation"]
+        self._has_priority = priority
+        self._whole_priority: tuple[int, npt.NDArray[np.float32]] | None = None
         rows, cols = np.nonzero(self._fire)
         self._n = int(rows.size)
         self._sum_r, self._sum_c = int(rows.sum()), int(cols.sum())  # exact: Python ints
         self.version = 0  #: bumped whenever the map changes
         #: told the cells every change set and cleared (the offline engine's metrics)
         self.observer: ChangeObserver | None = None
-        self._aug_cells = int(np.count_nonzero(self._aug))  #: kept by ``_rederive``
+        self._aug_cells = int(np.count_nonzero(self._aug))  #: kept by ``_update``
         self._make_views()
 
     def _make_views(self) -> None:
         # Read-only views, made once (the maps change in place): the maps belong to this
         # object, and the brain reads two of them every control step.
         self._fire_view, self._aug_view = _readonly(self._fire), _readonly(self._aug)
-        self._va_counts_view = _readonly(self._counts["va_area"])
         self._clearance = (
             self._aug_view, (self.kernels.radii.augmentation + 0.5) * self.grid.cell_m
         )  # fmt: skip
@@ -202,7 +230,8 @@ class FireMaps:
         The views are made anew for the copy's own arrays."""
         state = self.__dict__.copy()
         state["observer"] = None
-        for view in ("_fire_view", "_aug_view", "_va_counts_view", "_clearance"):
+        state["_whole_priority"] = None
+        for view in ("_fire_view", "_aug_view", "_clearance"):
             del state[view]
         return state
 
@@ -219,25 +248,39 @@ class FireMaps:
         return self._aug_view
 
     @property
-    def va_counts(self) -> CountMap:
-        """Fire cells within the VA-area kernel of each cell (its gradient points at fire)."""
-        return self._va_counts_view
+    def va_widths(self) -> npt.NDArray[np.int64]:
+        """The VA-area kernel's row half-widths (``dilation``): placement sums its fire-count
+        gradient from the fire map with them."""
+        return self._widths["va_area"]
 
     @property
     def va_area(self) -> BoolMap:
-        """Derived from the VA-area counts on each access (a whole-grid pass: not for a
-        control loop; the brain asks ``va_reach_at``, the GA ``within_va_reach``)."""
-        return _readonly(_va_area(self._fire, self._counts))
+        """A whole-grid pass on each access: not for a control loop; the brain asks
+        ``va_reach_at``, the GA ``within_va_reach``."""
+        return _readonly(~self._fire & self._near["va_area"])
 
     @property
     def has_priority(self) -> bool:
-        return self._priority is not None
+        return self._has_priority
+
+    def _check_priority(self) -> None:
+        if not self._has_priority:
+            raise LookupError("these maps were built without the priority map (priority=False)")
 
     @property
     def priority(self) -> npt.NDArray[np.float32]:
-        if self._priority is None:
-            raise LookupError("these maps were built without the priority map (priority=False)")
-        return _readonly(self._priority)
+        """The whole priority map, derived once per map version (the truth's metrics)."""
+        self._check_priority()
+        if self._whole_priority is None or self._whole_priority[0] != self.version:
+            whole = _priority(self._fire, self._near["adjacent"], self._near["monitoring"])
+            self._whole_priority = (self.version, _readonly(whole))
+        return self._whole_priority[1]
+
+    @property
+    def priority_windows(self) -> PriorityWindows:
+        """The priority map window by window (``PriorityWindows``): a brain's refinement."""
+        self._check_priority()
+        return PriorityWindows(self._fire, self._near["adjacent"], self._near["monitoring"])
 
     @property
     def fire_cells(self) -> int:
@@ -245,7 +288,7 @@ class FireMaps:
 
     @property
     def augmentation_cells(self) -> int:
-        """Cells in the augmentation map (kept up to date window by window)."""
+        """Cells in the augmentation map (kept up to date with each change)."""
         return self._aug_cells
 
     def centre_m(self) -> tuple[float, float] | None:
@@ -269,7 +312,7 @@ class FireMaps:
 
     def within_va_reach(self, points: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
         """Whether each point is within (d_mon + r_cov) of fire, fire cells included."""
-        return self._sample(self._counts["va_area"], points) > 0
+        return self._sample(self._near["va_area"], points)
 
     # Point queries for one point (the brain): the same cells as the array queries above.
     def _cell(self, east_m: float, north_m: float) -> tuple[int, int] | None:
@@ -312,7 +355,7 @@ class FireMaps:
     def va_reach_at(self, east_m: float, north_m: float) -> bool:
         """``within_va_reach`` of one point."""
         cell = self._cell(east_m, north_m)
-        return cell is not None and bool(self._counts["va_area"][cell] > 0)
+        return cell is not None and bool(self._near["va_area"][cell])
 
     def apply(
         self, on_ids: npt.ArrayLike = (), off_ids: npt.ArrayLike = ()
@@ -334,9 +377,10 @@ class FireMaps:
         flat[on] = True
         flat[off] = False
         self.version += 1
-        self._update_counts(on, +1)
-        self._update_counts(off, -1)
-        self._rederive(np.concatenate([on, off]))
+        self._tally(on, +1)
+        self._tally(off, -1)
+        self._dilate(on)
+        self._erode(off)
         if self.observer is not None:
             self.observer(on, off)
         return on, off
@@ -349,54 +393,55 @@ class FireMaps:
             raise ValueError(f"cell id out of range 0..{self.grid.size - 1}")
         return a
 
-    def _update_counts(self, ids: npt.NDArray[np.int64], sign: int) -> None:
+    def _tally(self, ids: npt.NDArray[np.int64], sign: int) -> None:
+        """The fire's cell count and sums of rows and columns (its centre of gravity)."""
         if ids.size == 0:
             return
         rows, cols = self.grid.rowcol(ids)
         self._n += sign * int(ids.size)
         self._sum_r += sign * int(rows.sum())
         self._sum_c += sign * int(cols.sum())
-        for name, kernel in self._stamps.items():
-            _stamp(self._counts[name], kernel, rows, cols, sign)
 
-    def _rederive(self, ids: npt.NDArray[np.int64]) -> None:
-        """Re-threshold each kept map in the window its kernel lets the change reach."""
-        rows, cols = self.grid.rowcol(ids)
+    def _dilate(self, on: npt.NDArray[np.int64]) -> None:
+        """Cells come on fire: each dilation gains their kernels."""
+        if on.size == 0:
+            return
+        rows, cols = self.grid.rowcol(on)
+        for name, near in self._near.items():
+            turned = dilation.or_discs(near, rows, cols, self._widths[name])
+            if name == "augmentation":
+                self._aug_cells += turned
+
+    def _erode(self, off: npt.NDArray[np.int64]) -> None:
+        """Cells cleared: each dilation convolved afresh in the window their kernel reaches
+        (reading the fire one kernel further out)."""
+        if off.size == 0:
+            return
+        rows, cols = self.grid.rowcol(off)
         box = (int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max()))
-        win = self._window(box, ("augmentation",))
-        new = self._counts["augmentation"][win] > 0
-        self._aug_cells += int(np.count_nonzero(new)) - int(np.count_nonzero(self._aug[win]))
-        self._aug[win] = new
-        if self._priority is not None:
-            win = self._window(box, PRIORITY_KERNELS)
-            counts = {k: self._counts[k][win] for k in PRIORITY_KERNELS}
-            self._priority[win] = _priority(self._fire[win], counts)
+        for name, near in self._near.items():
+            kernel = self._kept[name]
+            h = kernel.shape[0] // 2
+            win = self._window(box, h)
+            rows_in, cols_in = win
+            reach = self._window((rows_in.start, rows_in.stop - 1, cols_in.start,
+                                  cols_in.stop - 1), h)  # fmt: skip
+            r0, c0 = rows_in.start - reach[0].start, cols_in.start - reach[1].start
+            inner = (slice(r0, r0 + rows_in.stop - rows_in.start),
+                     slice(c0, c0 + cols_in.stop - cols_in.start))  # fmt: skip
+            fresh = (convolve_count(self._fire[reach], kernel) > 0)[inner]
+            if name == "augmentation":
+                self._aug_cells += int(np.count_nonzero(fresh)) - int(
+                    np.count_nonzero(near[win])
+                )  # fmt: skip
+            near[win] = fresh
 
-    def _window(
-        self, box: tuple[int, int, int, int], kernels: tuple[str, ...]
-    ) -> tuple[slice, slice]:
-        """The cells ``kernels`` reach from the (row_lo, row_hi, col_lo, col_hi) box."""
-        h = max(self._stamps[k].shape[0] for k in kernels) // 2
+    def _window(self, box: tuple[int, int, int, int], h: int) -> tuple[slice, slice]:
+        """The cells within ``h`` rows and columns of the (row_lo, row_hi, col_lo, col_hi)
+        box, clipped to the grid."""
         r0, r1 = max(0, box[0] - h), min(self.grid.rows, box[1] + h + 1)
         c0, c1 = max(0, box[2] - h), min(self.grid.cols, box[3] + h + 1)
         return slice(r0, r1), slice(c0, c1)
-
-
-def _stamp(
-    counts: CountMap, kernel: CountMap, rows: npt.NDArray[np.int64],
-    cols: npt.NDArray[np.int64], sign: int,
-) -> None:  # fmt: skip
-    """Add (sign +1) or subtract (-1) ``kernel`` centred on each (row, col), clipped."""
-    h = kernel.shape[0] // 2
-    n_rows, n_cols = counts.shape
-    for r, c in zip(rows.tolist(), cols.tolist(), strict=True):
-        r0, r1 = max(0, r - h), min(n_rows, r + h + 1)
-        c0, c1 = max(0, c - h), min(n_cols, c + h + 1)
-        part = kernel[r0 - r + h : r1 - r + h, c0 - c + h : c1 - c + h]
-        if sign > 0:
-            counts[r0:r1, c0:c1] += part
-        else:
-            counts[r0:r1, c0:c1] -= part
 
 
 def _readonly(a: npt.NDArray) -> npt.NDArray:

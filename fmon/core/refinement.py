@@ -38,6 +38,8 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import numpy.typing as npt
 
+from fmon.core.fire_map import PriorityWindows
+
 Vec = tuple[float, float]
 
 #: unit directions tried around the VA (16, 2), and the shares of the step's reach tried
@@ -45,6 +47,9 @@ Vec = tuple[float, float]
 DIRECTIONS = np.array([(math.cos(k * math.pi / 8.0), math.sin(k * math.pi / 8.0))
                        for k in range(16)])  # fmt: skip
 REACH_SHARES = (0.4, 1.0)
+#: the priority map: an array, or one that gives its windows (``FireMaps.priority_windows``)
+PriorityMap = npt.NDArray[np.float32] | PriorityWindows
+
 #: a candidate must beat staying by this much summed priority (cells x priority: half a
 #: fire-edge cell, 2.5 cells of the 0.2 band), or the forces keep the VA
 MIN_GAIN = 0.5
@@ -99,7 +104,7 @@ class Climber:
 
 
 def marginal_shares(
-    priority: npt.NDArray[np.float32], cell_m: float,
+    priority: PriorityMap, cell_m: float,
     points: Sequence[Vec] | npt.NDArray[np.float64], others: Sequence[Vec], r_cov_m: float,
 ) -> npt.NDArray[np.float64]:  # fmt: skip
     """Summed priority of the cells within ``r_cov_m`` of each point and of no point in
@@ -138,7 +143,7 @@ def marginal_shares(
 
 
 def refine(
-    q: Vec, priority: npt.NDArray[np.float32], cell_m: float, others: Sequence[Vec],
+    q: Vec, priority: PriorityMap, cell_m: float, others: Sequence[Vec],
     r_cov_m: float, reach_m: float,
     in_augmentation: Callable[[npt.NDArray[np.float64]], npt.NDArray[np.bool_]],
 ) -> Vec | None:  # fmt: skip

@@ -1,0 +1,87 @@
+"""Dilation of a fire map by the paper's disc kernels (sec. 5.1), compiled by numba.
+
+A disc kernel of half-size h is held as its row half-widths: offset ``dr`` in ``-h..h``
+covers the columns ``-w[dr + h] .. w[dr + h]`` (``half_widths``). The disc is symmetric
+under reflection and transposition, so the same widths serve its columns.
+
+* ``or_discs`` sets every cell within the disc of each given cell (the incremental update
+  of a dilated map when cells come on fire), and counts the cells it turned True.
+* ``count_gradient`` is the central difference of the fire-cell count under the disc at a
+  cell, east and north, without a count map: ``count(r, c + 1) - count(r, c - 1)`` keeps
+  only the four cells at each row's ends, ``F(c + w) + F(c + w + 1) - F(c - w) - F(c - w -
+  1)`` summed over the disc's rows, and likewise by columns. Cells outside the grid count
+  0, as the paper's convolution with a constant border. Exact integers: the same gradient a
+  whole count map gives, from the bool map alone (a UAV's maps of a 20 km fire keep no
+  count maps: ``fire_map``).
+
+Pure: numpy and numba only.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+_jit = numba.njit(cache=True, nogil=True)
+
+
+def half_widths(kernel: npt.NDArray[np.uint8]) -> npt.NDArray[np.int64]:
+    """(2h + 1,): per row offset of a disc ``kernel`` (``fire_map.disc_kernel``), the
+    half-width of its row (every disc row holds its centre column)."""
+    h = kernel.shape[0] // 2
+    rows = kernel.astype(bool)
+    if kernel.shape != (2 * h + 1, 2 * h + 1) or not rows[:, h].all():
+        raise ValueError("not a disc kernel of odd size with every row through its centre")
+    widths = rows.sum(axis=1) // 2
+    return np.ascontiguousarray(widths, dtype=np.int64)
+
+
+@_jit
+def or_discs(
+    near: npt.NDArray[np.bool_], rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64],
+    widths: npt.NDArray[np.int64],
+) -> int:  # fmt: skip
+    """Set True every cell of ``near`` within the disc of ``widths`` round each (row, col),
+    clipped to the grid; returns how many cells turned True."""
+    n_rows, n_cols = near.shape
+    h = widths.shape[0] // 2
+    turned = 0
+    for k in range(rows.shape[0]):
+        r, c = rows[k], cols[k]
+        for dr in range(-h, h + 1):
+            i = r + dr
+            if i < 0 or i >= n_rows:
+                continue
+            w = widths[dr + h]
+            for j in range(max(0, c - w), min(n_cols, c + w + 1)):
+                if not near[i, j]:
+                    near[i, j] = True
+                    turned += 1
+    return turned
+
+
+@_jit
+def _at(fire: npt.NDArray[np.bool_], i: int, j: int) -> int:
+    """1 for a fire cell, 0 for any other or one outside the grid."""
+    if 0 <= i < fire.shape[0] and 0 <= j < fire.shape[1] and fire[i, j]:
+        return 1
+    return 0
+
+
+@_jit
+def count_gradient(
+    fire: npt.NDArray[np.bool_], widths: npt.NDArray[np.int64], r: int, c: int
+) -> tuple[int, int]:
+    """``(count(r, c + 1) - count(r, c - 1), count(r + 1, c) - count(r - 1, c))``, where
+    ``count`` is the number of fire cells under the disc of ``widths`` centred on a cell;
+    for a cell a cell inside the grid's edge (the four neighbours inside it)."""
+    h = widths.shape[0] // 2
+    g_east = g_north = 0
+    for d in range(-h, h + 1):
+        w = widths[d + h]
+        g_east += (_at(fire, r + d, c + w) + _at(fire, r + d, c + w + 1)
+                   - _at(fire, r + d, c - w) - _at(fire, r + d, c - w - 1))  # fmt: skip
+        g_north += (_at(fire, r + w, c + d) + _at(fire, r + w + 1, c + d)
+                    - _at(fire, r - w, c + d) - _at(fire, r - w - 1, c + d))  # fmt: skip
+    return g_east, g_north
