@@ -200,7 +200,8 @@ def test_a_snapshots_cell_seen_by_the_own_camera_becomes_known_fire() -> None:
         brain._sync.repair(snap)
     first = brain.maps.fire.copy()
     assert aug_before[first].all()
-    brain._seen_t[:] = 2.0  # its camera has seen every cell since, and agreed (still fire)
+    # its camera has seen every cell since, and agreed (still fire)
+    brain._seen_t[np.arange(SMALL.grid.size)] = 2.0
     for k in range(2, 40):
         again = MapSnapshot(uav=1, seq=k, t=3.0 + k, bits=bits, cells=int(bigger.sum()),
                             digest=bits_digest(bits))  # fmt: skip

@@ -4,8 +4,11 @@ docs/architecture.md)."""
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fmon import mission
+from fmon.core.grid import Grid, TiledCells
 from fmon.core.brain import Brain, Observation, Pose
 from fmon.ports.memory_bus import Faults
 from fmon.sim.engine import Engine
@@ -95,3 +98,28 @@ def test_our_digest_settles_a_snapshot_only_while_our_map_is_unchanged():
     frame(b, 13.0, mine, np.ones(1, dtype=bool))  # B's map changes: its digest is stale
     b.step(Observation(t=14.0, pose=pose, snapshots=[lying]))
     assert b.repaired == 3
+
+
+TILED_GRID = Grid(70, 45, 10.0)  # neither side a whole number of tiles
+writes = st.lists(
+    st.tuples(st.lists(st.integers(0, TILED_GRID.size - 1), max_size=60),
+              st.floats(0, 1e5, width=32)),
+    max_size=15,
+)  # fmt: skip
+
+
+@settings(max_examples=100, deadline=None)
+@given(writes=writes)
+def test_tiled_seen_times_read_as_a_flat_float32_array(writes) -> None:
+    """A UAV's seen-at record in tiles made on first write reads back what a flat float32
+    array of the whole grid holds, after any writes, and holds only the tiles written."""
+    tiled = TiledCells(TILED_GRID, -np.inf)
+    flat = np.full(TILED_GRID.size, -np.inf, dtype=np.float32)
+    every = np.arange(TILED_GRID.size)
+    for ids, t in writes:
+        ids = np.array(sorted(set(ids)), dtype=np.int64)
+        tiled[ids] = t
+        flat[ids] = t
+        assert np.array_equal(tiled[every], flat)
+    written = {(i // 45 // 32, i % 45 // 32) for ids, _ in writes for i in ids}
+    assert tiled.tiles == len(written)

@@ -26,6 +26,7 @@ from fmon.core import airspace, avoidance, failsafe, fires, guidance, placement,
 from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
 from fmon.core.fire_map import FireMaps
+from fmon.core.grid import TiledCells
 from fmon.core.map_sync import MapSync
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
 from fmon.core.roles import Roles
@@ -125,10 +126,10 @@ class Brain:
         self._avoid_until = -math.inf
         self._next_sweep_t = -math.inf
         #: when this UAV's own camera last saw each cell (mission s: its eyes beat a peer's
-        #: old map). float32: half the memory of the largest per-UAV map, and steps 8 ms
-        #: apart at a day's mission time, far finer than the camera's frames; compared only
-        #: with float32 times (``MapSync``)
-        self._seen_t = np.full(cfg.maps.grid.size, -np.inf, dtype=np.float32)
+        #: old map). float32, steps 8 ms apart at a day's mission time, far finer than the
+        #: camera's frames, compared only with float32 times (``MapSync``); in tiles made
+        #: where the camera has looked (``TiledCells``)
+        self._seen_t = TiledCells(cfg.maps.grid, -np.inf)
         #: snapshots and repair
         self._sync = MapSync(uav, self.maps, self._seen_t, cfg.maps.max_repair_cells)
         self._fire_grid = avoidance.FireGrid(self.maps.fire, cfg.maps.grid.cell_m)
@@ -243,7 +244,7 @@ class Brain:
         in_area = self.maps.va_reach_at(*q)
         if self._climber is not None and not patrol:  # coverage refinement (beyond the paper)
             look = functools.partial(
-                refinement.refine, q, self.maps.priority, self.cfg.maps.grid.cell_m, others,
+                refinement.refine, q, self.maps.priority_windows, self.cfg.maps.grid.cell_m, others,
                 f.r_cov_m, f.vel_max_m_s * dt, self.maps.in_augmentation,
             )  # fmt: skip
             near = math.hypot(pose.east_m - q[0], pose.north_m - q[1]) <= (

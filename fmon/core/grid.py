@@ -83,3 +83,52 @@ class Grid:
 
     def rowcol(self, ids: npt.ArrayLike) -> tuple[IntArray, IntArray]:
         return np.divmod(np.asarray(ids, dtype=np.int64), self.cols)
+
+
+class TiledCells:
+    """One float32 per cell of a grid, ``fill`` until written, stored in square tiles made on
+    their first write: a UAV's camera sees a band along its path, not a 20 km area, so its
+    per-cell record (when it last saw each cell) costs what it has seen. Indexed by arrays
+    of flat cell ids, as a flat float32 array would be."""
+
+    TILE = 32  #: cells along a tile's side (4 KiB a tile)
+
+    def __init__(self, grid: Grid, fill: float) -> None:
+        self._cols = grid.cols
+        self._tile_cols = -(-grid.cols // self.TILE)
+        tiles = -(-grid.rows // self.TILE) * self._tile_cols
+        self._slot = np.full(tiles, -1, dtype=np.int64)  #: tile -> row of ``_pool``, or -1
+        self.fill = np.float32(fill)
+        self._pool = np.full((4, self.TILE * self.TILE), self.fill, dtype=np.float32)
+        self.tiles = 0  #: tiles made so far
+
+    def _split(self, ids: IntArray) -> tuple[IntArray, IntArray]:
+        rows, cols = np.divmod(np.asarray(ids, dtype=np.int64), self._cols)
+        t = self.TILE
+        return (rows // t) * self._tile_cols + cols // t, (rows % t) * t + cols % t
+
+    def __getitem__(self, ids: IntArray) -> npt.NDArray[np.float32]:
+        tile, offset = self._split(ids)
+        slot = self._slot[tile]
+        out = np.full(slot.shape, self.fill, dtype=np.float32)
+        made = slot >= 0
+        out[made] = self._pool[slot[made], offset[made]]
+        return out
+
+    def __setitem__(self, ids: IntArray, value: float) -> None:
+        tile, offset = self._split(ids)
+        new = np.unique(tile[self._slot[tile] < 0])
+        if new.size:
+            need = self.tiles + new.size
+            if need > len(self._pool):  # double the pool, as a list grows
+                grown = np.full((max(need, 2 * len(self._pool)), self._pool.shape[1]),
+                                self.fill, dtype=np.float32)  # fmt: skip
+                grown[: self.tiles] = self._pool[: self.tiles]
+                self._pool = grown
+            self._slot[new] = np.arange(self.tiles, need)
+            self.tiles = need
+        self._pool[self._slot[tile], offset] = value
+
+    @property
+    def nbytes(self) -> int:
+        return self._slot.nbytes + self._pool.nbytes

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fmon.core.fire_map import FireMaps
+from fmon.core.grid import TiledCells
 from fmon.core.messages import MapSnapshot, MessageError, bits_digest, cells_only_in, pack_map
 
 
@@ -25,9 +26,7 @@ class MapSync:
     """One UAV's side of the snapshots: its own, packed once per map version, and the
     repair of its map from its peers'."""
 
-    def __init__(
-        self, uav: int, maps: FireMaps, seen_t: npt.NDArray[np.float32], max_cells: int
-    ) -> None:
+    def __init__(self, uav: int, maps: FireMaps, seen_t: TiledCells, max_cells: int) -> None:
         """``seen_t``: when this UAV's camera last saw each cell (kept by the brain);
         ``max_cells``: the most cells one snapshot may add."""
         self.uav, self.maps, self._seen_t, self.max_cells = uav, maps, seen_t, max_cells
