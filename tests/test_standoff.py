@@ -42,6 +42,26 @@ def test_a_long_fire_is_measured_from_its_ends_as_from_its_flanks() -> None:
     assert prof.depth((1000.0, 1000.0 + 50.0 + 300.0)) == pytest.approx(300.0, abs=2 * CELL)
 
 
+def test_profiles_are_kept_by_the_maps_content_not_by_the_array() -> None:
+    """A brain asking for the profile of a map another brain's copy of holds gets the one
+    computed for it; a map changed in one cell gets its own; only a few are kept."""
+    grid = Grid(200, 200, CELL)
+    fire = grid.disc(200.0)
+    first = standoff.profile_of(fire, CELL, (1000.0, 1000.0))
+    assert standoff.profile_of(fire.copy(), CELL, (1000.0, 1000.0)) is first
+    grown = fire.copy()
+    grown[100, 150] = True  # 500 m east of the centre: the east bearing reaches further
+    other = standoff.profile_of(grown, CELL, (1000.0, 1000.0))
+    assert other is not first
+    assert other.reach_m[0] > first.reach_m[0] + 200.0
+    assert standoff.profile_of(fire, CELL, (1010.0, 1000.0)) is not first  # another centre
+    for k in range(standoff.PROFILES_KEPT + 2):
+        spot = fire.copy()
+        spot[0, k] = True
+        standoff.profile_of(spot, CELL, (1000.0, 1000.0))
+    assert len(standoff._PROFILES) == standoff.PROFILES_KEPT
+
+
 def test_the_ring_holds_its_length_over_the_lattice_spacing() -> None:
     assert standoff.capacity(3000.0, 428.0) == 8  # 7.01, rounded up
     assert standoff.capacity(428.0 * 6, 428.0) == 6

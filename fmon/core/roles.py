@@ -96,6 +96,6 @@ class Roles:
             maps.version != self._profile_version and t >= self._profile_t + FIRES_EVERY_S
         ):  # fmt: skip
             centre = maps.centre_m() or (0.0, 0.0)
-            self._profile = standoff.profile(maps.fire, self.cfg.maps.grid.cell_m, centre)
+            self._profile = standoff.profile_of(maps.fire, self.cfg.maps.grid.cell_m, centre)
             self._profile_version, self._profile_t = maps.version, t
         return self._profile

@@ -46,6 +46,7 @@ Pure: numpy and math.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -100,6 +101,24 @@ def profile(fire: npt.NDArray[np.bool_], cell_m: float, centre: Vec) -> Profile:
     x = np.arange(BINS, dtype=np.float64)
     filled = np.interp(x, known.astype(np.float64), reach[known], period=BINS)
     return Profile(centre, filled)
+
+
+#: the last few maps' profiles, by their content (``profile_of``)
+_PROFILES: dict[tuple[bytes, float, Vec], Profile] = {}
+PROFILES_KEPT = 8
+
+
+def profile_of(fire: npt.NDArray[np.bool_], cell_m: float, centre: Vec) -> Profile:
+    """``profile``, kept for the last ``PROFILES_KEPT`` maps by their content: the brains of
+    a team in one process (the offline engine) start from one first map, and the profile of
+    a 20 km fire's millions of cells costs far more than hashing its bits."""
+    key = (hashlib.blake2b(np.packbits(fire), digest_size=16).digest(), cell_m, centre)
+    found = _PROFILES.get(key)
+    if found is None:
+        found = _PROFILES[key] = profile(fire, cell_m, centre)
+        while len(_PROFILES) > PROFILES_KEPT:
+            _PROFILES.pop(next(iter(_PROFILES)), None)
+    return found
 
 
 def capacity(ring_m: float, d_m: float) -> int:
