@@ -25,7 +25,7 @@ can; a conflict is resolved, among the collision-free turns, by those crossing l
 (both beyond the paper). A thermometer reading above the platform's limit makes it climb
 until it is safe (``heat_altitude``), as the paper resolves heat vertically.
 
-Pure: numpy and math only.
+Pure: numpy, numba and math only.
 """
 
 from __future__ import annotations
@@ -35,10 +35,13 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
 from fmon.core.aircraft import Pose
+
+_jit = numba.njit(cache=True, nogil=True)
 
 
 class Neighbour(NamedTuple):
@@ -166,19 +169,13 @@ def resolve_turn(
     fire, cell_m = fire_grid if fire_grid is not None else (None, 0.0)
     t = _horizon_times(horizon_s)
     first = [omega_des] if hold_omega is None else [omega_des, hold_omega]
-    # one _arcs call for the first candidates and the neighbours: (east, north, yaw, v, omega)
-    rows = np.array([[east, north, yaw, speed, w] for w in first] + _arc_states(neighbours))
-    arc_e, arc_n = _arcs(*rows.T, t)
-    nb_e, nb_n = arc_e[len(first) :], arc_n[len(first) :]  # (M, S)
-
-    def closest_approach(own_e: npt.NDArray, own_n: npt.NDArray) -> npt.NDArray[np.float64]:
-        gap = np.hypot(own_e[:, None, :] - nb_e[None], own_n[:, None, :] - nb_n[None])
-        return gap.min(axis=(1, 2))  # (K,)
-
-    closest = closest_approach(arc_e[: len(first)], arc_n[: len(first)])
+    own = (east, north, yaw, speed)
+    nb = np.array(neighbours, dtype=np.float64)[:, 1:]  # (M, 5): east, north, velocity, rate
+    nb_e, nb_n = np.empty((len(nb), t.size)), np.empty((len(nb), t.size))
+    _neighbour_arcs(nb, t, nb_e, nb_n)
+    closest = _closest(*own, np.array(first), t, nb_e, nb_n)
     if closest[0] >= clearance_m:
         return TurnChoice(omega_des, float(closest[0]))
-    own = (east, north, yaw, speed)
     if (
         hold_omega is not None and closest[1] >= clearance_m
         and (fire is None or _arc_clear(*own, hold_omega, fire, cell_m))
@@ -186,20 +183,52 @@ def resolve_turn(
         return TurnChoice(hold_omega, float(closest[1]))
     steps = _TURN_STEPS * omega_max
     cand = np.concatenate([first, steps])
-    sampled = closest_approach(*_turns(*own, steps, t))
-    closest = np.concatenate([closest, sampled])
+    closest = np.concatenate([closest, _closest(*own, steps, t, nb_e, nb_n)])
     safe = closest >= clearance_m
     hits = 0 if fire is None or not safe.any() else fire_hits(*own, cand, fire, cell_m)
     best = _nearest_safe(cand, closest, safe, omega_des, hits)
     return TurnChoice(float(cand[best]), float(closest[best]))
 
 
-def _arc_states(neighbours: list[Neighbour]) -> list[list[float]]:
-    """(east, north, yaw, speed, turn rate) of each neighbour: ``_arcs``'s arguments."""
-    return [
-        [n.east_m, n.north_m, math.atan2(n.vel_north_m_s, n.vel_east_m_s),
-         math.hypot(n.vel_east_m_s, n.vel_north_m_s), n.turn_rate_rad_s] for n in neighbours
-    ]  # fmt: skip
+@_jit
+def _arc_point(
+    e: float, n: float, yaw: float, v: float, w: float, t: float
+) -> tuple[float, float]:  # fmt: skip
+    """Where a plane flying a constant-rate turn is after ``t`` (eq. 1; ``_arcs``)."""
+    if abs(w) < 1e-6:
+        return e + v * math.cos(yaw) * t, n + v * math.sin(yaw) * t
+    radius = v / w  # signed turn radius
+    heading = yaw + w * t
+    return (e + radius * (math.sin(heading) - math.sin(yaw)),
+            n - radius * (math.cos(heading) - math.cos(yaw)))  # fmt: skip
+
+
+@_jit
+def _neighbour_arcs(nb, t, out_e, out_n) -> None:
+    """Each neighbour's predicted arc (rows of east, north, velocity east, north, turn rate)
+    at the times ``t``, into ``out_e``, ``out_n`` (M, S)."""
+    for j in range(nb.shape[0]):
+        yaw = math.atan2(nb[j, 3], nb[j, 2])
+        v = math.hypot(nb[j, 2], nb[j, 3])
+        for k in range(t.shape[0]):
+            out_e[j, k], out_n[j, k] = _arc_point(nb[j, 0], nb[j, 1], yaw, v, nb[j, 4], t[k])
+
+
+@_jit
+def _closest(east, north, yaw, speed, omegas, t, nb_e, nb_n):
+    """(K,): per turn rate of ``omegas``, the closest approach over the times ``t`` of its arc
+    to the neighbours' arcs ``nb_e``, ``nb_n`` (M, S), at equal times."""
+    out = np.empty(omegas.shape[0])
+    for i in range(omegas.shape[0]):
+        best = math.inf
+        for k in range(t.shape[0]):
+            pe, pn = _arc_point(east, north, yaw, speed, omegas[i], t[k])
+            for j in range(nb_e.shape[0]):
+                gap = math.hypot(pe - nb_e[j, k], pn - nb_n[j, k])
+                if gap < best:
+                    best = gap
+        out[i] = best
+    return out
 
 
 def _nearest_safe(
