@@ -1,9 +1,9 @@
 """Offline engine speed: simulated seconds per wall second, and how cost grows with N.
 
-1. exp2_1 as the paper runs it (8 UAVs, 500 x 500 cells, 20 minutes). Target >= 200.
+1. exp2_1 as the paper runs it (8 UAVs, 500 x 500 cells, 20 minutes). Target >= 300.
 2. 16, 32 and 64 UAVs on fires large enough to need them: a disc fire (burned core,
    burning rim) whose surrounding ring is N lattice spacings long, on a grid that holds
-   its monitoring area. Target >= 20 at 64 UAVs. These run ``--duration`` simulated
+   its monitoring area. Target >= 30 at 64 UAVs. These run ``--duration`` simulated
    seconds (default 300) from the start line, so they include the transit.
 
 3. ``--big``: 256 UAVs on a 2000 x 2000 grid (20 km, a disc fire of ~56 km perimeter). Its
@@ -17,6 +17,7 @@ the host took from them (on this VM the same run's wall time moves by +-20% from
 minute; all walls are printed). The last line is one JSON object.
 
     python benchmarks/sim_speed.py [--duration 300] [--sizes 16 32 64] [--repeat 3] [--big]
+        [--big-duration 120] [--budget-gib 8]
 """
 
 from __future__ import annotations
@@ -109,6 +110,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="runs per size; the fastest counts")
     parser.add_argument("--big", action="store_true", help="also 256 UAVs on 2000 x 2000")
     parser.add_argument("--budget-gib", type=float, default=8.0, help="--big: memory budget")
+    parser.add_argument("--big-duration", type=float, default=120.0, help="--big: simulated s")
     args = parser.parse_args()
 
     m = mission.load("exp2_1")
@@ -116,7 +118,7 @@ def main() -> None:
     ratio_8 = r.sim_seconds / r.wall_seconds
     per_step = {8: r.wall_seconds / (r.sim_seconds * m.guidance.control_hz) * 1e3}
     print(f"exp2_1, 8 UAVs, 500x500, {r.sim_seconds:.0f} s: wall {r.wall_seconds:.1f} s "
-          f"(runs {walls}), ratio {ratio_8:.0f} (target 200), "
+          f"(runs {walls}), ratio {ratio_8:.0f} (target 300), "
           f"{per_step[8]:.2f} ms per control step")  # fmt: skip
     figures: dict[str, float] = {"ratio_exp2_1_8": round(ratio_8, 1)}
     for n in args.sizes:
@@ -136,13 +138,13 @@ def main() -> None:
               f"{per_step[n]:.2f} ms per control step ({per_step[n] / n * 1e3:.0f} us per UAV), "
               f"VA coverage {r.final['va_coverage']:.2f}")  # fmt: skip
     if args.big:
-        figures.update(big_case(args.duration, args.budget_gib))
+        figures.update(big_case(args.big_duration, args.budget_gib))
     sizes = sorted(per_step)
     slope = np.polyfit(np.log(sizes), np.log([per_step[s] for s in sizes]), 1)[0]
     figures["cost_exponent"] = round(float(slope), 2)  # cost per step ~ N^exponent
     figures["ms_per_step"] = {str(k): round(v, 3) for k, v in per_step.items()}
-    figures["target_8"] = 200
-    figures["target_64"] = 20
+    figures["target_8"] = 300
+    figures["target_64"] = 30
     print(f"cost per control step grows as N^{slope:.2f}")
     print(json.dumps(figures))
 

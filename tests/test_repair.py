@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fmon import mission
-from fmon.core.grid import Grid, TiledCells
 from fmon.core.brain import Brain, Observation, Pose
+from fmon.core.grid import Grid, TiledCells
 from fmon.ports.memory_bus import Faults
 from fmon.sim.engine import Engine
 
