@@ -115,6 +115,14 @@ def test_takeoff_circles_at_the_takeoff_altitude_and_land_disarms_on_the_ground(
     assert command(plane, mavlink.MAV_CMD_NAV_TAKEOFF) == mavlink.MAV_RESULT_DENIED  # disarmed
     command(plane, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert command(plane, mavlink.MAV_CMD_NAV_TAKEOFF) == mavlink.MAV_RESULT_ACCEPTED
+    yaw = float(plane.states.yaw_rad[0])
+    for _ in range(600):  # on its course until near the takeoff altitude, as PX4 climbs
+        fly(plane, 0.1)
+        if plane.states.alt_m[0] >= 34.0:
+            break
+    assert plane.states.alt_m[0] >= 34.0
+    assert float(plane.states.yaw_rad[0]) == pytest.approx(yaw, abs=1e-9)
+    assert float(plane.states.north_m[0]) == pytest.approx(0.0, abs=1e-6)
     fly(plane, 60.0)
     assert plane.mode is Mode.TAKEOFF
     assert plane.in_air

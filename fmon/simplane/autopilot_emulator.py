@@ -10,10 +10,10 @@ PX4 behaviour kept:
 - arming is refused while not armable (no GPS fix yet, battery low) and disarming in the
   air unless forced (param2 21196, which MAVSDK 4.1's ``arm_force`` sends: the plane goes
   down, as a forced disarm would take it);
-- ``takeoff`` climbs to ``MIS_TAKEOFF_ALT`` and STAYS in TAKEOFF circling there (as real
-  PX4 does; the doc measured it), Hold loiters where it was engaged, RTL flies home and
-  loiters at ``max(alt, RTL_RETURN_ALT)``, land circles down and disarms on the ground
-  after ``COM_DISARM_LAND`` s;
+- ``takeoff`` climbs on its course to ``MIS_TAKEOFF_ALT`` and STAYS in TAKEOFF circling
+  the launch point there (as real PX4 does; the doc measured it), Hold loiters where it
+  was engaged, RTL flies home and loiters at ``max(alt, RTL_RETURN_ALT)``, land circles
+  down and disarms on the ground after ``COM_DISARM_LAND`` s;
 - OFFBOARD is refused (TEMPORARILY_REJECTED) unless a setpoint arrived in the last 0.5 s,
   and left once setpoints stop for ``COM_OF_LOSS_T`` (1 s) for the mode ``COM_OBL_RC_ACT``
   names, as PX4 does: 0 (PX4's default) Position, which on a fixed-wing with centred sticks
@@ -58,6 +58,11 @@ GCS_SYSID = 255  #: QGroundControl's system id
 TRUSTED_SYSIDS = frozenset({MAVSDK_GCS_SYSID, GCS_SYSID})  #: obeyed by default (+ its own)
 SETPOINT_FRESH_S = 0.5  #: OFFBOARD needs a setpoint this recent
 CLIMBING_M_S = 0.5  #: a climb rate above this counts as a climb in the airspeed report
+#: TAKEOFF climbs on its course until this far below ``MIS_TAKEOFF_ALT``, then circles the
+#: launch point there: real PX4 climbs to its takeoff altitude and circles at it
+#: (docs/px4-fixedwing-mavlink.md). Planes launched side by side then climb parallel, and
+#: an agent switching to offboard late (a loaded machine) still finds its plane on course
+TAKEOFF_CIRCLE_BELOW_M = 5.0
 
 
 def _finite(value: float) -> float:
@@ -160,7 +165,7 @@ class EmulatedPx4:
             return self.setpoint
         if self.mode is Mode.POSITION:
             return navigator.course_command(pose, *self.course, self.trim_thrust, self.plane)
-        if self.mode is Mode.TAKEOFF and pose.alt_m < min(15.0, 0.5 * self.circle.alt_m):
+        if self.mode is Mode.TAKEOFF and pose.alt_m < self.circle.alt_m - TAKEOFF_CIRCLE_BELOW_M:
             return navigator.climb_out_command(pose.alt_m, self.circle.alt_m, self.plane)
         return navigator.loiter_command(pose, self.circle, self.trim_thrust, self.plane)
 
