@@ -45,6 +45,8 @@ def _assert_matches_scratch(maps: FireMaps) -> None:
     assert np.array_equal(maps.augmentation, ref.augmentation)
     assert maps.augmentation_cells == np.count_nonzero(ref.augmentation)
     assert np.array_equal(maps.va_area, ref.va_area)
+    if maps.va_counts.size:
+        assert np.array_equal(maps.va_counts, convolve_count(maps.fire, maps.kernels.va_area))
     if maps.has_priority:
         assert np.array_equal(maps.priority, ref.priority)
         window = (slice(3, 30), slice(5, 40))
@@ -69,13 +71,13 @@ deltas = st.lists(
 
 
 @settings(max_examples=150, deadline=None)
-@given(deltas=deltas, start=st.lists(cells, max_size=40), uav=st.booleans())
-def test_any_delta_sequence_equals_recompute(deltas, start, uav) -> None:
+@given(deltas=deltas, start=st.lists(cells, max_size=40), uav=st.booleans(), counts=st.booleans())
+def test_any_delta_sequence_equals_recompute(deltas, start, uav, counts) -> None:
     """Each derived map, updated in its own window, equals a from-scratch convolution --
-    with every layer, and with a UAV's (no priority map)."""
+    with every layer, with a UAV's (no priority map), with the GA's (VA-area counts)."""
     initial = np.zeros(GRID.shape, dtype=bool)
     initial.reshape(-1)[start] = True
-    maps = FireMaps(GRID, RADII, initial, priority=not uav)
+    maps = FireMaps(GRID, RADII, initial, priority=not uav, va_counts=counts)
     _assert_matches_scratch(maps)
     for on, off in deltas:
         maps.apply(on, off)
@@ -133,7 +135,8 @@ def test_counts_use_int16_only_where_every_count_fits() -> None:
     maps = FireMaps(Grid(230, 230, 10.0), MapRadii(3.0, 110.0, 4.0), priority=False)
     maps.apply(np.arange(230 * 230))
     assert maps.within_va_reach(np.array([[1150.0, 1150.0]])).all()
-    flat = placement._toward_fire_at(maps.fire, maps.va_widths, 10.0, 1150.0, 1150.0)
+    centre = (10.0, 1150.0, 1150.0)
+    flat = placement._toward_fire_at(maps.fire, maps.va_widths, maps.va_counts, *centre)
     assert flat == (0.0, 0.0)  # flat: fire all around
 
 

@@ -103,6 +103,8 @@ def test_a_batch_of_teams_equals_the_reference(
 def test_point_queries_match_the_array_queries() -> None:
     rng = np.random.default_rng(3)
     maps = MAPS[0]
+    counted = FireMaps(maps.grid, maps.kernels.radii, maps.fire, priority=False, va_counts=True)
+    cell = maps.grid.cell_m
     points = rng.uniform(-30, 830, (500, 2))
     aug, reach, toward = (maps.in_augmentation(points), maps.within_va_reach(points),
                           ref.toward_fire(maps, points))  # fmt: skip
@@ -113,8 +115,9 @@ def test_point_queries_match_the_array_queries() -> None:
     for p, a, r, t in zip(points, aug, reach, toward, strict=True):
         assert maps.augmented_at(*p) == a
         assert maps.va_reach_at(*p) == r
-        got = placement._toward_fire_at(maps.fire, maps.va_widths, maps.grid.cell_m, *p)
-        assert got == tuple(t)
+        for counts in (maps.va_counts, counted.va_counts):  # summed, and read from counts
+            got = placement._toward_fire_at(maps.fire, maps.va_widths, counts, cell, *p)
+            assert got == tuple(t)
 
 
 def _far_brain(east_m: float) -> tuple[Brain, Observation]:

@@ -5,7 +5,8 @@ covers the columns ``-w[dr + h] .. w[dr + h]`` (``half_widths``). The disc is sy
 under reflection and transposition, so the same widths serve its columns.
 
 * ``or_discs`` sets every cell within the disc of each given cell (the incremental update
-  of a dilated map when cells come on fire), and counts the cells it turned True.
+  of a dilated map when cells come on fire), and counts the cells it turned True;
+  ``add_discs`` adds or takes one there (a count map's update).
 * ``count_gradient`` is the central difference of the fire-cell count under the disc at a
   cell, east and north, without a count map: ``count(r, c + 1) - count(r, c - 1)`` keeps
   only the four cells at each row's ends, ``F(c + w) + F(c + w + 1) - F(c - w) - F(c - w -
@@ -85,3 +86,24 @@ def count_gradient(
         g_north += (_at(fire, r + w, c + d) + _at(fire, r + w + 1, c + d)
                     - _at(fire, r - w, c + d) - _at(fire, r - w - 1, c + d))  # fmt: skip
     return g_east, g_north
+
+
+@_jit
+def add_discs(
+    counts: npt.NDArray[np.int16], rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64],
+    widths: npt.NDArray[np.int64], sign: int,
+) -> None:  # fmt: skip
+    """Add ``sign`` (+1 or -1) to every cell of ``counts`` within the disc of ``widths``
+    round each (row, col), clipped to the grid: a count map's update as cells come on fire
+    or are cleared."""
+    n_rows, n_cols = counts.shape
+    h = widths.shape[0] // 2
+    for k in range(rows.shape[0]):
+        r, c = rows[k], cols[k]
+        for dr in range(-h, h + 1):
+            i = r + dr
+            if i < 0 or i >= n_rows:
+                continue
+            w = widths[dr + h]
+            for j in range(max(0, c - w), min(n_cols, c + w + 1)):
+                counts[i, j] += sign

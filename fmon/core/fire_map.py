@@ -189,10 +189,14 @@ class FireMaps:
     """One UAV's fire map and its derived maps, updated incrementally from deltas."""
 
     def __init__(
-        self, grid: Grid, radii: MapRadii, fire: BoolMap | None = None, priority: bool = True
-    ) -> None:
+        self, grid: Grid, radii: MapRadii, fire: BoolMap | None = None, priority: bool = True,
+        va_counts: bool = False,
+    ) -> None:  # fmt: skip
         """``priority=False`` leaves out the priority map and its two kernels (a share of
-        the work of every update), for a UAV that does not refine (``brain.own_maps``)."""
+        the work of every update), for a UAV that does not refine (``brain.own_maps``).
+        ``va_counts=True`` keeps the VA-area kernel's fire-cell count at every cell too (2
+        bytes a cell): placement then reads its gradient there instead of summing it from
+        the fire map, for the GA, which places thousands of VAs a step on one map."""
         self.grid = grid
         self.kernels = Kernels(radii)
         self._fire = np.zeros(grid.shape, dtype=bool) if fire is None else fire.astype(bool)
@@ -206,6 +210,13 @@ class FireMaps:
         #: per kernel, the fire map dilated by it (True: a fire cell lies under the kernel)
         self._near = {n: convolve_count(self._fire, k) > 0 for n, k in kernels.items()}
         self._aug = self._near["augmentation"]
+        #: the VA-area counts, or an empty map when not kept (``va_counts``)
+        self._va_counts = (
+            convolve_count(self._fire, kernels["va_area"]).astype(np.int16)
+            if va_counts else np.zeros((0, 0), dtype=np.int16)
+        )  # fmt: skip
+        if va_counts and int(kernels["va_area"].sum()) > np.iinfo(np.int16).max:
+            raise ValueError("the VA-area kernel holds more cells than an int16 count can")
         self._has_priority = priority
         self._whole_priority: tuple[int, npt.NDArray[np.float32]] | None = None
         rows, cols = np.nonzero(self._fire)
@@ -246,6 +257,12 @@ class FireMaps:
     @property
     def augmentation(self) -> BoolMap:
         return self._aug_view
+
+    @property
+    def va_counts(self) -> npt.NDArray[np.int16]:
+        """The VA-area kernel's fire-cell count at every cell, or an empty (0, 0) map when
+        these maps do not keep it (``va_counts=False``: placement sums the gradient)."""
+        return _readonly(self._va_counts)
 
     @property
     def va_widths(self) -> npt.NDArray[np.int64]:
@@ -411,6 +428,8 @@ class FireMaps:
             turned = dilation.or_discs(near, rows, cols, self._widths[name])
             if name == "augmentation":
                 self._aug_cells += turned
+        if self._va_counts.size:
+            dilation.add_discs(self._va_counts, rows, cols, self._widths["va_area"], 1)
 
     def _erode(self, off: npt.NDArray[np.int64]) -> None:
         """Cells cleared: each dilation convolved afresh in the window their kernel reaches
@@ -418,6 +437,8 @@ class FireMaps:
         if off.size == 0:
             return
         rows, cols = self.grid.rowcol(off)
+        if self._va_counts.size:
+            dilation.add_discs(self._va_counts, rows, cols, self._widths["va_area"], -1)
         box = (int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max()))
         for name, near in self._near.items():
             kernel = self._kept[name]

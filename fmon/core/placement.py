@@ -126,6 +126,9 @@ class FireField(Protocol):
     @property
     def va_widths(self) -> npt.NDArray[np.int64]: ...
 
+    @property
+    def va_counts(self) -> npt.NDArray[np.int16]: ...
+
 
 def lattice_distance(r_cov_m: float) -> float:
     """Triangular-lattice spacing d = 2 r_cov / sqrt(2) (eq. 8)."""
@@ -182,18 +185,23 @@ def _augmented_at(aug, cell_m: float, e: float, n: float) -> bool:
 
 
 @_jit
-def _toward_fire_at(fire, widths, cell_m: float, e: float, n: float) -> tuple[float, float]:
+def _toward_fire_at(fire, widths, counts, cell_m, e, n) -> tuple[float, float]:
     """Unit vector up the gradient of the fire count within the VA-area kernel (of row
     half-widths ``widths``, ``dilation``), central differences a cell inside the grid; zero
-    where the count is flat or outside the grid."""
+    where the count is flat or outside the grid. Read from ``counts`` when the maps keep
+    them (``FireMaps(va_counts=True)``), else summed from the fire map: the same integers."""
     r, c = math.floor(n / cell_m), math.floor(e / cell_m)
     rows, cols = fire.shape
     if not (0 <= r < rows and 0 <= c < cols):
         return 0.0, 0.0
     r = min(max(r, 1), rows - 2)
     c = min(max(c, 1), cols - 2)
-    ge, gn = dilation.count_gradient(fire, widths, r, c)
-    g_east, g_north = float(ge), float(gn)
+    if counts.shape[0] > 0:
+        g_east = float(counts[r, c + 1]) - float(counts[r, c - 1])
+        g_north = float(counts[r + 1, c]) - float(counts[r - 1, c])
+    else:
+        ge, gn = dilation.count_gradient(fire, widths, r, c)
+        g_east, g_north = float(ge), float(gn)
     norm = math.sqrt(g_east * g_east + g_north * g_north)
     if norm > 0:
         return g_east / max(norm, 1e-12), g_north / max(norm, 1e-12)
@@ -230,10 +238,10 @@ def _escape(qe, qn, ce, cn, c5) -> tuple[float, float]:
 
 
 @_jit
-def _away(qe, qn, ce, cn, fire, widths, cell_m, gradient) -> tuple[float, float]:
+def _away(qe, qn, ce, cn, fire, widths, counts, cell_m, gradient) -> tuple[float, float]:
     """Unit vector away from fire: down the fire-count gradient (``gradient``) where it
     exists, else away from the fire's centre."""
-    te, tn = _toward_fire_at(fire, widths, cell_m, qe, qn) if gradient else (0.0, 0.0)
+    te, tn = _toward_fire_at(fire, widths, counts, cell_m, qe, qn) if gradient else (0.0, 0.0)
     if _norm(te, tn) < 0.5:
         return _unit(qe - ce, qn - cn)
     return -te, -tn
@@ -263,13 +271,13 @@ def _move(qe, qn, ve, vn, ae, an, dt, aug, cell_m, constrained) -> tuple[float, 
 
 
 @_jit
-def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, fire, widths, cell_m,
-          realised, ve0, vn0, tau, constrained, gradient, patrol):  # fmt: skip
+def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, fire, widths, counts,
+          cell_m, realised, ve0, vn0, tau, constrained, gradient, patrol):  # fmt: skip
     """One placement step of one VA (eq. 10-13): new position, realised velocity, whether
     it was in a local minimum. ``k`` holds c1..c5, e3, t1, t2; ``patrol`` the speed along
     the fire's edge (anticlockwise positive)."""
     c1, c2, c3, c4, c5, e3, t1, t2 = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]
-    ae, an = _away(qe, qn, ce, cn, fire, widths, cell_m, gradient)
+    ae, an = _away(qe, qn, ce, cn, fire, widths, counts, cell_m, gradient)
     in_aug = _augmented_at(aug, cell_m, qe, qn)
     ffe, ffn = _formation_force(qe, qn, src, split, d, c3, e3)
     ue, un = _unit(ce - qe, cn - qn)
@@ -313,8 +321,9 @@ def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, fire, wid
 
 
 @_jit
-def _step_batch(q, centre, in_area, linked, k, d, vel_max, dt, aug, fire, widths, cell_m, realised,
-                velocity, tau, constrained, gradient, patrol, moved, vel, stuck):  # fmt: skip
+def _step_batch(q, centre, in_area, linked, k, d, vel_max, dt, aug, fire, widths, counts,
+                cell_m, realised, velocity, tau, constrained, gradient, patrol, moved, vel,
+                stuck):  # fmt: skip
     """``_step`` for every VA of a (P, N, 2) batch, each pushed by the linked VAs of its own
     row at their positions before the step; two on one point split by index. Writes into
     ``moved``, ``vel`` (P, N, 2) and ``stuck`` (P, N): returning new arrays would box them
@@ -331,9 +340,9 @@ def _step_batch(q, centre, in_area, linked, k, d, vel_max, dt, aug, fire, widths
                     split[m] = 1.0 if i > j else -1.0
                     m += 1
             r = _step(q[p, i, 0], q[p, i, 1], centre[p, i, 0], centre[p, i, 1], in_area[p, i],
-                      src[:m], split[:m], k[p], d, vel_max, dt, aug, fire, widths, cell_m, realised,
-                      velocity[p, i, 0], velocity[p, i, 1], tau, constrained,
-                      gradient, patrol)  # fmt: skip
+                      src[:m], split[:m], k[p], d, vel_max, dt, aug, fire, widths, counts,
+                      cell_m, realised, velocity[p, i, 0], velocity[p, i, 1], tau,
+                      constrained, gradient, patrol)  # fmt: skip
             moved[p, i, 0], moved[p, i, 1], vel[p, i, 0], vel[p, i, 1], stuck[p, i] = r
 
 
@@ -356,8 +365,8 @@ def place_one(
     me, mn, ve, vn, stuck = _step(
         q[0], q[1], centre[0], centre[1], in_area, src, np.full(len(src), -1.0),
         k.as_array(), rules.d_m, rules.vel_max_m_s, rules.dt_s, field.augmentation,
-        field.fire, field.va_widths, field.grid.cell_m, rules.realised_minima, velocity[0],
-        velocity[1],
+        field.fire, field.va_widths, field.va_counts, field.grid.cell_m, rules.realised_minima,
+        velocity[0], velocity[1],
         rules.tau_s, rules.fire_constraint, rules.fire_gradient, rules.patrol_m_s,
     )  # fmt: skip
     return Placed((me, mn), (ve, vn), stuck)
@@ -366,7 +375,7 @@ def place_one(
 def away_from_fire(q: Vec, centre: Vec, field: FireField, gradient: bool) -> Vec:
     """The unit vector away from fire at ``q`` that eq. 9 and the constraint use."""
     return _away(q[0], q[1], centre[0], centre[1], field.fire, field.va_widths,
-                 field.grid.cell_m, gradient)  # fmt: skip
+                 field.va_counts, field.grid.cell_m, gradient)  # fmt: skip
 
 
 def warm_up(field: FireField) -> None:
@@ -398,7 +407,7 @@ def place(
     _step_batch(
         qb, cb, ab, np.ascontiguousarray(linked, dtype=np.bool_), ks, rules.d_m,
         rules.vel_max_m_s, rules.dt_s, field.augmentation, field.fire, field.va_widths,
-        field.grid.cell_m,
+        field.va_counts, field.grid.cell_m,
         rules.realised_minima, np.ascontiguousarray(vb, dtype=np.float64), rules.tau_s,
         rules.fire_constraint, rules.fire_gradient, rules.patrol_m_s, moved, vel, stuck,
     )  # fmt: skip

@@ -28,7 +28,7 @@ def run(
     adaptive = m.formation.adaptive_spacing if adaptive is None else adaptive
     world = fire_spread.initial_fire(m.grid, m.fire_start, np.random.default_rng(seed))
     truth = FireMaps(m.grid, m.map_radii, world.on_fire)
-    known = FireMaps(m.grid, m.brain_radii, world.on_fire, priority=False)
+    known = FireMaps(m.grid, m.brain_radii, world.on_fire, priority=False, va_counts=True)
     poses = start_poses(m, n, 20.0)
     q = placement.init_va(
         np.array([[p.east_m, p.north_m] for p in poses]), [p.yaw_rad for p in poses],

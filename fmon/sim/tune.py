@@ -127,7 +127,7 @@ def make_scenario(seed: int, kind: str) -> Scenario:
 def score(population: ga.Population, seed: int, kind: str) -> npt.NDArray[np.float64]:
     """Fitness of every chromosome on one scenario, shape (P,)."""
     s = make_scenario(seed, kind)
-    known = FireMaps(s.grid, s.own, s.fire, priority=False)
+    known = FireMaps(s.grid, s.own, s.fire, priority=False, va_counts=True)
     truth = FireMaps(s.grid, s.paper, s.fire)
     area = metrics.LiveArea(s.grid, truth)
     p, n = len(population), len(s.start)
