@@ -117,8 +117,10 @@ class TiledCells:
 
     def __setitem__(self, ids: IntArray, value: float) -> None:
         tile, offset = self._split(ids)
-        new = np.unique(tile[self._slot[tile] < 0])
-        if new.size:
+        slot = self._slot[tile]
+        missing = slot < 0
+        if missing.any():  # tiles made on their first write
+            new = np.unique(tile[missing])
             need = self.tiles + new.size
             if need > len(self._pool):  # double the pool, as a list grows
                 grown = np.full((max(need, 2 * len(self._pool)), self._pool.shape[1]),
@@ -127,7 +129,8 @@ class TiledCells:
                 self._pool = grown
             self._slot[new] = np.arange(self.tiles, need)
             self.tiles = need
-        self._pool[self._slot[tile], offset] = value
+            slot = self._slot[tile]
+        self._pool[slot, offset] = value
 
     @property
     def nbytes(self) -> int:
