@@ -39,23 +39,36 @@ def half_widths(kernel: npt.NDArray[np.uint8]) -> npt.NDArray[np.int64]:
 
 
 @_jit
+def _spans(
+    r: int, c: int, widths: npt.NDArray[np.int64], n_rows: int, n_cols: int,
+    out: npt.NDArray[np.int64],
+) -> int:  # fmt: skip
+    """The disc of ``widths`` round (r, c) clipped to the grid, as rows of ``out``: (row,
+    first column, column past the last); returns how many rows it fills."""
+    h = widths.shape[0] // 2
+    k = 0
+    for dr in range(-h, h + 1):
+        i = r + dr
+        if 0 <= i < n_rows:
+            out[k, 0], out[k, 1] = i, max(0, c - widths[dr + h])
+            out[k, 2] = min(n_cols, c + widths[dr + h] + 1)
+            k += 1
+    return k
+
+
+@_jit
 def or_discs(
     near: npt.NDArray[np.bool_], rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64],
     widths: npt.NDArray[np.int64],
 ) -> int:  # fmt: skip
     """Set True every cell of ``near`` within the disc of ``widths`` round each (row, col),
     clipped to the grid; returns how many cells turned True."""
-    n_rows, n_cols = near.shape
-    h = widths.shape[0] // 2
+    spans = np.empty((widths.shape[0], 3), dtype=np.int64)
     turned = 0
     for k in range(rows.shape[0]):
-        r, c = rows[k], cols[k]
-        for dr in range(-h, h + 1):
-            i = r + dr
-            if i < 0 or i >= n_rows:
-                continue
-            w = widths[dr + h]
-            for j in range(max(0, c - w), min(n_cols, c + w + 1)):
+        for s in range(_spans(rows[k], cols[k], widths, near.shape[0], near.shape[1], spans)):
+            i = spans[s, 0]
+            for j in range(spans[s, 1], spans[s, 2]):
                 if not near[i, j]:
                     near[i, j] = True
                     turned += 1
@@ -96,14 +109,8 @@ def add_discs(
     """Add ``sign`` (+1 or -1) to every cell of ``counts`` within the disc of ``widths``
     round each (row, col), clipped to the grid: a count map's update as cells come on fire
     or are cleared."""
-    n_rows, n_cols = counts.shape
-    h = widths.shape[0] // 2
+    spans = np.empty((widths.shape[0], 3), dtype=np.int64)
     for k in range(rows.shape[0]):
-        r, c = rows[k], cols[k]
-        for dr in range(-h, h + 1):
-            i = r + dr
-            if i < 0 or i >= n_rows:
-                continue
-            w = widths[dr + h]
-            for j in range(max(0, c - w), min(n_cols, c + w + 1)):
-                counts[i, j] += sign
+        n = _spans(rows[k], cols[k], widths, counts.shape[0], counts.shape[1], spans)
+        for s in range(n):
+            counts[spans[s, 0], spans[s, 1] : spans[s, 2]] += sign
