@@ -40,7 +40,7 @@ import numpy as np
 
 from fmon import mission
 from fmon.core import messages
-from fmon.core.fire_map import disc_kernel
+from fmon.core.kernels import disc_kernel
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.base import announcement
 from fmon.groundbase.replay import replay

@@ -40,9 +40,10 @@ import numpy as np
 
 from fmon import mission
 from fmon.core import fire_spread, metrics
-from fmon.core.fire_map import NEAR_PRIORITY as NEAR
-from fmon.core.fire_map import RING_PRIORITY as RING
-from fmon.core.fire_map import FireMaps, disc_kernel
+from fmon.core.fire_map import FireMaps
+from fmon.core.kernels import NEAR_PRIORITY as NEAR
+from fmon.core.kernels import RING_PRIORITY as RING
+from fmon.core.kernels import disc_kernel
 
 
 def grow(m: mission.Mission, seed: int) -> tuple[FireMaps, int]:

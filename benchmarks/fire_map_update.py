@@ -18,7 +18,8 @@ import numpy as np
 
 from fmon import mission
 from fmon.core import fire_spread
-from fmon.core.fire_map import FireMaps, recompute
+from fmon.core.fire_map import FireMaps
+from fmon.core.kernels import recompute
 
 
 def _percentiles(samples: list[float]) -> tuple[float, float]:

@@ -14,7 +14,7 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core.fire_map import Kernels, convolve_count
+from fmon.core.kernels import Kernels, convolve_count
 from fmon.core.placement import EPS, FormationConstants
 
 Points = npt.NDArray[np.float64]  # (N, 2) east/north metres

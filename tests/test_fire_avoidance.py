@@ -84,8 +84,9 @@ def test_augmentation_shortcut_at_the_edge_of_its_reach() -> None:
     """Flying at a fire wall from just outside the augmentation map, at every speed: the arc
     meets fire just past the look-ups the shortcut skips, or just short of them."""
     from fmon.core.avoidance import _arc_clear
-    from fmon.core.fire_map import FireMaps, MapRadii
+    from fmon.core.fire_map import FireMaps
     from fmon.core.grid import Grid
+    from fmon.core.kernels import MapRadii
 
     grid = Grid(60, 60, 10.0)
     fire = np.zeros(grid.shape, dtype=bool)
@@ -111,8 +112,9 @@ def test_augmentation_shortcut_at_the_edge_of_its_reach() -> None:
 def test_augmentation_shortcut_gives_the_arcs_answer(east, north, yaw, speed, omega, seed) -> None:
     """Skipping look-ups the augmentation map vouches for never changes the answer."""
     from fmon.core.avoidance import _arc_clear, fire_safe_turn
-    from fmon.core.fire_map import FireMaps, MapRadii
+    from fmon.core.fire_map import FireMaps
     from fmon.core.grid import Grid
+    from fmon.core.kernels import MapRadii
 
     grid = Grid(60, 60, 10.0)
     rng = np.random.default_rng(seed)

@@ -9,17 +9,17 @@ from hypothesis import strategies as st
 
 from fmon import mission
 from fmon.core import dilation, placement
-from fmon.core.fire_map import (
+from fmon.core.fire_map import FireMaps
+from fmon.core.grid import Grid
+from fmon.core.kernels import (
     NEAR_PRIORITY,
     RING_PRIORITY,
-    FireMaps,
     MapRadii,
     convolve_count,
     count_dtype,
     disc_kernel,
     recompute,
 )
-from fmon.core.grid import Grid
 
 PAPER_KERNEL = np.array(
     [[0, 1, 1, 1, 0], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1], [0, 1, 1, 1, 0]]

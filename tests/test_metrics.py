@@ -106,7 +106,8 @@ def test_one_set_of_discs_matches_the_batched_all_pairs_test() -> None:
 @given(seed=st.integers(0, 10_000), changes=st.integers(1, 30))
 def test_disagreement_kept_from_changes_equals_a_recount(seed, changes) -> None:
     """Random sets and clears of the truth and of three maps, in any order."""
-    from fmon.core.fire_map import FireMaps, MapRadii
+    from fmon.core.fire_map import FireMaps
+    from fmon.core.kernels import MapRadii
 
     rng = np.random.default_rng(seed)
     radii = MapRadii(1.0, 2.0, 1.0)

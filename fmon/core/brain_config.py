@@ -13,8 +13,8 @@ from shapely.geometry.base import BaseGeometry
 
 from fmon.core.aircraft import PlaneParams
 from fmon.core.avoidance import Fence
-from fmon.core.fire_map import MapRadii
 from fmon.core.grid import Grid
+from fmon.core.kernels import MapRadii
 from fmon.core.placement import FormationConstants
 
 

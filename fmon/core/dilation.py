@@ -28,7 +28,7 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 def half_widths(kernel: npt.NDArray[np.uint8]) -> npt.NDArray[np.int64]:
-    """(2h + 1,): per row offset of a disc ``kernel`` (``fire_map.disc_kernel``), the
+    """(2h + 1,): per row offset of a disc ``kernel`` (``kernels.disc_kernel``), the
     half-width of its row (every disc row holds its centre column)."""
     h = kernel.shape[0] // 2
     rows = kernel.astype(bool)

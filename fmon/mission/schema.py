@@ -25,10 +25,10 @@ from fmon.core.brain_config import (
 )
 from fmon.core.cadence import MAP_PERIOD_S, Cadence
 from fmon.core.failsafe import ORPHAN_CLIMB, FailsafeRules, climb_out_s, layers_needed
-from fmon.core.fire_map import MapRadii
 from fmon.core.fire_spread import FireStart, SpreadLaw
 from fmon.core.geo import GeoOrigin
 from fmon.core.grid import Grid
+from fmon.core.kernels import MapRadii
 from fmon.core.placement import FormationConstants, lattice_distance
 from fmon.core.sensing import coverage_radius_m, footprint_width_m
 from fmon.mission.rules import check

@@ -39,8 +39,9 @@ import numpy.typing as npt
 
 from fmon import mission as mission_mod
 from fmon.core import fire_spread, metrics, placement
-from fmon.core.fire_map import FireMaps, MapRadii
+from fmon.core.fire_map import FireMaps
 from fmon.core.grid import Grid
+from fmon.core.kernels import MapRadii
 from fmon.sim import ga
 from fmon.sim import pool as pool_mod
 
