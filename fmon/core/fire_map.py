@@ -12,15 +12,16 @@
 Kernels, their radii and the paper's from-scratch convolution: ``kernels``.
 
 Incremental update. Each derived map is kept as the fire map dilated by its kernel (a bool
-per cell: "a fire cell lies under the kernel here", the paper's convolution >= 1), never as
+per cell: "a fire cell lies under the kernel here", the paper's convolution >= 1), not as
 counts: a UAV's maps of a 20 km grid then cost 1 byte per cell and map. Cells coming on fire
 OR their kernel into each dilation (``dilation.or_discs``); a correction back to
 not-on-fire convolves the fire afresh in the window its kernel lets the change reach (rare:
 fire only spreads). So any sequence of deltas leaves exactly what a from-scratch
-convolution gives (``kernels.recompute``). The priority map is derived from its two dilations when
-asked for, in windows for a brain's refinement (``priority_windows``), whole for the truth's
-metrics (``priority``, kept per map version). The fire-count gradient that placement follows
-is summed from the fire map at the point (``dilation.count_gradient``).
+convolution gives (``kernels.recompute``). The priority map is derived from its two
+dilations when asked for, in windows for a brain's refinement (``priority_windows``), whole
+for the truth's metrics (``priority``, kept per map version). The fire-count gradient that
+placement follows is summed from the fire map at the point (``dilation.count_gradient``),
+or read from the VA-area counts where the maps keep them (the GA's: ``va_counts``).
 
 Pure: numpy, OpenCV and numba arithmetic only.
 """
@@ -52,9 +53,7 @@ class PriorityWindows:
     (``windows[r0:r1, c0:c1]``): a brain's refinement reads a few hundred cells round its
     VA, not the whole grid it would otherwise keep in float32."""
 
-    def __init__(
-        self, fire: BoolMap, ring: BoolMap, near: BoolMap
-    ) -> None:  # fmt: skip
+    def __init__(self, fire: BoolMap, ring: BoolMap, near: BoolMap) -> None:
         self._maps = (fire, ring, near)
         self.shape = fire.shape
 
@@ -88,13 +87,13 @@ class FireMaps:
         #: per kernel, the fire map dilated by it (True: a fire cell lies under the kernel)
         self._near = {n: convolve_count(self._fire, k) > 0 for n, k in kernels.items()}
         self._aug = self._near["augmentation"]
+        if va_counts and int(kernels["va_area"].sum()) > np.iinfo(np.int16).max:
+            raise ValueError("the VA-area kernel holds more cells than an int16 count can")
         #: the VA-area counts, or an empty map when not kept (``va_counts``)
         self._va_counts = (
             convolve_count(self._fire, kernels["va_area"]).astype(np.int16)
             if va_counts else np.zeros((0, 0), dtype=np.int16)
         )  # fmt: skip
-        if va_counts and int(kernels["va_area"].sum()) > np.iinfo(np.int16).max:
-            raise ValueError("the VA-area kernel holds more cells than an int16 count can")
         self._has_priority = priority
         self._whole_priority: tuple[int, npt.NDArray[np.float32]] | None = None
         rows, cols = np.nonzero(self._fire)
@@ -103,7 +102,7 @@ class FireMaps:
         self.version = 0  #: bumped whenever the map changes
         #: told the cells every change set and cleared (the offline engine's metrics)
         self.observer: ChangeObserver | None = None
-        self._aug_cells = int(np.count_nonzero(self._aug))  #: kept by ``_update``
+        self._aug_cells = int(np.count_nonzero(self._aug))  #: kept by ``_dilate``, ``_erode``
         self._make_views()
 
     def _make_views(self) -> None:
