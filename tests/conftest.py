@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import signal
 import subprocess
 import sys
@@ -97,6 +98,19 @@ class Heard:
     def payloads(self) -> set[bytes]:
         with self._cv:
             return {p for _, p in self.items}
+
+
+def eq1_arc(
+    east: float, north: float, yaw: float, speed: float, omega: float, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions at the times ``t`` of a plane flying a constant-rate turn, eq. 1 in closed
+    form with numpy: the reference the compiled arcs (``avoidance``) are held to."""
+    if abs(omega) < 1e-6:
+        return east + speed * np.cos(yaw) * t, north + speed * np.sin(yaw) * t
+    rad = speed / omega
+    heading = yaw + omega * t
+    return (east + rad * (np.sin(heading) - math.sin(yaw)),
+            north - rad * (np.cos(heading) - math.cos(yaw)))  # fmt: skip
 
 
 def disc_fire(m: mission.Mission, radius_cells: float = 12.0) -> np.ndarray:

@@ -65,15 +65,17 @@ def test_fire_safe_turn_keeps_a_clear_arc_and_turns_away_from_fire() -> None:
 )  # fmt: skip
 def test_scalar_arc_check_matches_the_vector_arcs(east, north, yaw, speed, omega) -> None:
     """The per-step complex-plane walk (``_arc_clear``) sees the same cells as eq. 1."""
-    from fmon.core.avoidance import FIRE_LOOKAHEAD_S, _arc_clear, _arcs
+    from conftest import eq1_arc
+
+    from fmon.core.avoidance import FIRE_LOOKAHEAD_S, _arc_clear
 
     rng = np.random.default_rng(int(east * 7 + north * 13) % 1000)
     fire = rng.random((40, 40)) < 0.03
-    e, n = _arcs(*(np.array([x]) for x in (east, north, yaw, speed, omega)), FIRE_LOOKAHEAD_S)
-    r, c = np.floor(n[0] / 10.0).astype(int), np.floor(e[0] / 10.0).astype(int)
+    e, n = eq1_arc(east, north, yaw, speed, omega, FIRE_LOOKAHEAD_S)
+    r, c = np.floor(n / 10.0).astype(int), np.floor(e / 10.0).astype(int)
     inside = (r >= 0) & (r < 40) & (c >= 0) & (c < 40)
-    near_edge = (np.abs(n[0] / 10.0 - np.round(n[0] / 10.0)) < 1e-6) | (
-        np.abs(e[0] / 10.0 - np.round(e[0] / 10.0)) < 1e-6
+    near_edge = (np.abs(n / 10.0 - np.round(n / 10.0)) < 1e-6) | (
+        np.abs(e / 10.0 - np.round(e / 10.0)) < 1e-6
     )
     assume(not near_edge.any())  # a point on a cell border may round either way
     expected = not fire[r[inside], c[inside]].any()

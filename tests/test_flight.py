@@ -160,16 +160,15 @@ def test_synchronisation_brings_loiter_phases_together() -> None:
 
 
 def _closest_by_brute_force(east, north, yaw, speed, omega, neighbours, horizon) -> float:
-    from fmon.core.avoidance import _arcs
+    from conftest import eq1_arc
 
     t = np.linspace(0.5, horizon, max(2, int(2 * horizon)))
-    e, n = _arcs(*(np.array([x]) for x in (east, north, yaw, speed, omega)), t)
+    e, n = eq1_arc(east, north, yaw, speed, omega, t)
     gaps = []
     for nb in neighbours:
         nb_yaw = math.atan2(nb.vel_north_m_s, nb.vel_east_m_s)
         nb_v = math.hypot(nb.vel_east_m_s, nb.vel_north_m_s)
-        ne, nn = _arcs(*(np.array([x]) for x in (nb.east_m, nb.north_m, nb_yaw, nb_v,
-                                                  nb.turn_rate_rad_s)), t)  # fmt: skip
+        ne, nn = eq1_arc(nb.east_m, nb.north_m, nb_yaw, nb_v, nb.turn_rate_rad_s, t)
         gaps.append(float(np.hypot(e - ne, n - nn).min()))
     return min(gaps)
 

@@ -101,31 +101,28 @@ def rvo_conflicts(
     ])  # fmt: skip
 
 
-def _arcs(
-    east: npt.NDArray[np.float64], north: npt.NDArray[np.float64], yaw: npt.NDArray[np.float64],
-    speed: npt.NDArray[np.float64], omega: npt.NDArray[np.float64], t: npt.NDArray[np.float64],
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:  # fmt: skip
-    """Positions at times ``t`` (last axis) of planes flying constant-rate turns (eq. 1)."""
-    e, n, y, v, w = (a[..., None] for a in (east, north, yaw, speed, omega))
-    straight = np.abs(w) < 1e-6
-    radius = v / np.where(straight, 1.0, w)  # signed turn radius
-    heading = y + w * t
-    cos_y, sin_y = np.cos(y), np.sin(y)
-    de = radius * (np.sin(heading) - sin_y)
-    dn = -radius * (np.cos(heading) - cos_y)
-    if straight.any():
-        de = np.where(straight, v * cos_y * t, de)
-        dn = np.where(straight, v * sin_y * t, dn)
-    return e + de, n + dn
+@_jit
+def _arc_point(
+    e: float, n: float, yaw: float, v: float, w: float, t: float
+) -> tuple[float, float]:  # fmt: skip
+    """Where a plane flying a constant-rate turn is after ``t`` (eq. 1)."""
+    if abs(w) < 1e-6:
+        return e + v * math.cos(yaw) * t, n + v * math.sin(yaw) * t
+    radius = v / w  # signed turn radius
+    heading = yaw + w * t
+    return (e + radius * (math.sin(heading) - math.sin(yaw)),
+            n - radius * (math.cos(heading) - math.cos(yaw)))  # fmt: skip
 
 
-def _turns(
-    east: float, north: float, yaw: float, speed: float, omegas: npt.NDArray[np.float64],
-    t: npt.NDArray[np.float64],
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:  # fmt: skip
-    """``_arcs`` of one plane trying each of the turn rates ``omegas``: (K, S) positions."""
-    own = (np.full(omegas.shape, x) for x in (east, north, yaw, speed))
-    return _arcs(*own, omegas, t)
+@_jit
+def _turns(east, north, yaw, speed, omegas, t):
+    """(K, S) positions at the times ``t`` of one plane trying each of the turn rates
+    ``omegas`` (``_arc_point``)."""
+    out_e, out_n = np.empty((omegas.shape[0], t.shape[0])), np.empty((omegas.shape[0], t.shape[0]))
+    for i in range(omegas.shape[0]):
+        for k in range(t.shape[0]):
+            out_e[i, k], out_n[i, k] = _arc_point(east, north, yaw, speed, omegas[i], t[k])
+    return out_e, out_n
 
 
 @functools.cache
@@ -188,19 +185,6 @@ def resolve_turn(
     hits = 0 if fire is None or not safe.any() else fire_hits(*own, cand, fire, cell_m)
     best = _nearest_safe(cand, closest, safe, omega_des, hits)
     return TurnChoice(float(cand[best]), float(closest[best]))
-
-
-@_jit
-def _arc_point(
-    e: float, n: float, yaw: float, v: float, w: float, t: float
-) -> tuple[float, float]:  # fmt: skip
-    """Where a plane flying a constant-rate turn is after ``t`` (eq. 1; ``_arcs``)."""
-    if abs(w) < 1e-6:
-        return e + v * math.cos(yaw) * t, n + v * math.sin(yaw) * t
-    radius = v / w  # signed turn radius
-    heading = yaw + w * t
-    return (e + radius * (math.sin(heading) - math.sin(yaw)),
-            n - radius * (math.cos(heading) - math.cos(yaw)))  # fmt: skip
 
 
 @_jit
@@ -301,7 +285,7 @@ def _arc_clear(
 ) -> bool:  # fmt: skip
     """Scalar check that the arc of ``omega`` stays off ``fire`` at the look-ahead times.
 
-    The same arc as ``_arcs`` (eq. 1 at constant turn rate), walked in the complex plane:
+    The same arc as ``_arc_point`` (eq. 1 at constant turn rate), walked in the complex plane:
     position p(t) = p0 - i v/omega (z(t) - z0), z(t) = exp(i (yaw + omega t)), so each
     look-ahead point costs one complex product instead of four trig calls (this check runs
     every control step of every UAV).
