@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from fmon import mission
-from fmon.sim.full import free_udp_range
+from fmon.sim.full import FMON, Supervisor, free_udp_range
 
 # Tests send SIGINT to fmon children as a user's Ctrl-C at a terminal. A shell that starts
 # a job in the background (``.ci/run &``, nohup, a CI runner without a terminal) hands it
@@ -60,6 +60,21 @@ def fast_fire_mission(folder: Path) -> Path:
     path = folder / "fast.toml"
     path.write_text(mission.to_toml(fast))
     return path
+
+
+def start_secure_base(
+    sup: Supervisor, mission_file: Path, mission_id: str, listen: str, uavs: int,
+    log_path: Path, duration_s: float, speed: float, credentials: Path,
+) -> subprocess.Popen:  # fmt: skip
+    """A ground base on the team's mesh (``credentials``: its own), started through ``sup``
+    and up: its mission announced."""
+    base = sup.start("groundbase", [
+        *FMON, "groundbase", "start", "--mission", str(mission_file), "--mission-id", mission_id,
+        "--listen", listen, "--uavs", str(uavs), "--log", str(log_path), "--duration",
+        f"{duration_s:g}", "--quiet", "--speed", f"{speed:g}", "--credentials", str(credentials),
+    ])  # fmt: skip
+    sup.wait_for_line(base, "ground base: mission", 30)
+    return base
 
 
 def stop_processes(procs: Sequence[subprocess.Popen], grace_s: float = 15.0) -> None:

@@ -15,7 +15,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from conftest import Heard, fast_fire_mission, free_udp_base, run_fmon
+from conftest import Heard, fast_fire_mission, free_udp_base, run_fmon, start_secure_base
 
 from fmon.core import messages
 from fmon.ports.credentials import load
@@ -142,12 +142,7 @@ def test_a_mission_flown_through_two_relays_keeps_the_agents_maps_agreeing(tmp_p
     port = free_udp_base(2)
     sup = Supervisor(tmp_path)
     try:
-        base = sup.start("groundbase", [
-            *FMON, "groundbase", "start", "--mission", str(mission_file), "--mission-id", "rl",
-            "--listen", e0, "--uavs", "2", "--log", str(log_path), "--duration", "200",
-            "--quiet", "--speed", "4", "--credentials", str(team / "base"),
-        ])  # fmt: skip
-        sup.wait_for_line(base, "ground base: mission", 30)
+        base = start_secure_base(sup, mission_file, "rl", e0, 2, log_path, 200, 4, team / "base")
         e1, e2 = _start_relays(sup, team, e0)
         planes = sup.start("simplane", [
             # the world sim (the cameras, which real planes carry) joins at the near relay:

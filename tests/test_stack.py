@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import fast_fire_mission, fmon_child, free_udp_base, run_fmon
+from conftest import fast_fire_mission, fmon_child, free_udp_base, run_fmon, start_secure_base
 
 from fmon import mission
 from fmon.core.messages import Sense, UavState, decode, encode
@@ -406,12 +406,7 @@ def test_fmon_world_gives_agents_on_other_autopilots_their_camera(tmp_path):
     base_port = free_udp_base(1)
     sup = Supervisor(tmp_path)
     try:
-        base = sup.start("groundbase", [
-            *FMON, "groundbase", "start", "--mission", str(mission_file), "--mission-id", "w",
-            "--listen", zenoh, "--uavs", "1", "--log", str(log_path), "--duration", "900",
-            "--quiet", "--speed", "3", "--credentials", str(team_dir / "base"),
-        ])  # fmt: skip
-        sup.wait_for_line(base, "ground base: mission", 30)
+        start_secure_base(sup, mission_file, "w", zenoh, 1, log_path, 900, 3, team_dir / "base")
         planes = sup.start("planes", [
             *FMON, "simplane", "--uavs", "1", "--mission", str(mission_file), "--base-port",
             str(base_port), "--speed", "3", "--quiet",
