@@ -163,71 +163,90 @@ def resolve_turn(
     if not neighbours:  # e.g. holding a manoeuvre after the neighbour has left d_n
         return TurnChoice(omega_des, math.inf)
     east, north, _, yaw, speed = pose
-    fire, cell_m = fire_grid if fire_grid is not None else (None, 0.0)
-    t = _horizon_times(horizon_s)
-    first = [omega_des] if hold_omega is None else [omega_des, hold_omega]
-    own = (east, north, yaw, speed)
+    fire, cell_m = fire_grid if fire_grid is not None else (_NO_FIRE, 0.0)
     nb = np.array(neighbours, dtype=np.float64)[:, 1:]  # (M, 5): east, north, velocity, rate
-    nb_e, nb_n = np.empty((len(nb), t.size)), np.empty((len(nb), t.size))
-    _neighbour_arcs(nb, t, nb_e, nb_n)
-    closest = _closest(*own, np.array(first), t, nb_e, nb_n)
-    if closest[0] >= clearance_m:
-        return TurnChoice(omega_des, float(closest[0]))
-    if (
-        hold_omega is not None and closest[1] >= clearance_m
-        and (fire is None or _arc_clear(*own, hold_omega, fire, cell_m))
-    ):  # fmt: skip
-        return TurnChoice(hold_omega, float(closest[1]))
-    steps = _TURN_STEPS * omega_max
-    cand = np.concatenate([first, steps])
-    closest = np.concatenate([closest, _closest(*own, steps, t, nb_e, nb_n)])
-    safe = closest >= clearance_m
-    hits = 0 if fire is None or not safe.any() else fire_hits(*own, cand, fire, cell_m)
-    best = _nearest_safe(cand, closest, safe, omega_des, hits)
-    return TurnChoice(float(cand[best]), float(closest[best]))
+    omega, clearance = _resolve(
+        east, north, yaw, speed, omega_des, math.nan if hold_omega is None else hold_omega,
+        omega_max, nb, _horizon_times(horizon_s), clearance_m, fire, cell_m,
+    )  # fmt: skip
+    return TurnChoice(omega, clearance)
+
+
+_NO_FIRE = np.zeros((0, 0), dtype=np.bool_)  #: no fire map (``resolve_turn``)
 
 
 @_jit
-def _neighbour_arcs(nb, t, out_e, out_n) -> None:
-    """Each neighbour's predicted arc (rows of east, north, velocity east, north, turn rate)
-    at the times ``t``, into ``out_e``, ``out_n`` (M, S)."""
+def _resolve(east, north, yaw, speed, omega_des, hold, omega_max, nb, t, clearance, fire, cell_m):
+    """``resolve_turn`` in one compiled call: (turn rate, its closest approach). ``hold``:
+    NaN when there is none; ``fire``: empty when there is no fire map."""
+    nb_e, nb_n = _neighbour_arcs(nb, t)
+    has_hold = not math.isnan(hold)
+    first = np.array([omega_des, hold]) if has_hold else np.array([omega_des])
+    closest = _closest(east, north, yaw, speed, first, t, nb_e, nb_n)
+    if closest[0] >= clearance:
+        return omega_des, closest[0]
+    if has_hold and closest[1] >= clearance and (
+        fire.size == 0 or _arc_clear(east, north, yaw, speed, hold, fire, cell_m)
+    ):  # fmt: skip
+        return hold, closest[1]
+    steps = _TURN_STEPS * omega_max
+    cand = np.concatenate((first, steps))
+    closest = np.concatenate((closest, _closest(east, north, yaw, speed, steps, t, nb_e, nb_n)))
+    hits = np.zeros(cand.shape[0], dtype=np.int64)
+    if fire.size > 0 and (closest >= clearance).any():
+        hits = _hits(*_turns(east, north, yaw, speed, cand, FIRE_LOOKAHEAD_S), fire, cell_m)
+    best = _nearest_safe(cand, closest, clearance, omega_des, hits)
+    return cand[best], closest[best]
+
+
+@_jit
+def _neighbour_arcs(nb, t):
+    """(S, M) east and north of each neighbour's predicted arc (rows of ``nb``: east, north,
+    velocity east, north, turn rate) at the times ``t``: one time's neighbours contiguous,
+    the inner loop of ``_closest``."""
+    out_e, out_n = np.empty((t.shape[0], nb.shape[0])), np.empty((t.shape[0], nb.shape[0]))
     for j in range(nb.shape[0]):
         yaw = math.atan2(nb[j, 3], nb[j, 2])
         v = math.hypot(nb[j, 2], nb[j, 3])
         for k in range(t.shape[0]):
-            out_e[j, k], out_n[j, k] = _arc_point(nb[j, 0], nb[j, 1], yaw, v, nb[j, 4], t[k])
+            out_e[k, j], out_n[k, j] = _arc_point(nb[j, 0], nb[j, 1], yaw, v, nb[j, 4], t[k])
+    return out_e, out_n
 
 
 @_jit
 def _closest(east, north, yaw, speed, omegas, t, nb_e, nb_n):
     """(K,): per turn rate of ``omegas``, the closest approach over the times ``t`` of its arc
-    to the neighbours' arcs ``nb_e``, ``nb_n`` (M, S), at equal times."""
+    to the neighbours' arcs ``nb_e``, ``nb_n`` (S, M), at equal times (the least squared
+    gap, one square root per rate)."""
     out = np.empty(omegas.shape[0])
     for i in range(omegas.shape[0]):
         best = math.inf
         for k in range(t.shape[0]):
             pe, pn = _arc_point(east, north, yaw, speed, omegas[i], t[k])
-            for j in range(nb_e.shape[0]):
-                gap = math.hypot(pe - nb_e[j, k], pn - nb_n[j, k])
+            for j in range(nb_e.shape[1]):
+                de, dn = pe - nb_e[k, j], pn - nb_n[k, j]
+                gap = de * de + dn * dn
                 if gap < best:
                     best = gap
-        out[i] = best
+        out[i] = math.sqrt(best)
     return out
 
 
-def _nearest_safe(
-    cand: npt.NDArray[np.float64], closest: npt.NDArray[np.float64],
-    safe: npt.NDArray[np.bool_], omega_des: float, hits: npt.NDArray[np.int64] | int,
-) -> int:  # fmt: skip
-    """Index of the turn rate to fly among ``cand``: of the ``safe`` ones, those crossing
-    the fewest fire cells (``hits``), then the one nearest ``omega_des``, ties to the right
-    (clockwise) turn; with none safe, the largest ``closest`` approach. Collisions come
-    first: a turn over fire is taken when it is the only safe one."""
-    if not safe.any():
-        return int(np.argmax(closest))
-    # |difference| < 2 omega_max, far below the 1e3 a fire hit adds
-    key = np.abs(cand - omega_des) + 1e-6 * cand + 1e3 * hits
-    return int(np.argmin(np.where(safe, key, np.inf)))
+@_jit
+def _nearest_safe(cand, closest, clearance, omega_des, hits):
+    """Index of the turn rate to fly among ``cand``: of the safe ones (closest approach at
+    least ``clearance``), those crossing the fewest fire cells (``hits``), then the one
+    nearest ``omega_des``, ties to the right (clockwise) turn; with none safe, the largest
+    ``closest`` approach. Collisions come first: a turn over fire is taken when it is the
+    only safe one."""
+    best, best_key = -1, math.inf
+    for i in range(cand.shape[0]):
+        if closest[i] >= clearance:
+            # |difference| < 2 omega_max, far below the 1e3 a fire hit adds
+            key = abs(cand[i] - omega_des) + 1e-6 * cand[i] + 1e3 * hits[i]
+            if key < best_key:
+                best, best_key = i, key
+    return best if best >= 0 else int(np.argmax(closest))
 
 
 #: Look-ahead times (s) at which a UAV's predicted arc is checked against its fire map:
@@ -278,17 +297,18 @@ def fenced_turn(
     return float(cand[best])
 
 
+@_jit
 def _arc_clear(
     east: float, north: float, yaw: float, speed: float, omega: float,
     fire: npt.NDArray[np.bool_], cell_m: float,
     aug: npt.NDArray[np.bool_] | None = None, aug_clear_m: float = 0.0,
 ) -> bool:  # fmt: skip
-    """Scalar check that the arc of ``omega`` stays off ``fire`` at the look-ahead times.
+    """Whether the arc of ``omega`` stays off ``fire`` at the look-ahead times (compiled:
+    this check runs every control step of every UAV).
 
     The same arc as ``_arc_point`` (eq. 1 at constant turn rate), walked in the complex plane:
     position p(t) = p0 - i v/omega (z(t) - z0), z(t) = exp(i (yaw + omega t)), so each
-    look-ahead point costs one complex product instead of four trig calls (this check runs
-    every control step of every UAV).
+    look-ahead point costs one complex product instead of four trig calls.
 
     ``aug``, ``aug_clear_m``: a map whose False cells have no fire cell centre within
     ``aug_clear_m`` of their own centre (the augmentation map, ``FireMaps.fire_clearance``).
@@ -309,20 +329,20 @@ def _arc_clear(
             safe_until = int(reach / hop)
     p0 = complex(east, north)
     z0 = complex(math.cos(yaw), math.sin(yaw))
-    if abs(omega) < 1e-6:
-        step, w, k = z0 * (speed * FIRE_LOOKAHEAD_STEP_S), 1.0, 0.0
-    else:
+    straight = abs(omega) < 1e-6
+    step, w, k = z0 * (speed * FIRE_LOOKAHEAD_STEP_S), complex(1.0, 0.0), complex(0.0, 0.0)
+    if not straight:
         turn = omega * FIRE_LOOKAHEAD_STEP_S
-        step, w, k = 0.0, complex(math.cos(turn), math.sin(turn)), -1j * speed / omega
+        w, k = complex(math.cos(turn), math.sin(turn)), complex(0.0, -speed / omega)
     z, p = z0, p0
     for i in range(1, n_points + 1):
-        if step:
+        if straight:
             p += step
         else:
             z *= w
         if i <= safe_until:
             continue
-        if not step:
+        if not straight:
             p = p0 + k * (z - z0)
         r, c = math.floor(p.imag / cell_m), math.floor(p.real / cell_m)
         if 0 <= r < rows and 0 <= c < cols and fire[r, c]:
@@ -377,16 +397,17 @@ def fire_hits(
     return _hits(*_turns(east, north, yaw, speed, omegas, FIRE_LOOKAHEAD_S), fire, cell_m)
 
 
-def _hits(
-    e: npt.NDArray[np.float64], n: npt.NDArray[np.float64], fire: npt.NDArray[np.bool_],
-    cell_m: float,
-) -> npt.NDArray[np.int64]:  # fmt: skip
+@_jit
+def _hits(e, n, fire, cell_m):
     """(K,): how many of the (K, S) points lie on a ``fire`` cell."""
-    r, c = np.floor(n / cell_m).astype(np.int64), np.floor(e / cell_m).astype(np.int64)
-    inside = (r >= 0) & (r < fire.shape[0]) & (c >= 0) & (c < fire.shape[1])
-    hit = np.zeros(r.shape, dtype=bool)
-    hit[inside] = fire[r[inside], c[inside]]
-    return hit.sum(axis=-1)
+    rows, cols = fire.shape
+    out = np.zeros(e.shape[0], dtype=np.int64)
+    for i in range(e.shape[0]):
+        for k in range(e.shape[1]):
+            r, c = math.floor(n[i, k] / cell_m), math.floor(e[i, k] / cell_m)
+            if 0 <= r < rows and 0 <= c < cols and fire[r, c]:
+                out[i] += 1
+    return out
 
 
 def heat_altitude(
