@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fmon import mission
 from fmon.core import fires
@@ -33,6 +35,27 @@ def test_two_fires_apart_are_two_one_ring_is_one() -> None:
     assert fires.separate_fires(close.fire, close.augmentation, GRID.cell_m) == []
     one = _maps((2500.0, 2500.0, 300.0))
     assert fires.separate_fires(one.fire, one.augmentation, GRID.cell_m) == []
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    rows=st.integers(1, 23),
+    cols=st.integers(1, 23),
+    density=st.floats(0.0, 0.3),
+    seed=st.integers(0, 2**32 - 1),
+    transposed=st.booleans(),
+)
+def test_blocks_any_is_any_cell_of_each_block(rows, cols, density, seed, transposed) -> None:
+    """Each block of BLOCK x BLOCK cells (the last ones partial) is set when any of its
+    cells is, on maps of every shape and memory layout."""
+    cells = np.random.default_rng(seed).random((rows, cols)) < density
+    if transposed:  # a view, not C-contiguous
+        cells = np.ascontiguousarray(cells.T).T
+    b = fires.BLOCK
+    expected = np.zeros((-(-rows // b), -(-cols // b)), dtype=bool)
+    for r, c in zip(*np.nonzero(cells), strict=True):
+        expected[r // b, c // b] = True
+    assert np.array_equal(fires.blocks_any(cells), expected)
 
 
 def _fire(ring_m: float, at: tuple[float, float] = (0.0, 0.0)) -> fires.Fire:

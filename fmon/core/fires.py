@@ -31,7 +31,9 @@ import numpy.typing as npt
 
 from fmon.core.placement import ring_length
 
-BLOCK = 4  #: the augmentation map is looked at in blocks of this many cells a side
+#: the augmentation map is looked at in blocks of this many cells a side (``blocks_any``
+#: reads a block's row as one 32-bit word)
+BLOCK = 4
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,17 +55,12 @@ def separate_fires(
     """The fires of a map, ordered by their centres (east, then north): the connected
     parts (8-neighbours, at ``BLOCK`` cells) of the augmentation map that hold fire; an
     empty list while it holds one or none (the paper's case: the map's own centre)."""
-    rows, cols = augmentation.shape
-    br, bc = -(-rows // BLOCK), -(-cols // BLOCK)
-    # a block's "any" by area averaging of 255s (a reshape-and-any costs ten times as much)
-    full = np.multiply(augmentation.view(np.uint8), 255, dtype=np.uint8)
-    blocks = cv2.resize(full, (bc, br), interpolation=cv2.INTER_AREA)
-    count, labels = cv2.connectedComponents((blocks > 0).view(np.uint8), connectivity=8)
+    count, labels = cv2.connectedComponents(blocks_any(augmentation).view(np.uint8), connectivity=8)
     if count <= 2:  # one part (or none) besides the background
         return []
 
     def label(r: npt.NDArray[np.int64], c: npt.NDArray[np.int64]) -> npt.NDArray[np.int32]:
-        return labels[np.minimum(r * br // rows, br - 1), np.minimum(c * bc // cols, bc - 1)]
+        return labels[r // BLOCK, c // BLOCK]
 
     fr, fc = np.nonzero(fire)
     fl = label(fr, fc)
@@ -77,6 +74,24 @@ def separate_fires(
         for k in range(1, count) if n_per[k] > 0
     ]  # fmt: skip
     return sorted(out, key=lambda f: f.centre_m) if len(out) > 1 else []
+
+
+def blocks_any(cells: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+    """Per block of ``BLOCK`` x ``BLOCK`` cells (from the map's south-west corner; the last
+    row and column of blocks partial), whether any of its cells is set: each row's four
+    cells read as one 32-bit word, then four rows OR'd (every brain does this every
+    ``roles.FIRES_EVERY_S``: it must not cost a pass per cell)."""
+    rows, cols = cells.shape
+    br, bc = -(-rows // BLOCK), -(-cols // BLOCK)
+    if rows % BLOCK or cols % BLOCK or not cells.flags.c_contiguous:
+        padded = np.zeros((br * BLOCK, bc * BLOCK), dtype=np.bool_)
+        padded[:rows, :cols] = cells
+        cells = padded
+    words = cells.view(np.uint32) != 0  # (rows, bc)
+    out = words[0::BLOCK] | words[1::BLOCK]
+    out |= words[2::BLOCK]
+    out |= words[3::BLOCK]
+    return out
 
 
 def _fire(east: float, north: float, aug_cells: int, cell_m: float) -> Fire:
