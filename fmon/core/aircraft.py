@@ -14,7 +14,8 @@ Airspeeds as PX4 names them: ``v_stall_m_s`` is ``FW_AIRSPD_STALL``; ``airframe_
 ``v_min - airspeed_margin`` is ``FW_AIRSPD_MIN``, the slowest the airframe may fly; the
 formation never asks for less than ``v_min``, the margin above it (``guidance``).
 
-All arrays are shape (N,): one entry per plane, stepped together. Pure: numpy only.
+All arrays are shape (N,): one entry per plane, stepped together, in place, by one compiled
+call (numba). Pure: numpy and numba only.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -128,11 +130,14 @@ class PlaneStates:
     pitch_rad: Vec = field(default=None)  # type: ignore[assignment]  # + = nose up
 
     def __post_init__(self) -> None:
+        """Every field its own float64 array (``step`` writes them in place)."""
         n = self.east_m.shape
         if self.roll_rad is None:
             self.roll_rad = np.zeros(n)
         if self.pitch_rad is None:
             self.pitch_rad = np.zeros(n)
+        for f in dataclasses.fields(self):
+            setattr(self, f.name, np.array(getattr(self, f.name), dtype=np.float64))
 
     @property
     def n(self) -> int:
@@ -144,40 +149,54 @@ class PlaneStates:
         return np.stack([self.east_m, self.north_m], 1)
 
 
-def _track(value: Vec, target: Vec, tau: float, rate: float, dt: float) -> Vec:
-    """First-order lag toward ``target`` with a rate limit."""
-    change = (target - value) * min(1.0, dt / tau)
-    return value + _clip(change, -rate * dt, rate * dt)
-
-
 def step(
     s: PlaneStates, roll_cmd: Vec, pitch_cmd: Vec, thrust: Vec, p: PlaneParams, dt: float
 ) -> None:
-    """Advance all planes by ``dt`` seconds in place (eq. 1)."""
-    roll_cmd = _clip(roll_cmd, -p.max_bank_rad, p.max_bank_rad)
-    pitch_cmd = _clip(pitch_cmd, -p.max_pitch_rad, p.max_pitch_rad)
-    s.roll_rad = _track(s.roll_rad, roll_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
-    s.pitch_rad = _track(s.pitch_rad, pitch_cmd, p.attitude_tau_s, p.roll_rate_rad_s, dt)
-    climb = _clip(s.speed_m_s * np.sin(s.pitch_rad), -p.max_climb_m_s, p.max_climb_m_s)
-    v_target = p.steady_speeds(np.asarray(thrust, dtype=np.float64))
-    s.speed_m_s = (s.speed_m_s + (v_target - s.speed_m_s) * min(1.0, dt / p.speed_tau_s)
-                   - G * climb / np.maximum(s.speed_m_s, 1.0) * dt)  # fmt: skip
-    s.speed_m_s = _clip(s.speed_m_s, p.v_stall_m_s, p.v_max_m_s)
-    # Aircraft roll is positive right wing down: a right (clockwise) turn, so the paper's
-    # anticlockwise yaw DEcreases.
-    omega = -G * np.tan(s.roll_rad) / s.speed_m_s
-    # Integrate the heading over the step (exact arc for constant omega and speed).
-    yaw0 = s.yaw_rad
-    yaw1 = yaw0 + omega * dt
-    straight = np.abs(omega) < 1e-9
-    radius = s.speed_m_s / np.where(straight, 1.0, omega)  # signed turn radius
-    cos0, sin0, cos1, sin1 = np.cos(yaw0), np.sin(yaw0), np.cos(yaw1), np.sin(yaw1)
-    de = radius * (sin1 - sin0)
-    dn = -radius * (cos1 - cos0)
-    if straight.any():  # wings level: a straight line (rare: the roll is exactly 0)
-        de = np.where(straight, s.speed_m_s * cos0 * dt, de)
-        dn = np.where(straight, s.speed_m_s * sin0 * dt, dn)
-    s.east_m = s.east_m + de
-    s.north_m = s.north_m + dn
-    s.yaw_rad = np.arctan2(sin1, cos1)
-    s.alt_m = s.alt_m + climb * dt
+    """Advance all planes by ``dt`` seconds in place (eq. 1; ``_step``)."""
+    _step(
+        s.east_m, s.north_m, s.alt_m, s.yaw_rad, s.speed_m_s, s.roll_rad, s.pitch_rad,
+        np.asarray(roll_cmd, dtype=np.float64), np.asarray(pitch_cmd, dtype=np.float64),
+        np.asarray(thrust, dtype=np.float64),
+        p.max_bank_rad, p.max_pitch_rad, p.attitude_tau_s, p.roll_rate_rad_s, p.max_climb_m_s,
+        p.thrust_at_v_min, p.v_min_m_s, p.v_max_m_s, p.speed_tau_s, p.v_stall_m_s, dt,
+    )  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def _step(
+    east, north, alt, yaw, speed, roll, pitch, roll_cmd, pitch_cmd, thrust,
+    max_bank, max_pitch, attitude_tau, attitude_rate, max_climb, thrust_at_v_min, v_min, v_max,
+    speed_tau, v_stall, dt,
+) -> None:  # fmt: skip
+    """Each plane's step: the attitude loop's lag toward the clipped setpoints (rate
+    limited), the climb and what it costs the speed, the speed's lag toward the thrust's
+    steady speed (``PlaneParams.steady_speed``), then the exact arc of the coordinated
+    turn over ``dt`` (a straight line with the wings level)."""
+    lag, speed_lag, rate = min(1.0, dt / attitude_tau), min(1.0, dt / speed_tau), attitude_rate * dt
+    for i in range(east.shape[0]):
+        roll_to = min(max(roll_cmd[i], -max_bank), max_bank)
+        pitch_to = min(max(pitch_cmd[i], -max_pitch), max_pitch)
+        roll[i] += min(max((roll_to - roll[i]) * lag, -rate), rate)
+        pitch[i] += min(max((pitch_to - pitch[i]) * lag, -rate), rate)
+        v = speed[i]
+        climb = min(max(v * math.sin(pitch[i]), -max_climb), max_climb)
+        frac = (thrust[i] - thrust_at_v_min) / (1.0 - thrust_at_v_min)
+        v_target = v_min + min(1.0, max(0.0, frac)) * (v_max - v_min)
+        v = v + (v_target - v) * speed_lag - G * climb / max(v, 1.0) * dt
+        v = min(max(v, v_stall), v_max)
+        speed[i] = v
+        # Aircraft roll is positive right wing down: a right (clockwise) turn, so the
+        # paper's anticlockwise yaw DEcreases.
+        omega = -G * math.tan(roll[i]) / v
+        yaw0 = yaw[i]
+        yaw1 = yaw0 + omega * dt
+        cos0, sin0, cos1, sin1 = math.cos(yaw0), math.sin(yaw0), math.cos(yaw1), math.sin(yaw1)
+        if abs(omega) < 1e-9:  # wings level: a straight line (rare: the roll is exactly 0)
+            east[i] += v * cos0 * dt
+            north[i] += v * sin0 * dt
+        else:
+            radius = v / omega  # signed turn radius
+            east[i] += radius * (sin1 - sin0)
+            north[i] += -radius * (cos1 - cos0)
+        yaw[i] = math.atan2(sin1, cos1)
+        alt[i] += climb * dt
