@@ -123,3 +123,28 @@ def test_disagreement_kept_from_changes_equals_a_recount(seed, changes) -> None:
         on, off = rng.integers(0, GRID.size, (2, int(rng.integers(0, 12))))
         target.apply(on, off)
         assert kept.mean() == metrics.inaccuracy(truth.fire, [m.fire for m in maps])
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    n=st.integers(1, 12),
+    seed=st.integers(0, 2**32 - 1),
+    spread=st.sampled_from([30.0, 100.0, 1000.0]),
+    gone=st.integers(0, 2**12 - 1),
+)
+def test_separations_are_the_pairwise_distances(n, seed, spread, gone) -> None:
+    """The closest pair and the pairs within the distance, as the full distance matrix
+    gives them, leaving out the planes gone."""
+    rng = np.random.default_rng(seed)
+    e, nn, a = (rng.uniform(0.0, spread, n) for _ in range(3))
+    excluded = np.array([bool(gone >> i & 1) for i in range(n)])
+    d2 = (e[:, None] - e[None]) ** 2 + (nn[:, None] - nn[None]) ** 2 + (a[:, None] - a[None]) ** 2
+    d2[np.diag_indices(n)] = np.inf
+    d2[excluded, :] = np.inf
+    d2[:, excluded] = np.inf
+    best, i, j, close = metrics.separations(e, nn, a, excluded, 60.0)
+    assert best == d2.min()
+    if np.isfinite(best):
+        assert i < j
+        assert d2[i, j] == best
+    assert close.tolist() == np.argwhere(np.triu(d2 < 60.0**2, 1)).tolist()

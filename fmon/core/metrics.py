@@ -12,7 +12,8 @@
   true fire, averaged over the UAVs.
 
 Pairs are counted once per episode (onset), not once per control step, so the figures do
-not depend on the control rate. Pure: numpy (and OpenCV for the fire's edge).
+not depend on the control rate. Pure: numpy (OpenCV for the fire's edge, numba for the
+separations every control step).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import itertools
 from collections.abc import Iterable, Sequence
 
 import cv2
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -284,6 +286,34 @@ class PairEpisodes:
         self.count += len(new)
         self._active = now
         return new
+
+
+@numba.njit(cache=True, nogil=True)
+def separations(east, north, alt, excluded, distance_m):
+    """The closest approach among the planes not ``excluded`` (3D, (N,) arrays) as (its
+    squared distance, i, j), and the (P, 2) pairs i < j closer than ``distance_m``, in row
+    order: what the engine checks every control step, in one pass over the pairs."""
+    n = east.shape[0]
+    limit = distance_m * distance_m
+    best, bi, bj = np.inf, 0, 0
+    close_i, close_j = [], []
+    for i in range(n):
+        if excluded[i]:
+            continue
+        for j in range(i + 1, n):
+            if excluded[j]:
+                continue
+            de, dn, da = east[i] - east[j], north[i] - north[j], alt[i] - alt[j]
+            d2 = de * de + dn * dn + da * da
+            if d2 < best:
+                best, bi, bj = d2, i, j
+            if d2 < limit:
+                close_i.append(i)
+                close_j.append(j)
+    pairs = np.empty((len(close_i), 2), dtype=np.int64)
+    for k in range(len(close_i)):
+        pairs[k, 0], pairs[k, 1] = close_i[k], close_j[k]
+    return best, bi, bj, pairs
 
 
 def close_pairs(pos: npt.NDArray[np.float64], distance_m: float) -> list[tuple[int, int]]:

@@ -101,6 +101,7 @@ class Engine:
         #: the operation area when it is polygons (else the grid: ``Grid.inside``)
         self._operation = m.operation_area if m.area.operation_polygons else None
         self.airspeed = metrics.AirspeedLog(self.plane.airframe_min_m_s)
+        self._nobody_gone = np.zeros(self.n, dtype=np.bool_)
 
     def _plan_losses(self, lost: dict[int, float], plane: str) -> None:
         if any(not 0 <= i < self.n for i in lost):
@@ -304,19 +305,16 @@ class Engine:
         in three dimensions: a plane that climbed out of the formation's layer is clear."""
         if self.n < 2:
             return
-        e, n, a = self.planes.east_m, self.planes.north_m, self.planes.alt_m
-        d2 = ((e[:, None] - e[None, :]) ** 2 + (n[:, None] - n[None, :]) ** 2
-              + (a[:, None] - a[None, :]) ** 2)  # fmt: skip
-        d2[np.diag_indices(self.n)] = np.inf
-        if self.live is not None and not self.lost_hold:  # gone away: nobody's neighbours
-            d2[self.gone, :] = np.inf
-            d2[:, self.gone] = np.inf
-        closest = float(d2.min())
-        limit = (2.0 * self.m.uav.safety_radius_m) ** 2
-        if closest < limit or self.collisions.active:
-            near = np.triu(d2 < limit, 1)
-            rows, cols = near.nonzero()
-            self.collisions.update(zip(rows.tolist(), cols.tolist(), strict=True))
-        if closest < self.min_separation_m**2:
-            self.min_separation_m = math.sqrt(closest)
-            self.min_separation_at = (self._t, *np.unravel_index(int(d2.argmin()), d2.shape))
+        p = self.planes
+        # gone away: nobody's neighbours (a lost plane in Hold flies on among them)
+        excluded = np.array(self.gone) if self.live is not None and not self.lost_hold else (
+            self._nobody_gone
+        )  # fmt: skip
+        d2, i, j, close = metrics.separations(
+            p.east_m, p.north_m, p.alt_m, excluded, 2.0 * self.m.uav.safety_radius_m
+        )  # fmt: skip
+        if len(close) or self.collisions.active:
+            self.collisions.update(map(tuple, close.tolist()))
+        if d2 < self.min_separation_m**2:
+            self.min_separation_m = math.sqrt(d2)
+            self.min_separation_at = (self._t, i, j)
