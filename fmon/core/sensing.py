@@ -10,13 +10,14 @@ A note on the paper's numbers: eq. 3 with 1.047 rad at 300 m gives 346.3 m, not 
 follows from eq. 3 for 0.94231 rad (54 deg). The bundled missions keep the paper's geometry
 by carrying 0.94231 rad; eq. 3 itself is applied exactly.
 
-Pure: numpy only.
+Pure: numpy and numba only.
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -52,14 +53,25 @@ def footprint_cells(
     r_hi, c_hi = min(grid.rows - 1, r_hi), min(grid.cols - 1, c_hi)
     if r_lo > r_hi or c_lo > c_hi:
         return np.empty(0, dtype=np.int64)
-    rows = np.arange(r_lo, r_hi + 1)
-    cols = np.arange(c_lo, c_hi + 1)
-    east, north = grid.cell_centre_m(rows[:, None], cols[None, :])
-    dx, dy = east - east_m, north - north_m
-    along = dx * cos_y + dy * sin_y
-    across = -dx * sin_y + dy * cos_y
-    seen = (np.abs(along) <= half) & (np.abs(across) <= half)
-    return grid.ids(rows[:, None], cols[None, :])[seen]  # row-major, as np.nonzero orders
+    return _footprint(r_lo, r_hi, c_lo, c_hi, grid.cols, grid.cell_m, east_m, north_m, cos_y,
+                      sin_y, half)  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def _footprint(r_lo, r_hi, c_lo, c_hi, n_cols, cell_m, east_m, north_m, cos_y, sin_y, half):
+    """The ids of the cells of rows ``r_lo..r_hi`` and columns ``c_lo..c_hi`` whose centres
+    lie within ``half`` of (east, north) along and across the heading (cos, sin), row-major
+    as ``np.nonzero`` orders them (every UAV's every camera frame: one compiled call)."""
+    out = np.empty((r_hi - r_lo + 1) * (c_hi - c_lo + 1), dtype=np.int64)
+    k = 0
+    for r in range(r_lo, r_hi + 1):
+        dy = (r + 0.5) * cell_m - north_m
+        for c in range(c_lo, c_hi + 1):
+            dx = (c + 0.5) * cell_m - east_m
+            if abs(dx * cos_y + dy * sin_y) <= half and abs(-dx * sin_y + dy * cos_y) <= half:
+                out[k] = r * n_cols + c
+                k += 1
+    return out[:k]
 
 
 def detect(
@@ -89,5 +101,16 @@ def thermometer(
     c0, c1 = max(0, col - r), min(grid.cols, col + r + 1)
     if r0 >= r1 or c0 >= c1:
         return AMBIENT_C
-    fraction = float(burning[r0:r1, c0:c1].mean())
+    fraction = _share(burning, r0, r1, c0, c1)
     return AMBIENT_C + PLUME_PEAK_C * fraction * math.exp(-max(alt_m, 0.0) / PLUME_DECAY_M)
+
+
+@numba.njit(cache=True, nogil=True)
+def _share(cells, r0, r1, c0, c1):
+    """The share of set cells in the window (one compiled call: every UAV's every step)."""
+    count = 0
+    for r in range(r0, r1):
+        for c in range(c0, c1):
+            if cells[r, c]:
+                count += 1
+    return count / ((r1 - r0) * (c1 - c0))
