@@ -6,6 +6,7 @@ from __future__ import annotations
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fmon.core.cadence import Inbox
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
 from fmon.ports.memory_bus import MemoryBus
 
@@ -44,5 +45,10 @@ def test_direct_delivery_equals_the_queue(actions, monotone) -> None:
             elif kind == "state":
                 bus.publish_states(t, [_state(uav, seq, t, east)], positions)
         if kind == "collect":
-            assert direct.collect(t) == queued.collect(t)
-    assert direct.collect(1e9) == queued.collect(1e9)
+            assert _lists(direct.collect(t)) == _lists(queued.collect(t))
+    assert _lists(direct.collect(1e9)) == _lists(queued.collect(1e9))
+
+
+def _lists(inboxes: list[Inbox]) -> list[tuple[list, list, list]]:
+    """Each inbox's messages by kind, its state blocks' rows as their messages."""
+    return [(box.fire, box.state_messages(), box.maps) for box in inboxes]

@@ -203,7 +203,7 @@ def test_turn_resolution_keeps_the_nearest_safe_turn_rate(
     rate if safe, else the held one if safe (and, given a fire map, off the fire), else of
     the safe candidates those crossing the fewest fire cells, of them the one nearest the
     desired rate, else the candidate with the largest clearance."""
-    from fmon.core.avoidance import Neighbour, resolve_turn
+    from fmon.core.avoidance import Neighbour, neighbour_rows, resolve_turn
 
     rng = np.random.default_rng(seed)
     neighbours = [
@@ -216,8 +216,8 @@ def test_turn_resolution_keeps_the_nearest_safe_turn_rate(
     omega_max, clearance, horizon = 0.4, 66.0, 12.0
     grid = None if fire is None else FireGrid(fire, 10.0)
     choice = resolve_turn(
-        Pose(args[0], args[1], 300.0, *args[2:]), omega_des, omega_max, neighbours, clearance,
-        horizon, hold, grid,
+        Pose(args[0], args[1], 300.0, *args[2:]), omega_des, omega_max,
+        neighbour_rows(neighbours), clearance, horizon, hold, grid,
     )  # fmt: skip
 
     def gap(w: float) -> float:
@@ -253,7 +253,10 @@ def test_holding_a_manoeuvre_after_the_neighbour_has_gone_flies_on() -> None:
     from fmon.core.messages import UavState
 
     assert (
-        resolve_turn(Pose(0.0, 0.0, 300.0, 0.0, 20.0), 0.1, 0.4, [], 66.0, 12.0, 0.2).omega == 0.1
+        resolve_turn(
+            Pose(0.0, 0.0, 300.0, 0.0, 20.0), 0.1, 0.4, np.empty((0, 5)), 66.0, 12.0, 0.2
+        ).omega
+        == 0.1
     )
     brain = Brain(0, CFG, NO_FIRE, Pose(2000.0, 2000.0, 300.0, 0.0, 20.0))
     head_on = UavState(uav=1, seq=1, t=0.0, east_m=2100.0, north_m=2000.0, alt_m=300.0,
@@ -281,16 +284,19 @@ def test_neighbour_turn_rate_from_its_last_two_states_and_a_clock_going_back() -
 
     brain = Brain(0, CFG, NO_FIRE, Pose(2000.0, 2000.0, 300.0, 0.0, 20.0))
     pose = Pose(2000.0, 2000.0, 300.0, 0.0, 20.0)
+
+    def rate() -> float:  # what dead reckoning turns it at
+        ids, rows, _ = brain._nearby.near(2000.0, 2000.0, 1e9, 0.0, 0.0)
+        assert ids.tolist() == [1]
+        return float(rows[0, 4])
+
     for seq, t, yaw in ((1, 0.0, 3.1), (2, 0.5, -3.1)):  # across +-pi: 0.0832 rad in 0.5 s
         brain.step(Observation(t=t, pose=pose, states=[state(seq, t, yaw)]))
-    (nb,) = brain._extrapolated(list(brain._neighbours.values()), 0.5)
-    assert nb.turn_rate_rad_s == pytest.approx((2 * math.pi - 6.2) / 0.5)
+    assert rate() == pytest.approx((2 * math.pi - 6.2) / 0.5)
     brain.step(Observation(t=0.6, pose=pose, states=[state(3, 0.0, 0.0)]))  # clock went back
-    (nb,) = brain._extrapolated(list(brain._neighbours.values()), 0.6)
-    assert nb.turn_rate_rad_s == pytest.approx((2 * math.pi - 6.2) / 0.5)  # as it was
+    assert rate() == pytest.approx((2 * math.pi - 6.2) / 0.5)  # as it was
     assert brain.neighbours[1].seq == 2
     # its agent restarted: sequence numbers from 1 again, a newer time: taken, and the rate
     # comes from it and the state before
     brain.step(Observation(t=1.0, pose=pose, states=[state(1, 0.9, -3.0)]))
-    (nb,) = brain._extrapolated(list(brain._neighbours.values()), 1.0)
-    assert nb.turn_rate_rad_s == pytest.approx(0.1 / 0.4)
+    assert rate() == pytest.approx(0.1 / 0.4)

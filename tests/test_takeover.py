@@ -48,4 +48,4 @@ def test_an_operators_plane_pushes_no_va_but_a_formation_plane_does() -> None:
     other = va0 + np.array([50.0, 0.0])  # where the neighbour's VA stays
     # a formation neighbour's VA pushes this one away (eq. 6-8); an operator's does not
     assert np.linalg.norm(pushed - other) > np.linalg.norm(free - other) + 30.0
-    assert 1 in brain._neighbours  # still heard: an obstacle for avoidance
+    assert 1 in brain.neighbours  # still heard: an obstacle for avoidance

@@ -45,8 +45,7 @@ _jit = numba.njit(cache=True, nogil=True)
 
 
 class Neighbour(NamedTuple):
-    """What a UAV knows of another from its last state message (a NamedTuple: a few are
-    made every control step, three times faster than a frozen dataclass)."""
+    """What a UAV knows of another from its last state message."""
 
     uav: int
     east_m: float
@@ -56,6 +55,13 @@ class Neighbour(NamedTuple):
     turn_rate_rad_s: float = 0.0  #: estimated from its successive states
 
 
+def neighbour_rows(neighbours: list[Neighbour]) -> npt.NDArray[np.float64]:
+    """(M, 5) rows of east, north, velocity east, north, turn rate: the neighbours as
+    ``rvo_conflicts`` and ``resolve_turn`` take them (``neighbourhood`` fills its own)."""
+    return np.array([n[1:] for n in neighbours], dtype=np.float64).reshape(len(neighbours), 5)
+
+
+@_jit
 def _contact_within(
     px: float, py: float, ux: float, uy: float, radius: float, horizon: float
 ) -> bool:
@@ -79,26 +85,35 @@ class FireGrid(NamedTuple):
 
 
 def rvo_conflicts(
-    pose: Pose, yaw_des: float, speed_des: float, neighbours: list[Neighbour],
+    pose: Pose, yaw_des: float, speed_des: float, neighbours: npt.NDArray[np.float64],
     safety_radius_m: float, horizon_s: float,
-) -> tuple[int, ...]:  # fmt: skip
-    """Neighbours whose reciprocal velocity obstacle holds the desired velocity (sec. 5.3.3).
+) -> npt.NDArray[np.int64]:  # fmt: skip
+    """The indices of the neighbours (rows of ``neighbour_rows``) whose reciprocal velocity
+    obstacle holds the desired velocity (sec. 5.3.3).
 
     ``2 v' - v_i - v_j`` (``v_i`` the UAV's velocity now, along its yaw) brings the safety
     discs (centres within 2 r_s) into contact within ``horizon_s``: the paper's conflict,
     counted by the metrics.
     """
     east, north, _, yaw, speed = pose
-    vel_east, vel_north = speed * math.cos(yaw), speed * math.sin(yaw)
-    radius = 2.0 * safety_radius_m
-    vx, vy = speed_des * math.cos(yaw_des), speed_des * math.sin(yaw_des)
-    # a list comprehension into tuple(): cheaper than a generator (every step, every UAV)
-    return tuple([
-        n.uav for n in neighbours
-        if _contact_within(n.east_m - east, n.north_m - north,
-                           2 * vx - vel_east - n.vel_east_m_s, 2 * vy - vel_north - n.vel_north_m_s,
-                           radius, horizon_s)
-    ])  # fmt: skip
+    return _conflicts(
+        neighbours, east, north, speed * math.cos(yaw), speed * math.sin(yaw),
+        speed_des * math.cos(yaw_des), speed_des * math.sin(yaw_des), 2.0 * safety_radius_m,
+        horizon_s,
+    )  # fmt: skip
+
+
+@_jit
+def _conflicts(nb, east, north, vel_east, vel_north, vx, vy, radius, horizon):
+    out = np.empty(nb.shape[0], dtype=np.int64)
+    m = 0
+    for j in range(nb.shape[0]):
+        if _contact_within(nb[j, 0] - east, nb[j, 1] - north,
+                           2 * vx - vel_east - nb[j, 2], 2 * vy - vel_north - nb[j, 3],
+                           radius, horizon):  # fmt: skip
+            out[m] = j
+            m += 1
+    return out[:m]
 
 
 @_jit
@@ -145,7 +160,7 @@ class TurnChoice:
 
 
 def resolve_turn(
-    pose: Pose, omega_des: float, omega_max: float, neighbours: list[Neighbour],
+    pose: Pose, omega_des: float, omega_max: float, neighbours: npt.NDArray[np.float64],
     clearance_m: float, horizon_s: float, hold_omega: float | None = None,
     fire_grid: FireGrid | None = None,
 ) -> TurnChoice:  # fmt: skip
@@ -153,21 +168,20 @@ def resolve_turn(
     (the module's note says why not the paper's heading outside the cones).
 
     Each candidate turn rate in [-omega_max, omega_max] is flown forward as an arc over the
-    horizon against every neighbour's own arc (its estimated turn rate); the UAV keeps the
-    candidate nearest ``omega_des`` whose closest approach stays above ``clearance_m``
-    (``_nearest_safe``; ``fire_grid``, the UAV's fire map, ranks them by fire crossed). The
-    desired rate, then ``hold_omega`` (the last choice, kept while safe and, given a fire
-    map, off it) are tried before the sampled ones (most calls stop there; a candidate's
-    clearance is the same in either batch).
+    horizon against every neighbour's own arc (its estimated turn rate; ``neighbours``:
+    ``neighbour_rows``); the UAV keeps the candidate nearest ``omega_des`` whose closest
+    approach stays above ``clearance_m`` (``_nearest_safe``; ``fire_grid``, the UAV's fire
+    map, ranks them by fire crossed). The desired rate, then ``hold_omega`` (the last
+    choice, kept while safe and, given a fire map, off it) are tried before the sampled
+    ones (most calls stop there; a candidate's clearance is the same in either batch).
     """
-    if not neighbours:  # e.g. holding a manoeuvre after the neighbour has left d_n
+    if len(neighbours) == 0:  # e.g. holding a manoeuvre after the neighbour has left d_n
         return TurnChoice(omega_des, math.inf)
     east, north, _, yaw, speed = pose
     fire, cell_m = fire_grid if fire_grid is not None else (_NO_FIRE, 0.0)
-    nb = np.array(neighbours, dtype=np.float64)[:, 1:]  # (M, 5): east, north, velocity, rate
     omega, clearance = _resolve(
         east, north, yaw, speed, omega_des, math.nan if hold_omega is None else hold_omega,
-        omega_max, nb, _horizon_times(horizon_s), clearance_m, fire, cell_m,
+        omega_max, neighbours, _horizon_times(horizon_s), clearance_m, fire, cell_m,
     )  # fmt: skip
     return TurnChoice(omega, clearance)
 

@@ -29,6 +29,7 @@ from fmon.core.fire_map import FireMaps
 from fmon.core.grid import TiledCells
 from fmon.core.map_sync import MapSync
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
+from fmon.core.neighbourhood import Neighbourhood, StateBlock
 from fmon.core.roles import Roles
 
 
@@ -43,6 +44,9 @@ class Observation:
     heat_c: float = 20.0  #: thermometer reading
     fire_deltas: list[FireDelta] = field(default_factory=list)  #: from peers
     states: list[UavState] = field(default_factory=list)  #: from neighbours
+    #: from neighbours too, in blocks (the offline engine's bus): each block with the rows
+    #: of it that reached this UAV, taken before ``states``
+    state_blocks: list[tuple[StateBlock, npt.NDArray[np.int64]]] = field(default_factory=list)
     snapshots: list[MapSnapshot] = field(default_factory=list)  #: peers' whole maps
     #: the autopilot's airspeed where it differs from the pose's ground speed (wind)
     airspeed_m_s: float | None = None
@@ -75,9 +79,6 @@ LEVEL_M = 5.0  #: within this of its target altitude a UAV flies level
 #: to the mission altitude, climbing away from heat, or descending
 PHASES = ("station", "transit", "climb", "heat_climb", "descent")
 LEVEL_PHASES = ("station", "transit")  #: synchronisation acts in these (``sync_when_level``)
-#: a neighbour in these modes flies for someone else (``agent.flight.Takeover``): an obstacle
-#: still, but its VA pushes no other and its loiter phase is not synchronised with
-OUT_OF_FORMATION = frozenset({"operator"})
 
 
 class Brain:
@@ -116,13 +117,10 @@ class Brain:
         #: coverage refinement's timing (None: the paper's forces throughout)
         self._climber = refinement.Climber(f.refine_after_s) if f.refine else None
         self._seq = seq_start
-        self._neighbours: dict[int, UavState] = {}
-        #: peers gone silent, still obstacles for avoidance (``silent_obstacle_s``)
-        self._silent: dict[int, UavState] = {}
-        self._heard: dict[int, float] = {}  #: when each neighbour's newest state arrived
+        #: the peers' newest states, and those gone silent, still obstacles for avoidance
+        #: (``silent_obstacle_s``)
+        self._nearby = Neighbourhood(uav, cfg.team)
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
-        #: per neighbour, the state before its newest one (their yaws give its turn rate)
-        self._previous: dict[int, UavState] = {}
         self._avoid_until = -math.inf
         self._next_sweep_t = -math.inf
         #: when this UAV's own camera last saw each cell (mission s: its eyes beat a peer's
@@ -144,31 +142,18 @@ class Brain:
                 self.maps.apply(delta.on, delta.off)
             except ValueError:
                 continue  # ids outside this mission's grid: a message for another mission
-        neighbours, previous, heard, me = self._neighbours, self._previous, self._heard, self.uav
-        for state in obs.states:
-            old = neighbours.get(state.uav)
-            # the newest by its time, not its sequence number: an agent that restarts counts
-            # from a new start, and the mesh's admission bounds a sender's time by ours
-            if state.uav != me and (old is None or state.t > old.t):
-                neighbours[state.uav] = state
-                self._silent.pop(state.uav, None)
-                heard[state.uav] = obs.t
-                if old is not None:
-                    previous[state.uav] = old  # the turn rate is worked out when used
-                else:
-                    previous.pop(state.uav, None)
+        # the newest by its time, not its sequence number: an agent that restarts counts from
+        # a new start, and the mesh's admission bounds a sender's time by ours
+        for block, senders in obs.state_blocks:
+            self._nearby.take(block, senders, obs.t)
+        if obs.states:
+            self._nearby.take(StateBlock(obs.states), None, obs.t)
         for snap in obs.snapshots:
             self._sync.repair(snap)
         if obs.t >= self._next_sweep_t:  # drop silent neighbours, once a second
             self._next_sweep_t = obs.t + 1.0
-            # silent by the time of receipt: a sender's own clock cannot keep it alive
-            timeout = self.cfg.guidance.neighbour_timeout_s
-            for uav in [u for u, at in heard.items() if obs.t - at > timeout]:
-                self._silent[uav] = self._neighbours.pop(uav)
-                del heard[uav]
-            keep = self.cfg.guidance.silent_obstacle_s
-            for uav in [u for u, s in self._silent.items() if obs.t - s.t > keep]:
-                del self._silent[uav]  # known to have climbed out of the layer
+            g = self.cfg.guidance
+            self._nearby.sweep(obs.t, g.neighbour_timeout_s, g.silent_obstacle_s)
 
     def snapshot(self, t: float) -> MapSnapshot:
         """This UAV's whole fire map, for peers' repair and the inaccuracy metric."""
@@ -177,7 +162,7 @@ class Brain:
     @property
     def neighbours(self) -> Mapping[int, UavState]:
         """The newest state of each peer heard within the neighbour timeout, by UAV id."""
-        return MappingProxyType(self._neighbours)
+        return MappingProxyType(self._nearby.newest())
 
     @property
     def repaired(self) -> int:
@@ -217,11 +202,7 @@ class Brain:
         if centre is None:
             self.va_vel = np.zeros(2)
             return
-        known = [
-            (s.uav, (s.va_east_m, s.va_north_m))
-            for s in self._neighbours_within(pose, f.comm_radius_m)
-            if s.mode not in OUT_OF_FORMATION
-        ]  # fmt: skip
+        known = self._nearby.formation_within(pose.east_m, pose.north_m, f.comm_radius_m)
         others = [va for _, va in known]
         d = f.lattice_d_m
         cells, cell_m, team = self.maps.augmentation_cells, self.cfg.maps.grid.cell_m, self.cfg.team
@@ -292,37 +273,16 @@ class Brain:
         self.va, self.va_vel = np.array(va), np.array(vel)
 
     # -- control --------------------------------------------------------------------------
-    def _extrapolated(self, near: list[UavState], t: float) -> list[avoidance.Neighbour]:
-        """Neighbours where their last states say they are now (dead reckoning over the
-        state's age, at most 5 s), with their turn rates from their last two states (0 when
-        there is only one since the sender's clock last went back)."""
-        previous, out = self._previous, []
-        for s in near:
-            age = t - s.t
-            if age < 0.0:  # min(max(age, 0), 5) without two builtin calls per neighbour
-                age = 0.0
-            elif age > 5.0:
-                age = 5.0
-            p = previous.get(s.uav)
-            rate = 0.0 if p is None else guidance.wrap(s.yaw_rad - p.yaw_rad) / (s.t - p.t)
-            out.append(avoidance.Neighbour(
-                s.uav, s.east_m + s.vel_east_m_s * age, s.north_m + s.vel_north_m_s * age,
-                s.vel_east_m_s, s.vel_north_m_s, rate,
-            ))  # fmt: skip
-        return out
-
-    def _neighbours_within(self, pose: Pose, radius: float) -> list[UavState]:
-        east, north = pose.east_m, pose.north_m
-        return [
-            s for s in self._neighbours.values()
-            if math.hypot(s.east_m - east, s.north_m - north) < radius
-        ]  # fmt: skip
-
     def _control(self, obs: Observation) -> tuple[guidance.AttitudeCommand, tuple[int, ...], float]:
         plane, pose, g = self.cfg.limits, obs.pose, self.cfg.guidance
         east, north, alt, yaw, speed = pose
         va_e, va_n = self.va.tolist()
-        near = self._neighbours_within(pose, g.neighbour_radius_m)
+        # the neighbours within d_n where dead reckoning puts them now (their last states'
+        # ages, at most 5 s), and the mean of the loiter phases (eq. 16)
+        phase = guidance.polar_angle(east, north, va_e, va_n)
+        near_ids, near, mean_phase = self._nearby.near(
+            east, north, g.neighbour_radius_m, obs.t, phase
+        )  # fmt: skip
         omega_max = guidance.max_turn_rate(speed, plane.max_bank_rad)
         va = guidance.VaMotion(va_e, va_n, *self.va_vel.tolist())
         edge = None
@@ -343,26 +303,27 @@ class Brain:
         elif self.cfg.modules.synchronisation and (
             self.phase in LEVEL_PHASES or not g.sync_when_level
         ):
-            phase = guidance.polar_angle(east, north, va_e, va_n)
-            thrust = guidance.sync_thrust(
-                phase, [s.phase_rad for s in near if s.mode not in OUT_OF_FORMATION]
-            )  # fmt: skip
+            thrust = guidance.thrust_toward(phase, mean_phase)
         else:
             thrust = guidance.THRUST_NOMINAL
         omega = self._safe_turn(
             pose, guidance.turn_rate(demand, yaw, g.heading_gain, omega_max), omega_max
         )  # fmt: skip
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
-        neighbours = self._extrapolated(near, obs.t)
-        if self._silent:
-            neighbours += failsafe.orphans_near(
-                self._silent.values(), pose.east_m, pose.north_m, obs.t, g.neighbour_radius_m,
-                g.homes, g.offboard_loss_s,
+        neighbours, ids = near, near_ids
+        if self._nearby.any_silent:
+            orphans = failsafe.orphans_near(
+                self._nearby.silent_states(), pose.east_m, pose.north_m, obs.t,
+                g.neighbour_radius_m, g.homes, g.offboard_loss_s,
             )  # fmt: skip
-        conflicts = avoidance.rvo_conflicts(
+            if orphans:
+                neighbours = np.concatenate([near, avoidance.neighbour_rows(orphans)])
+                ids = np.concatenate([near_ids, [o.uav for o in orphans]])
+        in_conflict = avoidance.rvo_conflicts(
             pose, yaw_des, plane.steady_speed(thrust), neighbours, g.safety_radius_m,
             g.rvo_horizon_s,
         )  # fmt: skip
+        conflicts = tuple(ids[in_conflict].tolist()) if len(in_conflict) else ()
         yaw_cmd = yaw_des
         if self.cfg.modules.collision_avoidance:
             avoided = self._resolve(obs.t, pose, omega, omega_max, conflicts, neighbours)
@@ -416,7 +377,7 @@ class Brain:
 
     def _resolve(
         self, t: float, pose: Pose, omega: float, omega_max: float, conflicts: tuple[int, ...],
-        neighbours: list[avoidance.Neighbour],
+        neighbours: npt.NDArray[np.float64],
     ) -> float:  # fmt: skip
         """Turn rate after conflict resolution; holds a manoeuvre AVOID_HOLD_S past a conflict."""
         holding = t < self._avoid_until

@@ -17,6 +17,7 @@ import numpy.typing as npt
 
 from fmon.core.brain import Observation, Pose
 from fmon.core.messages import FireDelta, MapSnapshot, Sense, UavState
+from fmon.core.neighbourhood import StateBlock
 
 MAP_PERIOD_S = 5.0  #: seconds between a UAV's whole-map snapshots to its peers (sec. 7)
 
@@ -29,6 +30,14 @@ class Inbox:
     states: list[UavState] = field(default_factory=list)
     maps: list[MapSnapshot] = field(default_factory=list)
     sense: Sense | None = None  #: the newest camera frame, where a world sim sends them
+    #: states in blocks, each with the rows of it for this UAV (``Observation.state_blocks``)
+    state_blocks: list[tuple[StateBlock, npt.NDArray[np.int64]]] = field(default_factory=list)
+
+    def state_messages(self) -> list[UavState]:
+        """Every state message in the inbox, in the order a brain takes them (the blocks'
+        first)."""
+        blocked = [m for block, rows in self.state_blocks for m in block.messages[rows].tolist()]
+        return blocked + self.states
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,7 +91,7 @@ def observe(
     else the inbox's frame if any) and the thermometer reading."""
     obs = Observation(
         t=t, pose=pose, fire_deltas=inbox.fire, states=inbox.states, snapshots=inbox.maps,
-        heat_c=heat_c,
+        heat_c=heat_c, state_blocks=inbox.state_blocks,
     )  # fmt: skip
     if seen is None and inbox.sense is not None:
         seen = seen_cells(inbox.sense)

@@ -152,8 +152,13 @@ def s_thrust(x: float) -> float:
 
 def sync_thrust(own_phase: float, neighbour_phases: Iterable[float]) -> float:
     """Eq. 16-18: thrust that pulls the UAV's loiter phase to its neighbourhood's mean."""
-    phases = [own_phase, *neighbour_phases]
-    d_phase = wrap(own_phase - circular_mean(phases))
+    return thrust_toward(own_phase, circular_mean([own_phase, *neighbour_phases]))
+
+
+def thrust_toward(own_phase: float, mean_phase: float) -> float:
+    """Eq. 17-18: ``sync_thrust`` given the circular mean of the UAV's own and its
+    neighbours' phases (eq. 16; ``neighbourhood.Neighbourhood.near`` works it out)."""
+    d_phase = wrap(own_phase - mean_phase)
     thrust = THRUST_NOMINAL + 0.3 * s_thrust(d_phase)
     return max(0.4 * THRUST_MAX, min(THRUST_MAX, thrust))
 

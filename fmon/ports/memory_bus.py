@@ -6,6 +6,10 @@ sender-receiver range in one distance matrix) and collects every UAV's inbox at 
 against the port (the agent's wiring in tests).
 
 Fire deltas go to every other UAV, state messages to the UAVs within range of the sender.
+Without faults a state step's messages travel as one block (``neighbourhood.StateBlock``):
+each receiver gets the block and the rows in its range, and takes them in a few array
+operations (with hundreds of UAVs in range of one another a list per receiver would cost
+more than their flight).
 For tests it can drop, delay, duplicate and (with a delay spread) reorder messages, driven
 by a seeded ``numpy.random.Generator``. Without faults a message is due when it is sent and
 goes straight into its receiver's list (no queue: the engine sends ~30 000 a minute).
@@ -23,6 +27,7 @@ import numpy as np
 
 from fmon.core.cadence import Inbox
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
+from fmon.core.neighbourhood import EAST, NORTH, StateBlock
 from fmon.ports.protocols import Clock, PeerMessage
 
 
@@ -45,8 +50,8 @@ class MemoryBus:
         self._queue: list[tuple[float, int, int, FireDelta | UavState | MapSnapshot]] = []
         self._order = itertools.count()
         self._direct = self.faults == Faults()
-        #: without faults: per kind (``_KIND``), per receiver, the messages in sending
-        #: order and their sending times
+        #: without faults: per kind (``_KIND``, then the state blocks), per receiver, the
+        #: messages in sending order and their sending times
         self._msgs: list[list[list]] = self._empty()
         self._times: list[list[list[float]]] = self._empty()
         self._newest = -math.inf  #: latest sending time held (-inf: nothing held)
@@ -87,11 +92,22 @@ class MemoryBus:
         ``positions`` are the receivers' (one per UAV). One distance matrix for them all."""
         if not states:
             return
-        sender = np.array([(s.east_m, s.north_m) for s in states])
+        block = StateBlock(states)
         to = np.asarray(positions, dtype=np.float64)
-        near = np.hypot(to[None, :, 0] - sender[:, None, 0], to[None, :, 1] - sender[:, None, 1])
+        east, north = block.rows[:, EAST], block.rows[:, NORTH]
+        near = np.hypot(to[None, :, 0] - east[:, None], to[None, :, 1] - north[:, None])
         ok = near < self.state_range_m
-        ok[np.arange(len(states)), [s.uav for s in states]] = False  # not to its sender
+        ok[np.arange(len(states)), block.uav] = False  # not to its sender
+        if self._direct:  # each receiver: the block, and the rows in its range
+            held, at = self._msgs[_BLOCKS], self._times[_BLOCKS]
+            for receiver, column in enumerate(np.ascontiguousarray(ok.T)):
+                senders = np.flatnonzero(column)
+                if senders.size:
+                    held[receiver].append((block, senders))
+                    at[receiver].append(t)
+            self._in_order = self._in_order and t >= self._newest
+            self._newest = max(self._newest, t)
+            return
         for state, row in zip(states, ok, strict=True):
             self._send(t, np.flatnonzero(row).tolist(), state)
 
@@ -107,13 +123,14 @@ class MemoryBus:
 
     def collect_for(self, to: int, t: float) -> Inbox:
         """What is due for receiver ``to`` by ``t``, in the order it fell due (the others'
-        messages stay held)."""
+        messages stay held), the states as a list (the ``Mesh`` port's inbox)."""
         box = Inbox()
         if self._direct:
-            box.fire, box.states, box.maps = (
+            box.fire, box.states, box.maps, box.state_blocks = (
                 _take_due(held_kind, at_kind, to, t)
                 for held_kind, at_kind in zip(self._msgs, self._times, strict=True)
             )
+            box.states, box.state_blocks = box.state_messages(), []  # the port's lists
             return box  # _newest stays an upper bound of what is held: still correct
         mine = sorted(e for e in self._queue if e[2] == to and e[0] <= t)
         if mine:
@@ -132,7 +149,7 @@ class MemoryBus:
         return BusEndpoint(self, uav, clock, positions or (lambda: [(0.0, 0.0)] * self.n))
 
     def _empty(self) -> list[list[list]]:
-        return [[[] for _ in range(self.n)] for _ in _KIND]
+        return [[[] for _ in range(self.n)] for _ in range(len(_KIND) + 1)]
 
     def _collect_direct(self, t: float, inbox: list[Inbox]) -> None:
         """The queue's order without the queue. Sent in time order and all due (the
@@ -141,9 +158,10 @@ class MemoryBus:
         if self._newest == -math.inf:
             return  # nothing held
         if self._in_order and self._newest <= t:
-            fire, states, maps = self._msgs
+            fire, states, maps, blocks = self._msgs
             for to, box in enumerate(inbox):
                 box.fire, box.states, box.maps = fire[to], states[to], maps[to]
+                box.state_blocks = blocks[to]
             self._msgs, self._times = self._empty(), self._empty()
             self._newest, self._in_order = -math.inf, True
             return
@@ -152,7 +170,9 @@ class MemoryBus:
             for held_kind, at_kind in zip(self._msgs, self._times, strict=True)
         ]
         for to, box in enumerate(inbox):
-            box.fire, box.states, box.maps = (taken_kind[to] for taken_kind in taken)
+            box.fire, box.states, box.maps, box.state_blocks = (
+                taken_kind[to] for taken_kind in taken
+            )  # fmt: skip
         if not any(at for at_kind in self._times for at in at_kind):
             self._newest, self._in_order = -math.inf, True
 
@@ -168,6 +188,7 @@ def _take_due(held_kind: list[list], at_kind: list[list[float]], to: int, t: flo
 
 
 _KIND = {FireDelta: 0, UavState: 1, MapSnapshot: 2}  #: index of a message's list in an inbox
+_BLOCKS = len(_KIND)  #: the index of the state blocks' lists (without faults)
 
 
 def _file(box: Inbox, msg: FireDelta | UavState | MapSnapshot) -> None:

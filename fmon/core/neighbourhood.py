@@ -1,0 +1,228 @@
+"""What one brain knows of its neighbours, as rows of numbers (sec. 4, message type 2).
+
+A brain keeps each peer's newest state message. Every control step reads a few numbers of
+each: who is within d_n, where dead reckoning puts them now, their turn rates, their loiter
+phases (eq. 16); every state step a message from each peer in range may arrive. With
+hundreds of UAVs in one another's radio range a Python pass per message or per neighbour
+is what a step costs, so ``Neighbourhood`` keeps those numbers in a table with one row per
+UAV of the team and takes the state messages in blocks (``StateBlock``: the offline
+engine's bus hands every receiver the one block of a state step and the rows in its range)
+with a few array operations, and a step reads them in one compiled call (``near``).
+
+Its rules are the brain's (``brain.Brain``):
+
+- a state is taken when it is newer, by its time, than the one held of a peer heard
+  within the neighbour time-out (a peer gone silent takes any state); its turn rate is
+  worked out from the yaws of the two (0 for a peer just heard again);
+- the peers are read in the order they were (last) first heard: the order of the sums of
+  the phases, as the brain's record of them has always been kept;
+- a peer not heard for ``timeout`` is silent (``sweep``): out of the neighbourhood, an
+  obstacle still (``silent_states``) until its failsafe has climbed it out of the layer.
+
+Pure: numpy, numba and math only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numba
+import numpy as np
+import numpy.typing as npt
+
+from fmon.core.messages import UavState
+
+#: a neighbour in these modes flies for someone else (``agent.flight.Takeover``): an obstacle
+#: still, but its VA pushes no other and its loiter phase is not synchronised with
+OUT_OF_FORMATION = frozenset({"operator"})
+
+#: the columns of a ``StateBlock``'s rows and of the table (which adds the last two)
+T, EAST, NORTH, VEL_EAST, VEL_NORTH, YAW, PHASE, VA_EAST, VA_NORTH, IN_FORMATION = range(10)
+#: its turn rate from its last two states; when it arrived (receiver's time); the block
+#: and row it came in (``Neighbourhood.newest``)
+TURN_RATE, HEARD, BLOCK, ROW = 10, 11, 12, 13
+MESSAGE_COLUMNS, COLUMNS = 10, 14
+MAX_AGE_S = 5.0  #: dead reckoning runs a state on for at most this long
+
+
+class StateBlock:
+    """State messages as columns, one row per message (``MESSAGE_COLUMNS``)."""
+
+    __slots__ = ("messages", "rows", "top", "uav")
+
+    def __init__(self, states: Sequence[UavState]) -> None:
+        self.messages = np.empty(len(states), dtype=object)  #: the messages themselves
+        self.messages[:] = list(states)
+        self.uav = np.array([s.uav for s in states], dtype=np.int64)
+        self.top = max((s.uav for s in states), default=0)  #: the highest UAV id
+        self.rows = np.array(
+            [(s.t, s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s, s.yaw_rad, s.phase_rad,
+              s.va_east_m, s.va_north_m, s.mode not in OUT_OF_FORMATION) for s in states],
+            dtype=np.float64,
+        ).reshape(len(states), MESSAGE_COLUMNS)  # fmt: skip
+
+    def __len__(self) -> int:
+        return len(self.uav)
+
+
+class Neighbourhood:
+    """One brain's table of its peers' newest states (module docstring)."""
+
+    def __init__(self, me: int, team: int) -> None:
+        self.me = me
+        size = max(team, me + 1, 1)
+        self.table = np.zeros((size, COLUMNS))  #: by UAV id
+        self.present = np.zeros(size, dtype=np.bool_)  #: heard within the time-out
+        self.silent = np.zeros(size, dtype=np.bool_)  #: gone silent, still an obstacle
+        self.any_silent = False  #: ``silent.any()``
+        self.order = np.zeros(size, dtype=np.int64)  #: the present UAVs, first heard first
+        self.count = 0  #: of them
+        self._near_idx = np.zeros(size, dtype=np.int64)  #: what ``near`` fills
+        self._near = np.zeros((size, 5))
+        #: the blocks that hold the newest state of some peer, by their number
+        self._blocks: dict[int, StateBlock] = {}
+        self._next_block = 0
+
+    # -- intake ---------------------------------------------------------------------------
+    def take(self, block: StateBlock, senders: npt.NDArray[np.int64] | None, now: float) -> None:
+        """The states of ``block`` (its rows ``senders``, or all), received at ``now``,
+        taken one after another (module docstring)."""
+        if block.top >= self.table.shape[0]:
+            self._grow(block.top + 1)
+        number = self._next_block
+        count, taken, cleared = _take(
+            self.table, self.present, self.silent, self.order, self.count, block.uav,
+            block.rows, np.arange(len(block)) if senders is None else senders, self.me, now,
+            number,
+        )  # fmt: skip
+        self.count = count
+        if taken:
+            self._blocks[number] = block
+            self._next_block += 1
+        if cleared:
+            self.any_silent = bool(self.silent.any())
+
+    def sweep(self, now: float, timeout_s: float, keep_silent_s: float) -> None:
+        """Peers not heard for ``timeout_s`` (by the receiver's clock: a sender's own cannot
+        keep it alive) fall silent; silent ones whose last state is ``keep_silent_s`` old
+        are forgotten (known to have climbed out of the layer)."""
+        ids = self.order[: self.count]
+        gone = now - self.table[ids, HEARD] > timeout_s
+        if gone.any():
+            self.present[ids[gone]] = False
+            self.silent[ids[gone]] = True
+            kept = ids[~gone]
+            self.order[: kept.size] = kept
+            self.count = kept.size
+        if self.any_silent or gone.any():
+            old = self.silent & (now - self.table[:, T] > keep_silent_s)
+            self.silent[old] = False
+            self.any_silent = bool(self.silent.any())
+        held = set(self.table[self.present | self.silent, BLOCK].astype(np.int64).tolist())
+        for number in [k for k in self._blocks if k not in held]:
+            del self._blocks[number]  # no peer's newest state is in it any more
+
+    # -- reading --------------------------------------------------------------------------
+    @property
+    def ids(self) -> npt.NDArray[np.int64]:
+        """The present UAVs, first heard first (a copy)."""
+        return self.order[: self.count].copy()
+
+    def newest(self) -> dict[int, UavState]:
+        """The newest state of each present peer, first heard first."""
+        return {u: self._message(u) for u in self.order[: self.count].tolist()}
+
+    def silent_states(self) -> list[UavState]:
+        """The last states of the peers gone silent that are still obstacles, by UAV."""
+        return [self._message(u) for u in np.flatnonzero(self.silent).tolist()]
+
+    def _message(self, uav: int) -> UavState:
+        row = self.table[uav]
+        return self._blocks[int(row[BLOCK])].messages[int(row[ROW])]
+
+    def formation_within(
+        self, east: float, north: float, radius_m: float
+    ) -> list[tuple[int, tuple[float, float]]]:
+        """(UAV, VA) of the peers in formation whose last states lie within ``radius_m``,
+        first heard first: the VAs a placement step weighs."""
+        ids = self.order[: self.count]
+        rows = self.table[ids]
+        inside = np.hypot(rows[:, EAST] - east, rows[:, NORTH] - north) < radius_m
+        inside &= rows[:, IN_FORMATION] != 0.0
+        vas = rows[inside][:, [VA_EAST, VA_NORTH]].tolist()
+        return [(u, (e, n)) for u, (e, n) in zip(ids[inside].tolist(), vas, strict=True)]
+
+    def near(
+        self, east: float, north: float, radius_m: float, t: float, own_phase: float
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], float]:
+        """The present peers within ``radius_m`` of (east, north) by their states: their
+        UAVs and their (M, 5) rows dead-reckoned to ``t`` (for at most ``MAX_AGE_S``) as
+        ``avoidance`` takes them (views, valid until the next call), and the circular mean of
+        ``own_phase`` and the loiter phases of those in formation (eq. 16, in the order of
+        ``guidance.circular_mean``: its own first)."""
+        m, mean = _near(self.table, self.order, self.count, east, north, radius_m, t,
+                        own_phase, self._near_idx, self._near)  # fmt: skip
+        return self._near_idx[:m], self._near[:m], mean
+
+    def _grow(self, size: int) -> None:
+        """Room for UAV ids below ``size`` (a peer beyond the team the brain was made for)."""
+        extra = size - self.table.shape[0]
+        self.table = np.concatenate([self.table, np.zeros((extra, COLUMNS))])
+        self.present = np.concatenate([self.present, np.zeros(extra, dtype=np.bool_)])
+        self.silent = np.concatenate([self.silent, np.zeros(extra, dtype=np.bool_)])
+        self.order = np.concatenate([self.order, np.zeros(extra, dtype=np.int64)])
+        self._near_idx = np.zeros(size, dtype=np.int64)
+        self._near = np.zeros((size, 5))
+
+
+@numba.njit(cache=True, nogil=True)
+def _near(table, order, count, east, north, radius, t, own_phase, out_idx, out):
+    """``Neighbourhood.near`` in one pass: fills ``out_idx`` (UAVs), ``out``; returns
+    (M, the mean phase)."""
+    s = c = 0.0
+    s += math.sin(own_phase)
+    c += math.cos(own_phase)
+    m = 0
+    for k in range(count):
+        i = order[k]
+        if math.hypot(table[i, EAST] - east, table[i, NORTH] - north) >= radius:
+            continue
+        age = min(max(t - table[i, T], 0.0), MAX_AGE_S)
+        out_idx[m] = i
+        out[m, 0] = table[i, EAST] + table[i, VEL_EAST] * age
+        out[m, 1] = table[i, NORTH] + table[i, VEL_NORTH] * age
+        out[m, 2], out[m, 3] = table[i, VEL_EAST], table[i, VEL_NORTH]
+        out[m, 4] = table[i, TURN_RATE]
+        if table[i, IN_FORMATION] != 0.0:
+            s += math.sin(table[i, PHASE])
+            c += math.cos(table[i, PHASE])
+        m += 1
+    return m, math.atan2(s, c)
+
+
+@numba.njit(cache=True, nogil=True)
+def _take(table, present, silent, order, count, uav, rows, senders, me, now, number):
+    """``Neighbourhood.take``, row by row, from block ``number``; returns (the new count of
+    present peers, how many rows were taken, whether a silent peer was heard again)."""
+    taken, cleared = 0, False
+    for r in senders:
+        u = uav[r]
+        if u == me or (present[u] and not rows[r, T] > table[u, T]):
+            continue  # its own, or not newer than the state held
+        rate = 0.0
+        if present[u]:  # the turn rate from its last two states (a wrapped yaw change)
+            turn = (rows[r, YAW] - table[u, YAW] + math.pi) % math.tau - math.pi
+            rate = turn / (rows[r, T] - table[u, T])
+        else:
+            present[u] = True
+            order[count] = u
+            count += 1
+        for c in range(MESSAGE_COLUMNS):
+            table[u, c] = rows[r, c]
+        table[u, TURN_RATE], table[u, HEARD] = rate, now
+        table[u, BLOCK], table[u, ROW] = number, r
+        if silent[u]:
+            silent[u], cleared = False, True
+        taken += 1
+    return count, taken, cleared
