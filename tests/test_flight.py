@@ -165,10 +165,9 @@ def _closest_by_brute_force(east, north, yaw, speed, omega, neighbours, horizon)
     t = np.linspace(0.5, horizon, max(2, int(2 * horizon)))
     e, n = eq1_arc(east, north, yaw, speed, omega, t)
     gaps = []
-    for nb in neighbours:
-        nb_yaw = math.atan2(nb.vel_north_m_s, nb.vel_east_m_s)
-        nb_v = math.hypot(nb.vel_east_m_s, nb.vel_north_m_s)
-        ne, nn = eq1_arc(nb.east_m, nb.north_m, nb_yaw, nb_v, nb.turn_rate_rad_s, t)
+    for nb_e, nb_n, nb_ve, nb_vn, nb_rate in neighbours.tolist():
+        nb_yaw, nb_v = math.atan2(nb_vn, nb_ve), math.hypot(nb_ve, nb_vn)
+        ne, nn = eq1_arc(nb_e, nb_n, nb_yaw, nb_v, nb_rate, t)
         gaps.append(float(np.hypot(e - ne, n - nn).min()))
     return min(gaps)
 
@@ -203,21 +202,21 @@ def test_turn_resolution_keeps_the_nearest_safe_turn_rate(
     rate if safe, else the held one if safe (and, given a fire map, off the fire), else of
     the safe candidates those crossing the fewest fire cells, of them the one nearest the
     desired rate, else the candidate with the largest clearance."""
-    from fmon.core.avoidance import Neighbour, neighbour_rows, resolve_turn
+    from fmon.core.avoidance import resolve_turn
 
     rng = np.random.default_rng(seed)
-    neighbours = [
-        Neighbour(j, *rng.uniform(100.0, 900.0, 2), *rng.uniform(-25.0, 25.0, 2),
-                  float(rng.uniform(-0.3, 0.3)))
-        for j in range(count)
-    ]  # fmt: skip
+    # (M, 5): east, north, velocity east, north, turn rate
+    neighbours = np.array([
+        (*rng.uniform(100.0, 900.0, 2), *rng.uniform(-25.0, 25.0, 2), rng.uniform(-0.3, 0.3))
+        for _ in range(count)
+    ])  # fmt: skip
     fire = rng.random((100, 100)) < 0.3 if with_fire else None
     args = (500.0, 500.0, yaw, 20.0)
     omega_max, clearance, horizon = 0.4, 66.0, 12.0
     grid = None if fire is None else FireGrid(fire, 10.0)
     choice = resolve_turn(
         Pose(args[0], args[1], 300.0, *args[2:]), omega_des, omega_max,
-        neighbour_rows(neighbours), clearance, horizon, hold, grid,
+        neighbours, clearance, horizon, hold, grid,
     )  # fmt: skip
 
     def gap(w: float) -> float:

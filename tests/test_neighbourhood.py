@@ -87,7 +87,10 @@ def test_the_table_keeps_what_the_record_kept(steps) -> None:
             table.take(StateBlock(states), rows, now)
             record.take([states[i] for i in rows], now)
         assert list(table.newest().items()) == list(record.newest.items())
-        assert table.silent_states() == [record.silent[u] for u in sorted(record.silent)]
+        assert table.silent_rows().tolist() == [
+            [u, s.t, s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s]
+            for u, s in sorted(record.silent.items())
+        ]  # fmt: skip
         assert table.any_silent == bool(record.silent)
         ids, rows, mean = table.near(10.0, 5.0, 600.0, now, 0.3)
         near = [s for s in record.newest.values()

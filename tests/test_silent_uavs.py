@@ -105,15 +105,17 @@ def test_orphans_near_finds_exactly_the_orphans_flown_within_the_radius(peers, r
     silent = [msgspec.structs.replace(_state(0, t - age), uav=k, east_m=e, north_m=n,
                                       vel_east_m_s=ve, vel_north_m_s=vn)
               for k, (e, n, ve, vn, age) in enumerate(peers)]  # fmt: skip
-    found = orphans_near(silent, 100.0, 50.0, t, radius, homes, 1.0)
+    rows = np.array([(s.uav, s.t, s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s)
+                     for s in silent]).reshape(-1, 6)  # fmt: skip
+    found, where = orphans_near(rows, 100.0, 50.0, t, radius, np.array(homes), 1.0)
     brute = []
     for s in silent:
         home = homes[s.uav] if s.uav < len(homes) else (s.east_m, s.north_m)
-        e, n, _, _ = orphan_position(s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s,
-                                     t - s.t, home, 1.0)  # fmt: skip
+        e, n, ve, vn = orphan_position(s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s,
+                                       t - s.t, home, 1.0)  # fmt: skip
         if np.hypot(e - 100.0, n - 50.0) < radius:
-            brute.append(s.uav)
-    assert [o.uav for o in found] == brute
+            brute.append((s.uav, [e, n, ve, vn, 0.0]))
+    assert list(zip(found.tolist(), where.tolist(), strict=True)) == brute
 
 
 def test_a_silent_peer_stays_an_obstacle_until_it_has_climbed_out() -> None:

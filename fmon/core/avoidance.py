@@ -43,22 +43,10 @@ from fmon.core.aircraft import Pose
 
 _jit = numba.njit(cache=True, nogil=True)
 
-
-class Neighbour(NamedTuple):
-    """What a UAV knows of another from its last state message."""
-
-    uav: int
-    east_m: float
-    north_m: float
-    vel_east_m_s: float
-    vel_north_m_s: float
-    turn_rate_rad_s: float = 0.0  #: estimated from its successive states
-
-
-def neighbour_rows(neighbours: list[Neighbour]) -> npt.NDArray[np.float64]:
-    """(M, 5) rows of east, north, velocity east, north, turn rate: the neighbours as
-    ``rvo_conflicts`` and ``resolve_turn`` take them (``neighbourhood`` fills its own)."""
-    return np.array([n[1:] for n in neighbours], dtype=np.float64).reshape(len(neighbours), 5)
+#: the neighbours this module takes: (M, 5) rows of where each is now (east, north), its
+#: velocity (east, north) and its turn rate, from its state messages
+#: (``neighbourhood.Neighbourhood.near``, ``failsafe.orphans_near``)
+NEIGHBOUR_ROWS = ("east_m", "north_m", "vel_east_m_s", "vel_north_m_s", "turn_rate_rad_s")
 
 
 @_jit
@@ -88,8 +76,8 @@ def rvo_conflicts(
     pose: Pose, yaw_des: float, speed_des: float, neighbours: npt.NDArray[np.float64],
     safety_radius_m: float, horizon_s: float,
 ) -> npt.NDArray[np.int64]:  # fmt: skip
-    """The indices of the neighbours (rows of ``neighbour_rows``) whose reciprocal velocity
-    obstacle holds the desired velocity (sec. 5.3.3).
+    """The indices of the neighbours (``NEIGHBOUR_ROWS``) whose reciprocal velocity obstacle
+    holds the desired velocity (sec. 5.3.3).
 
     ``2 v' - v_i - v_j`` (``v_i`` the UAV's velocity now, along its yaw) brings the safety
     discs (centres within 2 r_s) into contact within ``horizon_s``: the paper's conflict,
@@ -169,7 +157,7 @@ def resolve_turn(
 
     Each candidate turn rate in [-omega_max, omega_max] is flown forward as an arc over the
     horizon against every neighbour's own arc (its estimated turn rate; ``neighbours``:
-    ``neighbour_rows``); the UAV keeps the candidate nearest ``omega_des`` whose closest
+    ``NEIGHBOUR_ROWS``); the UAV keeps the candidate nearest ``omega_des`` whose closest
     approach stays above ``clearance_m`` (``_nearest_safe``; ``fire_grid``, the UAV's fire
     map, ranks them by fire crossed). The desired rate, then ``hold_omega`` (the last
     choice, kept while safe and, given a fire map, off it) are tried before the sampled

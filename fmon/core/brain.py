@@ -120,6 +120,7 @@ class Brain:
         #: the peers' newest states, and those gone silent, still obstacles for avoidance
         #: (``silent_obstacle_s``)
         self._nearby = Neighbourhood(uav, cfg.team)
+        self._homes = np.array(cfg.guidance.homes, dtype=np.float64).reshape(-1, 2)
         self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
         self._avoid_until = -math.inf
         self._next_sweep_t = -math.inf
@@ -312,13 +313,13 @@ class Brain:
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
         neighbours, ids = near, near_ids
         if self._nearby.any_silent:
-            orphans = failsafe.orphans_near(
-                self._nearby.silent_states(), pose.east_m, pose.north_m, obs.t,
-                g.neighbour_radius_m, g.homes, g.offboard_loss_s,
+            orphan_ids, orphans = failsafe.orphans_near(
+                self._nearby.silent_rows(), pose.east_m, pose.north_m, obs.t,
+                g.neighbour_radius_m, self._homes, g.offboard_loss_s,
             )  # fmt: skip
-            if orphans:
-                neighbours = np.concatenate([near, avoidance.neighbour_rows(orphans)])
-                ids = np.concatenate([near_ids, [o.uav for o in orphans]])
+            if len(orphans):
+                neighbours = np.concatenate([near, orphans])
+                ids = np.concatenate([near_ids, orphan_ids])
         in_conflict = avoidance.rvo_conflicts(
             pose, yaw_des, plane.steady_speed(thrust), neighbours, g.safety_radius_m,
             g.rvo_horizon_s,

@@ -14,17 +14,18 @@ altitude of its own per UAV (docs/px4-fixedwing-mavlink.md, "Failsafes"):
   circles at home are stacked, not crossed.
 
 The agent sets these on its autopilot before arming and checks them back; the offline engine
-flies a lost UAV's plane the same way (``Engine(lost_plane="return")``). Pure: no I/O.
+flies a lost UAV's plane the same way (``Engine(lost_plane="return")``). Pure: numpy, numba
+and math.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 
-from fmon.core.avoidance import Neighbour
-from fmon.core.messages import UavState
+import numba
+import numpy as np
+import numpy.typing as npt
 
 #: PX4 ``COM_OBL_RC_ACT`` values (the offboard-loss action; PX4's parameter reference)
 POSITION, ALTITUDE, MANUAL, RETURN, LAND, HOLD = 0, 1, 2, 3, 4, 5
@@ -88,6 +89,7 @@ def climb_out_s(rules: FailsafeRules, from_alt_m: float, safety_radius_m: float,
     return rules.offboard_loss_s + max(0.0, height) / climb_m_s
 
 
+@numba.njit(cache=True, nogil=True)
 def orphan_position(
     east_m: float, north_m: float, vel_east_m_s: float, vel_north_m_s: float, age_s: float,
     home: tuple[float, float], offboard_loss_s: float,
@@ -110,27 +112,40 @@ def orphan_position(
 
 
 def orphans_near(
-    silent: Iterable[UavState], east_m: float, north_m: float, t: float, radius_m: float,
-    homes: tuple[tuple[float, float], ...], offboard_loss_s: float,
-) -> list[Neighbour]:  # fmt: skip
+    silent: npt.NDArray[np.float64], east_m: float, north_m: float, t: float, radius_m: float,
+    homes: npt.NDArray[np.float64], offboard_loss_s: float,
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:  # fmt: skip
     """Silent peers within ``radius_m`` of (east, north) at ``t``, where this failsafe has
-    flown them since their last states (``orphan_position``; home: the start line, or
-    where it was last heard if unknown): obstacles for collision avoidance."""
-    out = []
-    for s in silent:
-        age = t - s.t
+    flown them since their last states (``orphan_position``; home: ``homes`` (H, 2), the
+    start line, or where it was last heard if unknown): obstacles for collision avoidance.
+    ``silent``: (K, 6) rows of UAV, time, east, north, velocity east, north of their last
+    states. Their UAVs and (M, 5) rows as ``avoidance`` takes them."""
+    out = np.empty((len(silent), 5))
+    found = _orphans(silent, east_m, north_m, t, radius_m, homes, offboard_loss_s, out)
+    return silent[:, 0][found].astype(np.int64), out[: len(found)]
+
+
+@numba.njit(cache=True, nogil=True)
+def _orphans(silent, east_m, north_m, t, radius_m, homes, offboard_loss_s, out):
+    """``orphans_near``'s pass: fills ``out``, returns the rows of ``silent`` found."""
+    found = np.empty(silent.shape[0], dtype=np.int64)
+    m = 0
+    for k in range(silent.shape[0]):
+        uav, at, e0, n0, ve0, vn0 = silent[k]
+        age = t - at
         # its failsafe flies it at its speed, so it is within speed x age of where it was
         # last heard: a peer that fell silent far away (out of radio range) costs one hypot
-        reach = math.hypot(s.vel_east_m_s, s.vel_north_m_s) * abs(age)
-        if math.hypot(s.east_m - east_m, s.north_m - north_m) - reach >= radius_m:
+        reach = math.hypot(ve0, vn0) * abs(age)
+        if math.hypot(e0 - east_m, n0 - north_m) - reach >= radius_m:
             continue
-        home = homes[s.uav] if s.uav < len(homes) else (s.east_m, s.north_m)
-        e, n, ve, vn = orphan_position(
-            s.east_m, s.north_m, s.vel_east_m_s, s.vel_north_m_s, age, home, offboard_loss_s
-        )
+        u = int(uav)
+        home = (homes[u, 0], homes[u, 1]) if u < homes.shape[0] else (e0, n0)
+        e, n, ve, vn = orphan_position(e0, n0, ve0, vn0, age, home, offboard_loss_s)
         if math.hypot(e - east_m, n - north_m) < radius_m:
-            out.append(Neighbour(s.uav, e, n, ve, vn))
-    return out
+            out[m, 0], out[m, 1], out[m, 2], out[m, 3], out[m, 4] = e, n, ve, vn, 0.0
+            found[m] = k
+            m += 1
+    return found[:m]
 
 
 def failsafe_of(uav: int, rules: FailsafeRules) -> Failsafe:

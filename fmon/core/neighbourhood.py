@@ -17,7 +17,7 @@ Its rules are the brain's (``brain.Brain``):
 - the peers are read in the order they were (last) first heard: the order of the sums of
   the phases, as the brain's record of them has always been kept;
 - a peer not heard for ``timeout`` is silent (``sweep``): out of the neighbourhood, an
-  obstacle still (``silent_states``) until its failsafe has climbed it out of the layer.
+  obstacle still (``silent_rows``) until its failsafe has climbed it out of the layer.
 
 Pure: numpy, numba and math only.
 """
@@ -133,9 +133,14 @@ class Neighbourhood:
         """The newest state of each present peer, first heard first."""
         return {u: self._message(u) for u in self.order[: self.count].tolist()}
 
-    def silent_states(self) -> list[UavState]:
-        """The last states of the peers gone silent that are still obstacles, by UAV."""
-        return [self._message(u) for u in np.flatnonzero(self.silent).tolist()]
+    def silent_rows(self) -> npt.NDArray[np.float64]:
+        """(K, 6) rows of UAV, time, east, north, velocity east, north of the last states
+        of the peers gone silent that are still obstacles, by UAV (``failsafe.orphans_near``)."""
+        ids = np.flatnonzero(self.silent)
+        rows = np.empty((ids.size, 6))
+        rows[:, 0] = ids
+        rows[:, 1:] = self.table[ids][:, [T, EAST, NORTH, VEL_EAST, VEL_NORTH]]
+        return rows
 
     def _message(self, uav: int) -> UavState:
         row = self.table[uav]
