@@ -192,3 +192,15 @@ def test_a_reserve_uav_takes_the_place_of_a_lost_one_of_the_ring(exp2_1) -> None
     assert joined.maps.va_reach_at(*joined.va.tolist())
     assert r.final["va_coverage"] >= 0.99
     assert r.final["collisions"] == 0
+
+
+def test_depths_of_many_points_are_each_ones_depth() -> None:
+    """The ranking's depths (arrays) are ``depth`` point by point, on every bearing."""
+    grid = Grid(200, 200, CELL)
+    fire = grid.disc(300.0) | grid.disc(150.0, (1400.0, 1000.0))  # not round: bearings differ
+    prof = standoff.profile(fire, CELL, (1000.0, 1000.0))
+    at = np.random.default_rng(3).uniform(0.0, 2000.0, (500, 2))
+    at[:4] = [(1000.0, 1500.0), (500.0, 1000.0), (1000.0, 500.0), (1800.0, 1000.0)]  # on axes
+    each = [prof.depth(tuple(q)) for q in at.tolist()]
+    assert prof.depths(at[:, 0], at[:, 1]) == pytest.approx(each, abs=1e-9)
+    assert len(set(np.round(each, 3).tolist())) > 100  # the points are not all alike

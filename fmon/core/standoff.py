@@ -77,6 +77,14 @@ class Profile:
         de, dn = q[0] - self.centre[0], q[1] - self.centre[1]
         return math.hypot(de, dn) - float(self.reach_m[_bin(math.atan2(dn, de))])
 
+    def depths(
+        self, east: npt.NDArray[np.float64], north: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.float64]:
+        """``depth`` of each point (east, north arrays)."""
+        de, dn = east - self.centre[0], north - self.centre[1]
+        bins = ((np.arctan2(dn, de) % (2.0 * math.pi)) / (2.0 * math.pi) * BINS).astype(np.int64)
+        return np.hypot(de, dn) - self.reach_m[bins % BINS]
+
 
 def _bin(bearing: float) -> int:
     return int((bearing % (2.0 * math.pi)) / (2.0 * math.pi) * BINS) % BINS
@@ -134,10 +142,11 @@ def reserve_ranks(
     steps of ``DEPTH_STEP_M`` about ``target_m``, so the reserve, all at that depth within
     a few metres, is ranked by UAV id by every brain alike, not by the noise of stale
     states: when a place opens, one of them takes it."""
-    order = sorted(
-        members, key=lambda m: (round((prof.depth(m[1]) - target_m) / DEPTH_STEP_M), m[0])
-    )  # fmt: skip
-    return {k: rank for rank, (k, _) in enumerate(order[cap:])}
+    ids = np.array([m[0] for m in members], dtype=np.int64)
+    at = np.array([m[1] for m in members], dtype=np.float64).reshape(len(members), 2)
+    steps = np.round((prof.depths(at[:, 0], at[:, 1]) - target_m) / DEPTH_STEP_M)
+    order = np.lexsort((ids, steps))  # by depth step, then UAV id
+    return {k: rank for rank, k in enumerate(ids[order[cap:]].tolist())}
 
 
 class Side:
