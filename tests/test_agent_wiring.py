@@ -11,7 +11,13 @@ import msgspec
 import pytest
 
 from fmon import mission
-from fmon.agent.flight import LINK_TIMEOUT_S, FlightError, TakeoffTimeouts, take_off
+from fmon.agent.flight import (
+    LINK_TIMEOUT_S,
+    OFFBOARD_FROM_M,
+    FlightError,
+    TakeoffTimeouts,
+    take_off,
+)
 from fmon.agent.runtime import Agent, AgentError
 from fmon.core.brain import Pose
 from fmon.groundbase.base import announcement
@@ -24,6 +30,23 @@ SMALL = mission.load("small")
 
 def _never() -> bool:
     return False
+
+
+def test_the_manual_clock_wakes_concurrent_sleepers_in_the_order_of_their_times() -> None:
+    clock, woke = ManualClock(), []
+
+    async def sleeper(name: str, period: float, times: int) -> None:
+        for _ in range(times):
+            await clock.sleep(period)
+            woke.append((round(clock.now(), 9), name))
+
+    async def both() -> None:
+        await asyncio.gather(sleeper("a", 0.3, 4), sleeper("b", 0.2, 5))
+
+    asyncio.run(both())
+    assert woke == sorted(woke)  # time never goes back, and each woke at its own time
+    assert [t for t, name in woke if name == "a"] == [0.3, 0.6, 0.9, 1.2]
+    assert [t for t, name in woke if name == "b"] == [0.2, 0.4, 0.6, 0.8, 1.0]
 
 
 def test_takeoff_arms_climbs_and_hands_over_past_the_climb_out() -> None:
@@ -92,11 +115,34 @@ def test_the_agent_flies_the_cadence_of_the_offline_engine() -> None:
     assert steps == len(ap.setpoints)
     assert 0.9 * 24.0 / cadence.dt_s < steps <= 30.0 / cadence.dt_s  # takeoff took ~5 s
     box = peer.drain()
-    assert len(box.states) == pytest.approx(steps / cadence.state_every, abs=1)
+    formation = [s for s in box.states if s.mode == "formation"]
+    assert len(formation) == pytest.approx(steps / cadence.state_every, abs=1)
     assert len(box.maps) == pytest.approx(steps / cadence.map_every, abs=1)
-    assert {s.mode for s in box.states} == {"formation"}
+    assert {s.mode for s in box.states} == {"takeoff", "formation"}  # test below
     assert {s.battery_pct for s in box.states} == {100.0}  # what the autopilot reports
     assert all(0.0 <= c.thrust <= 1.0 for c in ap.setpoints)
+
+
+def test_a_plane_climbing_out_is_announced_until_its_formation_states_follow() -> None:
+    """From arming to offboard the autopilot flies the plane, and its states say so (mode
+    "takeoff", where the plane is): a teammate already in offboard must count it as an
+    obstacle. Then the formation's states, with no gap between; sequence numbers rise."""
+    agent, _, peer, _ = _agent(20.0)
+    asyncio.run(agent.fly())
+    states = peer.drain().states
+    modes = [s.mode for s in states]
+    first_formation = modes.index("formation")
+    assert set(modes[:first_formation]) == {"takeoff"}
+    assert set(modes[first_formation:]) == {"formation"}
+    times = [s.t for s in states]
+    period = agent.cadence.dt_s * agent.cadence.state_every
+    assert times[0] <= 1.0  # from the start of the climb
+    assert max(b - a for a, b in itertools.pairwise(times)) <= 2.5 * period
+    climb = [s.alt_m for s in states[:first_formation]]
+    assert min(climb) < 1.0  # the climb-out itself, to within a state of its end
+    assert max(climb) > OFFBOARD_FROM_M - 1.0
+    seqs = [s.seq for s in states]
+    assert all(b > a for a, b in itertools.pairwise(seqs))
 
 
 def test_offboard_lost_is_asked_for_again_and_the_states_say_so() -> None:
@@ -197,7 +243,7 @@ def test_a_rebooted_autopilot_is_relaunched_and_the_states_say_so(caplog) -> Non
     assert ap.status.mode == OFFBOARD
     modes = [(s.t, s.mode) for s in peer.drain().states]
     grounded = [t for t, mode in modes if mode == "ground"]
-    climbing = [t for t, mode in modes if mode == "takeoff"]
+    climbing = [t for t, mode in modes if mode == "takeoff" and t > 20.0]  # the relaunch's
     assert min(grounded) >= 20.0
     assert max(grounded) < min(climbing)
     assert not [t for t, mode in modes if mode == "formation" and 20.0 < t < max(climbing)]

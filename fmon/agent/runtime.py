@@ -39,6 +39,7 @@ from fmon.agent.flight import (
     Takeover,
     airframe_limits,
     take_off,
+    wait_until,
 )
 from fmon.agent.loop_stats import GcWatch, PeriodStats, settle_memory
 from fmon.core import messages
@@ -124,33 +125,58 @@ class Agent:
 
     async def fly(self) -> None:
         """Take off, then fly the formation until the mission ends or ``stopping``; a plane
-        found on the ground on the way is relaunched (``Relaunch``)."""
+        found on the ground on the way is relaunched (``Relaunch``).
+
+        The brain is made at the first position, before the takeoff: from then on the
+        plane's states go out (``_announce``: mode "takeoff" while its autopilot flies the
+        climb-out and until offboard is on), so that a teammate already in offboard counts
+        it as an obstacle. Silent until then, a plane still climbing out on its course was
+        invisible to a neighbour's avoidance, and on a loaded machine whose offboard switch
+        came seconds late a neighbour turned into it (the world sim saw two planes 20 m
+        apart at 19 m)."""
+        announcing: asyncio.Task[None] | None = None
         try:
             self.cfg = dataclasses.replace(
                 self.cfg, limits=await airframe_limits(self.ap, self.cfg.limits)
             )
+            st = self.ap.status
+            await wait_until("position", lambda: st.pose is not None, self.timeouts.position_s,
+                             self.clock, self.stopping.is_set)  # fmt: skip
+            assert st.pose is not None
+            # sequence numbers from the mission clock (ms): a restarted agent is not taken
+            # for a replay of its earlier run by its peers' admission
+            self.brain = Brain(
+                self.uav, self.cfg, self.fire0, st.pose, seq_start=int(self.clock.now() * 1e3)
+            )
+            announcing = asyncio.create_task(self._announce())
             self.armed = await self._take_off()
+            settle_memory()
+            self.gc.pauses.clear()  # report the collections of the flight, not of start-up
+            await self.ap.start_offboard()
         except FlightStopped:
             return
-        except FlightError as err:
+        except (FlightError, AutopilotError) as err:
             raise AgentError(f"uav {self.uav}: {err}") from None
-        pose = self.ap.status.pose
-        assert pose is not None  # take_off waited for it
-        # sequence numbers from the mission clock (ms): a restarted agent is not taken for
-        # a replay of its earlier run by its peers' admission
-        self.brain = Brain(
-            self.uav, self.cfg, self.fire0, pose, seq_start=int(self.clock.now() * 1e3)
-        )
-        settle_memory()
-        self.gc.pauses.clear()  # report the collections of the flight, not of start-up
-        try:
-            await self.ap.start_offboard()
-        except AutopilotError as err:
-            raise AgentError(f"uav {self.uav}: {err}") from None
+        finally:
+            if announcing is not None:
+                announcing.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await announcing
         try:
             await self._control_loop()
         finally:
             await self.relaunch.close()
+
+    async def _announce(self) -> None:
+        """The plane's states, mode "takeoff", at the state rate while it is armed or in the
+        air and its autopilot flies it (``fly``)."""
+        k = 0
+        while True:
+            k += 1
+            st = self.ap.status
+            if st.armed or st.in_air:
+                self._publish_as(self.clock.now(), k, "takeoff")
+            await self.clock.sleep(self.cadence.dt_s)
 
     async def _control_loop(self) -> None:
         clock, dt, scale = self.clock, self.cadence.dt_s, self.clock.time_scale

@@ -1,7 +1,8 @@
 """In-memory stand-ins for the ports, for in-process tests of the agent's wiring.
 
-``ManualClock`` is mission time that moves only when its one sleeper (the agent's loop)
-sleeps: to the wake-up at once, so a test of a 120 s time-out takes no wall time.
+``ManualClock`` is mission time that moves only when its sleepers sleep: to the earliest
+wake-up at once, so a test of a 120 s time-out takes no wall time, and concurrent tasks (the
+agent's takeoff and its announcements) wake in the order of their times.
 ``FakeAutopilot`` is a plane that does what PX4 does at the level the agent sees it:
 arming only when armable, a takeoff that climbs, TAKEOFF mode until offboard, offboard
 refused a set number of times, and knobs to lose offboard or the link.
@@ -10,6 +11,8 @@ refused a set number of times, and knobs to lose offboard or the link.
 from __future__ import annotations
 
 import asyncio
+import heapq
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -20,17 +23,37 @@ from fmon.ports.protocols import OFFBOARD, AutopilotError, AutopilotStatus
 
 @dataclass
 class ManualClock:
-    """The ``Clock`` port for tests: sleeping advances mission time, no wall time passes."""
+    """The ``Clock`` port for tests: sleeping advances mission time, no wall time passes.
+    Each sleeper waits for its wake-up; while it waits, and no sleeper woken before has run
+    yet, it wakes the earliest (maybe itself), moving the time to that one's wake-up."""
 
     t: float = 0.0
     time_scale: float = 1.0
+    _sleepers: list[tuple[float, int, asyncio.Future[None]]] = field(default_factory=list)
+    _order: itertools.count = field(default_factory=itertools.count)
+    _woken: int = 0  #: sleepers woken that have not run yet
 
     def now(self) -> float:
         return self.t
 
     async def sleep(self, mission_s: float) -> None:
-        self.t += max(0.0, mission_s)
-        await asyncio.sleep(0)  # let the other tasks run
+        woken = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._sleepers, (self.t + max(0.0, mission_s), next(self._order), woken))
+        try:
+            await asyncio.sleep(0)  # let the other tasks run (and sleep)
+            while not woken.done():
+                if not self._woken and self._sleepers:
+                    wake, _, first = heapq.heappop(self._sleepers)
+                    if not first.done():  # (a cancelled sleeper's is)
+                        self.t = max(self.t, wake)
+                        first.set_result(None)
+                        self._woken += 1
+                await asyncio.sleep(0)
+        finally:
+            if woken.done() and not woken.cancelled():
+                self._woken -= 1
+            else:
+                woken.cancel()  # cancelled while asleep: skipped when its turn comes
 
 
 @dataclass
