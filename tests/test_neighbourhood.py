@@ -71,9 +71,9 @@ step = st.tuples(
 
 
 @settings(max_examples=300, deadline=None)
-@given(steps=st.lists(step, max_size=25))
-def test_the_table_keeps_what_the_record_kept(steps) -> None:
-    table, record, now = Neighbourhood(ME, TEAM), Record(), 0.0
+@given(steps=st.lists(step, max_size=25), keep_blocks=st.sampled_from([0, 2, 32]))
+def test_the_table_keeps_what_the_record_kept(steps, keep_blocks) -> None:
+    table, record, now = Neighbourhood(ME, TEAM, keep_blocks), Record(), 0.0
     for kind, states, advance, pick in steps:
         now += advance
         if kind == "sweep":

@@ -69,13 +69,16 @@ class StateBlock:
 class Neighbourhood:
     """One brain's table of its peers' newest states (module docstring)."""
 
-    def __init__(self, me: int, team: int) -> None:
-        self.me = me
+    def __init__(self, me: int, team: int, keep_blocks: int = 32) -> None:
+        """``keep_blocks``: state blocks held before a sweep lets go of those that hold no
+        peer's newest state any more."""
+        self.me, self.keep_blocks = me, keep_blocks
         size = max(team, me + 1, 1)
         self.table = np.zeros((size, COLUMNS))  #: by UAV id
         self.present = np.zeros(size, dtype=np.bool_)  #: heard within the time-out
         self.silent = np.zeros(size, dtype=np.bool_)  #: gone silent, still an obstacle
         self.any_silent = False  #: ``silent.any()``
+        self._silent_rows: npt.NDArray[np.float64] | None = None  #: ``silent_rows``, kept
         self.order = np.zeros(size, dtype=np.int64)  #: the present UAVs, first heard first
         self.count = 0  #: of them
         self._near_idx = np.zeros(size, dtype=np.int64)  #: what ``near`` fills
@@ -102,6 +105,7 @@ class Neighbourhood:
             self._next_block += 1
         if cleared:
             self.any_silent = bool(self.silent.any())
+            self._silent_rows = None
 
     def sweep(self, now: float, timeout_s: float, keep_silent_s: float) -> None:
         """Peers not heard for ``timeout_s`` (by the receiver's clock: a sender's own cannot
@@ -119,9 +123,11 @@ class Neighbourhood:
             old = self.silent & (now - self.table[:, T] > keep_silent_s)
             self.silent[old] = False
             self.any_silent = bool(self.silent.any())
-        held = set(self.table[self.present | self.silent, BLOCK].astype(np.int64).tolist())
-        for number in [k for k in self._blocks if k not in held]:
-            del self._blocks[number]  # no peer's newest state is in it any more
+            self._silent_rows = None
+        if len(self._blocks) > self.keep_blocks:
+            held = set(self.table[self.present | self.silent, BLOCK].astype(np.int64).tolist())
+            for number in [k for k in self._blocks if k not in held]:
+                del self._blocks[number]  # no peer's newest state is in it any more
 
     # -- reading --------------------------------------------------------------------------
     @property
@@ -135,12 +141,16 @@ class Neighbourhood:
 
     def silent_rows(self) -> npt.NDArray[np.float64]:
         """(K, 6) rows of UAV, time, east, north, velocity east, north of the last states
-        of the peers gone silent that are still obstacles, by UAV (``failsafe.orphans_near``)."""
-        ids = np.flatnonzero(self.silent)
-        rows = np.empty((ids.size, 6))
-        rows[:, 0] = ids
-        rows[:, 1:] = self.table[ids][:, [T, EAST, NORTH, VEL_EAST, VEL_NORTH]]
-        return rows
+        of the peers gone silent that are still obstacles, by UAV (``failsafe.orphans_near``;
+        read-only, kept until a peer falls silent or is heard again)."""
+        if self._silent_rows is None:
+            ids = np.flatnonzero(self.silent)
+            rows = np.empty((ids.size, 6))
+            rows[:, 0] = ids
+            rows[:, 1:] = self.table[ids][:, [T, EAST, NORTH, VEL_EAST, VEL_NORTH]]
+            rows.flags.writeable = False
+            self._silent_rows = rows
+        return self._silent_rows
 
     def _message(self, uav: int) -> UavState:
         row = self.table[uav]

@@ -113,6 +113,12 @@ class MemoryBus:
 
     def collect(self, t: float) -> list[Inbox]:
         """Everything due by ``t``, per receiver, in the order it fell due."""
+        if self._direct and self._in_order and -math.inf < self._newest <= t:
+            # sent in time order and all due (the engine's way): the lists as they stand
+            fire, states, maps, blocks = self._msgs
+            self._msgs, self._times = self._empty(), self._empty()
+            self._newest, self._in_order = -math.inf, True
+            return [Inbox(fire[to], states[to], maps[to], None, blocks[to]) for to in range(self.n)]
         inbox = [Inbox() for _ in range(self.n)]
         if self._direct:
             self._collect_direct(t, inbox)
@@ -152,19 +158,11 @@ class MemoryBus:
         return [[[] for _ in range(self.n)] for _ in range(len(_KIND) + 1)]
 
     def _collect_direct(self, t: float, inbox: list[Inbox]) -> None:
-        """The queue's order without the queue. Sent in time order and all due (the
-        engine's way), the lists are handed over as they stand; else each kind's due
-        messages are taken stably by time (an inbox keeps the kinds apart anyway)."""
+        """The queue's order without the queue (``collect`` hands over lists sent in time
+        order and all due as they stand): each kind's due messages taken stably by time (an
+        inbox keeps the kinds apart anyway)."""
         if self._newest == -math.inf:
             return  # nothing held
-        if self._in_order and self._newest <= t:
-            fire, states, maps, blocks = self._msgs
-            for to, box in enumerate(inbox):
-                box.fire, box.states, box.maps = fire[to], states[to], maps[to]
-                box.state_blocks = blocks[to]
-            self._msgs, self._times = self._empty(), self._empty()
-            self._newest, self._in_order = -math.inf, True
-            return
         taken = [
             [_take_due(held_kind, at_kind, to, t) for to in range(self.n)]
             for held_kind, at_kind in zip(self._msgs, self._times, strict=True)
