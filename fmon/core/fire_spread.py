@@ -38,7 +38,7 @@ and 0.05 splits the error (``benchmarks/fire_growth.py``; docs/results/readings.
 The Alexandridis law keeps its own constants (p_h = 0.58 is meant for cells that burn one
 step): use it with ``burn_steps = 1`` and ``front_burns = false``.
 
-Pure: no I/O; randomness from the ``numpy.random.Generator`` passed in.
+Pure: no I/O (numpy, numba); randomness from the ``numpy.random.Generator`` passed in.
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -252,13 +253,11 @@ class FireWorld:
         r0, r1, c0, c1 = _bbox(burning, pad=1, shape=self.grid.shape)
         sub_state = self.state[r0:r1, c0:c1]
         sub_burn = burning[r0:r1, c0:c1]
-        not_ignited = np.ones(sub_state.shape, dtype=np.float64)
-        for k, (dr, dc) in enumerate(NEIGHBOURS):
-            src = _shift(sub_burn, dr, dc)
-            p = self._p[k] if self._p.ndim == 1 else self._p[k, r0:r1, c0:c1]
-            not_ignited *= np.where(src, 1.0 - p, 1.0)
+        p = (np.broadcast_to(self._p[:, None, None], (len(NEIGHBOURS), *sub_state.shape))
+             if self._p.ndim == 1 else self._p[:, r0:r1, c0:c1])  # fmt: skip
         draw = self._rng.random(sub_state.shape)
-        new = (sub_state == CellState.BURNABLE) & (draw < 1.0 - not_ignited)
+        new = np.empty(sub_state.shape, dtype=np.bool_)
+        _ignitions(sub_burn, sub_state, p, draw, new)
         return self._advance((r0, r1, c0, c1), new)
 
     def _advance(
@@ -426,3 +425,24 @@ def initial_fire(
         f"the fire could not be grown to {start.initial_cells} cells in {attempts} attempts "
         f"(p_spread {spec.p_spread}, burn_steps {spec.burn_steps})"
     )
+
+
+_OFFSETS = np.array(NEIGHBOURS, dtype=np.int64)
+_BURNABLE = int(CellState.BURNABLE)
+
+
+@numba.njit(cache=True, nogil=True)
+def _ignitions(burning, state, p, draw, new):
+    """Which cells of the box catch fire (into ``new``): a burnable cell stays unlit with
+    the product over its burning neighbours k of (1 - p[k]) (``p``: (8, R, C) float32, the
+    probability from neighbour k, computed in float32 as numpy does), and catches fire when
+    its ``draw`` falls below one less that."""
+    rows, cols = burning.shape
+    for r in range(rows):
+        for c in range(cols):
+            unlit = 1.0
+            for k in range(_OFFSETS.shape[0]):
+                rr, cc = r + _OFFSETS[k, 0], c + _OFFSETS[k, 1]
+                if 0 <= rr < rows and 0 <= cc < cols and burning[rr, cc]:
+                    unlit *= np.float64(np.float32(1.0) - p[k, r, c])
+            new[r, c] = state[r, c] == _BURNABLE and draw[r, c] < 1.0 - unlit
