@@ -22,7 +22,16 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import airspace, avoidance, failsafe, fires, guidance, placement, refinement
+from fmon.core import (
+    airspace,
+    avoidance,
+    failsafe,
+    fires,
+    guidance,
+    placement,
+    refinement,
+    warm_up,
+)
 from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
 from fmon.core.fire_map import FireMaps
@@ -132,7 +141,7 @@ class Brain:
         #: snapshots and repair
         self._sync = MapSync(uav, self.maps, self._seen_t, cfg.maps.max_repair_cells)
         self._fire_grid = avoidance.FireGrid(self.maps.fire, cfg.maps.grid.cell_m)
-        placement.warm_up(self.maps)  # before any flight depends on the first placement
+        warm_up.step_kernels(self)  # compiled before any flight depends on them
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:

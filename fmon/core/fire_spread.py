@@ -252,12 +252,12 @@ class FireWorld:
             return np.empty(0, dtype=np.int64)
         r0, r1, c0, c1 = _bbox(burning, pad=1, shape=self.grid.shape)
         sub_state = self.state[r0:r1, c0:c1]
-        sub_burn = burning[r0:r1, c0:c1]
-        p = (np.broadcast_to(self._p[:, None, None], (len(NEIGHBOURS), *sub_state.shape))
-             if self._p.ndim == 1 else self._p[:, r0:r1, c0:c1])  # fmt: skip
+        spatial = self._p.ndim == 3
+        p = self._p if spatial else self._p.reshape(-1, 1, 1)
         draw = self._rng.random(sub_state.shape)
         new = np.empty(sub_state.shape, dtype=np.bool_)
-        _ignitions(sub_burn, sub_state, p, draw, new)
+        # whole arrays and the box, not slices: one type for the kernel whatever the box
+        _ignitions(burning, self.state, p, spatial, r0, c0, draw, new)
         return self._advance((r0, r1, c0, c1), new)
 
     def _advance(
@@ -432,17 +432,19 @@ _BURNABLE = int(CellState.BURNABLE)
 
 
 @numba.njit(cache=True, nogil=True)
-def _ignitions(burning, state, p, draw, new):
-    """Which cells of the box catch fire (into ``new``): a burnable cell stays unlit with
-    the product over its burning neighbours k of (1 - p[k]) (``p``: (8, R, C) float32, the
-    probability from neighbour k, computed in float32 as numpy does), and catches fire when
-    its ``draw`` falls below one less that."""
-    rows, cols = burning.shape
+def _ignitions(burning, state, p, spatial, r0, c0, draw, new):
+    """Which cells of the box from (r0, c0), ``new``'s shape, catch fire (into ``new``): a
+    burnable cell stays unlit with the product over its burning neighbours k of (1 - p[k])
+    (``p``: (8, rows, cols) float32 when ``spatial``, else (8, 1, 1); in float32 as numpy
+    computes it), and catches fire when its ``draw`` falls below one less that. Neighbours
+    outside the box count as not burning (the box holds every burning cell and a border)."""
+    rows, cols = new.shape
     for r in range(rows):
         for c in range(cols):
             unlit = 1.0
             for k in range(_OFFSETS.shape[0]):
                 rr, cc = r + _OFFSETS[k, 0], c + _OFFSETS[k, 1]
-                if 0 <= rr < rows and 0 <= cc < cols and burning[rr, cc]:
-                    unlit *= np.float64(np.float32(1.0) - p[k, r, c])
-            new[r, c] = state[r, c] == _BURNABLE and draw[r, c] < 1.0 - unlit
+                if 0 <= rr < rows and 0 <= cc < cols and burning[r0 + rr, c0 + cc]:
+                    pk = p[k, r0 + r, c0 + c] if spatial else p[k, 0, 0]
+                    unlit *= np.float64(np.float32(1.0) - pk)
+            new[r, c] = state[r0 + r, c0 + c] == _BURNABLE and draw[r, c] < 1.0 - unlit

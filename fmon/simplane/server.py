@@ -23,6 +23,7 @@ One thread: a select loop wakes for the next physics step or an incoming datagra
 
 from __future__ import annotations
 
+import copy
 import logging
 import random
 import select
@@ -69,6 +70,9 @@ class Simplane:
             np.array([e for e, _, _ in line]), np.array([nn for _, nn, _ in line]),
             np.zeros(n), np.array([y for _, _, y in line]), np.zeros(n),
         )  # fmt: skip
+        # the planes' compiled step now, on a copy, not at the first tick (seconds)
+        scratch = copy.deepcopy(self.states)
+        aircraft.step(scratch, np.zeros(n), np.zeros(n), np.zeros(n), self.params, 0.01)
         geo = m.origin
         self.planes = [
             EmulatedPx4(k + 1, k, self.states, line[k][:2], geo, self.params,

@@ -39,6 +39,10 @@ class World:
         )
         if messages.map_digest(self.fire.on_fire) != announce.digest:
             raise ValueError("the world's first fire differs from the ground base's")
+        # the camera's compiled kernels now (the fire's compiled as it grew), not at the
+        # first frame: a first compile takes seconds
+        sensing.footprint_cells(m.grid, 0.0, 0.0, 0.0, 100.0)
+        sensing.thermometer(m.grid, self.fire.burning, 0.0, 0.0, 300.0)
         self.fire_every = m.mission.duration_s / max(1, m.mission.fire_updates)
         self.next_fire = self.fire_every
         self.sense_period = 1.0 / m.guidance.sense_hz

@@ -1,0 +1,39 @@
+"""A brain compiles its step's kernels when it is made: the flight that follows (conflicts,
+fire deltas, silent peers and all) compiles nothing more. In a fresh process, so that no
+other test's calls have compiled a type the warm-up misses."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+SCRIPT = textwrap.dedent("""
+    import numba
+    from fmon import mission
+    from fmon.core import avoidance, dilation, failsafe, neighbourhood, placement
+    from fmon.sim.engine import Engine
+
+    def signatures():
+        return {f"{mod.__name__}.{name}": len(fn.signatures)
+                for mod in (avoidance, dilation, failsafe, neighbourhood, placement)
+                for name, fn in vars(mod).items()
+                if isinstance(fn, numba.core.registry.CPUDispatcher)}
+
+    m = mission.load("exp2_1")
+    engine = Engine(m, seed=0, duration_s=150.0, lost={3: 20.0}, lost_plane="return")
+    before = signatures()
+    r = engine.run()
+    after = signatures()
+    assert r.final["conflicts"] > 0 and r.stats["uavs_lost"] == 1, (r.final, r.stats)
+    assert sum(before.values()) >= 10, before
+    grown = {k: (before[k], after[k]) for k in after if after[k] != before[k]}
+    print("compiled during the flight:", grown)
+    assert not grown
+""")
+
+
+def test_the_flight_compiles_nothing_the_brain_did_not_compile_when_made() -> None:
+    r = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True,
+                       timeout=600)  # fmt: skip
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
