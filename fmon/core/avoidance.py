@@ -25,7 +25,9 @@ can; a conflict is resolved, among the collision-free turns, by those crossing l
 (both beyond the paper). A thermometer reading above the platform's limit makes it climb
 until it is safe (``heat_altitude``), as the paper resolves heat vertically.
 
-Pure: numpy, numba and math only.
+Neighbours come as (M, 5) rows of where each is now (east, north), its velocity (east,
+north) and its turn rate, from its state messages (``neighbourhood.Neighbourhood.near``,
+``failsafe.orphans_near``). Pure: numpy, numba and math only.
 """
 
 from __future__ import annotations
@@ -42,11 +44,6 @@ import numpy.typing as npt
 from fmon.core.aircraft import Pose
 
 _jit = numba.njit(cache=True, nogil=True)
-
-#: the neighbours this module takes: (M, 5) rows of where each is now (east, north), its
-#: velocity (east, north) and its turn rate, from its state messages
-#: (``neighbourhood.Neighbourhood.near``, ``failsafe.orphans_near``)
-NEIGHBOUR_ROWS = ("east_m", "north_m", "vel_east_m_s", "vel_north_m_s", "turn_rate_rad_s")
 
 
 @_jit
@@ -76,8 +73,8 @@ def rvo_conflicts(
     pose: Pose, yaw_des: float, speed_des: float, neighbours: npt.NDArray[np.float64],
     safety_radius_m: float, horizon_s: float,
 ) -> npt.NDArray[np.int64]:  # fmt: skip
-    """The indices of the neighbours (``NEIGHBOUR_ROWS``) whose reciprocal velocity obstacle
-    holds the desired velocity (sec. 5.3.3).
+    """The indices of the neighbours (neighbour rows: module docstring) whose reciprocal
+    velocity obstacle holds the desired velocity (sec. 5.3.3).
 
     ``2 v' - v_i - v_j`` (``v_i`` the UAV's velocity now, along its yaw) brings the safety
     discs (centres within 2 r_s) into contact within ``horizon_s``: the paper's conflict,
@@ -157,7 +154,7 @@ def resolve_turn(
 
     Each candidate turn rate in [-omega_max, omega_max] is flown forward as an arc over the
     horizon against every neighbour's own arc (its estimated turn rate; ``neighbours``:
-    ``NEIGHBOUR_ROWS``); the UAV keeps the candidate nearest ``omega_des`` whose closest
+    neighbour rows); the UAV keeps the candidate nearest ``omega_des`` whose closest
     approach stays above ``clearance_m`` (``_nearest_safe``; ``fire_grid``, the UAV's fire
     map, ranks them by fire crossed). The desired rate, then ``hold_omega`` (the last
     choice, kept while safe and, given a fire map, off it) are tried before the sampled

@@ -22,16 +22,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import (
-    airspace,
-    avoidance,
-    failsafe,
-    fires,
-    guidance,
-    placement,
-    refinement,
-    warm_up,
-)
+from fmon.core import airspace, avoidance, failsafe, fires, guidance, placement, refinement
 from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
 from fmon.core.fire_map import FireMaps
@@ -40,6 +31,7 @@ from fmon.core.map_sync import MapSync
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
 from fmon.core.neighbourhood import Neighbourhood, StateBlock
 from fmon.core.roles import Roles
+from fmon.core.warm_up import step_kernels
 
 
 @dataclass(slots=True)
@@ -141,7 +133,7 @@ class Brain:
         #: snapshots and repair
         self._sync = MapSync(uav, self.maps, self._seen_t, cfg.maps.max_repair_cells)
         self._fire_grid = avoidance.FireGrid(self.maps.fire, cfg.maps.grid.cell_m)
-        warm_up.step_kernels(self)  # compiled before any flight depends on them
+        step_kernels(self)  # compiled before any flight depends on them
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -320,15 +312,7 @@ class Brain:
             pose, guidance.turn_rate(demand, yaw, g.heading_gain, omega_max), omega_max
         )  # fmt: skip
         yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
-        neighbours, ids = near, near_ids
-        if self._nearby.any_silent:
-            orphan_ids, orphans = failsafe.orphans_near(
-                self._nearby.silent_rows(), pose.east_m, pose.north_m, obs.t,
-                g.neighbour_radius_m, self._homes, g.offboard_loss_s,
-            )  # fmt: skip
-            if len(orphans):
-                neighbours = np.concatenate([near, orphans])
-                ids = np.concatenate([near_ids, orphan_ids])
+        ids, neighbours = self._obstacles(pose, obs.t, near_ids, near)
         in_conflict = avoidance.rvo_conflicts(
             pose, yaw_des, plane.steady_speed(thrust), neighbours, g.safety_radius_m,
             g.rvo_horizon_s,
@@ -345,6 +329,22 @@ class Brain:
             obs.airspeed_m_s,
         )  # fmt: skip
         return command, conflicts, yaw_des
+
+    def _obstacles(
+        self, pose: Pose, t: float, ids: npt.NDArray[np.int64], near: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """The neighbours within d_n (``ids``, ``near``) and the silent peers there, where
+        fmon's failsafe has flown them (``failsafe.orphans_near``): what avoidance avoids."""
+        if not self._nearby.any_silent:
+            return ids, near
+        g = self.cfg.guidance
+        orphan_ids, orphans = failsafe.orphans_near(
+            self._nearby.silent_rows(), pose.east_m, pose.north_m, t, g.neighbour_radius_m,
+            self._homes, g.offboard_loss_s,
+        )  # fmt: skip
+        if not len(orphans):
+            return ids, near
+        return np.concatenate([ids, orphan_ids]), np.concatenate([near, orphans])
 
     def _safe_turn(self, pose: Pose, omega: float, omega_max: float) -> float:
         """The turn rate nearest ``omega`` that keeps the UAV in the airspace (the fence,
