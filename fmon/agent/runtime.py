@@ -39,7 +39,6 @@ from fmon.agent.flight import (
     Takeover,
     airframe_limits,
     take_off,
-    wait_until,
 )
 from fmon.agent.loop_stats import GcWatch, PeriodStats, settle_memory
 from fmon.core import messages
@@ -127,29 +126,25 @@ class Agent:
         """Take off, then fly the formation until the mission ends or ``stopping``; a plane
         found on the ground on the way is relaunched (``Relaunch``).
 
-        The brain is made at the first position, before the takeoff: from then on the
-        plane's states go out (``_announce``: mode "takeoff" while its autopilot flies the
-        climb-out and until offboard is on), so that a teammate already in offboard counts
-        it as an obstacle. Silent until then, a plane still climbing out on its course was
-        invisible to a neighbour's avoidance, and on a loaded machine whose offboard switch
-        came seconds late a neighbour turned into it (the world sim saw two planes 20 m
-        apart at 19 m)."""
-        announcing: asyncio.Task[None] | None = None
+        From arming, the plane's states go out (``_announce``: mode "takeoff" while its
+        autopilot flies the climb-out and until offboard is on), so that a teammate already
+        in offboard counts it as an obstacle. Silent until then, a plane still climbing out
+        on its course was invisible to a neighbour's avoidance, and on a loaded machine
+        whose offboard switch came seconds late a neighbour turned into it (the world sim
+        saw two planes 20 m apart at 19 m)."""
+        announcing = asyncio.create_task(self._announce())
         try:
             self.cfg = dataclasses.replace(
                 self.cfg, limits=await airframe_limits(self.ap, self.cfg.limits)
             )
-            st = self.ap.status
-            await wait_until("position", lambda: st.pose is not None, self.timeouts.position_s,
-                             self.clock, self.stopping.is_set)  # fmt: skip
-            assert st.pose is not None
-            # sequence numbers from the mission clock (ms): a restarted agent is not taken
-            # for a replay of its earlier run by its peers' admission
-            self.brain = Brain(
-                self.uav, self.cfg, self.fire0, st.pose, seq_start=int(self.clock.now() * 1e3)
-            )
-            announcing = asyncio.create_task(self._announce())
             self.armed = await self._take_off()
+            pose = self.ap.status.pose
+            assert pose is not None  # take_off waited for it
+            # sequence numbers from the mission clock (ms), above the announcements': a
+            # restarted agent is not taken for a replay of its earlier run by its peers
+            self.brain = Brain(
+                self.uav, self.cfg, self.fire0, pose, seq_start=int(self.clock.now() * 1e3)
+            )
             settle_memory()
             self.gc.pauses.clear()  # report the collections of the flight, not of start-up
             await self.ap.start_offboard()
@@ -158,10 +153,9 @@ class Agent:
         except (FlightError, AutopilotError) as err:
             raise AgentError(f"uav {self.uav}: {err}") from None
         finally:
-            if announcing is not None:
-                announcing.cancel()
-                with contextlib.suppress(asyncio.CancelledError):
-                    await announcing
+            announcing.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await announcing
         try:
             await self._control_loop()
         finally:
@@ -169,13 +163,25 @@ class Agent:
 
     async def _announce(self) -> None:
         """The plane's states, mode "takeoff", at the state rate while it is armed or in the
-        air and its autopilot flies it (``fly``)."""
+        air and its autopilot flies it (``fly``): from its pose alone until the brain is
+        made (its VA where it is, sequence numbers from the mission clock), then the
+        brain's."""
         k = 0
         while True:
             k += 1
-            st = self.ap.status
-            if st.armed or st.in_air:
-                self._publish_as(self.clock.now(), k, "takeoff")
+            st, t = self.ap.status, self.clock.now()
+            flying = (st.armed or st.in_air) and st.pose is not None and t >= 0.0
+            if self.brain is not None:
+                self._publish_as(t, k, "takeoff")
+            elif flying and self.cadence.state_due(k):
+                p = st.pose
+                self.mesh.publish(messages.UavState(
+                    uav=self.uav, seq=int(t * 1e3), t=t, east_m=p.east_m, north_m=p.north_m,
+                    alt_m=p.alt_m, yaw_rad=p.yaw_rad, speed_m_s=p.speed_m_s,
+                    vel_east_m_s=p.speed_m_s * math.cos(p.yaw_rad),
+                    vel_north_m_s=p.speed_m_s * math.sin(p.yaw_rad), va_east_m=p.east_m,
+                    va_north_m=p.north_m, phase_rad=0.0, mode="takeoff", **reported(st),
+                ))  # fmt: skip
             await self.clock.sleep(self.cadence.dt_s)
 
     async def _control_loop(self) -> None:
