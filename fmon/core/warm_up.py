@@ -4,8 +4,9 @@ before the flight, with the types the step calls it with.
 numba compiles a function the first time it is called with new argument types, and a
 first compile takes seconds. Left to the step, that was a control step of 4.5 s on a fresh
 machine: the plane's first step in offboard (its autopilot's offboard-loss failsafe takes
-over after 1 s), and again at its first conflict and its first fire delta. A brain made
-before takeoff (the agent) compiles here, on the ground. A kernel compiles its callees with
+over after 1 s), and again at its first conflict and its first fire delta. The agent makes
+its brain at the climb-out, before offboard: it compiles while the autopilot flies the
+takeoff. A kernel compiles its callees with
 it, whatever path a call takes; a kernel called from Python on a rare path is called here
 directly. The types must be the step's own: read-only arrays (the maps' views, the silent
 peers' rows) are other types than writable ones, so the brain's own objects are used where
