@@ -130,11 +130,6 @@ class Neighbourhood:
                 del self._blocks[number]  # no peer's newest state is in it any more
 
     # -- reading --------------------------------------------------------------------------
-    @property
-    def ids(self) -> npt.NDArray[np.int64]:
-        """The present UAVs, first heard first (a copy)."""
-        return self.order[: self.count].copy()
-
     def newest(self) -> dict[int, UavState]:
         """The newest state of each present peer, first heard first."""
         return {u: self._message(u) for u in self.order[: self.count].tolist()}

@@ -6,11 +6,10 @@ first compile takes seconds. Left to the step, that was a control step of 4.5 s 
 machine: the plane's first step in offboard (its autopilot's offboard-loss failsafe takes
 over after 1 s), and again at its first conflict and its first fire delta. The agent makes
 its brain at the climb-out, before offboard: it compiles while the autopilot flies the
-takeoff. A kernel compiles its callees with
-it, whatever path a call takes; a kernel called from Python on a rare path is called here
-directly. The types must be the step's own: read-only arrays (the maps' views, the silent
-peers' rows) are other types than writable ones, so the brain's own objects are used where
-they are handed to a kernel.
+takeoff. A kernel compiles its callees with it, whatever path a call takes; a kernel
+called from Python on a rare path is called here directly. The types must be the step's
+own: read-only arrays (the maps' views, the silent peers' rows) are other types than
+writable ones, so the brain's own objects are used where they are handed to a kernel.
 
 Pure: numpy and the modules it warms.
 """
