@@ -11,12 +11,12 @@ import textwrap
 SCRIPT = textwrap.dedent("""
     import numba
     from fmon import mission
-    from fmon.core import avoidance, dilation, failsafe, neighbourhood, placement
+    from fmon.core import avoidance, control, dilation, failsafe, neighbourhood, placement
     from fmon.sim.engine import Engine
 
     def signatures():
         return {f"{mod.__name__}.{name}": len(fn.signatures)
-                for mod in (avoidance, dilation, failsafe, neighbourhood, placement)
+                for mod in (avoidance, control, dilation, failsafe, neighbourhood, placement)
                 for name, fn in vars(mod).items()
                 if isinstance(fn, numba.core.registry.CPUDispatcher)}
 
@@ -26,7 +26,12 @@ SCRIPT = textwrap.dedent("""
     r = engine.run()
     after = signatures()
     assert r.final["conflicts"] > 0 and r.stats["uavs_lost"] == 1, (r.final, r.stats)
-    assert sum(before.values()) >= 10, before
+    print("before:", {k: v for k, v in before.items() if v})
+    # what the step calls from Python: the control step's two calls, the states' intake,
+    # the VA's step, the map update, the fence's candidates
+    called = ("control.steer", "control.avoid", "neighbourhood._take", "placement._step",
+              "dilation.or_discs", "avoidance._turns", "avoidance._hits")
+    assert all(before[f"fmon.core.{k}"] for k in called), before
     grown = {k: (before[k], after[k]) for k in after if after[k] != before[k]}
     print("compiled during the flight:", grown)
     assert not grown

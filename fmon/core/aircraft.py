@@ -50,6 +50,14 @@ def _clip(a: npt.ArrayLike, lo: float, hi: float) -> Vec:
     return np.minimum(np.maximum(a, lo), hi)
 
 
+@numba.njit(cache=True, nogil=True)
+def steady_speed_at(thrust: float, thrust_at_v_min: float, v_min: float, v_max: float) -> float:
+    """``PlaneParams.steady_speed`` of these constants (compiled: the planes' step and the
+    brain's control step call it)."""
+    frac = (thrust - thrust_at_v_min) / (1.0 - thrust_at_v_min)
+    return v_min + min(1.0, max(0.0, frac)) * (v_max - v_min)
+
+
 @dataclass(frozen=True, slots=True)
 class PlaneParams:
     """Plane constants in SI units (resolved from a mission's ``[plane]``)."""
@@ -102,8 +110,7 @@ class PlaneParams:
     def steady_speed(self, thrust: float) -> float:
         """Speed the plane settles at for a thrust (0..1), clipped to [v_min, v_max]: linear
         from v_min at ``thrust_at_v_min`` to v_max at full thrust."""
-        frac = (thrust - self.thrust_at_v_min) / (1.0 - self.thrust_at_v_min)
-        return self.v_min_m_s + min(1.0, max(0.0, frac)) * (self.v_max_m_s - self.v_min_m_s)
+        return steady_speed_at(thrust, self.thrust_at_v_min, self.v_min_m_s, self.v_max_m_s)
 
     def steady_speeds(self, thrust: Vec) -> Vec:
         """``steady_speed`` of each plane's thrust (N,)."""
@@ -180,8 +187,7 @@ def _step(
         pitch[i] += min(max((pitch_to - pitch[i]) * lag, -rate), rate)
         v = speed[i]
         climb = min(max(v * math.sin(pitch[i]), -max_climb), max_climb)
-        frac = (thrust[i] - thrust_at_v_min) / (1.0 - thrust_at_v_min)
-        v_target = v_min + min(1.0, max(0.0, frac)) * (v_max - v_min)
+        v_target = steady_speed_at(thrust[i], thrust_at_v_min, v_min, v_max)
         v = v + (v_target - v) * speed_lag - G * climb / max(v, 1.0) * dt
         v = min(max(v, v_stall), v_max)
         speed[i] = v

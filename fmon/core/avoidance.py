@@ -126,7 +126,7 @@ def _turns(east, north, yaw, speed, omegas, t):
 
 
 @functools.cache
-def _horizon_times(horizon_s: float) -> npt.NDArray[np.float64]:
+def horizon_times(horizon_s: float) -> npt.NDArray[np.float64]:
     """Sample times of a conflict prediction over ``horizon_s`` (every 0.5 s), read-only."""
     t = np.linspace(0.5, horizon_s, max(2, int(2 * horizon_s)))
     t.flags.writeable = False
@@ -166,7 +166,7 @@ def resolve_turn(
     fire, cell_m = fire_grid if fire_grid is not None else (_NO_FIRE, 0.0)
     omega, clearance = _resolve(
         east, north, yaw, speed, omega_des, math.nan if hold_omega is None else hold_omega,
-        omega_max, neighbours, _horizon_times(horizon_s), clearance_m, fire, cell_m,
+        omega_max, neighbours, horizon_times(horizon_s), clearance_m, fire, cell_m,
     )  # fmt: skip
     return TurnChoice(omega, clearance)
 
@@ -374,17 +374,26 @@ def fire_safe_turn(
     """
     east, north, _, yaw, speed = pose
     fire, cell_m = fire_grid
+    ge, gn = (math.nan, math.nan) if goal is None else goal
+    return _fire_safe(east, north, yaw, speed, omega_des, omega_max, fire, cell_m, aug,
+                      aug_clear_m, ge, gn)  # fmt: skip
+
+
+@_jit
+def _fire_safe(east, north, yaw, speed, omega_des, omega_max, fire, cell_m, aug, aug_clear_m,
+               goal_e, goal_n):  # fmt: skip
+    """``fire_safe_turn`` compiled (the brain's control step calls it so); no goal: NaN."""
     if _arc_clear(east, north, yaw, speed, omega_des, fire, cell_m, aug, aug_clear_m):
-        return omega_des  # the common case, without numpy
+        return omega_des  # the common case
     cand = _TURN_STEPS * omega_max
     e, n = _turns(east, north, yaw, speed, cand, FIRE_LOOKAHEAD_S)
     hits = _hits(e, n, fire, cell_m)
-    if goal is not None:  # off station by the fire: towards the goal, over little fire
-        to_go = np.hypot(e[:, -1] - goal[0], n[:, -1] - goal[1])
+    if not math.isnan(goal_e):  # off station by the fire: towards the goal, over little fire
+        to_go = np.hypot(e[:, -1] - goal_e, n[:, -1] - goal_n)
         cost = to_go + hits * (speed * FIRE_LOOKAHEAD_STEP_S)  # metres
-        return float(cand[int(np.argmin(cost))])
+        return cand[np.argmin(cost)]
     key = np.where(hits == hits.min(), np.abs(cand - omega_des), np.inf)
-    return float(cand[int(np.argmin(key))])
+    return cand[np.argmin(key)]
 
 
 def fire_hits(
@@ -409,6 +418,7 @@ def _hits(e, n, fire, cell_m):
     return out
 
 
+@_jit
 def heat_altitude(
     reading_c: float, limit_c: float, alt_m: float, mission_alt_m: float, climb_m: float,
     current_target_m: float,

@@ -22,9 +22,10 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import airspace, avoidance, failsafe, fires, guidance, placement, refinement
+from fmon.core import airspace, avoidance, control, fires, guidance, placement, refinement
 from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
+from fmon.core.control import PATROL_SEARCH, PHASES
 from fmon.core.fire_map import FireMaps
 from fmon.core.grid import TiledCells
 from fmon.core.map_sync import MapSync
@@ -67,19 +68,7 @@ def own_maps(cfg: BrainConfig, fire: npt.NDArray[np.bool_]) -> FireMaps:
     return FireMaps(m.grid, m.radii, fire, priority=m.priority)
 
 
-AVOID_HOLD_S = 3.0  #: keep an avoidance heading this long after the last conflict
-OFF_STATION = 1.5  #: a UAV farther than this many r_l from its VA is off station
-#: a patrolling UAV flies along the fire's edge this far from it (its camera's footprint
-#: reaches ~150 m), turning in over ``PATROL_APPROACH_M``, when the edge is within
-#: ``PATROL_SEARCH`` r_l of it or of its VA (else it loiters over its VA as before)
-PATROL_STANDOFF_M = 90.0
-PATROL_APPROACH_M = 80.0
-PATROL_SEARCH = 2.0
-LEVEL_M = 5.0  #: within this of its target altitude a UAV flies level
-#: what a UAV is doing (``Brain.phase``): on station over its VA, on the way to it, climbing
-#: to the mission altitude, climbing away from heat, or descending
-PHASES = ("station", "transit", "climb", "heat_climb", "descent")
-LEVEL_PHASES = ("station", "transit")  #: synchronisation acts in these (``sync_when_level``)
+_NO_EDGE = (math.nan, math.nan)  #: ``control.steer``'s "no fire edge to fly along"
 
 
 class Brain:
@@ -122,8 +111,10 @@ class Brain:
         #: (``silent_obstacle_s``)
         self._nearby = Neighbourhood(uav, cfg.team)
         self._homes = np.array(cfg.guidance.homes, dtype=np.float64).reshape(-1, 2)
-        self._avoid_omega: float | None = None  #: turn rate held while a conflict lasts
-        self._avoid_until = -math.inf
+        #: the avoidance manoeuvre held while a conflict lasts: (turn rate or NaN, until)
+        self._hold = np.array([math.nan, -math.inf])
+        self._conflict_ids = np.zeros(0, dtype=np.int64)  #: ``control.avoid`` fills
+        self._times = avoidance.horizon_times(cfg.guidance.rvo_horizon_s)
         self._next_sweep_t = -math.inf
         #: when this UAV's own camera last saw each cell (mission s: its eyes beat a peer's
         #: old map). float32, steps 8 ms apart at a day's mission time, far finer than the
@@ -133,6 +124,7 @@ class Brain:
         #: snapshots and repair
         self._sync = MapSync(uav, self.maps, self._seen_t, cfg.maps.max_repair_cells)
         self._fire_grid = avoidance.FireGrid(self.maps.fire, cfg.maps.grid.cell_m)
+        self._params = control.params(cfg, self.maps.fire_clearance()[1])
         step_kernels(self)  # compiled before any flight depends on them
 
     # -- inputs ---------------------------------------------------------------------------
@@ -276,133 +268,43 @@ class Brain:
 
     # -- control --------------------------------------------------------------------------
     def _control(self, obs: Observation) -> tuple[guidance.AttitudeCommand, tuple[int, ...], float]:
-        plane, pose, g = self.cfg.limits, obs.pose, self.cfg.guidance
-        east, north, alt, yaw, speed = pose
-        va_e, va_n = self.va.tolist()
-        # the neighbours within d_n where dead reckoning puts them now (their last states'
-        # ages, at most 5 s), and the mean of the loiter phases (eq. 16)
-        phase = guidance.polar_angle(east, north, va_e, va_n)
-        near_ids, near, mean_phase = self._nearby.near(
-            east, north, g.neighbour_radius_m, obs.t, phase
+        """VA following, synchronisation and avoidance (sec. 5.3; ``control``'s steps)."""
+        pose, g, nb = obs.pose, self.cfg.guidance, self._nearby
+        # floats, whatever the caller's numbers: the kernels are compiled for floats
+        east, north, alt, yaw, speed = map(float, pose)
+        t = float(obs.t)
+        edge = self._edge(east, north) if self.patrolling else _NO_EDGE
+        omega, omega_max, thrust, code, self.alt_target_m, m = control.steer(
+            self._params, east, north, alt, yaw, speed, self.va, self.va_vel, *edge, t,
+            float(obs.heat_c), self.alt_target_m, nb.table, nb.order, nb.count, nb.near_idx,
+            nb.near_rows,
         )  # fmt: skip
-        omega_max = guidance.max_turn_rate(speed, plane.max_bank_rad)
-        va = guidance.VaMotion(va_e, va_n, *self.va_vel.tolist())
-        edge = None
-        if self.patrolling:  # along the fire's edge, abreast of its VA
-            reach = PATROL_SEARCH * g.loiter_radius_m
-            edge = self.maps.nearest_fire(east, north, reach)
-            edge = edge or self.maps.nearest_fire(va_e, va_n, reach)
-        if edge is None:
-            demand = guidance.follow_va(pose, va, g.loiter_radius_m, speed / omega_max)
-        else:
-            demand = guidance.follow_edge(pose, *edge, PATROL_STANDOFF_M, PATROL_APPROACH_M)
-        self.alt_target_m = avoidance.heat_altitude(
-            obs.heat_c, g.heat_limit_c, alt, g.alt_m, g.heat_climb_m, self.alt_target_m
-        )
-        self.phase = self._phase(east, north, alt, va_e, va_n)
-        if edge is not None:  # no loiter phase to synchronise: keep abreast of the VA
-            thrust = guidance.pace_thrust(pose, va, g.loiter_radius_m)
-        elif self.cfg.modules.synchronisation and (
-            self.phase in LEVEL_PHASES or not g.sync_when_level
-        ):
-            thrust = guidance.thrust_toward(phase, mean_phase)
-        else:
-            thrust = guidance.THRUST_NOMINAL
-        omega = self._safe_turn(
-            pose, guidance.turn_rate(demand, yaw, g.heading_gain, omega_max), omega_max
+        self.phase = PHASES[code]
+        if len(self._conflict_ids) < len(nb.table):  # room for every peer
+            self._conflict_ids = np.zeros(len(nb.table), dtype=np.int64)
+        fence, fenced = self.cfg.formation.inside_fence, None
+        if fence is not None:
+            fire = self._fire_grid if g.fire_safe_turns else None
+            fenced = avoidance.fenced_turn(pose, omega, omega_max, fence, fire)
+        omega, yaw_cmd, yaw_des, k = control.avoid(
+            self._params, east, north, yaw, speed, omega if fenced is None else fenced,
+            omega_max, fenced is not None, thrust, t, *self.va.tolist(), nb.near_idx,
+            nb.near_rows, m, nb.silent_rows(), self._homes, self.maps.fire,
+            self.maps.augmentation, self._times, self._hold, self._conflict_ids,
         )  # fmt: skip
-        yaw_des = guidance.wrap(yaw + omega / g.heading_gain)
-        ids, neighbours = self._obstacles(pose, obs.t, near_ids, near)
-        in_conflict = avoidance.rvo_conflicts(
-            pose, yaw_des, plane.steady_speed(thrust), neighbours, g.safety_radius_m,
-            g.rvo_horizon_s,
-        )  # fmt: skip
-        conflicts = tuple(ids[in_conflict].tolist()) if len(in_conflict) else ()
-        yaw_cmd = yaw_des
-        if self.cfg.modules.collision_avoidance:
-            avoided = self._resolve(obs.t, pose, omega, omega_max, conflicts, neighbours)
-            if avoided != omega:
-                omega = avoided
-                yaw_cmd = guidance.wrap(yaw + omega / g.heading_gain)
+        conflicts = tuple(self._conflict_ids[:k].tolist()) if k else ()
         command = guidance.attitude_command(
-            omega, pose, self.alt_target_m, yaw_cmd, thrust, plane, g.altitude_gain,
+            omega, pose, self.alt_target_m, yaw_cmd, thrust, self.cfg.limits, g.altitude_gain,
             obs.airspeed_m_s,
         )  # fmt: skip
         return command, conflicts, yaw_des
 
-    def _obstacles(
-        self, pose: Pose, t: float, ids: npt.NDArray[np.int64], near: npt.NDArray[np.float64]
-    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
-        """The neighbours within d_n (``ids``, ``near``) and the silent peers there, where
-        fmon's failsafe has flown them (``failsafe.orphans_near``): what avoidance avoids."""
-        if not self._nearby.any_silent:
-            return ids, near
-        g = self.cfg.guidance
-        orphan_ids, orphans = failsafe.orphans_near(
-            self._nearby.silent_rows(), pose.east_m, pose.north_m, t, g.neighbour_radius_m,
-            self._homes, g.offboard_loss_s,
-        )  # fmt: skip
-        if not len(orphans):
-            return ids, near
-        return np.concatenate([ids, orphan_ids]), np.concatenate([near, orphans])
-
-    def _safe_turn(self, pose: Pose, omega: float, omega_max: float) -> float:
-        """The turn rate nearest ``omega`` that keeps the UAV in the airspace (the fence,
-        with the fire weighed in) and, where the fence has nothing to say, off known fire."""
-        g, fence = self.cfg.guidance, self.cfg.formation.inside_fence
-        fire = self._fire_grid if g.fire_safe_turns else None
-        if fence is not None:
-            fenced = avoidance.fenced_turn(pose, omega, omega_max, fence, fire)
-            if fenced is not None:
-                return fenced
-        if fire is None:
-            return omega
-        va_e, va_n = self.va.tolist()
-        return avoidance.fire_safe_turn(
-            pose, omega, omega_max, fire, *self.maps.fire_clearance(),
-            self._fire_goal(pose.east_m, pose.north_m, va_e, va_n),
-        )  # fmt: skip
-
-    def _phase(self, east: float, north: float, alt: float, va_e: float, va_n: float) -> str:
-        """One of ``PHASES``: climbing or descending while more than ``LEVEL_M`` from the
-        target altitude, else on station within ``OFF_STATION`` r_l of the VA."""
-        to_go = self.alt_target_m - alt
-        if to_go > LEVEL_M:
-            heat = self.alt_target_m > self.cfg.guidance.alt_m + LEVEL_M
-            return "heat_climb" if heat else "climb"
-        if to_go < -LEVEL_M:
-            return "descent"
-        d = math.hypot(east - va_e, north - va_n)
-        return "station" if d <= OFF_STATION * self.cfg.guidance.loiter_radius_m else "transit"
-
-    def _fire_goal(
-        self, east: float, north: float, va_e: float, va_n: float
-    ) -> tuple[float, float] | None:
-        """The VA, for ``avoidance.fire_safe_turn``, while the UAV is off station inside the
-        augmentation map (a manoeuvre or the arrival took it by the fire); OFF_STATION r_l
-        from its VA (docs/results/readings.md)."""
-        if math.hypot(east - va_e, north - va_n) <= OFF_STATION * self.cfg.guidance.loiter_radius_m:
-            return None  # on station: the common case, one hypot
-        return (va_e, va_n) if self.maps.augmented_at(east, north) else None
-
-    def _resolve(
-        self, t: float, pose: Pose, omega: float, omega_max: float, conflicts: tuple[int, ...],
-        neighbours: npt.NDArray[np.float64],
-    ) -> float:  # fmt: skip
-        """Turn rate after conflict resolution; holds a manoeuvre AVOID_HOLD_S past a conflict."""
-        holding = t < self._avoid_until
-        if not (conflicts or holding):
-            return omega
-        if conflicts:
-            self._avoid_until = t + AVOID_HOLD_S
-        g = self.cfg.guidance
-        choice = avoidance.resolve_turn(
-            pose, omega, omega_max, neighbours, g.rvo_margin * 2.0 * g.safety_radius_m,
-            g.rvo_horizon_s, self._avoid_omega if holding else None,
-            self._fire_grid if g.fire_safe_turns else None,
-        )  # fmt: skip
-        self._avoid_omega = choice.omega if choice.omega != omega else None
-        return choice.omega
+    def _edge(self, east: float, north: float) -> tuple[float, float]:
+        """The fire's edge a patrolling UAV flies along: the nearest fire cell within
+        ``PATROL_SEARCH`` r_l of it, else of its VA; NaNs if none (it loiters)."""
+        reach = PATROL_SEARCH * self.cfg.guidance.loiter_radius_m
+        edge = self.maps.nearest_fire(east, north, reach)
+        return edge or self.maps.nearest_fire(*self.va.tolist(), reach) or _NO_EDGE
 
     def step(self, obs: Observation) -> StepOutput:
         """One pass of fig. 4 for this UAV."""

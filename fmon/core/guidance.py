@@ -1,7 +1,8 @@
 """UAV control (paper sec. 5.3.1-5.3.2): VA following, phase synchronisation, command.
 
-Scalar ``math`` on purpose, and NamedTuples for the records (three times cheaper to make
-than frozen dataclasses): this runs at the control rate for every UAV.
+Scalar ``math`` and NamedTuples for the records, compiled (numba): the brain's control step
+calls these from its own compiled calls (``core.control``), for every UAV at the control
+rate; Python callers get the same functions. The command (``attitude_command``) is Python.
 
 VA following (eq. 14-15). The UAV keeps its VA on its left (anticlockwise loiter). While the
 VA is on the right or dead ahead (eq. 14 <= 0) it turns right at its maximum rate (the
@@ -47,23 +48,31 @@ import math
 from collections.abc import Iterable
 from typing import NamedTuple
 
+import numba
+
 from fmon.core.aircraft import G, PlaneParams, Pose
+
+#: compiled, as the brain's control step calls them (``core.control``); callable from Python
+_jit = numba.njit(cache=True, nogil=True)
 
 THRUST_MAX = 1.0
 THRUST_NOMINAL = 0.7 * THRUST_MAX
 CLIMB_BAND_M_S = 2.0  #: airspeed above v_min over which a climb is given up
 
 
+@_jit
 def wrap(angle: float) -> float:
     """Angle in [-pi, pi)."""
     return (angle + math.pi) % math.tau - math.pi
 
 
+@_jit
 def va_on_left(x: float, y: float, yaw: float, va_x: float, va_y: float) -> float:
     """Eq. 14: > 0 when the VA lies in the left half-plane of the UAV's heading."""
     return math.cos(yaw) * (va_y - y) - math.sin(yaw) * (va_x - x)
 
 
+@_jit
 def polar_angle(x: float, y: float, va_x: float, va_y: float) -> float:
     """Polar angle of the UAV around its VA (the loiter phase)."""
     return math.atan2(y - va_y, x - va_x)
@@ -86,6 +95,7 @@ class VaMotion(NamedTuple):
     vel_north_m_s: float
 
 
+@_jit
 def follow_va(pose: Pose, va: VaMotion, r_l: float, min_turn_radius: float) -> TurnDemand:
     """Desired heading and turn-rate feed-forward to loiter anticlockwise over the VA
     (eq. 14-15)."""
@@ -105,6 +115,7 @@ def follow_va(pose: Pose, va: VaMotion, r_l: float, min_turn_radius: float) -> T
     return TurnDemand(wrap(yaw_d), omega_ff, False)
 
 
+@_jit
 def follow_edge(pose: Pose, fire_e: float, fire_n: float, standoff_m: float,
                 approach_m: float) -> TurnDemand:  # fmt: skip
     """Desired heading to fly along the fire's edge anticlockwise (the fire on the left),
@@ -118,6 +129,7 @@ def follow_edge(pose: Pose, fire_e: float, fire_n: float, standoff_m: float,
     return TurnDemand(wrap(tangent + math.atan((d - standoff_m) / approach_m)), 0.0, False)
 
 
+@_jit
 def pace_thrust(pose: Pose, va: VaMotion, r_l: float) -> float:
     """Thrust that keeps a UAV abreast of its moving VA: more while the VA is ahead (along
     its motion), less while it is behind, the full swing at r_l."""
@@ -128,6 +140,7 @@ def pace_thrust(pose: Pose, va: VaMotion, r_l: float) -> float:
     return max(0.4 * THRUST_MAX, min(THRUST_MAX, THRUST_NOMINAL + 0.3 * swing))
 
 
+@_jit
 def turn_rate(demand: TurnDemand, yaw: float, gain: float, omega_max: float) -> float:
     """Turn rate to fly: full right while eq. 14 fails, else feed-forward + P on error."""
     if demand.hard_right:
@@ -144,6 +157,7 @@ def circular_mean(angles: Iterable[float]) -> float:
     return math.atan2(s, c)
 
 
+@_jit
 def s_thrust(x: float) -> float:
     """Eq. 17: a sigmoid in (-1, 1), decreasing in x."""
     z = max(-50.0, min(50.0, 2.3 * x))
@@ -155,6 +169,7 @@ def sync_thrust(own_phase: float, neighbour_phases: Iterable[float]) -> float:
     return thrust_toward(own_phase, circular_mean([own_phase, *neighbour_phases]))
 
 
+@_jit
 def thrust_toward(own_phase: float, mean_phase: float) -> float:
     """Eq. 17-18: ``sync_thrust`` given the circular mean of the UAV's own and its
     neighbours' phases (eq. 16; ``neighbourhood.Neighbourhood.near`` works it out)."""
@@ -209,6 +224,7 @@ def climb_thrust(thrust: float, climb: float, v: float, limits: PlaneParams) -> 
     return 0.0 if paid <= 0.0 else THRUST_MAX if paid >= THRUST_MAX else paid
 
 
+@_jit
 def max_turn_rate(speed: float, max_bank_rad: float) -> float:
     """Coordinated-turn rate at full bank: g tan(bank) / v."""
     return G * math.tan(max_bank_rad) / max(speed, 1.0)

@@ -81,8 +81,9 @@ class Neighbourhood:
         self._silent_rows: npt.NDArray[np.float64] | None = None  #: ``silent_rows``, kept
         self.order = np.zeros(size, dtype=np.int64)  #: the present UAVs, first heard first
         self.count = 0  #: of them
-        self._near_idx = np.zeros(size, dtype=np.int64)  #: what ``near`` fills
-        self._near = np.zeros((size, 5))
+        #: what ``near`` (``near_pass``, ``control.steer``) fills: UAVs and their rows
+        self.near_idx = np.zeros(size, dtype=np.int64)
+        self.near_rows = np.zeros((size, 5))
         #: the blocks that hold the newest state of some peer, by their number
         self._blocks: dict[int, StateBlock] = {}
         self._next_block = 0
@@ -171,9 +172,9 @@ class Neighbourhood:
         ``avoidance`` takes them (views, valid until the next call), and the circular mean of
         ``own_phase`` and the loiter phases of those in formation (eq. 16, in the order of
         ``guidance.circular_mean``: its own first)."""
-        m, mean = _near(self.table, self.order, self.count, east, north, radius_m, t,
-                        own_phase, self._near_idx, self._near)  # fmt: skip
-        return self._near_idx[:m], self._near[:m], mean
+        m, mean = near_pass(self.table, self.order, self.count, east, north, radius_m, t,
+                        own_phase, self.near_idx, self.near_rows)  # fmt: skip
+        return self.near_idx[:m], self.near_rows[:m], mean
 
     def _grow(self, size: int) -> None:
         """Room for UAV ids below ``size`` (a peer beyond the team the brain was made for)."""
@@ -182,12 +183,12 @@ class Neighbourhood:
         self.present = np.concatenate([self.present, np.zeros(extra, dtype=np.bool_)])
         self.silent = np.concatenate([self.silent, np.zeros(extra, dtype=np.bool_)])
         self.order = np.concatenate([self.order, np.zeros(extra, dtype=np.int64)])
-        self._near_idx = np.zeros(size, dtype=np.int64)
-        self._near = np.zeros((size, 5))
+        self.near_idx = np.zeros(size, dtype=np.int64)
+        self.near_rows = np.zeros((size, 5))
 
 
 @numba.njit(cache=True, nogil=True)
-def _near(table, order, count, east, north, radius, t, own_phase, out_idx, out):
+def near_pass(table, order, count, east, north, radius, t, own_phase, out_idx, out):
     """``Neighbourhood.near`` in one pass: fills ``out_idx`` (UAVs), ``out``; returns
     (M, the mean phase)."""
     s = c = 0.0

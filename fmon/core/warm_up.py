@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from fmon.core import avoidance, failsafe, placement
+from fmon.core import avoidance, control, placement
 from fmon.core.aircraft import Pose
 from fmon.core.fire_map import FireMaps
 from fmon.core.grid import Grid
@@ -49,14 +49,20 @@ def step_kernels(brain: Brain) -> None:
     nearby = Neighbourhood(brain.uav, peer + 1)
     nearby.take(StateBlock([head_on]), None, 0.0)
     nearby.take(StateBlock([head_on]), np.array([0], dtype=np.int64), 0.0)  # the bus's way
-    _, rows, _ = nearby.near(0.0, 0.0, 1e9, 0.0, 0.0)
-    avoidance.rvo_conflicts(pose, 0.0, 20.0, rows, g.safety_radius_m, g.rvo_horizon_s)
+    nearby.near(0.0, 0.0, 1e9, 0.0, 0.0)
+    e, n, alt, yaw, speed = pose
+    omega, omega_max, thrust, _, _, m = control.steer(
+        brain._params, e, n, alt, yaw, speed, brain.va.copy(), brain.va_vel.copy(), math.nan,
+        math.nan, 0.0, 20.0, g.alt_m, nearby.table, nearby.order, nearby.count,
+        nearby.near_idx, nearby.near_rows,
+    )  # fmt: skip
+    control.avoid(
+        brain._params, e, n, yaw, speed, omega, omega_max, False, thrust, 0.0, 0.0, 0.0,
+        nearby.near_idx, nearby.near_rows, m, nearby.silent_rows(), brain._homes,
+        brain.maps.fire, brain.maps.augmentation, brain._times, brain._hold.copy(),
+        np.zeros(len(nearby.table), dtype=np.int64),
+    )  # fmt: skip
     fire = brain._fire_grid if g.fire_safe_turns else None
-    avoidance.resolve_turn(pose, 0.0, 0.3, rows, 1e9, g.rvo_horizon_s, 0.1, fire)
-    failsafe.orphans_near(nearby.silent_rows(), 0.0, 0.0, 0.0, 1e9, brain._homes,
-                          g.offboard_loss_s)  # fmt: skip
-    if fire is not None:
-        avoidance.fire_safe_turn(pose, 0.0, 0.3, fire, *brain.maps.fire_clearance(), None)
     # the fire-safe and fenced turns' candidates, called from Python when a turn is refused
     cand = np.concatenate([[0.0], avoidance._TURN_STEPS * 0.3])
     for times in (avoidance.FIRE_LOOKAHEAD_S, avoidance.FENCE_LOOKAHEAD_S):
