@@ -11,12 +11,12 @@ import textwrap
 SCRIPT = textwrap.dedent("""
     import numba
     from fmon import mission
-    from fmon.core import avoidance, control, dilation, failsafe, neighbourhood, placement
+    from fmon.core import avoidance, control, dilation, failsafe, grid, neighbourhood, placement
     from fmon.sim.engine import Engine
 
     def signatures():
         return {f"{mod.__name__}.{name}": len(fn.signatures)
-                for mod in (avoidance, control, dilation, failsafe, neighbourhood, placement)
+                for mod in (avoidance, control, dilation, failsafe, grid, neighbourhood, placement)
                 for name, fn in vars(mod).items()
                 if isinstance(fn, numba.core.registry.CPUDispatcher)}
 
@@ -28,9 +28,9 @@ SCRIPT = textwrap.dedent("""
     assert r.final["conflicts"] > 0 and r.stats["uavs_lost"] == 1, (r.final, r.stats)
     print("before:", {k: v for k, v in before.items() if v})
     # what the step calls from Python: the control step's two calls, the states' intake,
-    # the VA's step, the map update, the fence's candidates
+    # the VA's step, the map update, the camera's record, the fence's candidates
     called = ("control.steer", "control.avoid", "neighbourhood._take", "placement._step",
-              "dilation.or_discs", "avoidance._turns", "avoidance._hits")
+              "dilation.or_discs", "grid._write", "avoidance._turns", "avoidance._hits")
     assert all(before[f"fmon.core.{k}"] for k in called), before
     grown = {k: (before[k], after[k]) for k in after if after[k] != before[k]}
     print("compiled during the flight:", grown)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -102,36 +103,49 @@ class TiledCells:
         self._pool = np.full((4, self.TILE * self.TILE), self.fill, dtype=np.float32)
         self.tiles = 0  #: tiles made so far
 
-    def _split(self, ids: IntArray) -> tuple[IntArray, IntArray]:
-        rows, cols = np.divmod(np.asarray(ids, dtype=np.int64), self._cols)
-        t = self.TILE
-        return (rows // t) * self._tile_cols + cols // t, (rows % t) * t + cols % t
-
     def __getitem__(self, ids: IntArray) -> npt.NDArray[np.float32]:
-        tile, offset = self._split(ids)
-        slot = self._slot[tile]
-        out = np.full(slot.shape, self.fill, dtype=np.float32)
-        made = slot >= 0
-        out[made] = self._pool[slot[made], offset[made]]
+        out = np.empty(len(ids), dtype=np.float32)
+        _read(np.ascontiguousarray(ids, dtype=np.int64), self._cols, self._tile_cols, self.TILE,
+              self._slot, self._pool, self.fill, out)  # fmt: skip
         return out
 
     def __setitem__(self, ids: IntArray, value: float) -> None:
-        tile, offset = self._split(ids)
-        slot = self._slot[tile]
-        missing = slot < 0
-        if missing.any():  # tiles made on their first write
-            new = np.unique(tile[missing])
-            need = self.tiles + new.size
-            if need > len(self._pool):  # double the pool, as a list grows
-                grown = np.full((max(need, 2 * len(self._pool)), self._pool.shape[1]),
-                                self.fill, dtype=np.float32)  # fmt: skip
-                grown[: self.tiles] = self._pool[: self.tiles]
-                self._pool = grown
-            self._slot[new] = np.arange(self.tiles, need)
-            self.tiles = need
-            slot = self._slot[tile]
-        self._pool[slot, offset] = value
+        ids = np.ascontiguousarray(ids, dtype=np.int64)
+        while True:  # tiles made on their first write, the pool doubled as a list grows
+            self.tiles = _write(ids, np.float32(value), self._cols, self._tile_cols, self.TILE,
+                                self._slot, self._pool, self.tiles)  # fmt: skip
+            if self.tiles >= 0:
+                return
+            self.tiles = -self.tiles - 1  # the pool was full: the writes so far stand
+            grown = np.full((2 * len(self._pool), self._pool.shape[1]), self.fill, np.float32)
+            grown[: self.tiles] = self._pool[: self.tiles]
+            self._pool = grown
 
     @property
     def nbytes(self) -> int:
         return self._slot.nbytes + self._pool.nbytes
+
+
+@numba.njit(cache=True, nogil=True)
+def _read(ids, cols, tile_cols, side, slot, pool, fill, out):
+    """``TiledCells.__getitem__``: fills ``out``."""
+    for k in range(ids.shape[0]):
+        r, c = divmod(ids[k], cols)
+        tile = (r // side) * tile_cols + c // side
+        out[k] = fill if slot[tile] < 0 else pool[slot[tile], (r % side) * side + c % side]
+
+
+@numba.njit(cache=True, nogil=True)
+def _write(ids, value, cols, tile_cols, side, slot, pool, tiles):
+    """``TiledCells.__setitem__``: the new number of tiles, or ``-(tiles + 1)`` when the
+    pool is full before every cell is written (those before stand: the write repeats)."""
+    for k in range(ids.shape[0]):
+        r, c = divmod(ids[k], cols)
+        tile = (r // side) * tile_cols + c // side
+        if slot[tile] < 0:
+            if tiles == pool.shape[0]:
+                return -(tiles + 1)
+            slot[tile] = tiles
+            tiles += 1
+        pool[slot[tile], (r % side) * side + c % side] = value
+    return tiles

@@ -25,7 +25,7 @@ import numpy as np
 from fmon.core import avoidance, control, placement
 from fmon.core.aircraft import Pose
 from fmon.core.fire_map import FireMaps
-from fmon.core.grid import Grid
+from fmon.core.grid import Grid, TiledCells
 from fmon.core.kernels import MapRadii
 from fmon.core.messages import UavState
 from fmon.core.neighbourhood import Neighbourhood, StateBlock
@@ -80,3 +80,6 @@ def _map_updates(radii: MapRadii, cell_m: float, priority: bool) -> None:
     cell = grid.size // 2 + grid.cols // 2
     maps.apply([cell], [])
     maps.apply([], [cell])
+    seen = TiledCells(grid, -np.inf)  # a camera frame's record, and a snapshot's reading
+    seen[np.array([cell])] = 1.0
+    seen[np.array([cell])]
