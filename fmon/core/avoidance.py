@@ -115,6 +115,28 @@ def _arc_point(
 
 
 @_jit
+def _walk(e, n, yaw, v, w, t, out_e, out_n):
+    """Fills ``out_e``, ``out_n`` with ``_arc_point`` at each of the evenly spaced times
+    ``t``: the heading's unit vector turned by ``w dt`` a step, four products a point
+    instead of two sines and cosines (the same arc to rounding: a step errs by an ulp)."""
+    if abs(w) < 1e-6:
+        ve, vn = v * math.cos(yaw), v * math.sin(yaw)
+        for k in range(t.shape[0]):
+            out_e[k], out_n[k] = e + ve * t[k], n + vn * t[k]
+        return
+    radius = v / w  # signed turn radius
+    cos0, sin0 = math.cos(yaw), math.sin(yaw)
+    heading = yaw + w * t[0]
+    c, s = math.cos(heading), math.sin(heading)  # the heading's unit vector, turned a step
+    turn = w * (t[1] - t[0]) if t.shape[0] > 1 else 0.0
+    step_c, step_s = math.cos(turn), math.sin(turn)
+    for k in range(t.shape[0]):
+        out_e[k] = e + radius * (s - sin0)
+        out_n[k] = n - radius * (c - cos0)
+        c, s = c * step_c - s * step_s, c * step_s + s * step_c
+
+
+@_jit
 def _turns(east, north, yaw, speed, omegas, t):
     """(K, S) positions at the times ``t`` of one plane trying each of the turn rates
     ``omegas`` (``_arc_point``)."""
@@ -181,7 +203,8 @@ def _resolve(east, north, yaw, speed, omega_des, hold, omega_max, nb, t, clearan
     nb_e, nb_n = _neighbour_arcs(nb, t)
     has_hold = not math.isnan(hold)
     first = np.array([omega_des, hold]) if has_hold else np.array([omega_des])
-    closest = _closest(east, north, yaw, speed, first, t, nb_e, nb_n)
+    # the approaches below the clearance need not be known exactly until no rate is safe
+    closest = _closest(east, north, yaw, speed, first, t, nb_e, nb_n, clearance)
     if closest[0] >= clearance:
         return omega_des, closest[0]
     if has_hold and closest[1] >= clearance and (
@@ -190,7 +213,11 @@ def _resolve(east, north, yaw, speed, omega_des, hold, omega_max, nb, t, clearan
         return hold, closest[1]
     steps = _TURN_STEPS * omega_max
     cand = np.concatenate((first, steps))
-    closest = np.concatenate((closest, _closest(east, north, yaw, speed, steps, t, nb_e, nb_n)))
+    closest = np.concatenate(
+        (closest, _closest(east, north, yaw, speed, steps, t, nb_e, nb_n, clearance))
+    )
+    if not (closest >= clearance).any():  # none safe: the largest approach, exactly
+        closest = _closest(east, north, yaw, speed, cand, t, nb_e, nb_n, -1.0)
     hits = np.zeros(cand.shape[0], dtype=np.int64)
     if fire.size > 0 and (closest >= clearance).any():
         hits = _hits(*_turns(east, north, yaw, speed, cand, FIRE_LOOKAHEAD_S), fire, cell_m)
@@ -200,33 +227,37 @@ def _resolve(east, north, yaw, speed, omega_des, hold, omega_max, nb, t, clearan
 
 @_jit
 def _neighbour_arcs(nb, t):
-    """(S, M) east and north of each neighbour's predicted arc (rows of ``nb``: east, north,
-    velocity east, north, turn rate) at the times ``t``: one time's neighbours contiguous,
-    the inner loop of ``_closest``."""
-    out_e, out_n = np.empty((t.shape[0], nb.shape[0])), np.empty((t.shape[0], nb.shape[0]))
+    """(M, S) east and north of each neighbour's predicted arc (rows of ``nb``: east, north,
+    velocity east, north, turn rate) at the evenly spaced times ``t`` (``_walk``)."""
+    out_e, out_n = np.empty((nb.shape[0], t.shape[0])), np.empty((nb.shape[0], t.shape[0]))
     for j in range(nb.shape[0]):
         yaw = math.atan2(nb[j, 3], nb[j, 2])
         v = math.hypot(nb[j, 2], nb[j, 3])
-        for k in range(t.shape[0]):
-            out_e[k, j], out_n[k, j] = _arc_point(nb[j, 0], nb[j, 1], yaw, v, nb[j, 4], t[k])
+        _walk(nb[j, 0], nb[j, 1], yaw, v, nb[j, 4], t, out_e[j], out_n[j])
     return out_e, out_n
 
 
 @_jit
-def _closest(east, north, yaw, speed, omegas, t, nb_e, nb_n):
-    """(K,): per turn rate of ``omegas``, the closest approach over the times ``t`` of its arc
-    to the neighbours' arcs ``nb_e``, ``nb_n`` (S, M), at equal times (the least squared
-    gap, one square root per rate)."""
+def _closest(east, north, yaw, speed, omegas, t, nb_e, nb_n, stop):
+    """(K,): per turn rate of ``omegas``, the closest approach over the evenly spaced times
+    ``t`` of its arc (``_walk``) to the neighbours' arcs ``nb_e``, ``nb_n`` (M, S), at equal
+    times (the least squared gap, one square root per rate). A rate whose approach falls
+    below ``stop`` stops there: its value is then some approach closer than ``stop``, not
+    the closest (``stop`` < 0: every value exact)."""
     out = np.empty(omegas.shape[0])
+    cut = stop * stop if stop > 0.0 else -1.0
+    own_e, own_n = np.empty(t.shape[0]), np.empty(t.shape[0])
     for i in range(omegas.shape[0]):
+        _walk(east, north, yaw, speed, omegas[i], t, own_e, own_n)
         best = math.inf
-        for k in range(t.shape[0]):
-            pe, pn = _arc_point(east, north, yaw, speed, omegas[i], t[k])
-            for j in range(nb_e.shape[1]):
-                de, dn = pe - nb_e[k, j], pn - nb_n[k, j]
+        for j in range(nb_e.shape[0]):
+            for k in range(t.shape[0]):
+                de, dn = own_e[k] - nb_e[j, k], own_n[k] - nb_n[j, k]
                 gap = de * de + dn * dn
                 if gap < best:
                     best = gap
+            if best < cut and math.sqrt(best) < stop:
+                break
         out[i] = math.sqrt(best)
     return out
 

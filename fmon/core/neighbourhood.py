@@ -81,7 +81,8 @@ class Neighbourhood:
         self._silent_rows: npt.NDArray[np.float64] | None = None  #: ``silent_rows``, kept
         self.order = np.zeros(size, dtype=np.int64)  #: the present UAVs, first heard first
         self.count = 0  #: of them
-        #: what ``near`` (``near_pass``, ``control.steer``) fills: UAVs and their rows
+        #: scratch that ``near`` (``near_pass``, ``control.steer``) and ``formation_within``
+        #: fill: UAVs and their rows
         self.near_idx = np.zeros(size, dtype=np.int64)
         self.near_rows = np.zeros((size, 5))
         #: the blocks that hold the newest state of some peer, by their number
@@ -157,12 +158,10 @@ class Neighbourhood:
     ) -> list[tuple[int, tuple[float, float]]]:
         """(UAV, VA) of the peers in formation whose last states lie within ``radius_m``,
         first heard first: the VAs a placement step weighs."""
-        ids = self.order[: self.count]
-        rows = self.table[ids]
-        inside = np.hypot(rows[:, EAST] - east, rows[:, NORTH] - north) < radius_m
-        inside &= rows[:, IN_FORMATION] != 0.0
-        vas = rows[inside][:, [VA_EAST, VA_NORTH]].tolist()
-        return [(u, (e, n)) for u, (e, n) in zip(ids[inside].tolist(), vas, strict=True)]
+        m = _formation_pass(self.table, self.order, self.count, east, north, radius_m,
+                            self.near_idx, self.near_rows)  # fmt: skip
+        vas = self.near_rows[:m, :2].tolist()
+        return [(u, (e, n)) for u, (e, n) in zip(self.near_idx[:m].tolist(), vas, strict=True)]
 
     def near(
         self, east: float, north: float, radius_m: float, t: float, own_phase: float
@@ -237,3 +236,19 @@ def _take(table, present, silent, order, count, uav, rows, senders, me, now, num
             silent[u], cleared = False, True
         taken += 1
     return count, taken, cleared
+
+
+@numba.njit(cache=True, nogil=True)
+def _formation_pass(table, order, count, east, north, radius, out_idx, out):
+    """``Neighbourhood.formation_within`` in one pass: fills ``out_idx`` (UAVs) and the
+    first two columns of ``out`` (their VAs); returns how many."""
+    m = 0
+    for k in range(count):
+        i = order[k]
+        if table[i, IN_FORMATION] == 0.0:
+            continue
+        if not math.hypot(table[i, EAST] - east, table[i, NORTH] - north) < radius:
+            continue
+        out_idx[m], out[m, 0], out[m, 1] = i, table[i, VA_EAST], table[i, VA_NORTH]
+        m += 1
+    return m
