@@ -122,7 +122,7 @@ def _safe_turn(
 ) -> float:  # fmt: skip
     fence, fire = cfg.formation.inside_fence, _fire_grid(cfg, maps)
     if fence is not None:
-        fenced = avoidance.fenced_turn(pose, omega, omega_max, fence, fire)
+        fenced = _fenced(pose, omega, omega_max, fence, fire)
         if fenced is not None:
             return fenced
     if fire is None:
@@ -149,3 +149,22 @@ def _resolve(
     )  # fmt: skip
     held.avoid_omega = choice.omega if choice.omega != omega else None
     return choice.omega
+
+
+def _fenced(
+    pose: Pose, omega_des: float, omega_max: float, fence: avoidance.Fence,
+    fire_grid: avoidance.FireGrid | None,
+) -> float | None:  # fmt: skip
+    """``avoidance.fenced_turn`` in numpy over the fence's own ``outside``."""
+    east, north, _, yaw, speed = pose
+    if fence.far_inside(east, north, speed * float(avoidance.FENCE_LOOKAHEAD_S[-1])):
+        return None
+    cand = np.concatenate([[omega_des], avoidance._TURN_STEPS * omega_max])
+    e, n = avoidance._turns(east, north, yaw, speed, cand, avoidance.FENCE_LOOKAHEAD_S)
+    out = fence.outside(e, n).sum(axis=1)
+    if out[0] == 0:
+        return None
+    if fire_grid is not None:
+        fe, fn = avoidance._turns(east, north, yaw, speed, cand, avoidance.FIRE_LOOKAHEAD_S)
+        out = out + avoidance._hits(fe, fn, *fire_grid)
+    return float(cand[np.lexsort((np.abs(cand - omega_des), out))[0]])

@@ -2,7 +2,8 @@
 (``tests/reference_control.py``) on random scenes: a UAV anywhere over a small mission's
 fire, its VA near it, heat, neighbours heard and gone silent, a manoeuvre held or not, a
 fire edge to patrol; with fmon's defaults and with the paper's profile (no fire-safe turns,
-synchronisation at any altitude), with and without each module of table 2."""
+synchronisation at any altitude), with and without each module of table 2, by the fire
+and by the area's geofence."""
 
 from __future__ import annotations
 
@@ -52,6 +53,8 @@ def test_the_compiled_step_is_the_python_step(profile, avoid, sync, patrol, peer
     cfg = m.brain_config()
     g = cfg.guidance
     near_fire = rng.uniform(300.0, 700.0, 2)  # the fire is at the centre of the 1 km area
+    if rng.random() < 0.5:  # or by the area's edge: its geofence
+        near_fire[rng.integers(2)] = rng.choice([rng.uniform(0.0, 180.0), rng.uniform(820.0, 1e3)])
     level = rng.uniform(-4.0, 4.0) * (1.0 if rng.random() < 0.5 else 20.0)  # often level
     p = Pose(*near_fire, g.alt_m + level, rng.uniform(-math.pi, math.pi), rng.uniform(14.0, 26.0))
     va_off, va_vel = rng.uniform(-500.0, 500.0, 2), rng.uniform(-25.0, 25.0, 2)

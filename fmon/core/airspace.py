@@ -108,6 +108,8 @@ class BoxFence:
 class ShapeFence:
     """The airspace as polygons (an operation area, shrunk by the safety radius)."""
 
+    box = None  #: not a box (``avoidance.Fence``)
+
     def __init__(self, shape: BaseGeometry) -> None:
         self.shape = shape
         self._edge = shape.boundary

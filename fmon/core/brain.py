@@ -125,6 +125,10 @@ class Brain:
         self._sync = MapSync(uav, self.maps, self._seen_t, cfg.maps.max_repair_cells)
         self._fire_grid = avoidance.FireGrid(self.maps.fire, cfg.maps.grid.cell_m)
         self._params = control.params(cfg, self.maps.fire_clearance()[1])
+        fence = cfg.formation.inside_fence
+        #: a box fence, checked in the compiled step (else empty)
+        self._box = np.array(fence.box if fence is not None and fence.box is not None else (),
+                             dtype=np.float64)  # fmt: skip
         step_kernels(self)  # compiled before any flight depends on them
 
     # -- inputs ---------------------------------------------------------------------------
@@ -283,12 +287,12 @@ class Brain:
         if len(self._conflict_ids) < len(nb.table):  # room for every peer
             self._conflict_ids = np.zeros(len(nb.table), dtype=np.int64)
         fence, fenced = self.cfg.formation.inside_fence, None
-        if fence is not None:
+        if fence is not None and fence.box is None:  # polygons: shapely's, in Python
             fire = self._fire_grid if g.fire_safe_turns else None
             fenced = avoidance.fenced_turn(pose, omega, omega_max, fence, fire)
         omega, yaw_cmd, yaw_des, k = control.avoid(
             self._params, east, north, yaw, speed, omega if fenced is None else fenced,
-            omega_max, fenced is not None, thrust, t, *self.va.tolist(), nb.near_idx,
+            omega_max, fenced is not None, self._box, thrust, t, *self.va.tolist(), nb.near_idx,
             nb.near_rows, m, nb.silent_rows(), self._homes, self.maps.fire,
             self.maps.augmentation, self._times, self._hold, self._conflict_ids,
         )  # fmt: skip

@@ -6,11 +6,12 @@ Every control step of every UAV runs, in order:
    mean of their phases (``neighbourhood``, eq. 16); VA following (eq. 14-15) or, for a
    patrolling UAV, the fire's edge; the heat climb; the flight phase (``PHASES``); the
    thrust (synchronisation, eq. 17-18, in level flight; pace along the edge); the turn rate.
-2. the geofence (``avoidance.fenced_turn``, in Python: a fence may be shapely polygons);
-3. ``avoid``: the fire-safe turn (``avoidance.fire_safe_turn``) where the fence had
-   nothing to say; the obstacles (those neighbours and the silent peers where fmon's
-   failsafe has flown them, ``failsafe``); the RVO conflicts (sec. 5.3.3); the turn
-   resolution, held ``AVOID_HOLD_S`` past a conflict (``avoidance.resolve_turn``).
+2. a geofence of polygons (``avoidance.fenced_turn``, in Python: shapely's);
+3. ``avoid``: a box geofence (``fenced_turn``'s); the fire-safe turn
+   (``avoidance.fire_safe_turn``) where no fence had anything to say; the obstacles (those
+   neighbours and the silent peers where fmon's failsafe has flown them, ``failsafe``);
+   the RVO conflicts (sec. 5.3.3); the turn resolution, held ``AVOID_HOLD_S`` past a
+   conflict (``avoidance.resolve_turn``).
 
 The command that flies the result is ``guidance.attitude_command`` (Python). The functions
 called are the modules' own compiled ones, so a step here is the step they describe; a
@@ -121,15 +122,25 @@ def flight_phase(east, north, alt, va_e, va_n, alt_target, mission_alt, r_l):
 
 
 @_jit
-def avoid(p, east, north, yaw, speed, omega, omega_max, fenced, thrust, t, va_e, va_n,
+def avoid(p, east, north, yaw, speed, omega, omega_max, fenced, box, thrust, t, va_e, va_n,
           near_idx, near, m, silent, homes, fire, aug, times, hold, out_ids):  # fmt: skip
     """Step 3 of the module docstring, after ``steer`` (its ``omega``, ``omega_max``,
-    ``thrust``, ``m``) and the fence (``fenced``: whether it chose ``omega``). ``silent``:
+    ``thrust``, ``m``) and a fence of another shape (``fenced``: whether it chose
+    ``omega``); ``box``: a box fence (4,), checked here (``avoidance.fenced_turn``), or
+    empty. ``silent``:
     the silent peers' rows (``Neighbourhood.silent_rows``), ``homes`` (H, 2); ``fire``,
     ``aug``: the fire and augmentation maps; ``times``: the RVO horizon's sample times;
     ``hold``: the manoeuvre held, (turn rate or NaN, until), updated. Fills ``out_ids`` with
     the UAVs in conflict; returns (turn rate, yaw to command, desired yaw before avoidance,
     how many in conflict)."""
+    if box.shape[0] == 4 and not fenced:
+        args = (east, north, yaw, speed, omega, omega_max, box[0], box[1], box[2], box[3])
+        if p[FIRE_SAFE] != 0.0:
+            chosen = avoidance._box_fenced(*args, fire, p[CELL_M])
+        else:
+            chosen = avoidance._box_fenced(*args, avoidance._NO_FIRE, 0.0)
+        if not math.isnan(chosen):
+            omega, fenced = chosen, True
     if not fenced and p[FIRE_SAFE] != 0.0:
         ge = gn = math.nan
         if math.hypot(east - va_e, north - va_n) > OFF_STATION * p[R_L]:  # off station

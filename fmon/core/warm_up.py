@@ -58,7 +58,8 @@ def step_kernels(brain: Brain) -> None:
         nearby.near_idx, nearby.near_rows,
     )  # fmt: skip
     control.avoid(
-        brain._params, e, n, yaw, speed, omega, omega_max, False, thrust, 0.0, 0.0, 0.0,
+        brain._params, e, n, yaw, speed, omega, omega_max, False, brain._box, thrust, 0.0, 0.0,
+        0.0,
         nearby.near_idx, nearby.near_rows, m, nearby.silent_rows(), brain._homes,
         brain.maps.fire, brain.maps.augmentation, brain._times, brain._hold.copy(),
         np.zeros(len(nearby.table), dtype=np.int64),
