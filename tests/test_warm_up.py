@@ -30,7 +30,7 @@ SCRIPT = textwrap.dedent("""
     # what the step calls from Python: the control step's two calls, the states' intake,
     # the VA's step, the map update, the camera's record, the fence's candidates
     called = ("control.steer", "control.avoid", "neighbourhood._take",
-              "neighbourhood._formation_pass", "placement._step",
+              "neighbourhood._formation_pass", "neighbourhood._sweep", "placement._step",
               "dilation.or_discs", "grid._write", "avoidance._turns", "avoidance._hits")
     assert all(before[f"fmon.core.{k}"] for k in called), before
     grown = {k: (before[k], after[k]) for k in after if after[k] != before[k]}

@@ -113,19 +113,12 @@ class Neighbourhood:
         """Peers not heard for ``timeout_s`` (by the receiver's clock: a sender's own cannot
         keep it alive) fall silent; silent ones whose last state is ``keep_silent_s`` old
         are forgotten (known to have climbed out of the layer)."""
-        ids = self.order[: self.count]
-        gone = now - self.table[ids, HEARD] > timeout_s
-        if gone.any():
-            self.present[ids[gone]] = False
-            self.silent[ids[gone]] = True
-            kept = ids[~gone]
-            self.order[: kept.size] = kept
-            self.count = kept.size
-        if self.any_silent or gone.any():
-            old = self.silent & (now - self.table[:, T] > keep_silent_s)
-            self.silent[old] = False
-            self.any_silent = bool(self.silent.any())
-            self._silent_rows = None
+        self.count, any_silent, changed = _sweep(
+            self.table, self.present, self.silent, self.order, self.count, now, timeout_s,
+            keep_silent_s, self.any_silent,
+        )  # fmt: skip
+        if changed:
+            self.any_silent, self._silent_rows = any_silent, None
         if len(self._blocks) > self.keep_blocks:
             held = set(self.table[self.present | self.silent, BLOCK].astype(np.int64).tolist())
             for number in [k for k in self._blocks if k not in held]:
@@ -252,3 +245,25 @@ def _formation_pass(table, order, count, east, north, radius, out_idx, out):
         out_idx[m], out[m, 0], out[m, 1] = i, table[i, VA_EAST], table[i, VA_NORTH]
         m += 1
     return m
+
+
+@numba.njit(cache=True, nogil=True)
+def _sweep(table, present, silent, order, count, now, timeout, keep, any_silent):
+    """``Neighbourhood.sweep``'s pass over the table: returns (the new count of present
+    peers, whether any is silent, whether the silent ones were looked at)."""
+    kept, gone = 0, False
+    for k in range(count):
+        i = order[k]
+        if now - table[i, HEARD] > timeout:
+            present[i], silent[i], gone = False, True, True
+        else:
+            order[kept] = i  # the present ones in their order
+            kept += 1
+    if not (any_silent or gone):
+        return kept, any_silent, False
+    still = False
+    for i in range(silent.shape[0]):
+        if silent[i] and now - table[i, T] > keep:
+            silent[i] = False
+        still = still or silent[i]
+    return kept, still, True

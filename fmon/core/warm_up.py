@@ -51,6 +51,7 @@ def step_kernels(brain: Brain) -> None:
     nearby.take(StateBlock([head_on]), np.array([0], dtype=np.int64), 0.0)  # the bus's way
     nearby.near(0.0, 0.0, 1e9, 0.0, 0.0)
     nearby.formation_within(0.0, 0.0, 1e9)
+    nearby.sweep(0.0, g.neighbour_timeout_s, g.silent_obstacle_s)
     e, n, alt, yaw, speed = pose
     omega, omega_max, thrust, _, _, m = control.steer(
         brain._params, e, n, alt, yaw, speed, brain.va.copy(), brain.va_vel.copy(), math.nan,
