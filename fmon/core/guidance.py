@@ -2,7 +2,8 @@
 
 Scalar ``math`` and NamedTuples for the records, compiled (numba): the brain's control step
 calls these from its own compiled calls (``core.control``), for every UAV at the control
-rate; Python callers get the same functions. The command (``attitude_command``) is Python.
+rate; Python callers get the same functions. The command (``attitude_command``) is called
+from Python (its arithmetic compiled): ``benchmarks/airspeed.py`` swaps it for its own.
 
 VA following (eq. 14-15). The UAV keeps its VA on its left (anticlockwise loiter). While the
 VA is on the right or dead ahead (eq. 14 <= 0) it turns right at its maximum rate (the
@@ -195,32 +196,46 @@ def attitude_command(
     within the plane's bank, pitch and climb limits and its airspeed (module docstring:
     the climb shrinks near ``v_min``, its cost is paid in thrust). ``airspeed_m_s``: the
     autopilot's airspeed, where it differs from the pose's ground speed (wind)."""
-    alt = pose.alt_m
-    max_bank_rad, max_pitch_rad = limits.max_bank_rad, limits.max_pitch_rad
-    max_climb = limits.max_climb_m_s
-    v = max(pose.speed_m_s, 1.0)
-    air = v if airspeed_m_s is None else max(airspeed_m_s, 1.0)
+    p = limits
+    roll, pitch, thrust = _attitude(
+        omega, pose.alt_m, pose.speed_m_s, alt_target, thrust, altitude_gain,
+        math.nan if airspeed_m_s is None else airspeed_m_s, p.max_bank_rad, p.max_pitch_rad,
+        p.max_climb_m_s, p.v_min_m_s, p.v_max_m_s, p.thrust_at_v_min, p.speed_tau_s,
+    )  # fmt: skip
+    return AttitudeCommand(roll, pitch, yaw_cmd, thrust)
+
+
+@_jit
+def _attitude(omega, alt, speed, alt_target, thrust, altitude_gain, airspeed, max_bank_rad,
+              max_pitch_rad, max_climb, v_min, v_max, thrust_at_v_min, speed_tau):  # fmt: skip
+    """``attitude_command``'s (roll, pitch, thrust); ``airspeed`` NaN: the ground speed."""
+    v = max(speed, 1.0)
+    air = v if math.isnan(airspeed) else max(airspeed, 1.0)
     # Anticlockwise turn (omega > 0) is a LEFT bank: roll is negative in the aircraft frame.
     roll = -math.atan(omega * v / G)
     roll = max(-max_bank_rad, min(max_bank_rad, roll))
     climb = max(-max_climb, min(max_climb, altitude_gain * (alt_target - alt)))
     # thrust for the climb wanted; the climb flown gives way where the thrust runs out
-    thrust = THRUST_MAX if air < limits.v_min_m_s else climb_thrust(thrust, climb, air, limits)
+    if air < v_min:
+        thrust = THRUST_MAX
+    else:
+        thrust = climb_thrust(thrust, climb, air, thrust_at_v_min, v_min, v_max, speed_tau)
     if climb > 0.0:
-        room = (air - limits.v_min_m_s) / CLIMB_BAND_M_S
+        room = (air - v_min) / CLIMB_BAND_M_S
         climb *= 0.0 if room <= 0.0 else 1.0 if room >= 1.0 else room
     pitch = math.asin(max(-1.0, min(1.0, climb / v)))
     pitch = max(-max_pitch_rad, min(max_pitch_rad, pitch))
-    return AttitudeCommand(roll, pitch, yaw_cmd, thrust)
+    return roll, pitch, thrust
 
 
-def climb_thrust(thrust: float, climb: float, v: float, limits: PlaneParams) -> float:
+@_jit
+def climb_thrust(thrust, climb, v, thrust_at_v_min, v_min, v_max, speed_tau):
     """``thrust`` with what a climb at ``climb`` m/s costs at airspeed ``v`` paid for: the
     steady speed raised by ``tau g climb / v`` (``aircraft.step``), less for a descent."""
     if climb == 0.0:
         return thrust
-    per_speed = (1.0 - limits.thrust_at_v_min) / (limits.v_max_m_s - limits.v_min_m_s)
-    paid = thrust + limits.speed_tau_s * G * climb / v * per_speed
+    per_speed = (1.0 - thrust_at_v_min) / (v_max - v_min)
+    paid = thrust + speed_tau * G * climb / v * per_speed
     return 0.0 if paid <= 0.0 else THRUST_MAX if paid >= THRUST_MAX else paid
 
 
