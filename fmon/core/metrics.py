@@ -19,6 +19,7 @@ separations every control step).
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Iterable, Sequence
 
 import cv2
@@ -55,11 +56,13 @@ class MonitoringArea:
         """Which cells lie within ``radius_m`` of any of the (..., N, 2) points: (..., cells).
 
         One set of points: each disc is drawn on the grid inside its own bounding box
-        (``disc_cells``, the same distances): the cost grows with the discs, not with the
+        (``disc_cells``'s cells, compiled): the cost grows with the discs, not with the
         area (64 VAs over a million-cell area: all pairs took 57 ms per sample).
         """
         if points.ndim == 2:
-            return disc_cells(self.grid, points, radius_m).reshape(-1)[self.ids]
+            g, points = self.grid, np.ascontiguousarray(points, dtype=np.float64)
+            return _discs_over(self.ids, g.rows, g.cols, g.cell_m, points, radius_m,
+                               radius_m**2)  # fmt: skip
         d2 = (self.east - points[..., 0:1]) ** 2 + (self.north - points[..., 1:2]) ** 2
         return (d2 <= radius_m * radius_m).any(axis=-2)
 
@@ -125,18 +128,8 @@ def va_coverage(
 def coverage_efficiency(
     priority: npt.NDArray[np.float32], footprints: Sequence[npt.NDArray[np.int64]]
 ) -> float:
-    flat = priority.reshape(-1)
     ids = np.concatenate(list(footprints)) if footprints else np.empty(0, np.int64)
-    # one sum over every footprint: priorities are 1.0 and float32 0.2, whose float64 sums
-    # are exact in any order (multiples of 2**-26 far below 2**53 of them)
-    individual = float(flat[ids].sum(dtype=np.float64))
-    if individual <= 0.0:
-        return 1.0
-    # the union as a mask over the span of ids the footprints touch (a few rows of the grid)
-    lo, hi = int(ids.min()), int(ids.max())
-    seen = np.zeros(hi - lo + 1, dtype=bool)
-    seen[ids - lo] = True
-    return float(flat[lo : hi + 1][seen].sum(dtype=np.float64)) / individual
+    return _efficiency(priority.reshape(-1), ids.astype(np.int64, copy=False))
 
 
 def inaccuracy(
@@ -345,3 +338,45 @@ class AirspeedLog:
         out = {f"min_airspeed_{phase}_m_s": round(v, 3) for phase, v in sorted(self.lowest.items())}
         out["below_min_airspeed_s"] = round(self.below_s, 3)
         return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _discs_over(ids, rows, cols, cell_m, points, radius, r2):
+    """``MonitoringArea.within`` of (N, 2) points: per cell of ``ids``, whether its centre is
+    within ``radius`` of one (``r2``: its square, as ``disc_cells`` compares)."""
+    mask = np.zeros(rows * cols, dtype=np.bool_)
+    for p in range(points.shape[0]):
+        pe, pn = points[p, 0], points[p, 1]
+        r_lo, c_lo = math.floor((pn - radius) / cell_m), math.floor((pe - radius) / cell_m)
+        r_hi, c_hi = math.floor((pn + radius) / cell_m), math.floor((pe + radius) / cell_m)
+        for r in range(max(0, r_lo), min(rows, r_hi + 1)):
+            dn = (r + 0.5) * cell_m - pn
+            for c in range(max(0, c_lo), min(cols, c_hi + 1)):
+                de = (c + 0.5) * cell_m - pe
+                if dn * dn + de * de <= r2:
+                    mask[r * cols + c] = True
+    out = np.empty(ids.shape[0], dtype=np.bool_)
+    for k in range(ids.shape[0]):
+        out[k] = mask[ids[k]]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _efficiency(flat, ids):
+    """``coverage_efficiency`` over the footprints' ids, concatenated. One sum over every
+    footprint: priorities are 1.0 and float32 0.2, whose float64 sums are exact in any
+    order (multiples of 2**-26 far below 2**53 of them); the union as a mask over the span
+    of ids the footprints touch (a few rows of the grid)."""
+    individual = 0.0
+    for i in ids:
+        individual += np.float64(flat[i])
+    if individual <= 0.0:
+        return 1.0
+    lo, hi = ids.min(), ids.max()
+    seen = np.zeros(hi - lo + 1, dtype=np.bool_)
+    union = 0.0
+    for i in ids:
+        if not seen[i - lo]:
+            seen[i - lo] = True
+            union += np.float64(flat[i])
+    return union / individual
