@@ -102,6 +102,7 @@ def test_the_table_keeps_what_the_record_kept(steps, keep_blocks) -> None:
                            s.vel_east_m_s, s.vel_north_m_s, record.rate(s.uav)]  # fmt: skip
         phases = [s.phase_rad for s in near if s.mode not in OUT_OF_FORMATION]
         assert mean == guidance.circular_mean([0.3, *phases])
-        assert table.formation_within(10.0, 5.0, 600.0) == [
+        ids, vas = table.formation_within(10.0, 5.0, 600.0)
+        assert list(zip(ids.tolist(), map(tuple, vas.tolist()), strict=True)) == [
             (s.uav, (s.va_east_m, s.va_north_m)) for s in near if s.mode not in OUT_OF_FORMATION
         ]  # fmt: skip

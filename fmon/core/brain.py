@@ -201,13 +201,13 @@ class Brain:
             self.va_vel = np.zeros(2)
             return
         known = self._nearby.formation_within(pose.east_m, pose.north_m, f.comm_radius_m)
-        others = [va for _, va in known]
+        others = known[1]  # (M, 2) VAs
         d = f.lattice_d_m
         cells, cell_m, team = self.maps.augmentation_cells, self.cfg.maps.grid.cell_m, self.cfg.team
         many = self.roles.fires_now(obs.t, self.maps)
         if len(many) > 1:  # several fires: this VA serves one, with its share of the team
             quota = fires.quotas(many, team)
-            k = fires.choose(tuple(self.va.tolist()), others, many, quota)
+            k = fires.choose(tuple(self.va.tolist()), others.tolist(), many, quota)
             centre, cells, team = many[k].centre_m, many[k].augmentation_cells, max(quota[k], 1)
         if f.adaptive_spacing:
             d = placement.adaptive_lattice_distance(d, cells, cell_m, team)

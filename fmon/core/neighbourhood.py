@@ -148,13 +148,12 @@ class Neighbourhood:
 
     def formation_within(
         self, east: float, north: float, radius_m: float
-    ) -> list[tuple[int, tuple[float, float]]]:
-        """(UAV, VA) of the peers in formation whose last states lie within ``radius_m``,
-        first heard first: the VAs a placement step weighs."""
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """The UAVs and (M, 2) VAs of the peers in formation whose last states lie within
+        ``radius_m``, first heard first: the VAs a placement step weighs (copies)."""
         m = _formation_pass(self.table, self.order, self.count, east, north, radius_m,
                             self.near_idx, self.near_rows)  # fmt: skip
-        vas = self.near_rows[:m, :2].tolist()
-        return [(u, (e, n)) for u, (e, n) in zip(self.near_idx[:m].tolist(), vas, strict=True)]
+        return self.near_idx[:m].copy(), self.near_rows[:m, :2].copy()
 
     def near(
         self, east: float, north: float, radius_m: float, t: float, own_phase: float

@@ -64,12 +64,13 @@ class Roles:
         return along
 
     def reserve(
-        self, t: float, q: Vec, known: list[tuple[int, Vec]], cells: int, maps: FireMaps,
-        eligible: bool = True,
+        self, t: float, q: Vec, known: tuple[np.ndarray, np.ndarray], cells: int,
+        maps: FireMaps, eligible: bool = True,
     ) -> tuple[np.ndarray, np.ndarray] | None:  # fmt: skip
         """With far more UAVs than the ring round the fire holds and this VA in the reserve
         (``standoff``), its next position and velocity towards the stand-off; else None.
-        Not ``eligible`` (a patrolling team, several fires): on the ring at once."""
+        ``known``: the other VAs weighed, their UAV ids and (M, 2) positions. Not
+        ``eligible`` (a patrolling team, several fires): on the ring at once."""
         f = self.cfg.formation
         cap = standoff.capacity(
             placement.ring_length(cells, self.cfg.maps.grid.cell_m), f.lattice_d_m
@@ -81,12 +82,18 @@ class Roles:
             self.side.judge(None, settle=False)
             return None
         prof = self._fire_profile(t, maps)
-        ranks = standoff.reserve_ranks([(self.uav, q), *known], prof, cap, f.reserve_depth_m)
+        ids, vas = known
+        ranks = standoff.ranks_of(
+            np.concatenate(([self.uav], ids)).astype(np.int64), np.vstack((q, vas)), prof, cap,
+            f.reserve_depth_m,
+        )  # fmt: skip
         if self.side.judge(ranks.get(self.uav)) is None:
             return None
+        reserve = [(j, (e, n)) for j, (e, n) in zip(ids.tolist(), vas.tolist(), strict=True)
+                   if j in ranks]  # fmt: skip
         placed, vel = standoff.hold(
-            self.uav, q, prof, f.reserve_depth_m, [(j, va) for j, va in known if j in ranks],
-            f.lattice_d_m, f.constants, f.vel_max_m_s, f.step_s,
+            self.uav, q, prof, f.reserve_depth_m, reserve, f.lattice_d_m, f.constants,
+            f.vel_max_m_s, f.step_s,
         )  # fmt: skip
         return np.array(placed), np.array(vel)
 

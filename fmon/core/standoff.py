@@ -144,6 +144,14 @@ def reserve_ranks(
     states: when a place opens, one of them takes it."""
     ids = np.array([m[0] for m in members], dtype=np.int64)
     at = np.array([m[1] for m in members], dtype=np.float64).reshape(len(members), 2)
+    return ranks_of(ids, at, prof, cap, target_m)
+
+
+def ranks_of(
+    ids: npt.NDArray[np.int64], at: npt.NDArray[np.float64], prof: Profile, cap: int,
+    target_m: float,
+) -> dict[int, int]:  # fmt: skip
+    """``reserve_ranks`` of the members' UAV ids and their (M, 2) VAs as arrays."""
     steps = np.round((prof.depths(at[:, 0], at[:, 1]) - target_m) / DEPTH_STEP_M)
     order = np.lexsort((ids, steps))  # by depth step, then UAV id
     return {k: rank for rank, k in enumerate(ids[order[cap:]].tolist())}
