@@ -114,15 +114,20 @@ def _arc_point(
             n - radius * (math.cos(heading) - math.cos(yaw)))  # fmt: skip
 
 
+#: below this turn rate (rad/s; a radius of 2 km at 20 m/s) ``_walk`` takes each point's
+#: sines: a step's rounding, times the radius, would reach a few nanometres
+WALK_MIN_RATE = 1e-2
+
+
 @_jit
 def _walk(e, n, yaw, v, w, t, out_e, out_n):
     """Fills ``out_e``, ``out_n`` with ``_arc_point`` at each of the evenly spaced times
     ``t``: the heading's unit vector turned by ``w dt`` a step, four products a point
-    instead of two sines and cosines (the same arc to rounding: a step errs by an ulp)."""
-    if abs(w) < 1e-6:
-        ve, vn = v * math.cos(yaw), v * math.sin(yaw)
+    instead of two sines and cosines (the same arc to rounding: a step errs by an ulp, a
+    point by picometres at the radius of ``WALK_MIN_RATE``)."""
+    if abs(w) < WALK_MIN_RATE:  # a wide turn: its radius would magnify a step's error
         for k in range(t.shape[0]):
-            out_e[k], out_n[k] = e + ve * t[k], n + vn * t[k]
+            out_e[k], out_n[k] = _arc_point(e, n, yaw, v, w, t[k])
         return
     radius = v / w  # signed turn radius
     cos0, sin0 = math.cos(yaw), math.sin(yaw)
@@ -201,10 +206,11 @@ def _resolve(east, north, yaw, speed, omega_des, hold, omega_max, nb, t, clearan
     """``resolve_turn`` in one compiled call: (turn rate, its closest approach). ``hold``:
     NaN when there is none; ``fire``: empty when there is no fire map."""
     nb_e, nb_n = _neighbour_arcs(nb, t)
+    nb_e, nb_n, bound = _nearest_first(east, north, speed, t, nb_e, nb_n)
     has_hold = not math.isnan(hold)
     first = np.array([omega_des, hold]) if has_hold else np.array([omega_des])
     # the approaches below the clearance need not be known exactly until no rate is safe
-    closest = _closest(east, north, yaw, speed, first, t, nb_e, nb_n, clearance)
+    closest = _closest(east, north, yaw, speed, first, t, nb_e, nb_n, bound, clearance)
     if closest[0] >= clearance:
         return omega_des, closest[0]
     if has_hold and closest[1] >= clearance and (
@@ -214,10 +220,10 @@ def _resolve(east, north, yaw, speed, omega_des, hold, omega_max, nb, t, clearan
     steps = _TURN_STEPS * omega_max
     cand = np.concatenate((first, steps))
     closest = np.concatenate(
-        (closest, _closest(east, north, yaw, speed, steps, t, nb_e, nb_n, clearance))
+        (closest, _closest(east, north, yaw, speed, steps, t, nb_e, nb_n, bound, clearance))
     )
     if not (closest >= clearance).any():  # none safe: the largest approach, exactly
-        closest = _closest(east, north, yaw, speed, cand, t, nb_e, nb_n, -1.0)
+        closest = _closest(east, north, yaw, speed, cand, t, nb_e, nb_n, bound, -1.0)
     hits = np.zeros(cand.shape[0], dtype=np.int64)
     if fire.size > 0 and (closest >= clearance).any():
         hits = _hits(*_turns(east, north, yaw, speed, cand, FIRE_LOOKAHEAD_S), fire, cell_m)
@@ -238,10 +244,30 @@ def _neighbour_arcs(nb, t):
 
 
 @_jit
-def _closest(east, north, yaw, speed, omegas, t, nb_e, nb_n, stop):
+def _nearest_first(east, north, speed, t, nb_e, nb_n):
+    """The neighbours' arcs (M, S) reordered by ``bound``, ascending, and ``bound``: per
+    neighbour, how near any arc of the UAV at ``speed`` could come to it over the times
+    ``t``: the least distance of its arc from the UAV's position now, less the farthest the
+    UAV flies (an arc's chord is at most its length), less a millimetre for rounding."""
+    bound = np.empty(nb_e.shape[0])
+    reach = speed * t[-1] + 1e-3
+    for j in range(nb_e.shape[0]):
+        low = math.inf
+        for k in range(t.shape[0]):
+            de, dn = nb_e[j, k] - east, nb_n[j, k] - north
+            low = min(low, de * de + dn * dn)
+        bound[j] = math.sqrt(low) - reach
+    order = np.argsort(bound)
+    return nb_e[order], nb_n[order], bound[order]
+
+
+@_jit
+def _closest(east, north, yaw, speed, omegas, t, nb_e, nb_n, bound, stop):
     """(K,): per turn rate of ``omegas``, the closest approach over the evenly spaced times
     ``t`` of its arc (``_walk``) to the neighbours' arcs ``nb_e``, ``nb_n`` (M, S), at equal
-    times (the least squared gap, one square root per rate). A rate whose approach falls
+    times (the least squared gap, one square root per rate). The neighbours come nearest
+    ``bound`` first (``_nearest_first``): once one's bound is past the closest approach so
+    far, so are the rest's, and the approach is the closest. A rate whose approach falls
     below ``stop`` stops there: its value is then some approach closer than ``stop``, not
     the closest (``stop`` < 0: every value exact)."""
     out = np.empty(omegas.shape[0])
@@ -251,6 +277,8 @@ def _closest(east, north, yaw, speed, omegas, t, nb_e, nb_n, stop):
         _walk(east, north, yaw, speed, omegas[i], t, own_e, own_n)
         best = math.inf
         for j in range(nb_e.shape[0]):
+            if bound[j] > 0.0 and bound[j] * bound[j] > best:
+                break  # no later neighbour comes nearer than the nearest so far
             for k in range(t.shape[0]):
                 de, dn = own_e[k] - nb_e[j, k], own_n[k] - nb_n[j, k]
                 gap = de * de + dn * dn

@@ -179,6 +179,18 @@ class Neighbourhood:
 
 
 @numba.njit(cache=True, nogil=True)
+def _closer(de, dn, radius):
+    """``math.hypot(de, dn) < radius``, the same answer, mostly without the hypot: the
+    squared distance errs by a few ulps, far inside the margin of 1e-9 either way."""
+    d2, r2 = de * de + dn * dn, radius * radius
+    if d2 < r2 * (1.0 - 1e-9):
+        return True
+    if d2 > r2 * (1.0 + 1e-9):
+        return False
+    return math.hypot(de, dn) < radius
+
+
+@numba.njit(cache=True, nogil=True)
 def near_pass(table, order, count, east, north, radius, t, own_phase, out_idx, out):
     """``Neighbourhood.near`` in one pass: fills ``out_idx`` (UAVs), ``out``; returns
     (M, the mean phase)."""
@@ -188,7 +200,7 @@ def near_pass(table, order, count, east, north, radius, t, own_phase, out_idx, o
     m = 0
     for k in range(count):
         i = order[k]
-        if math.hypot(table[i, EAST] - east, table[i, NORTH] - north) >= radius:
+        if not _closer(table[i, EAST] - east, table[i, NORTH] - north, radius):
             continue
         age = min(max(t - table[i, T], 0.0), MAX_AGE_S)
         out_idx[m] = i
@@ -239,7 +251,7 @@ def _formation_pass(table, order, count, east, north, radius, out_idx, out):
         i = order[k]
         if table[i, IN_FORMATION] == 0.0:
             continue
-        if not math.hypot(table[i, EAST] - east, table[i, NORTH] - north) < radius:
+        if not _closer(table[i, EAST] - east, table[i, NORTH] - north, radius):
             continue
         out_idx[m], out[m, 0], out[m, 1] = i, table[i, VA_EAST], table[i, VA_NORTH]
         m += 1
