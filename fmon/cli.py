@@ -110,6 +110,18 @@ def fire_preview(
         )
 
 
+def _preparing(quiet: bool) -> contextlib.AbstractContextManager:
+    """A note on stderr while the engine is made: on a first run (or after an upgrade) numba
+    compiles fmon's kernels then, about half a minute before the progress bar."""
+    if quiet:
+        return contextlib.nullcontext()
+    from rich.console import Console
+
+    return Console(stderr=True).status(
+        "preparing the fire and the brains (a first run also compiles fmon's kernels)"
+    )
+
+
 def _run_with_progress(engine, label: str):
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
@@ -183,8 +195,9 @@ def sim(
                            not insecure, stem)  # fmt: skip
     else:
         try:
-            engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost,
-                            lost_plane=lost_plane)  # fmt: skip
+            with _preparing(json_out):
+                engine = Engine(m, uavs=uavs, seed=seed, duration_s=duration, lost=lost,
+                                lost_plane=lost_plane)  # fmt: skip
         except (ValueError, FireGrowthError) as err:
             raise fail(f"{m.name}: {err}", EXIT_BAD_INPUT) from None
         except RuntimeError as err:
