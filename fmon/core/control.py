@@ -126,29 +126,14 @@ def avoid(p, east, north, yaw, speed, omega, omega_max, fenced, box, thrust, t, 
           near_idx, near, m, silent, homes, fire, aug, times, hold, out_ids):  # fmt: skip
     """Step 3 of the module docstring, after ``steer`` (its ``omega``, ``omega_max``,
     ``thrust``, ``m``) and a fence of another shape (``fenced``: whether it chose
-    ``omega``); ``box``: a box fence (4,), checked here (``avoidance.fenced_turn``), or
-    empty. ``silent``:
-    the silent peers' rows (``Neighbourhood.silent_rows``), ``homes`` (H, 2); ``fire``,
-    ``aug``: the fire and augmentation maps; ``times``: the RVO horizon's sample times;
+    ``omega``); ``box``: a box fence, or empty (``safe_turn``). ``silent``: the silent
+    peers' rows (``Neighbourhood.silent_rows``), ``homes`` (H, 2); ``fire``, ``aug``: the
+    fire and augmentation maps; ``times``: the RVO horizon's sample times;
     ``hold``: the manoeuvre held, (turn rate or NaN, until), updated. Fills ``out_ids`` with
     the UAVs in conflict; returns (turn rate, yaw to command, desired yaw before avoidance,
     how many in conflict)."""
-    if box.shape[0] == 4 and not fenced:
-        args = (east, north, yaw, speed, omega, omega_max, box[0], box[1], box[2], box[3])
-        if p[FIRE_SAFE] != 0.0:
-            chosen = avoidance._box_fenced(*args, fire, p[CELL_M])
-        else:
-            chosen = avoidance._box_fenced(*args, avoidance._NO_FIRE, 0.0)
-        if not math.isnan(chosen):
-            omega, fenced = chosen, True
-    if not fenced and p[FIRE_SAFE] != 0.0:
-        ge = gn = math.nan
-        if math.hypot(east - va_e, north - va_n) > OFF_STATION * p[R_L]:  # off station
-            r, c = math.floor(north / p[CELL_M]), math.floor(east / p[CELL_M])
-            if 0 <= r < aug.shape[0] and 0 <= c < aug.shape[1] and aug[r, c]:
-                ge, gn = va_e, va_n  # by the fire: make for the VA (``Brain._fire_goal``)
-        omega = avoidance._fire_safe(east, north, yaw, speed, omega, omega_max, fire, p[CELL_M],
-                                     aug, p[AUG_CLEAR], ge, gn)  # fmt: skip
+    omega = safe_turn(p, east, north, yaw, speed, omega, omega_max, fenced, box, va_e, va_n,
+                      fire, aug)  # fmt: skip
     gain = p[HEADING_GAIN]
     yaw_des = guidance.wrap(yaw + omega / gain)
     ids, nb = near_idx[:m], near[:m]
@@ -188,3 +173,29 @@ def avoid(p, east, north, yaw, speed, omega, omega_max, fenced, box, thrust, t, 
     if chosen == omega:
         return omega, yaw_des, yaw_des, k
     return chosen, guidance.wrap(yaw + chosen / gain), yaw_des, k
+
+
+@_jit
+def safe_turn(p, east, north, yaw, speed, omega, omega_max, fenced, box, va_e, va_n, fire, aug):
+    """The turn rate nearest ``omega`` that keeps the UAV in its airspace and, where the
+    fence has nothing to say, off known fire: a box fence (4,) checked here
+    (``avoidance.fenced_turn``; empty: none, or ``fenced``, another shape's chose
+    ``omega``), then the fire-safe turn (``avoidance.fire_safe_turn``) towards the VA
+    (``va_e``, ``va_n``) when the UAV is off station in the augmentation map ``aug``."""
+    if box.shape[0] == 4 and not fenced:
+        args = (east, north, yaw, speed, omega, omega_max, box[0], box[1], box[2], box[3])
+        if p[FIRE_SAFE] != 0.0:
+            chosen = avoidance._box_fenced(*args, fire, p[CELL_M])
+        else:
+            chosen = avoidance._box_fenced(*args, avoidance._NO_FIRE, 0.0)
+        if not math.isnan(chosen):
+            return chosen
+    if fenced or p[FIRE_SAFE] == 0.0:
+        return omega
+    ge = gn = math.nan
+    if math.hypot(east - va_e, north - va_n) > OFF_STATION * p[R_L]:  # off station
+        r, c = math.floor(north / p[CELL_M]), math.floor(east / p[CELL_M])
+        if 0 <= r < aug.shape[0] and 0 <= c < aug.shape[1] and aug[r, c]:
+            ge, gn = va_e, va_n  # by the fire: make for the VA
+    return avoidance._fire_safe(east, north, yaw, speed, omega, omega_max, fire, p[CELL_M],
+                                aug, p[AUG_CLEAR], ge, gn)  # fmt: skip
