@@ -49,7 +49,6 @@ def step_kernels(brain: Brain) -> None:
     nearby = Neighbourhood(brain.uav, peer + 1)
     nearby.take(StateBlock([head_on]), None, 0.0)
     nearby.take(StateBlock([head_on]), np.array([0], dtype=np.int64), 0.0)  # the bus's way
-    nearby.near(0.0, 0.0, 1e9, 0.0, 0.0)
     nearby.formation_within(0.0, 0.0, 1e9)
     nearby.sweep(0.0, g.neighbour_timeout_s, g.silent_obstacle_s)
     e, n, alt, yaw, speed = pose
