@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import avoidance, failsafe, guidance
+from fmon.core import airspace, avoidance, failsafe, guidance
 from fmon.core.aircraft import Pose
 from fmon.core.brain_config import BrainConfig
 from fmon.core.control import (
@@ -152,15 +152,15 @@ def _resolve(
 
 
 def _fenced(
-    pose: Pose, omega_des: float, omega_max: float, fence: avoidance.Fence,
+    pose: Pose, omega_des: float, omega_max: float, fence: airspace.Fence,
     fire_grid: avoidance.FireGrid | None,
 ) -> float | None:  # fmt: skip
-    """``avoidance.fenced_turn`` in numpy over the fence's own ``outside``."""
+    """``airspace.fenced_turn`` in numpy over the fence's own ``outside``."""
     east, north, _, yaw, speed = pose
-    if fence.far_inside(east, north, speed * float(avoidance.FENCE_LOOKAHEAD_S[-1])):
+    if fence.far_inside(east, north, speed * float(airspace.FENCE_LOOKAHEAD_S[-1])):
         return None
     cand = np.concatenate([[omega_des], avoidance._TURN_STEPS * omega_max])
-    e, n = avoidance._turns(east, north, yaw, speed, cand, avoidance.FENCE_LOOKAHEAD_S)
+    e, n = avoidance._turns(east, north, yaw, speed, cand, airspace.FENCE_LOOKAHEAD_S)
     out = fence.outside(e, n).sum(axis=1)
     if out[0] == 0:
         return None

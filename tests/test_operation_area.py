@@ -116,17 +116,17 @@ def test_the_geofence_turns_a_plane_back_before_the_edge() -> None:
     box = airspace.BoxFence((30.0, 30.0, 4970.0, 4970.0))
     omega_max = 0.3
     middle = Pose(2500.0, 2500.0, 300.0, 0.0, 20.0)
-    assert avoidance.fenced_turn(middle, 0.0, omega_max, box) is None  # not looked at
+    assert airspace.fenced_turn(middle, 0.0, omega_max, box) is None  # not looked at
     heading_out = Pose(4900.0, 2500.0, 300.0, 0.0, 20.0)  # 70 m from the east edge, east
-    turn = avoidance.fenced_turn(heading_out, 0.0, omega_max, box)
+    turn = airspace.fenced_turn(heading_out, 0.0, omega_max, box)
     assert turn is not None
     assert abs(turn) >= 0.5 * omega_max  # a hard turn, either way
     along = Pose(4900.0, 2500.0, 300.0, 0.5 * np.pi, 20.0)  # along the edge, north
-    assert avoidance.fenced_turn(along, 0.0, omega_max, box) is None
+    assert airspace.fenced_turn(along, 0.0, omega_max, box) is None
     # with fire on the left (north-west of it) the fence turns it right, away from both
     fire = np.zeros((500, 500), dtype=bool)
     fire[255:300, 440:490] = True
     grid = avoidance.FireGrid(fire, 10.0)
-    right = avoidance.fenced_turn(heading_out, 0.0, omega_max, box, grid)
+    right = airspace.fenced_turn(heading_out, 0.0, omega_max, box, grid)
     assert right is not None
     assert right < 0  # clockwise, south: off the fire

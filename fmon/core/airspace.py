@@ -5,7 +5,7 @@ A VA is held only once it has been inside (``FormationConfig.inside`` box, or
 ``inside_shape`` for an operation area of polygons): held from its first step, the team's
 first VAs (eq. 4, beside UAVs on a start line near the edge) were pushed against the limit
 by their lattice repulsion and crowded there, and without synchronisation their UAVs met.
-The UAVs' own geofence is ``avoidance.fenced_turn``, inside a ``BoxFence`` (the grid) or a
+The UAVs' own geofence is ``fenced_turn``, inside a ``BoxFence`` (the grid) or a
 ``ShapeFence`` (an operation area of polygons).
 
 Each function takes the VA's position and velocity and returns them, held; pure.
@@ -15,12 +15,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Protocol
 
+import numba
 import numpy as np
 import numpy.typing as npt
 import shapely
 import shapely.ops
 from shapely.geometry.base import BaseGeometry
+
+from fmon.core.aircraft import Pose
+from fmon.core.avoidance import _NO_FIRE, _TURN_STEPS, FIRE_LOOKAHEAD_S, FireGrid, _hits, _turns
 
 Vec = tuple[float, float]
 Box = tuple[float, float, float, float]  #: east_min, north_min, east_max, north_max
@@ -108,7 +113,7 @@ class BoxFence:
 class ShapeFence:
     """The airspace as polygons (an operation area, shrunk by the safety radius)."""
 
-    box = None  #: not a box (``avoidance.Fence``)
+    box = None  #: not a box (``Fence``)
 
     def __init__(self, shape: BaseGeometry) -> None:
         self.shape = shape
@@ -126,3 +131,83 @@ class ShapeFence:
         self, east: npt.NDArray[np.float64], north: npt.NDArray[np.float64]
     ) -> npt.NDArray[np.bool_]:
         return ~shapely.contains_xy(self.shape, east, north)
+
+
+FENCE_LOOKAHEAD_S = np.arange(1, 9, dtype=np.float64)  #: arc points a fence checks, s
+
+
+class Fence(Protocol):
+    """Where a UAV's next seconds of flight must stay (``airspace.BoxFence``,
+    ``airspace.ShapeFence``)."""
+
+    #: (east_min, north_min, east_max, north_max) for a fence that is that box, checked in
+    #: compiled code; None for any other shape
+    box: tuple[float, float, float, float] | None
+
+    def far_inside(self, east: float, north: float, reach_m: float) -> bool:
+        """Whether the point is inside and at least ``reach_m`` from the fence's edge."""
+        ...
+
+    def outside(
+        self, east: npt.NDArray[np.float64], north: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.bool_]:
+        """Per point, whether it lies outside."""
+        ...
+
+
+def fenced_turn(
+    pose: Pose, omega_des: float, omega_max: float, fence: Fence,
+    fire_grid: FireGrid | None = None,
+) -> float | None:  # fmt: skip
+    """The turn rate nearest ``omega_des`` whose arc stays inside ``fence`` (the airspace,
+    shrunk by the safety radius) for the next ``FENCE_LOOKAHEAD_S`` (beyond the paper: a
+    geofence, as PX4 keeps one); None while the desired arc stays in it (a plane far from
+    every edge is not looked at). Each candidate is scored by its arc's points outside the
+    fence plus, with ``fire_grid``, those over fire (``FIRE_LOOKAHEAD_S``): by an edge near
+    the fire the fence must not turn a plane into it; the least score wins, then the
+    nearest rate."""
+    east, north, _, yaw, speed = pose
+    if fence.box is not None:  # compiled, as the brain's step checks it (``core.control``)
+        fire, cell_m = fire_grid if fire_grid is not None else (_NO_FIRE, 0.0)
+        omega = _box_fenced(east, north, yaw, speed, omega_des, omega_max, *fence.box, fire,
+                            cell_m)  # fmt: skip
+        return None if math.isnan(omega) else omega
+    if fence.far_inside(east, north, speed * float(FENCE_LOOKAHEAD_S[-1])):
+        return None
+    cand = np.concatenate([[omega_des], _TURN_STEPS * omega_max])
+    e, n = _turns(east, north, yaw, speed, cand, FENCE_LOOKAHEAD_S)
+    out = fence.outside(e, n).sum(axis=1)
+    if out[0] == 0:
+        return None
+    if fire_grid is not None:
+        fe, fn = _turns(east, north, yaw, speed, cand, FIRE_LOOKAHEAD_S)
+        out = out + _hits(fe, fn, *fire_grid)
+    best = np.lexsort((np.abs(cand - omega_des), out))[0]  # least outside, then nearest
+    return float(cand[best])
+
+
+@numba.njit(cache=True, nogil=True)
+def _box_fenced(east, north, yaw, speed, omega_des, omega_max, lo_e, lo_n, hi_e, hi_n, fire,
+                cell_m):  # fmt: skip
+    """``fenced_turn`` in a box fence (``airspace.BoxFence``), NaN for None; ``fire``
+    empty: no fire map."""
+    reach = speed * FENCE_LOOKAHEAD_S[-1]
+    if lo_e + reach < east < hi_e - reach and lo_n + reach < north < hi_n - reach:
+        return math.nan  # far inside: not looked at
+    cand = np.concatenate((np.array([omega_des]), _TURN_STEPS * omega_max))
+    e, n = _turns(east, north, yaw, speed, cand, FENCE_LOOKAHEAD_S)
+    out = np.zeros(cand.shape[0], dtype=np.int64)
+    for i in range(cand.shape[0]):
+        for k in range(e.shape[1]):
+            if e[i, k] < lo_e or e[i, k] > hi_e or n[i, k] < lo_n or n[i, k] > hi_n:
+                out[i] += 1
+    if out[0] == 0:
+        return math.nan
+    if fire.size > 0:
+        out += _hits(*_turns(east, north, yaw, speed, cand, FIRE_LOOKAHEAD_S), fire, cell_m)
+    best = 0  # the least outside, then the nearest, then the first
+    for i in range(1, cand.shape[0]):
+        gap, best_gap = abs(cand[i] - omega_des), abs(cand[best] - omega_des)
+        if out[i] < out[best] or (out[i] == out[best] and gap < best_gap):
+            best = i
+    return cand[best]

@@ -289,7 +289,7 @@ class Brain:
         fence, fenced = self.cfg.formation.inside_fence, None
         if fence is not None and fence.box is None:  # polygons: shapely's, in Python
             fire = self._fire_grid if g.fire_safe_turns else None
-            fenced = avoidance.fenced_turn(pose, omega, omega_max, fence, fire)
+            fenced = airspace.fenced_turn(pose, omega, omega_max, fence, fire)
         omega, yaw_cmd, yaw_des, k = control.avoid(
             self._params, east, north, yaw, speed, omega if fenced is None else fenced,
             omega_max, fenced is not None, self._box, thrust, t, *self.va.tolist(), nb.near_idx,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from shapely.geometry.base import BaseGeometry
 
 from fmon.core.aircraft import PlaneParams
-from fmon.core.avoidance import Fence
+from fmon.core.airspace import Fence
 from fmon.core.grid import Grid
 from fmon.core.kernels import MapRadii
 from fmon.core.placement import FormationConstants
@@ -53,7 +53,7 @@ class FormationConfig:
     inside: tuple[float, float, float, float] | None = None
     #: or, in an operation area of polygons, the shape a VA may be in (shapely, local m)
     inside_shape: BaseGeometry | None = None
-    #: where a UAV's next seconds of flight must stay (``avoidance.fenced_turn``): the
+    #: where a UAV's next seconds of flight must stay (``airspace.fenced_turn``): the
     #: operation area shrunk by r_s; None: no fence (the paper)
     inside_fence: Fence | None = None
 

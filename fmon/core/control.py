@@ -6,7 +6,7 @@ Every control step of every UAV runs, in order:
    mean of their phases (``neighbourhood``, eq. 16); VA following (eq. 14-15) or, for a
    patrolling UAV, the fire's edge; the heat climb; the flight phase (``PHASES``); the
    thrust (synchronisation, eq. 17-18, in level flight; pace along the edge); the turn rate.
-2. a geofence of polygons (``avoidance.fenced_turn``, in Python: shapely's);
+2. a geofence of polygons (``airspace.fenced_turn``, in Python: shapely's);
 3. ``avoid``: a box geofence (``fenced_turn``'s); the fire-safe turn
    (``avoidance.fire_safe_turn``) where no fence had anything to say; the obstacles (those
    neighbours and the silent peers where fmon's failsafe has flown them, ``failsafe``);
@@ -29,7 +29,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core import avoidance, failsafe, guidance
+from fmon.core import airspace, avoidance, failsafe, guidance
 from fmon.core.aircraft import Pose, steady_speed_at
 from fmon.core.brain_config import BrainConfig
 from fmon.core.neighbourhood import near_pass
@@ -179,15 +179,15 @@ def avoid(p, east, north, yaw, speed, omega, omega_max, fenced, box, thrust, t, 
 def safe_turn(p, east, north, yaw, speed, omega, omega_max, fenced, box, va_e, va_n, fire, aug):
     """The turn rate nearest ``omega`` that keeps the UAV in its airspace and, where the
     fence has nothing to say, off known fire: a box fence (4,) checked here
-    (``avoidance.fenced_turn``; empty: none, or ``fenced``, another shape's chose
+    (``airspace.fenced_turn``; empty: none, or ``fenced``, another shape's chose
     ``omega``), then the fire-safe turn (``avoidance.fire_safe_turn``) towards the VA
     (``va_e``, ``va_n``) when the UAV is off station in the augmentation map ``aug``."""
     if box.shape[0] == 4 and not fenced:
         args = (east, north, yaw, speed, omega, omega_max, box[0], box[1], box[2], box[3])
         if p[FIRE_SAFE] != 0.0:
-            chosen = avoidance._box_fenced(*args, fire, p[CELL_M])
+            chosen = airspace._box_fenced(*args, fire, p[CELL_M])
         else:
-            chosen = avoidance._box_fenced(*args, avoidance._NO_FIRE, 0.0)
+            chosen = airspace._box_fenced(*args, avoidance._NO_FIRE, 0.0)
         if not math.isnan(chosen):
             return chosen
     if fenced or p[FIRE_SAFE] == 0.0:

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from fmon.core import avoidance, control, placement
+from fmon.core import airspace, avoidance, control, placement
 from fmon.core.aircraft import Pose
 from fmon.core.fire_map import FireMaps
 from fmon.core.grid import Grid, TiledCells
@@ -67,7 +67,7 @@ def step_kernels(brain: Brain) -> None:
     fire = brain._fire_grid if g.fire_safe_turns else None
     # the fire-safe and fenced turns' candidates, called from Python when a turn is refused
     cand = np.concatenate([[0.0], avoidance._TURN_STEPS * 0.3])
-    for times in (avoidance.FIRE_LOOKAHEAD_S, avoidance.FENCE_LOOKAHEAD_S):
+    for times in (avoidance.FIRE_LOOKAHEAD_S, airspace.FENCE_LOOKAHEAD_S):
         e, n = avoidance._turns(0.0, 0.0, 0.0, 20.0, cand, times)
         if fire is not None:
             avoidance._hits(e, n, *fire)

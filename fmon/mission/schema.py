@@ -15,7 +15,7 @@ from shapely.geometry.base import BaseGeometry
 from fmon.core import airspace, launch
 from fmon.core.admission import AdmissionRules
 from fmon.core.aircraft import PlaneParams
-from fmon.core.avoidance import Fence
+from fmon.core.airspace import Fence
 from fmon.core.brain_config import (
     BrainConfig,
     FormationConfig,
