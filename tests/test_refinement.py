@@ -48,7 +48,8 @@ def test_marginal_shares_are_the_metrics_cells(which, points, others) -> None:
     priority = PRIORITIES[which]
     got = refinement.marginal_shares(priority, GRID.cell_m, points, others, R)
     want = [_brute(priority, p, others) for p in points]
-    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-6)
+    # exactly: a priority map's values are multiples of 2^-26, so every sum is exact
+    assert got.tolist() == want
 
 
 def test_marginal_shares_match_the_va_coverage_metric() -> None:

@@ -11,27 +11,32 @@ import textwrap
 SCRIPT = textwrap.dedent("""
     import numba
     from fmon import mission
-    from fmon.core import avoidance, control, dilation, failsafe, grid, neighbourhood, placement
+    from fmon.core import (avoidance, control, dilation, failsafe, grid, neighbourhood, placement,
+                           refinement)
     from fmon.sim.engine import Engine
 
     def signatures():
         return {f"{mod.__name__}.{name}": len(fn.signatures)
-                for mod in (avoidance, control, dilation, failsafe, grid, neighbourhood, placement)
+                for mod in (avoidance, control, dilation, failsafe, grid, neighbourhood, placement,
+                            refinement)
                 for name, fn in vars(mod).items()
                 if isinstance(fn, numba.core.registry.CPUDispatcher)}
 
     m = mission.load("exp2_1")
-    engine = Engine(m, seed=0, duration_s=150.0, lost={3: 20.0}, lost_plane="return")
+    engine = Engine(m, seed=0, duration_s=400.0, lost={3: 20.0}, lost_plane="return")
     before = signatures()
     r = engine.run()
     after = signatures()
     assert r.final["conflicts"] > 0 and r.stats["uavs_lost"] == 1, (r.final, r.stats)
+    assert any(b._climber.climbed_t > 0 for b in engine.brains)  # a refinement climb
     print("before:", {k: v for k, v in before.items() if v})
     # what the step calls from Python: the control step's two calls, the states' intake,
-    # the VA's step, the map update, the camera's record, the fence's candidates
+    # the VA's step, the map update, the camera's record, the fence's candidates, the
+    # refinement's disc sums (its first climbs come after 300 s)
     called = ("control.steer", "control.avoid", "neighbourhood._take",
               "neighbourhood._formation_pass", "neighbourhood._sweep", "placement._step",
-              "dilation.or_discs", "grid._write", "avoidance._turns", "avoidance._hits")
+              "dilation.or_discs", "grid._write", "avoidance._turns", "avoidance._hits",
+              "refinement._shares")
     assert all(before[f"fmon.core.{k}"] for k in called), before
     grown = {k: (before[k], after[k]) for k in after if after[k] != before[k]}
     print("compiled during the flight:", grown)

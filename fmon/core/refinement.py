@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -109,37 +110,68 @@ def marginal_shares(
 ) -> npt.NDArray[np.float64]:  # fmt: skip
     """Summed priority of the cells within ``r_cov_m`` of each point and of no point in
     ``others`` (cell centres, as the VA coverage metric counts them)."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
     rows, cols = priority.shape
-    r2 = r_cov_m * r_cov_m
     c0 = max(0, math.floor((pts[:, 0].min() - r_cov_m) / cell_m))
     c1 = min(cols, math.ceil((pts[:, 0].max() + r_cov_m) / cell_m) + 1)
     r0 = max(0, math.floor((pts[:, 1].min() - r_cov_m) / cell_m))
     r1 = min(rows, math.ceil((pts[:, 1].max() + r_cov_m) / cell_m) + 1)
     if c0 >= c1 or r0 >= r1:
         return np.zeros(len(pts))
-    window = priority[r0:r1, c0:c1].astype(np.float64)
-    east = (np.arange(c0, c1) + 0.5) * cell_m
-    north = (np.arange(r0, r1) + 0.5) * cell_m
-    for oe, on in others:
-        if (oe < east[0] - r_cov_m or oe > east[-1] + r_cov_m
-                or on < north[0] - r_cov_m or on > north[-1] + r_cov_m):  # fmt: skip
-            continue
-        window[(north[:, None] - on) ** 2 + (east[None, :] - oe) ** 2 <= r2] = 0.0
-    prefix = np.zeros((window.shape[0], window.shape[1] + 1))
-    np.cumsum(window, axis=1, out=prefix[:, 1:])
-    dy = north[None, :] - pts[:, 1:2]  # (points, rows)
-    half2 = r2 - dy * dy
-    half = np.sqrt(np.maximum(half2, 0.0))
-    # columns j of the window whose centre east[j] = (c0 + j + 0.5) cell lies within half
-    lo = np.ceil((pts[:, 0:1] - half) / cell_m - 0.5 - c0)
-    hi = np.floor((pts[:, 0:1] + half) / cell_m - 0.5 - c0) + 1.0
-    width = window.shape[1]
-    lo = np.clip(lo, 0, width).astype(np.int64)
-    hi = np.clip(hi, 0, width).astype(np.int64)
-    hi = np.where(half2 >= 0.0, np.maximum(hi, lo), lo)
-    row = np.arange(window.shape[0])[None, :]
-    return (prefix[row, hi] - prefix[row, lo]).sum(axis=1)
+    window = np.ascontiguousarray(priority[r0:r1, c0:c1], dtype=np.float32)
+    away = np.ascontiguousarray(others, dtype=np.float64).reshape(-1, 2)
+    return _shares(window, r0, c0, float(cell_m), pts, away, float(r_cov_m))
+
+
+@numba.njit(cache=True, nogil=True)
+def _shares(window, r0, c0, cell_m, pts, others, r_cov_m):
+    """``marginal_shares`` in the priority ``window`` whose first cell is (r0, c0): the
+    others' discs cleared, then each point's disc summed row by row from prefix sums (a
+    row's cells whose centres lie within the disc's half-width of the point).
+
+    A priority map's values (0, 0.2 in float32, 1) are multiples of 2^-26: every sum of a
+    few million of them is exact in float64, in whatever order it is taken."""
+    n_rows, n_cols = window.shape
+    r2 = r_cov_m * r_cov_m
+    east_lo, east_hi = (c0 + 0.5) * cell_m, (c0 + n_cols - 1 + 0.5) * cell_m
+    north_lo, north_hi = (r0 + 0.5) * cell_m, (r0 + n_rows - 1 + 0.5) * cell_m
+    prefix = np.zeros((n_rows, n_cols + 1))
+    for i in range(n_rows):
+        north = (r0 + i + 0.5) * cell_m
+        total = 0.0
+        for j in range(n_cols):
+            value = np.float64(window[i, j])
+            if value != 0.0:
+                east = (c0 + j + 0.5) * cell_m
+                for k in range(others.shape[0]):
+                    oe, on = others[k, 0], others[k, 1]
+                    if oe < east_lo - r_cov_m or oe > east_hi + r_cov_m:
+                        continue
+                    if on < north_lo - r_cov_m or on > north_hi + r_cov_m:
+                        continue
+                    dn, de = north - on, east - oe
+                    if dn * dn + de * de <= r2:
+                        value = 0.0
+                        break
+            total += value
+            prefix[i, j + 1] = total
+    out = np.zeros(pts.shape[0])
+    for p in range(pts.shape[0]):
+        pe, pn = pts[p, 0], pts[p, 1]
+        s = 0.0
+        for i in range(n_rows):
+            dy = (r0 + i + 0.5) * cell_m - pn
+            half2 = r2 - dy * dy
+            if half2 < 0.0:
+                continue
+            half = math.sqrt(half2)
+            # columns j whose centre (c0 + j + 0.5) cell lies within half of the point
+            lo = min(max(math.ceil((pe - half) / cell_m - 0.5 - c0), 0), n_cols)
+            hi = min(max(math.floor((pe + half) / cell_m - 0.5 - c0) + 1, 0), n_cols)
+            if hi > lo:
+                s += prefix[i, hi] - prefix[i, lo]
+        out[p] = s
+    return out
 
 
 def refine(

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from fmon.core import airspace, avoidance, control, placement
+from fmon.core import airspace, avoidance, control, placement, refinement
 from fmon.core.aircraft import Pose
 from fmon.core.fire_map import FireMaps
 from fmon.core.grid import Grid, TiledCells
@@ -64,6 +64,9 @@ def step_kernels(brain: Brain) -> None:
         brain.maps.fire, brain.maps.augmentation, brain._times, brain._hold.copy(),
         np.zeros(len(nearby.table), dtype=np.int64),
     )  # fmt: skip
+    if brain.cfg.maps.priority:  # coverage refinement's disc sums (``formation.refine``)
+        refinement.marginal_shares(brain.maps.priority_windows, brain.cfg.maps.grid.cell_m,
+                                   refinement.candidates((0.0, 0.0), 1.0), [(1.0, 1.0)], 1.0)
     fire = brain._fire_grid if g.fire_safe_turns else None
     # the fire-safe and fenced turns' candidates, called from Python when a turn is refused
     cand = np.concatenate([[0.0], avoidance._TURN_STEPS * 0.3])
