@@ -65,8 +65,8 @@ def step_kernels(brain: Brain) -> None:
         np.zeros(len(nearby.table), dtype=np.int64),
     )  # fmt: skip
     if brain.cfg.maps.priority:  # coverage refinement's disc sums (``formation.refine``)
-        refinement.marginal_shares(brain.maps.priority_windows, brain.cfg.maps.grid.cell_m,
-                                   refinement.candidates((0.0, 0.0), 1.0), [(1.0, 1.0)], 1.0)
+        points = refinement.candidates((0.0, 0.0), 1.0)
+        refinement.marginal_shares(brain.maps.priority_windows, 10.0, points, [(1.0, 1.0)], 1.0)
     fire = brain._fire_grid if g.fire_safe_turns else None
     # the fire-safe and fenced turns' candidates, called from Python when a turn is refused
     cand = np.concatenate([[0.0], avoidance._TURN_STEPS * 0.3])
