@@ -10,7 +10,9 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from fmon import mission
 from fmon.core import guidance
+from fmon.core.brain import Brain, Pose
 from fmon.core.messages import UavState
 from fmon.core.neighbourhood import MAX_AGE_S, OUT_OF_FORMATION, Neighbourhood, StateBlock
 
@@ -106,3 +108,39 @@ def test_the_table_keeps_what_the_record_kept(steps, keep_blocks) -> None:
         assert list(zip(ids.tolist(), map(tuple, vas.tolist()), strict=True)) == [
             (s.uav, (s.va_east_m, s.va_north_m)) for s in near if s.mode not in OUT_OF_FORMATION
         ]  # fmt: skip
+
+
+FINITE = st.floats(-5e4, 5e4, allow_nan=False)
+SMALL = mission.load("small")
+BRAIN = Brain(0, SMALL.brain_config(1), np.zeros(SMALL.grid.shape, bool),
+              Pose(100.0, 100.0, 300.0, 0.0, 20.0))  # fmt: skip
+
+
+@settings(max_examples=100, deadline=None)
+@given(
+    t=st.floats(0.0, 1e5),
+    uavs=st.lists(
+        st.tuples(FINITE, FINITE, st.floats(0.0, 3000.0), st.floats(-4.0, 4.0),
+                  st.floats(0.0, 60.0), FINITE, FINITE, st.booleans(), st.booleans()),
+        min_size=1, max_size=6,
+    ),
+)  # fmt: skip
+def test_a_teams_block_is_the_block_of_the_brains_messages(t, uavs) -> None:
+    """``StateBlock.of_team`` (the engine's) gives the rows and the messages a block of the
+    messages of ``Brain.state`` gives, to the bit."""
+    messages, poses, extras = [], [], []
+    for uav, (e, n, alt, yaw, speed, va_e, va_n, patrolling, reserve) in enumerate(uavs):
+        brain, pose = BRAIN, Pose(e, n, alt, yaw, speed)
+        brain.uav, brain.va, brain.patrolling = uav, np.array([va_e, va_n]), patrolling
+        brain.roles.side.rank = 0 if reserve else None
+        extras.append(brain.state_extra())
+        brain._seq -= 1  # the same sequence number again, for the message
+        messages.append(brain.state(t, pose))
+        poses.append(pose)
+    ids = np.arange(len(uavs), dtype=np.int64)
+    team = StateBlock.of_team(t, ids, np.array(poses), np.array(extras, dtype=np.float64))
+    sent = StateBlock(messages)
+    assert team.rows.tobytes() == sent.rows.tobytes()
+    assert team.uav.tolist() == sent.uav.tolist()
+    assert team.top == sent.top
+    assert team.messages.tolist() == messages

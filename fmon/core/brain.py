@@ -336,3 +336,11 @@ class Brain:
             ),
             patrolling=self.patrolling, reserve=self.reserve is not None,
         )  # fmt: skip
+
+    def state_extra(self) -> tuple[int, float, float, bool, bool]:
+        """What ``state`` puts in a message beside the pose (``StateBlock.of_team``'s
+        ``EXTRA``: the offline engine sends a team's states as one block): its sequence
+        number (taken, as ``state`` takes it), VA, patrolling and reserve."""
+        self._seq += 1
+        return (self._seq, float(self.va[0]), float(self.va[1]), self.patrolling,
+                self.reserve is not None)  # fmt: skip

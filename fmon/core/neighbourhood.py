@@ -47,13 +47,17 @@ MAX_AGE_S = 5.0  #: dead reckoning runs a state on for at most this long
 
 
 class StateBlock:
-    """State messages as columns, one row per message (``MESSAGE_COLUMNS``)."""
+    """State messages as columns, one row per message (``MESSAGE_COLUMNS``).
 
-    __slots__ = ("messages", "rows", "top", "uav")
+    Made from the messages, or (the offline engine, ``of_team``) from the senders' numbers,
+    the messages then made only if asked for (``messages``): a brain reads the rows."""
+
+    __slots__ = ("_extra", "_messages", "rows", "top", "uav")
 
     def __init__(self, states: Sequence[UavState]) -> None:
-        self.messages = np.empty(len(states), dtype=object)  #: the messages themselves
-        self.messages[:] = list(states)
+        self._messages: npt.NDArray[np.object_] | None = np.empty(len(states), dtype=object)
+        self._messages[:] = list(states)
+        self._extra = np.zeros((0, 0))  #: for a block made ``of_team``
         self.uav = np.array([s.uav for s in states], dtype=np.int64)
         self.top = max((s.uav for s in states), default=0)  #: the highest UAV id
         self.rows = np.array(
@@ -62,8 +66,59 @@ class StateBlock:
             dtype=np.float64,
         ).reshape(len(states), MESSAGE_COLUMNS)  # fmt: skip
 
+    @classmethod
+    def of_team(
+        cls, t: float, uav: npt.NDArray[np.int64], pose: npt.NDArray[np.float64],
+        extra: npt.NDArray[np.float64],
+    ) -> StateBlock:  # fmt: skip
+        """The block of the messages ``Brain.state`` would send at ``t`` (the same numbers),
+        from the senders' ids, (K, 5) poses (east, north, alt, yaw, speed) and (K, 5)
+        ``EXTRA`` (sequence number, VA east, north, patrolling, reserve)."""
+        block = cls.__new__(cls)
+        block._messages, block._extra = None, np.concatenate([pose[:, 2:], extra], axis=1)
+        block.uav = uav
+        block.top = int(uav.max()) if len(uav) else 0
+        block.rows = _team_rows(t, pose, extra)
+        return block
+
+    @property
+    def messages(self) -> npt.NDArray[np.object_]:
+        """The messages themselves (made from the rows once, for a block made ``of_team``)."""
+        if self._messages is None:
+            made = np.empty(len(self), dtype=object)
+            made[:] = [
+                UavState(uav=u, seq=int(seq), t=r[T], east_m=r[EAST], north_m=r[NORTH], alt_m=alt,
+                         yaw_rad=r[YAW], speed_m_s=speed, vel_east_m_s=r[VEL_EAST],
+                         vel_north_m_s=r[VEL_NORTH], va_east_m=r[VA_EAST], va_north_m=r[VA_NORTH],
+                         phase_rad=r[PHASE], patrolling=bool(patrolling), reserve=bool(reserve))
+                for u, r, (alt, _, speed, seq, _, _, patrolling, reserve) in zip(
+                    self.uav.tolist(), self.rows.tolist(), self._extra.tolist(), strict=True
+                )
+            ]  # fmt: skip
+            self._messages = made
+        return self._messages
+
     def __len__(self) -> int:
         return len(self.uav)
+
+
+#: ``StateBlock.of_team``'s extra columns
+EXTRA = ("seq", "va_east_m", "va_north_m", "patrolling", "reserve")
+
+
+@numba.njit(cache=True, nogil=True)
+def _team_rows(t, pose, extra):
+    """``StateBlock.of_team``'s rows: ``Brain.state``'s arithmetic (``guidance.polar_angle``)."""
+    rows = np.empty((pose.shape[0], MESSAGE_COLUMNS))
+    for k in range(pose.shape[0]):
+        east, north, yaw, speed = pose[k, 0], pose[k, 1], pose[k, 3], pose[k, 4]
+        va_east, va_north = extra[k, 1], extra[k, 2]
+        rows[k, T], rows[k, EAST], rows[k, NORTH] = t, east, north
+        rows[k, VEL_EAST], rows[k, VEL_NORTH] = speed * math.cos(yaw), speed * math.sin(yaw)
+        rows[k, YAW] = yaw
+        rows[k, PHASE] = math.atan2(north - va_north, east - va_east)
+        rows[k, VA_EAST], rows[k, VA_NORTH], rows[k, IN_FORMATION] = va_east, va_north, 1.0
+    return rows
 
 
 class Neighbourhood:

@@ -24,6 +24,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from fmon.core.cadence import Inbox
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
@@ -86,18 +87,23 @@ class MemoryBus:
         self._send(t, (to for to in range(self.n) if to != snap.uav), snap)
 
     def publish_states(
-        self, t: float, states: list[UavState], positions: list[tuple[float, float]]
-    ) -> None:
+        self, t: float, states: list[UavState], positions: npt.ArrayLike
+    ) -> None:  # fmt: skip
         """Send each state to every other UAV within ``state_range_m`` of its sender;
-        ``positions`` are the receivers' (one per UAV). One distance matrix for them all."""
-        if not states:
+        ``positions`` are the receivers' (N, 2) east, north (one per UAV)."""
+        if states:
+            self.publish_block(t, StateBlock(states), positions)
+
+    def publish_block(self, t: float, block: StateBlock, positions: npt.ArrayLike) -> None:
+        """``publish_states`` of a block of states (``StateBlock.of_team``: the engine's
+        way). One distance matrix for them all."""
+        if not len(block):
             return
-        block = StateBlock(states)
         to = np.asarray(positions, dtype=np.float64)
         east, north = block.rows[:, EAST], block.rows[:, NORTH]
         near = np.hypot(to[None, :, 0] - east[:, None], to[None, :, 1] - north[:, None])
         ok = near < self.state_range_m
-        ok[np.arange(len(states)), block.uav] = False  # not to its sender
+        ok[np.arange(len(block)), block.uav] = False  # not to its sender
         if self._direct:  # each receiver: the block, and the rows in its range
             held, at = self._msgs[_BLOCKS], self._times[_BLOCKS]
             for receiver, column in enumerate(np.ascontiguousarray(ok.T)):
@@ -108,7 +114,7 @@ class MemoryBus:
             self._in_order = self._in_order and t >= self._newest
             self._newest = max(self._newest, t)
             return
-        for state, row in zip(states, ok, strict=True):
+        for state, row in zip(block.messages.tolist(), ok, strict=True):
             self._send(t, np.flatnonzero(row).tolist(), state)
 
     def collect(self, t: float) -> list[Inbox]:

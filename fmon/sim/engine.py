@@ -24,6 +24,7 @@ from fmon.core.brain import Brain, Pose, own_maps
 from fmon.core.cadence import Cadence, observe
 from fmon.core.fire_map import FireMaps
 from fmon.core.guidance import THRUST_NOMINAL
+from fmon.core.neighbourhood import EXTRA, StateBlock
 from fmon.core.run_result import RunResult, is_frame
 from fmon.mission import Mission
 from fmon.ports.memory_bus import Faults, MemoryBus
@@ -293,12 +294,17 @@ class Engine:
                 if not self.gone[i]:
                     self.bus.publish_map(t, brain.snapshot(t))
         if cadence.state_due(k):
-            states = [
-                brain.state(t, poses[i]) for i, brain in enumerate(self.brains) if not self.gone[i]
-            ]  # fmt: skip
-            self.bus.publish_states(t, states, [(p.east_m, p.north_m) for p in poses])
+            self.bus.publish_block(t, self._states(t), self.planes.pos)
         self.conflicts.update(conflict_pairs)
         self._commands = (roll, pitch, thrust)
+
+    def _states(self, t: float) -> StateBlock:
+        """The state messages of the UAVs still in the mission at ``t``, as one block (the
+        numbers of ``Brain.state``'s)."""
+        s, ids = self.planes, np.arange(self.n) if self.live is None else self.live
+        pose = np.stack([s.east_m, s.north_m, s.alt_m, s.yaw_rad, s.speed_m_s], axis=1)[ids]
+        extra = np.array([self.brains[i].state_extra() for i in ids.tolist()], dtype=np.float64)
+        return StateBlock.of_team(t, ids, pose, extra.reshape(len(ids), len(EXTRA)))
 
     def _safety(self) -> None:
         """Collisions (pairs closer than 2 r_s) and the closest approach, every control step,
