@@ -103,6 +103,8 @@ class Engine:
         self._operation = m.operation_area if m.area.operation_polygons else None
         self.airspeed = metrics.AirspeedLog(self.plane.airframe_min_m_s)
         self._nobody_gone = np.zeros(self.n, dtype=np.bool_)
+        # the states' kernel compiled (or loaded) before the run's clock starts
+        StateBlock.of_team(0.0, np.zeros(1, np.int64), np.zeros((1, 5)), np.zeros((1, len(EXTRA))))
 
     def _plan_losses(self, lost: dict[int, float], plane: str) -> None:
         if any(not 0 <= i < self.n for i in lost):
