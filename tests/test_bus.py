@@ -3,6 +3,9 @@ lists must be what the time-ordered queue delivers."""
 
 from __future__ import annotations
 
+import math
+
+import msgspec
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -52,3 +55,22 @@ def test_direct_delivery_equals_the_queue(actions, monotone) -> None:
 def _lists(inboxes: list[Inbox]) -> list[tuple[list, list, list]]:
     """Each inbox's messages by kind, its state blocks' rows as their messages."""
     return [(box.fire, box.state_messages(), box.maps) for box in inboxes]
+
+
+XY = st.tuples(st.floats(-3000.0, 3000.0), st.floats(-3000.0, 3000.0))
+
+
+@settings(max_examples=200, deadline=None)
+@given(senders=st.lists(st.tuples(st.integers(0, N - 1), XY), min_size=1, max_size=6),
+       receivers=st.lists(XY, min_size=N, max_size=N), direct=st.booleans())  # fmt: skip
+def test_a_state_reaches_the_others_within_range(senders, receivers, direct) -> None:
+    """Each receiver gets the states of the senders closer than the range, not its own."""
+    bus = MemoryBus(N, 1500.0)
+    bus._direct = direct
+    states = [msgspec.structs.replace(_state(uav, k, 1.0, e), north_m=n)
+              for k, (uav, (e, n)) in enumerate(senders)]  # fmt: skip
+    bus.publish_states(1.0, states, receivers)
+    for to, box in enumerate(bus.collect(1.0)):
+        want = [s for s in states if s.uav != to and math.hypot(
+            s.east_m - receivers[to][0], s.north_m - receivers[to][1]) < 1500.0]  # fmt: skip
+        assert box.state_messages() == want

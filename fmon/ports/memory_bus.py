@@ -23,6 +23,7 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -57,6 +58,8 @@ class MemoryBus:
         self._times: list[list[list[float]]] = self._empty()
         self._newest = -math.inf  #: latest sending time held (-inf: nothing held)
         self._in_order = True  #: every list is in time order (the engine's way)
+        one = np.zeros(1)  # the range kernel loaded before any clock runs
+        _reach(one, one, np.zeros(1, np.int64), np.zeros((1, 2)), 1.0)
 
     def _send(
         self, t: float, receivers: Iterable[int], msg: FireDelta | UavState | MapSnapshot
@@ -96,24 +99,23 @@ class MemoryBus:
 
     def publish_block(self, t: float, block: StateBlock, positions: npt.ArrayLike) -> None:
         """``publish_states`` of a block of states (``StateBlock.of_team``: the engine's
-        way). One distance matrix for them all."""
+        way); ``positions``: the receivers' (N, 2) east, north."""
         if not len(block):
             return
-        to = np.asarray(positions, dtype=np.float64)
-        east, north = block.rows[:, EAST], block.rows[:, NORTH]
-        near = np.hypot(to[None, :, 0] - east[:, None], to[None, :, 1] - north[:, None])
-        ok = near < self.state_range_m
-        ok[np.arange(len(block)), block.uav] = False  # not to its sender
+        to = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
+        east, north = (np.ascontiguousarray(block.rows[:, k]) for k in (EAST, NORTH))
+        start, rows = _reach(east, north, block.uav, to, float(self.state_range_m))
         if self._direct:  # each receiver: the block, and the rows in its range
             held, at = self._msgs[_BLOCKS], self._times[_BLOCKS]
-            for receiver, column in enumerate(np.ascontiguousarray(ok.T)):
-                senders = np.flatnonzero(column)
-                if senders.size:
-                    held[receiver].append((block, senders))
-                    at[receiver].append(t)
+            bounds = start.tolist()
+            for receiver in np.flatnonzero(start[1:] > start[:-1]).tolist():
+                held[receiver].append((block, rows[bounds[receiver] : bounds[receiver + 1]]))
+                at[receiver].append(t)
             self._in_order = self._in_order and t >= self._newest
             self._newest = max(self._newest, t)
             return
+        ok = np.zeros((len(block), len(to)), dtype=np.bool_)  # sender -> receivers
+        ok[rows, np.repeat(np.arange(len(to)), np.diff(start))] = True
         for state, row in zip(block.messages.tolist(), ok, strict=True):
             self._send(t, np.flatnonzero(row).tolist(), state)
 
@@ -179,6 +181,24 @@ class MemoryBus:
             )  # fmt: skip
         if not any(at for at_kind in self._times for at in at_kind):
             self._newest, self._in_order = -math.inf, True
+
+
+@numba.njit(cache=True, nogil=True)
+def _reach(east, north, uav, to, range_m):
+    """Which senders at (``east``, ``north``) each receiver at a row of ``to`` hears: those
+    closer than ``range_m``, not itself. By receiver, as ``rows[start[r]:start[r + 1]]``
+    (the senders' rows, in order)."""
+    start = np.zeros(to.shape[0] + 1, dtype=np.int64)
+    rows = np.empty(east.shape[0] * to.shape[0], dtype=np.int64)
+    k = 0
+    for r in range(to.shape[0]):
+        start[r] = k
+        for s in range(east.shape[0]):
+            if uav[s] != r and math.hypot(to[r, 0] - east[s], to[r, 1] - north[s]) < range_m:
+                rows[k] = s
+                k += 1
+    start[to.shape[0]] = k
+    return start, rows[:k]
 
 
 def _take_due(held_kind: list[list], at_kind: list[list[float]], to: int, t: float) -> list:
