@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fmon import mission
-from fmon.core import dilation, placement
+from fmon.core import dilation, metrics, placement
 from fmon.core.fire_map import FireMaps
 from fmon.core.grid import Grid
 from fmon.core.kernels import (
@@ -82,6 +84,44 @@ def test_any_delta_sequence_equals_recompute(deltas, start, uav, counts) -> None
     for on, off in deltas:
         maps.apply(on, off)
         _assert_matches_scratch(maps)
+
+
+hostile = st.one_of(cells, st.integers(-5, -1), st.integers(GRID.size, GRID.size + 5))
+
+
+@settings(max_examples=150, deadline=None)
+@given(deltas=st.lists(st.tuples(st.lists(hostile, max_size=25), st.lists(cells, max_size=10)),
+                       max_size=8),
+       start=st.lists(cells, max_size=40), spread_only=st.booleans())  # fmt: skip
+def test_deltas_applied_as_one_update_equal_them_in_turn(deltas, start, spread_only) -> None:
+    """``apply_each``: the maps, the fire's tally and the observer's counts of applying the
+    deltas one by one (a delta with an id outside the grid refused, as ``apply`` does)."""
+    if spread_only:
+        deltas = [(on, []) for on, _ in deltas]
+    initial = np.zeros(GRID.shape, dtype=bool)
+    initial.reshape(-1)[start] = True
+    truth = np.zeros(GRID.shape, dtype=bool)
+    truth.reshape(-1)[::7] = True
+    one, each = (FireMaps(GRID, RADII, initial) for _ in range(2))
+    counts = []
+    for maps in (one, each):
+        watch = metrics.Disagreement(truth, [maps.fire])
+        maps.observer = functools.partial(watch.map_changed, 0)
+        counts.append(watch)
+    refused = 0
+    for on, off in deltas:
+        try:
+            one.apply(on, off)
+        except ValueError:
+            refused += 1
+    assert each.apply_each(deltas) == refused
+    for name in ("fire", "augmentation", "va_area", "priority"):
+        assert np.array_equal(getattr(each, name), getattr(one, name)), name
+    assert each.augmentation_cells == one.augmentation_cells
+    assert each.fire_cells == one.fire_cells
+    assert each.centre_m() == one.centre_m()
+    assert counts[1].counts == counts[0].counts
+    _assert_matches_scratch(each)
 
 
 @settings(max_examples=60, deadline=None)

@@ -133,13 +133,8 @@ class Brain:
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
-        for delta in obs.fire_deltas:
-            if delta.uav == self.uav:
-                continue
-            try:
-                self.maps.apply(delta.on, delta.off)
-            except ValueError:
-                continue  # ids outside this mission's grid: a message for another mission
+        # as one update; ids outside this mission's grid: a message for another mission, left
+        self.maps.apply_each([(d.on, d.off) for d in obs.fire_deltas if d.uav != self.uav])
         # the newest by its time, not its sequence number: an agent that restarts counts from
         # a new start, and the mesh's admission bounds a sender's time by ours
         for block, senders in obs.state_blocks:

@@ -29,7 +29,7 @@ Pure: numpy, OpenCV and numba arithmetic only.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -278,6 +278,37 @@ class FireMaps:
         if self.observer is not None:
             self.observer(on, off)
         return on, off
+
+    def apply_each(self, changes: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]]) -> int:
+        """``apply`` of each (on, off) in turn, as one update: the maps and the observer's
+        counts of the changes' net effect, which is what they end in (for each cell, the
+        last change naming it decides: off over on within a change). A change with ids
+        outside the grid is left out, as ``apply`` refuses it; returns how many were."""
+        if not changes:
+            return 0
+        ons = [np.asarray(on, dtype=np.int64).reshape(-1) for on, _ in changes]
+        offs = [np.asarray(off, dtype=np.int64).reshape(-1) for _, off in changes]
+        every = np.concatenate([*ons, *offs, np.zeros(1, np.int64)])
+        left_out = 0
+        if every.min() < 0 or every.max() >= self.grid.size:  # rare: find the culprits
+            keep = [k for k in range(len(changes)) if self._in_grid(ons[k], offs[k])]
+            left_out = len(changes) - len(keep)
+            ons, offs = [ons[k] for k in keep], [offs[k] for k in keep]
+        if not ons:
+            return left_out
+        if not any(off.size for off in offs):  # the fire only spread: the union
+            self.apply(np.concatenate(ons))
+            return left_out
+        named = [a for on, off in zip(ons, offs, strict=True) for a in (on, off)]
+        ids = np.concatenate(named)
+        lit = np.repeat(np.tile([True, False], len(ons)), [a.size for a in named])
+        cells, last = np.unique(ids[::-1], return_index=True)  # the last naming of each
+        final = lit[::-1][last]
+        self.apply(cells[final], cells[~final])
+        return left_out
+
+    def _in_grid(self, *ids: npt.NDArray[np.int64]) -> bool:
+        return all(a.size == 0 or (a.min() >= 0 and a.max() < self.grid.size) for a in ids)
 
     def _valid(self, ids: npt.ArrayLike) -> npt.NDArray[np.int64]:
         a = np.asarray(ids, dtype=np.int64).reshape(-1)
