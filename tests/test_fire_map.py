@@ -86,6 +86,29 @@ def test_any_delta_sequence_equals_recompute(deltas, start, uav, counts) -> None
         _assert_matches_scratch(maps)
 
 
+@settings(max_examples=100, deadline=None)
+@given(seeds=st.lists(cells, min_size=1, max_size=4), steps=st.integers(1, 12),
+       p=st.floats(0.05, 0.9), seed=st.integers(0, 2**32 - 1), uav=st.booleans())  # fmt: skip
+def test_a_spreading_front_equals_recompute(seeds, steps, p, seed, uav) -> None:
+    """Cells coming on fire beside fire (the front's, in every direction: the cells whose
+    disc ``or_discs`` takes as the far edge only), a step at a time, with isolated ones."""
+    rng = np.random.default_rng(seed)
+    maps = FireMaps(GRID, RADII, None, priority=not uav)
+    maps.apply(seeds)
+    for _ in range(steps):
+        fire = maps.fire
+        beside = np.zeros_like(fire)
+        beside[1:] |= fire[:-1]
+        beside[:-1] |= fire[1:]
+        beside[:, 1:] |= fire[:, :-1]
+        beside[:, :-1] |= fire[:, 1:]
+        front = np.flatnonzero((beside & ~fire).reshape(-1))
+        on = front[rng.random(front.size) < p]
+        lone = rng.integers(0, GRID.size, 2)
+        maps.apply(np.concatenate([on, lone]))
+        _assert_matches_scratch(maps)
+
+
 hostile = st.one_of(cells, st.integers(-5, -1), st.integers(GRID.size, GRID.size + 5))
 
 

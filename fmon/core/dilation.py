@@ -5,7 +5,8 @@ covers the columns ``-w[dr + h] .. w[dr + h]`` (``half_widths``). The disc is sy
 under reflection and transposition, so the same widths serve its columns.
 
 * ``or_discs`` sets every cell within the disc of each given cell (the incremental update
-  of a dilated map when cells come on fire), and counts the cells it turned True;
+  of a dilated map when cells come on fire), and counts the cells it turned True; beside a
+  fire cell, only the disc's far edge can be new;
   ``add_discs`` adds or takes one there (a count map's update).
 * ``count_gradient`` is the central difference of the fire-cell count under the disc at a
   cell, east and north, without a count map: ``count(r, c + 1) - count(r, c - 1)`` keeps
@@ -34,6 +35,8 @@ def half_widths(kernel: npt.NDArray[np.uint8]) -> npt.NDArray[np.int64]:
     rows = kernel.astype(bool)
     if kernel.shape != (2 * h + 1, 2 * h + 1) or not rows[:, h].all():
         raise ValueError("not a disc kernel of odd size with every row through its centre")
+    if not (np.array_equal(rows, rows.T) and np.array_equal(rows, rows[::-1, ::-1])):
+        raise ValueError("not a disc kernel: asymmetric (or_discs reads it by rows and columns)")
     widths = rows.sum(axis=1) // 2
     return np.ascontiguousarray(widths, dtype=np.int64)
 
@@ -59,20 +62,75 @@ def _spans(
 @_jit
 def or_discs(
     near: npt.NDArray[np.bool_], rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64],
-    widths: npt.NDArray[np.int64],
+    widths: npt.NDArray[np.int64], fire: npt.NDArray[np.bool_],
 ) -> int:  # fmt: skip
     """Set True every cell of ``near`` within the disc of ``widths`` round each (row, col),
-    clipped to the grid; returns how many cells turned True."""
+    clipped to the grid; returns how many cells turned True.
+
+    ``fire``: the map ``near`` dilates, the given cells already set in it (cells just come
+    on fire), every other fire cell's disc already in ``near``. A given cell beside a fire
+    cell whose disc is in needs only its disc's edge on the far side: the disc of (r, c)
+    lies in that of (r, c - 1) but for the last cell of each row, (r + d, c + w_d), and
+    likewise by columns (the disc is symmetric under transposition), 2h + 1 cells instead
+    of the disc's ~3h^2: a spreading front's cells all have such a neighbour. With the
+    cells in row-major order, the neighbour before a cell (left, above) is in ``near``
+    whether old or given; one after it only if old (not given)."""
+    n_rows, n_cols = near.shape
+    h = widths.shape[0] // 2
+    ids = rows * n_cols + cols
+    ordered = True
+    for k in range(1, ids.shape[0]):
+        ordered = ordered and ids[k] > ids[k - 1]
     spans = np.empty((widths.shape[0], 3), dtype=np.int64)
     turned = 0
     for k in range(rows.shape[0]):
-        for s in range(_spans(rows[k], cols[k], widths, near.shape[0], near.shape[1], spans)):
-            i = spans[s, 0]
-            for j in range(spans[s, 1], spans[s, 2]):
-                if not near[i, j]:
-                    near[i, j] = True
-                    turned += 1
+        r, c = rows[k], cols[k]
+        side = _dilated_side(fire, ids, k, r, c) if ordered else 0
+        if side == 0:  # the whole disc
+            for s in range(_spans(r, c, widths, n_rows, n_cols, spans)):
+                i = spans[s, 0]
+                for j in range(spans[s, 1], spans[s, 2]):
+                    if not near[i, j]:
+                        near[i, j] = True
+                        turned += 1
+            continue
+        for d in range(-h, h + 1):  # the edge away from the dilated neighbour
+            w = widths[d + h]
+            if side == 1:
+                i, j = r + d, c + w
+            elif side == 2:
+                i, j = r + w, c + d
+            elif side == 3:
+                i, j = r + d, c - w
+            else:
+                i, j = r - w, c + d
+            if 0 <= i < n_rows and 0 <= j < n_cols and not near[i, j]:
+                near[i, j] = True
+                turned += 1
     return turned
+
+
+@_jit
+def _dilated_side(fire, ids, k, r, c):
+    """``or_discs``: which neighbour of given cell ``k`` at (r, c) has its disc in ``near``
+    already: 1 left, 2 above, 3 right, 4 below, 0 none."""
+    n_rows, n_cols = fire.shape
+    if c > 0 and fire[r, c - 1]:
+        return 1
+    if r > 0 and fire[r - 1, c]:
+        return 2
+    if (
+        c + 1 < n_cols
+        and fire[r, c + 1]
+        and not (k + 1 < ids.shape[0] and ids[k + 1] == ids[k] + 1)
+    ):
+        return 3
+    if r + 1 < n_rows and fire[r + 1, c]:
+        below = ids[k] + n_cols
+        at = np.searchsorted(ids, below)
+        if not (at < ids.shape[0] and ids[at] == below):
+            return 4
+    return 0
 
 
 @_jit

@@ -333,7 +333,7 @@ class FireMaps:
             return
         rows, cols = self.grid.rowcol(on)
         for name, near in self._near.items():
-            turned = dilation.or_discs(near, rows, cols, self._widths[name])
+            turned = dilation.or_discs(near, rows, cols, self._widths[name], self._fire)
             if name == "augmentation":
                 self._aug_cells += turned
         if self._va_counts.size:

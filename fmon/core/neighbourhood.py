@@ -189,10 +189,7 @@ class Neighbourhood:
         of the peers gone silent that are still obstacles, by UAV (``failsafe.orphans_near``;
         read-only, kept until a peer falls silent or is heard again)."""
         if self._silent_rows is None:
-            ids = np.flatnonzero(self.silent)
-            rows = np.empty((ids.size, 6))
-            rows[:, 0] = ids
-            rows[:, 1:] = self.table[ids][:, [T, EAST, NORTH, VEL_EAST, VEL_NORTH]]
+            rows = _silent_table(self.table, self.silent)
             rows.flags.writeable = False
             self._silent_rows = rows
         return self._silent_rows
@@ -311,6 +308,20 @@ def _formation_pass(table, order, count, east, north, radius, out_idx, out):
         out_idx[m], out[m, 0], out[m, 1] = i, table[i, VA_EAST], table[i, VA_NORTH]
         m += 1
     return m
+
+
+@numba.njit(cache=True, nogil=True)
+def _silent_table(table, silent):
+    """``Neighbourhood.silent_rows``: the rows of the ``silent`` peers, by UAV."""
+    rows = np.empty((np.count_nonzero(silent), 6))
+    k = 0
+    for i in range(silent.shape[0]):
+        if silent[i]:
+            rows[k, 0] = i
+            rows[k, 1], rows[k, 2], rows[k, 3] = table[i, T], table[i, EAST], table[i, NORTH]
+            rows[k, 4], rows[k, 5] = table[i, VEL_EAST], table[i, VEL_NORTH]
+            k += 1
+    return rows
 
 
 @numba.njit(cache=True, nogil=True)
