@@ -24,7 +24,8 @@ MAP_PERIOD_S = 5.0  #: seconds between a UAV's whole-map snapshots to its peers 
 
 @dataclass(slots=True)
 class Inbox:
-    """What reached one UAV since its last step, by kind."""
+    """What reached one UAV since its last step, by kind (its lists are read, never changed,
+    by their readers: an empty one may be shared)."""
 
     fire: list[FireDelta] = field(default_factory=list)
     states: list[UavState] = field(default_factory=list)

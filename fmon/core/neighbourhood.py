@@ -243,6 +243,24 @@ def _closer(de, dn, radius):
 
 
 @numba.njit(cache=True, nogil=True)
+def in_range(east, north, uav, to, range_m):
+    """Which senders at (``east``, ``north``) each receiver at a row of ``to`` hears: those
+    closer than ``range_m``, not itself (the offline bus's delivery of state messages). By
+    receiver, as ``rows[start[r]:start[r + 1]]`` (the senders' rows, in order)."""
+    start = np.zeros(to.shape[0] + 1, dtype=np.int64)
+    rows = np.empty(east.shape[0] * to.shape[0], dtype=np.int64)
+    k = 0
+    for r in range(to.shape[0]):
+        start[r] = k
+        for s in range(east.shape[0]):
+            if uav[s] != r and _closer(to[r, 0] - east[s], to[r, 1] - north[s], range_m):
+                rows[k] = s
+                k += 1
+    start[to.shape[0]] = k
+    return start, rows[:k]
+
+
+@numba.njit(cache=True, nogil=True)
 def near_pass(table, order, count, east, north, radius, t, own_phase, out_idx, out):
     """``Neighbourhood.near`` in one pass: fills ``out_idx`` (UAVs), ``out``; returns
     (M, the mean phase)."""

@@ -23,13 +23,12 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-import numba
 import numpy as np
 import numpy.typing as npt
 
 from fmon.core.cadence import Inbox
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
-from fmon.core.neighbourhood import EAST, NORTH, StateBlock
+from fmon.core.neighbourhood import EAST, NORTH, StateBlock, in_range
 from fmon.ports.protocols import Clock, PeerMessage
 
 
@@ -52,14 +51,14 @@ class MemoryBus:
         self._queue: list[tuple[float, int, int, FireDelta | UavState | MapSnapshot]] = []
         self._order = itertools.count()
         self._direct = self.faults == Faults()
-        #: without faults: per kind (``_KIND``, then the state blocks), per receiver, the
-        #: messages in sending order and their sending times
-        self._msgs: list[list[list]] = self._empty()
-        self._times: list[list[list[float]]] = self._empty()
+        #: without faults: per kind (``_KIND``, then the state blocks), per receiver that has
+        #: any, the messages in sending order and their sending times
+        self._msgs: list[dict[int, list]] = self._empty()
+        self._times: list[dict[int, list[float]]] = self._empty()
         self._newest = -math.inf  #: latest sending time held (-inf: nothing held)
         self._in_order = True  #: every list is in time order (the engine's way)
         one = np.zeros(1)  # the range kernel loaded before any clock runs
-        _reach(one, one, np.zeros(1, np.int64), np.zeros((1, 2)), 1.0)
+        in_range(one, one, np.zeros(1, np.int64), np.zeros((1, 2)), 1.0)
 
     def _send(
         self, t: float, receivers: Iterable[int], msg: FireDelta | UavState | MapSnapshot
@@ -69,8 +68,8 @@ class MemoryBus:
             kind = _KIND[type(msg)]
             held, at = self._msgs[kind], self._times[kind]
             for to in receivers:
-                held[to].append(msg)
-                at[to].append(t)
+                held.setdefault(to, []).append(msg)
+                at.setdefault(to, []).append(t)
             self._in_order = self._in_order and t >= self._newest
             self._newest = max(self._newest, t)
             return
@@ -104,13 +103,15 @@ class MemoryBus:
             return
         to = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 2)
         east, north = (np.ascontiguousarray(block.rows[:, k]) for k in (EAST, NORTH))
-        start, rows = _reach(east, north, block.uav, to, float(self.state_range_m))
+        start, rows = in_range(east, north, block.uav, to, float(self.state_range_m))
         if self._direct:  # each receiver: the block, and the rows in its range
             held, at = self._msgs[_BLOCKS], self._times[_BLOCKS]
             bounds = start.tolist()
             for receiver in np.flatnonzero(start[1:] > start[:-1]).tolist():
-                held[receiver].append((block, rows[bounds[receiver] : bounds[receiver + 1]]))
-                at[receiver].append(t)
+                held.setdefault(receiver, []).append(
+                    (block, rows[bounds[receiver] : bounds[receiver + 1]])
+                )
+                at.setdefault(receiver, []).append(t)
             self._in_order = self._in_order and t >= self._newest
             self._newest = max(self._newest, t)
             return
@@ -126,7 +127,15 @@ class MemoryBus:
             fire, states, maps, blocks = self._msgs
             self._msgs, self._times = self._empty(), self._empty()
             self._newest, self._in_order = -math.inf, True
-            return [Inbox(fire[to], states[to], maps[to], None, blocks[to]) for to in range(self.n)]
+            nothing: list = []  # read only, shared by the inboxes without a kind
+            return [
+                Inbox(fire.get(to, nothing), states.get(to, nothing), maps.get(to, nothing), None,
+                      blocks.get(to, nothing))
+                for to in range(self.n)
+            ]  # fmt: skip
+        if self._direct and self._newest == -math.inf and not self._queue:  # nothing held
+            nothing: list = []
+            return [Inbox(nothing, nothing, nothing, None, nothing) for _ in range(self.n)]
         inbox = [Inbox() for _ in range(self.n)]
         if self._direct:
             self._collect_direct(t, inbox)
@@ -162,8 +171,8 @@ class MemoryBus:
         every UAV's position for the range of state messages (default: all at one point)."""
         return BusEndpoint(self, uav, clock, positions or (lambda: [(0.0, 0.0)] * self.n))
 
-    def _empty(self) -> list[list[list]]:
-        return [[[] for _ in range(self.n)] for _ in range(len(_KIND) + 1)]
+    def _empty(self) -> list[dict[int, list]]:
+        return [{} for _ in range(len(_KIND) + 1)]
 
     def _collect_direct(self, t: float, inbox: list[Inbox]) -> None:
         """The queue's order without the queue (``collect`` hands over lists sent in time
@@ -179,35 +188,20 @@ class MemoryBus:
             box.fire, box.states, box.maps, box.state_blocks = (
                 taken_kind[to] for taken_kind in taken
             )  # fmt: skip
-        if not any(at for at_kind in self._times for at in at_kind):
+        if not any(at for at_kind in self._times for at in at_kind.values()):
             self._newest, self._in_order = -math.inf, True
 
 
-@numba.njit(cache=True, nogil=True)
-def _reach(east, north, uav, to, range_m):
-    """Which senders at (``east``, ``north``) each receiver at a row of ``to`` hears: those
-    closer than ``range_m``, not itself. By receiver, as ``rows[start[r]:start[r + 1]]``
-    (the senders' rows, in order)."""
-    start = np.zeros(to.shape[0] + 1, dtype=np.int64)
-    rows = np.empty(east.shape[0] * to.shape[0], dtype=np.int64)
-    k = 0
-    for r in range(to.shape[0]):
-        start[r] = k
-        for s in range(east.shape[0]):
-            if uav[s] != r and math.hypot(to[r, 0] - east[s], to[r, 1] - north[s]) < range_m:
-                rows[k] = s
-                k += 1
-    start[to.shape[0]] = k
-    return start, rows[:k]
-
-
-def _take_due(held_kind: list[list], at_kind: list[list[float]], to: int, t: float) -> list:
+def _take_due(
+    held_kind: dict[int, list], at_kind: dict[int, list[float]], to: int, t: float
+) -> list:  # fmt: skip
     """Receiver ``to``'s messages of one kind sent by ``t``, stably by time; the later
     ones stay held."""
-    held, at = held_kind[to], at_kind[to]
+    held, at = held_kind.pop(to, []), at_kind.pop(to, [])
     due = sorted((i for i, s in enumerate(at) if s <= t), key=at.__getitem__)
     later = [i for i, s in enumerate(at) if s > t]
-    held_kind[to], at_kind[to] = [held[i] for i in later], [at[i] for i in later]
+    if later:
+        held_kind[to], at_kind[to] = [held[i] for i in later], [at[i] for i in later]
     return [held[i] for i in due]
 
 
