@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from fmon import mission
 from fmon.core import placement, standoff
@@ -204,3 +206,24 @@ def test_depths_of_many_points_are_each_ones_depth() -> None:
     each = [prof.depth(tuple(q)) for q in at.tolist()]
     assert prof.depths(at[:, 0], at[:, 1]) == pytest.approx(each, abs=1e-9)
     assert len(set(np.round(each, 3).tolist())) > 100  # the points are not all alike
+
+
+def _numpy_ranks(ids, at, prof, cap, target_m) -> dict[int, int]:
+    """The ranking by numpy: depth steps from ``Profile.depths``, ``np.lexsort``."""
+    steps = np.round((prof.depths(at[:, 0], at[:, 1]) - target_m) / standoff.DEPTH_STEP_M)
+    order = np.lexsort((ids, steps))  # by depth step, then UAV id
+    return {k: rank for rank, k in enumerate(ids[order[cap:]].tolist())}
+
+
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 40), cap=st.integers(0, 45),
+       spread=st.sampled_from([10.0, 200.0, 3000.0]))  # fmt: skip
+def test_the_compiled_ranking_is_numpys(seed, m, cap, spread) -> None:
+    """Many members at one depth step (ties broken by id), and members far apart."""
+    rng = np.random.default_rng(seed)
+    fire = np.zeros((60, 60), dtype=bool)
+    fire[20:40, 15:45] = True
+    prof = standoff.profile(fire, 10.0, (300.0, 300.0))
+    ids = rng.permutation(300)[:m].astype(np.int64)
+    at = 300.0 + rng.normal(size=(m, 2)) * spread
+    assert standoff.ranks_of(ids, at, prof, cap, 200.0) == _numpy_ranks(ids, at, prof, cap, 200.0)

@@ -83,14 +83,14 @@ class Roles:
             return None
         prof = self._fire_profile(t, maps)
         ids, vas = known
-        ranks = standoff.ranks_of(
+        rank = standoff.ranks(
             np.concatenate(([self.uav], ids)).astype(np.int64), np.vstack((q, vas)), prof, cap,
             f.reserve_depth_m,
-        )  # fmt: skip
-        if self.side.judge(ranks.get(self.uav)) is None:
+        ).tolist()  # fmt: skip
+        if self.side.judge(None if rank[0] < 0 else rank[0]) is None:
             return None
-        reserve = [(j, (e, n)) for j, (e, n) in zip(ids.tolist(), vas.tolist(), strict=True)
-                   if j in ranks]  # fmt: skip
+        reserve = [(j, (e, n)) for j, (e, n), r in zip(ids.tolist(), vas.tolist(), rank[1:],
+                                                     strict=True) if r >= 0]  # fmt: skip
         placed, vel = standoff.hold(
             self.uav, q, prof, f.reserve_depth_m, reserve, f.lattice_d_m, f.constants,
             f.vel_max_m_s, f.step_s,

@@ -51,6 +51,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -152,9 +153,38 @@ def ranks_of(
     target_m: float,
 ) -> dict[int, int]:  # fmt: skip
     """``reserve_ranks`` of the members' UAV ids and their (M, 2) VAs as arrays."""
-    steps = np.round((prof.depths(at[:, 0], at[:, 1]) - target_m) / DEPTH_STEP_M)
-    order = np.lexsort((ids, steps))  # by depth step, then UAV id
-    return {k: rank for rank, k in enumerate(ids[order[cap:]].tolist())}
+    rank = ranks(ids, at, prof, cap, target_m)
+    held = np.flatnonzero(rank >= 0)
+    held = held[np.argsort(rank[held])]
+    return dict(zip(ids[held].tolist(), rank[held].tolist(), strict=True))
+
+
+def ranks(
+    ids: npt.NDArray[np.int64], at: npt.NDArray[np.float64], prof: Profile, cap: int,
+    target_m: float,
+) -> npt.NDArray[np.int64]:  # fmt: skip
+    """``ranks_of`` member by member: each one's place in the reserve, -1 on the ring."""
+    east, north = (np.ascontiguousarray(at[:, k], dtype=np.float64) for k in (0, 1))
+    return _ranks(np.ascontiguousarray(ids, dtype=np.int64), east, north, float(prof.centre[0]),
+                  float(prof.centre[1]), prof.reach_m, float(target_m), int(cap))  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True)
+def _ranks(ids, east, north, centre_e, centre_n, reach, target_m, cap):
+    """``ranks``: depth steps about ``target_m`` (``Profile.depths``' arithmetic), members
+    ordered by step, then UAV id; past the first ``cap``, their places."""
+    turn = 2.0 * math.pi
+    steps = np.empty(ids.shape[0])
+    for k in range(ids.shape[0]):
+        de, dn = east[k] - centre_e, north[k] - centre_n
+        b = int((math.atan2(dn, de) % turn) / turn * BINS) % BINS
+        steps[k] = np.rint((math.hypot(de, dn) - reach[b] - target_m) / DEPTH_STEP_M)
+    by_id = np.argsort(ids, kind="mergesort")
+    order = by_id[np.argsort(steps[by_id], kind="mergesort")]  # stable: ties by id
+    out = np.full(ids.shape[0], -1, dtype=np.int64)
+    for place in range(cap, ids.shape[0]):
+        out[order[place]] = place - cap
+    return out
 
 
 class Side:

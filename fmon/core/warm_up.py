@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from fmon.core import airspace, avoidance, control, placement, refinement
+from fmon.core import airspace, avoidance, control, placement, refinement, standoff
 from fmon.core.aircraft import Pose
 from fmon.core.fire_map import FireMaps
 from fmon.core.grid import Grid, TiledCells
@@ -67,6 +67,9 @@ def step_kernels(brain: Brain) -> None:
     if brain.cfg.maps.priority:  # coverage refinement's disc sums (``formation.refine``)
         points = refinement.candidates((0.0, 0.0), 1.0)
         refinement.marginal_shares(brain.maps.priority_windows, 10.0, points, [(1.0, 1.0)], 1.0)
+    if brain.cfg.formation.reserve:  # the reserve's ranking (a team over the ring's capacity)
+        ring = standoff.Profile((0.0, 0.0), np.zeros(standoff.BINS))
+        standoff.ranks(np.zeros(1, np.int64), np.zeros((1, 2)), ring, 0, 0.0)
     fire = brain._fire_grid if g.fire_safe_turns else None
     # the fire-safe and fenced turns' candidates, called from Python when a turn is refused
     cand = np.concatenate([[0.0], avoidance._TURN_STEPS * 0.3])
