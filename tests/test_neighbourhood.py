@@ -138,7 +138,7 @@ def test_a_teams_block_is_the_block_of_the_brains_messages(t, uavs) -> None:
         messages.append(brain.state(t, pose))
         poses.append(pose)
     ids = np.arange(len(uavs), dtype=np.int64)
-    team = StateBlock.of_team(t, ids, np.array(poses), np.array(extras, dtype=np.float64))
+    team = StateBlock.of_team(t, ids, *np.array(poses).T.copy(), np.array(extras, dtype=np.float64))
     sent = StateBlock(messages)
     assert team.rows.tobytes() == sent.rows.tobytes()
     assert team.uav.tolist() == sent.uav.tolist()

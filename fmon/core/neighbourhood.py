@@ -57,7 +57,7 @@ class StateBlock:
     def __init__(self, states: Sequence[UavState]) -> None:
         self._messages: npt.NDArray[np.object_] | None = np.empty(len(states), dtype=object)
         self._messages[:] = list(states)
-        self._extra = np.zeros((0, 0))  #: for a block made ``of_team``
+        self._extra: tuple[npt.NDArray[np.float64], ...] = ()  #: a block made ``of_team``'s
         self.uav = np.array([s.uav for s in states], dtype=np.int64)
         self.top = max((s.uav for s in states), default=0)  #: the highest UAV id
         self.rows = np.array(
@@ -68,31 +68,35 @@ class StateBlock:
 
     @classmethod
     def of_team(
-        cls, t: float, uav: npt.NDArray[np.int64], pose: npt.NDArray[np.float64],
+        cls, t: float, uav: npt.NDArray[np.int64], east: npt.NDArray[np.float64],
+        north: npt.NDArray[np.float64], alt: npt.NDArray[np.float64],
+        yaw: npt.NDArray[np.float64], speed: npt.NDArray[np.float64],
         extra: npt.NDArray[np.float64],
     ) -> StateBlock:  # fmt: skip
-        """The block of the messages ``Brain.state`` would send at ``t`` (the same numbers),
-        from the senders' ids, (K, 5) poses (east, north, alt, yaw, speed) and (K, 5)
-        ``EXTRA`` (sequence number, VA east, north, patrolling, reserve)."""
+        """The block of the messages ``Brain.state`` would send at ``t`` (the same numbers)
+        from UAVs ``uav``: their poses at those rows of the team's ``east`` .. ``speed``
+        arrays, and (K, 5) ``EXTRA`` (sequence number, VA east, north, patrolling, reserve)."""
         block = cls.__new__(cls)
-        block._messages, block._extra = None, np.concatenate([pose[:, 2:], extra], axis=1)
+        block.rows, kinematics = _team_rows(t, uav, east, north, alt, yaw, speed, extra)
+        block._messages, block._extra = None, (kinematics, extra)
         block.uav = uav
         block.top = int(uav.max()) if len(uav) else 0
-        block.rows = _team_rows(t, pose, extra)
         return block
 
     @property
     def messages(self) -> npt.NDArray[np.object_]:
         """The messages themselves (made from the rows once, for a block made ``of_team``)."""
         if self._messages is None:
+            kinematics, extra = self._extra
             made = np.empty(len(self), dtype=object)
             made[:] = [
                 UavState(uav=u, seq=int(seq), t=r[T], east_m=r[EAST], north_m=r[NORTH], alt_m=alt,
                          yaw_rad=r[YAW], speed_m_s=speed, vel_east_m_s=r[VEL_EAST],
                          vel_north_m_s=r[VEL_NORTH], va_east_m=r[VA_EAST], va_north_m=r[VA_NORTH],
                          phase_rad=r[PHASE], patrolling=bool(patrolling), reserve=bool(reserve))
-                for u, r, (alt, _, speed, seq, _, _, patrolling, reserve) in zip(
-                    self.uav.tolist(), self.rows.tolist(), self._extra.tolist(), strict=True
+                for u, r, (alt, speed), (seq, _, _, patrolling, reserve) in zip(
+                    self.uav.tolist(), self.rows.tolist(), kinematics.tolist(), extra.tolist(),
+                    strict=True,
                 )
             ]  # fmt: skip
             self._messages = made
@@ -107,18 +111,22 @@ EXTRA = ("seq", "va_east_m", "va_north_m", "patrolling", "reserve")
 
 
 @numba.njit(cache=True, nogil=True)
-def _team_rows(t, pose, extra):
-    """``StateBlock.of_team``'s rows: ``Brain.state``'s arithmetic (``guidance.polar_angle``)."""
-    rows = np.empty((pose.shape[0], MESSAGE_COLUMNS))
-    for k in range(pose.shape[0]):
-        east, north, yaw, speed = pose[k, 0], pose[k, 1], pose[k, 3], pose[k, 4]
+def _team_rows(t, uav, east, north, alt, yaw, speed, extra):
+    """``StateBlock.of_team``'s rows (``Brain.state``'s arithmetic: ``guidance.polar_angle``),
+    and each message's altitude and speed."""
+    rows = np.empty((uav.shape[0], MESSAGE_COLUMNS))
+    kinematics = np.empty((uav.shape[0], 2))
+    for k in range(uav.shape[0]):
+        i = uav[k]
+        e, n, heading, v = east[i], north[i], yaw[i], speed[i]
         va_east, va_north = extra[k, 1], extra[k, 2]
-        rows[k, T], rows[k, EAST], rows[k, NORTH] = t, east, north
-        rows[k, VEL_EAST], rows[k, VEL_NORTH] = speed * math.cos(yaw), speed * math.sin(yaw)
-        rows[k, YAW] = yaw
-        rows[k, PHASE] = math.atan2(north - va_north, east - va_east)
+        rows[k, T], rows[k, EAST], rows[k, NORTH] = t, e, n
+        rows[k, VEL_EAST], rows[k, VEL_NORTH] = v * math.cos(heading), v * math.sin(heading)
+        rows[k, YAW] = heading
+        rows[k, PHASE] = math.atan2(n - va_north, e - va_east)
         rows[k, VA_EAST], rows[k, VA_NORTH], rows[k, IN_FORMATION] = va_east, va_north, 1.0
-    return rows
+        kinematics[k, 0], kinematics[k, 1] = alt[i], v
+    return rows, kinematics
 
 
 class Neighbourhood:

@@ -103,8 +103,10 @@ class Engine:
         self._operation = m.operation_area if m.area.operation_polygons else None
         self.airspeed = metrics.AirspeedLog(self.plane.airframe_min_m_s)
         self._nobody_gone = np.zeros(self.n, dtype=np.bool_)
-        # the states' kernel compiled (or loaded) before the run's clock starts
-        StateBlock.of_team(0.0, np.zeros(1, np.int64), np.zeros((1, 5)), np.zeros((1, len(EXTRA))))
+        self._all = np.arange(self.n)  #: every UAV
+        one = np.zeros(1)  # the states' kernel compiled (or loaded) before the clock starts
+        StateBlock.of_team(0.0, np.zeros(1, np.int64), one, one, one, one, one,
+                           np.zeros((1, len(EXTRA))))  # fmt: skip
 
     def _plan_losses(self, lost: dict[int, float], plane: str) -> None:
         if any(not 0 <= i < self.n for i in lost):
@@ -303,10 +305,10 @@ class Engine:
     def _states(self, t: float) -> StateBlock:
         """The state messages of the UAVs still in the mission at ``t``, as one block (the
         numbers of ``Brain.state``'s)."""
-        s, ids = self.planes, np.arange(self.n) if self.live is None else self.live
-        pose = np.stack([s.east_m, s.north_m, s.alt_m, s.yaw_rad, s.speed_m_s], axis=1)[ids]
+        s, ids = self.planes, self._all if self.live is None else self.live
         extra = np.array([self.brains[i].state_extra() for i in ids.tolist()], dtype=np.float64)
-        return StateBlock.of_team(t, ids, pose, extra.reshape(len(ids), len(EXTRA)))
+        return StateBlock.of_team(t, ids, s.east_m, s.north_m, s.alt_m, s.yaw_rad, s.speed_m_s,
+                                  extra.reshape(len(ids), len(EXTRA)))  # fmt: skip
 
     def _safety(self) -> None:
         """Collisions (pairs closer than 2 r_s) and the closest approach, every control step,
