@@ -20,6 +20,7 @@ Prints a table per case; the last line is one JSON object.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 from concurrent.futures import ProcessPoolExecutor
@@ -35,16 +36,8 @@ from fmon.sim.engine import Engine
 from fmon.simplane.autopilot_emulator import EmulatedPx4
 
 GUARDED = guidance.attitude_command
-
-
-def unguarded(omega, pose, alt_target, yaw_cmd, thrust, limits, altitude_gain, airspeed=None):
-    """The command before the airspeed guard."""
-    v = max(pose.speed_m_s, 1.0)
-    roll = max(-limits.max_bank_rad, min(limits.max_bank_rad, -math.atan(omega * v / 9.81)))
-    climb = max(-limits.max_climb_m_s,
-                min(limits.max_climb_m_s, altitude_gain * (alt_target - pose.alt_m)))  # fmt: skip
-    pitch = max(-limits.max_pitch_rad, min(limits.max_pitch_rad, math.asin(climb / v)))
-    return guidance.AttitudeCommand(roll, pitch, yaw_cmd, thrust)
+#: the command before the airspeed guard (``[guidance] airspeed_guard = false``)
+UNGUARDED = functools.partial(guidance.attitude_command, guard=False)
 
 
 def climb(name: str, thrust: float, command) -> dict[str, float]:
@@ -67,11 +60,10 @@ def climb(name: str, thrust: float, command) -> dict[str, float]:
 
 def engine_run(case: tuple[int, float, bool]) -> dict[str, object]:
     seed, heat_c, guard = case
-    guidance.attitude_command = GUARDED if guard else unguarded  # the brain's command
     m = mission.load("exp2_1")
     m = msgspec.structs.replace(
         m, guidance=msgspec.structs.replace(m.guidance, heat_limit_c=heat_c,
-                                            sync_when_level=guard),
+                                            sync_when_level=guard, airspeed_guard=guard),
     )  # fmt: skip
     r = Engine(m, seed=seed, lost={3: 600.0}, lost_plane="return").run()
     out = {k: v for k, v in r.stats.items() if "airspeed" in k}
@@ -114,7 +106,7 @@ def main() -> None:
     print("1. offboard climb from 40 m to the mission altitude")
     for name in args.missions.split(","):
         for thrust in (0.4, 0.7):
-            for label, command in (("guarded", GUARDED), ("unguarded", unguarded)):
+            for label, command in (("guarded", GUARDED), ("unguarded", UNGUARDED)):
                 row = {"mission": name, "thrust": thrust, "command": label,
                        **climb(name, thrust, command)}  # fmt: skip
                 report["climb"].append(row)  # type: ignore[attr-defined]

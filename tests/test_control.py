@@ -7,17 +7,19 @@ and by the area's geofence."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
 import msgspec
 import numpy as np
+import shapely
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from reference_control import Held, control
 
 from fmon import mission
-from fmon.core import fire_spread, guidance
+from fmon.core import airspace, fire_spread, guidance
 from fmon.core.brain import Brain, Observation, Pose
 from fmon.core.messages import UavState
 from fmon.core.neighbourhood import StateBlock
@@ -44,13 +46,25 @@ def _first_fire(profile: str) -> np.ndarray:
 @given(
     profile=st.sampled_from(["fmon", "paper"]), avoid=st.booleans(), sync=st.booleans(),
     patrol=st.booleans(), peers=st.integers(0, 6), hold=st.booleans(),
-    seed=st.integers(0, 2**32 - 1),
+    seed=st.integers(0, 2**32 - 1), shape=st.booleans(), airspeed=st.booleans(),
 )  # fmt: skip
-def test_the_compiled_step_is_the_python_step(profile, avoid, sync, patrol, peers, hold, seed):
+def test_the_compiled_step_is_the_python_step(
+    profile, avoid, sync, patrol, peers, hold, seed, shape, airspeed
+):  # fmt: skip
     # the numbers from a seed: hypothesis's floats crowd their bounds, far from the fire
     rng = np.random.default_rng(seed)
     m = _mission(profile, avoid, sync)
     cfg = m.brain_config()
+    if (
+        shape and cfg.formation.inside_fence is not None
+    ):  # a fence of polygons (shapely's, between the compiled steps): a corner cut off
+        lo_e, lo_n, hi_e, hi_n = cfg.formation.inside_fence.box
+        cut = shapely.Polygon([(lo_e, lo_n), (hi_e - 300.0, lo_n), (hi_e, lo_n + 300.0),
+                               (hi_e, hi_n), (lo_e, hi_n)])  # fmt: skip
+        fence = airspace.ShapeFence(cut)
+        cfg = dataclasses.replace(
+            cfg, formation=dataclasses.replace(cfg.formation, inside_fence=fence)
+        )
     g = cfg.guidance
     near_fire = rng.uniform(300.0, 700.0, 2)  # the fire is at the centre of the 1 km area
     if rng.random() < 0.5:  # or by the area's edge: its geofence
@@ -88,7 +102,10 @@ def test_the_compiled_step_is_the_python_step(profile, avoid, sync, patrol, peer
     edge = brain._edge(p.east_m, p.north_m) if patrol else None
     edge = None if edge is None or math.isnan(edge[0]) else edge
 
-    command, conflicts, yaw_des = brain._control(Observation(t=t, pose=p, heat_c=heat))
+    air = rng.uniform(14.0, 30.0) if airspeed else None  # the autopilot's (wind)
+    command, conflicts, yaw_des = brain._control(
+        Observation(t=t, pose=p, heat_c=heat, airspeed_m_s=air)
+    )  # fmt: skip
     want = control(cfg, brain.maps, brain._nearby, brain._homes, held, p, t, heat,
                    tuple(brain.va.tolist()), tuple(va_vel.tolist()), edge)  # fmt: skip
 
@@ -96,7 +113,7 @@ def test_the_compiled_step_is_the_python_step(profile, avoid, sync, patrol, peer
     assert (brain.phase, brain.alt_target_m) == (want.phase, held.alt_target_m)
     assert command == guidance.attitude_command(
         want.omega, p, held.alt_target_m, want.yaw_cmd, want.thrust, cfg.limits,
-        g.altitude_gain,
+        g.altitude_gain, air,
     )  # fmt: skip
     held_omega = math.nan if held.avoid_omega is None else held.avoid_omega
     assert np.array_equal(brain._hold, [held_omega, held.avoid_until], equal_nan=True)

@@ -273,30 +273,37 @@ class Brain:
         east, north, alt, yaw, speed = map(float, pose)
         t = float(obs.t)
         edge = self._edge(east, north) if self.patrolling else _NO_EDGE
-        omega, omega_max, thrust, code, self.alt_target_m, m = control.steer(
-            self._params, east, north, alt, yaw, speed, self.va, self.va_vel, *edge, t,
-            float(obs.heat_c), self.alt_target_m, nb.table, nb.order, nb.count, nb.near_idx,
-            nb.near_rows,
-        )  # fmt: skip
-        self.phase = PHASES[code]
         if len(self._conflict_ids) < len(nb.table):  # room for every peer
             self._conflict_ids = np.zeros(len(nb.table), dtype=np.int64)
-        fence, fenced = self.cfg.formation.inside_fence, None
-        if fence is not None and fence.box is None:  # polygons: shapely's, in Python
+        airspeed = math.nan if obs.airspeed_m_s is None else float(obs.airspeed_m_s)
+        fence = self.cfg.formation.inside_fence
+        if fence is None or fence.box is not None:  # the whole step in one compiled call
+            roll, pitch, thrust, yaw_cmd, yaw_des, code, self.alt_target_m, k = control.step(
+                self._params, east, north, alt, yaw, speed, self.va, self.va_vel, *edge, t,
+                float(obs.heat_c), self.alt_target_m, nb.table, nb.order, nb.count, nb.near_idx,
+                nb.near_rows, self._box, nb.silent_rows(), self._homes, self.maps.fire,
+                self.maps.augmentation, self._times, self._hold, self._conflict_ids, airspeed,
+            )  # fmt: skip
+        else:  # a fence of polygons: shapely's turn, in Python, between the steps
+            omega, omega_max, thrust, code, self.alt_target_m, m = control.steer(
+                self._params, east, north, alt, yaw, speed, self.va, self.va_vel, *edge, t,
+                float(obs.heat_c), self.alt_target_m, nb.table, nb.order, nb.count, nb.near_idx,
+                nb.near_rows,
+            )  # fmt: skip
             fire = self._fire_grid if g.fire_safe_turns else None
             fenced = airspace.fenced_turn(pose, omega, omega_max, fence, fire)
-        omega, yaw_cmd, yaw_des, k = control.avoid(
-            self._params, east, north, yaw, speed, omega if fenced is None else fenced,
-            omega_max, fenced is not None, self._box, thrust, t, *self.va.tolist(), nb.near_idx,
-            nb.near_rows, m, nb.silent_rows(), self._homes, self.maps.fire,
-            self.maps.augmentation, self._times, self._hold, self._conflict_ids,
-        )  # fmt: skip
+            omega, yaw_cmd, yaw_des, k = control.avoid(
+                self._params, east, north, yaw, speed, omega if fenced is None else fenced,
+                omega_max, fenced is not None, self._box, thrust, t, *self.va.tolist(),
+                nb.near_idx, nb.near_rows, m, nb.silent_rows(), self._homes, self.maps.fire,
+                self.maps.augmentation, self._times, self._hold, self._conflict_ids,
+            )  # fmt: skip
+            roll, pitch, thrust = control.attitude(
+                self._params, omega, alt, speed, self.alt_target_m, thrust, airspeed
+            )  # fmt: skip
+        self.phase = PHASES[code]
         conflicts = tuple(self._conflict_ids[:k].tolist()) if k else ()
-        command = guidance.attitude_command(
-            omega, pose, self.alt_target_m, yaw_cmd, thrust, self.cfg.limits, g.altitude_gain,
-            obs.airspeed_m_s,
-        )  # fmt: skip
-        return command, conflicts, yaw_des
+        return guidance.AttitudeCommand(roll, pitch, yaw_cmd, thrust), conflicts, yaw_des
 
     def _edge(self, east: float, north: float) -> tuple[float, float]:
         """The fire's edge a patrolling UAV flies along: the nearest fire cell within

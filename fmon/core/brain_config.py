@@ -75,6 +75,7 @@ class GuidanceConfig:
     heat_climb_m: float  #: how much higher it goes while too hot
     fire_safe_turns: bool  #: no turn onto an arc over known fire (avoidance.py)
     sync_when_level: bool  #: synchronise only in level flight (guidance.py: airspeed)
+    airspeed_guard: bool = True  #: the command keeps the airspeed (guidance.attitude_command)
     #: a silent peer stays an obstacle this long after its last state (0: dropped with its
     #: state), flown as fmon's failsafe flies it (``failsafe.orphan_position``)
     silent_obstacle_s: float = 0.0

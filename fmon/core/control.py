@@ -1,4 +1,4 @@
-"""A UAV's control step (paper sec. 5.3) as two compiled calls, for ``brain.Brain``.
+"""A UAV's control step (paper sec. 5.3) as compiled calls, for ``brain.Brain``.
 
 Every control step of every UAV runs, in order:
 
@@ -13,7 +13,10 @@ Every control step of every UAV runs, in order:
    the RVO conflicts (sec. 5.3.3); the turn resolution, held ``AVOID_HOLD_S`` past a
    conflict (``avoidance.resolve_turn``).
 
-The command that flies the result is ``guidance.attitude_command`` (Python). The functions
+4. the attitude command that flies the result (``guidance.attitude_command``).
+
+``step`` runs them all in one call where no geofence of polygons needs Python between them;
+else the brain calls ``steer``, the fence, ``avoid`` and the command in turn. The functions
 called are the modules' own compiled ones, so a step here is the step they describe; a
 step in Python cost a few dozen function calls per UAV.
 
@@ -58,15 +61,16 @@ PARAMS = (
     "rvo_horizon_s", "rvo_clearance_m", "heat_limit_c", "alt_m", "heat_climb_m",
     "offboard_loss_s", "max_bank_rad", "thrust_at_v_min", "v_min_m_s", "v_max_m_s", "cell_m",
     "aug_clear_m", "synchronisation", "sync_when_level", "collision_avoidance",
-    "fire_safe_turns",
+    "fire_safe_turns", "altitude_gain", "max_pitch_rad", "max_climb_m_s", "speed_tau_s",
+    "airspeed_guard",
 )  # fmt: skip
 (R_L, HEADING_GAIN, D_N, R_S, HORIZON, CLEARANCE, HEAT_LIMIT, ALT, HEAT_CLIMB_M, LOSS_S,
  MAX_BANK, AT_V_MIN, V_MIN, V_MAX, CELL_M, AUG_CLEAR, SYNC, SYNC_LEVEL, AVOID,
- FIRE_SAFE) = range(len(PARAMS))  # fmt: skip
+ FIRE_SAFE, ALT_GAIN, MAX_PITCH, MAX_CLIMB, SPEED_TAU, GUARD) = range(len(PARAMS))  # fmt: skip
 
 
 def params(cfg: BrainConfig, aug_clear_m: float) -> npt.NDArray[np.float64]:
-    """The constants ``steer`` and ``avoid`` read, from a brain's config (``PARAMS``);
+    """The constants the steps read, from a brain's config (``PARAMS``);
     ``aug_clear_m``: its maps' ``fire_clearance`` distance."""
     g, plane = cfg.guidance, cfg.limits
     values = {
@@ -107,6 +111,35 @@ def steer(p, east, north, alt, yaw, speed, va, va_vel, edge_e, edge_n, t, heat_c
         thrust = guidance.THRUST_NOMINAL
     omega = guidance.turn_rate(demand, yaw, p[HEADING_GAIN], omega_max)
     return omega, omega_max, thrust, code, alt_target, m
+
+
+@_jit
+def step(p, east, north, alt, yaw, speed, va, va_vel, edge_e, edge_n, t, heat_c, alt_target,
+         table, order, count, near_idx, near, box, silent, homes, fire, aug, times, hold,
+         out_ids, airspeed):  # fmt: skip
+    """``steer``, ``avoid`` (no fence of polygons: ``box`` or none) and the attitude command
+    (``airspeed`` NaN: the ground speed's) in one call, the arguments theirs. Returns (roll,
+    pitch, thrust, yaw to command, desired yaw, phase code, altitude target, how many in
+    conflict)."""
+    omega, omega_max, thrust, code, alt_target, m = steer(
+        p, east, north, alt, yaw, speed, va, va_vel, edge_e, edge_n, t, heat_c, alt_target,
+        table, order, count, near_idx, near,
+    )  # fmt: skip
+    omega, yaw_cmd, yaw_des, k = avoid(
+        p, east, north, yaw, speed, omega, omega_max, False, box, thrust, t, va[0], va[1],
+        near_idx, near, m, silent, homes, fire, aug, times, hold, out_ids,
+    )  # fmt: skip
+    roll, pitch, thrust = attitude(p, omega, alt, speed, alt_target, thrust, airspeed)
+    return roll, pitch, thrust, yaw_cmd, yaw_des, code, alt_target, k
+
+
+@_jit
+def attitude(p, omega, alt, speed, alt_target, thrust, airspeed):
+    """``guidance.attitude_command``'s (roll, pitch, thrust) with the brain's constants."""
+    return guidance._attitude(
+        omega, alt, speed, alt_target, thrust, p[ALT_GAIN], airspeed, p[MAX_BANK], p[MAX_PITCH],
+        p[MAX_CLIMB], p[V_MIN], p[V_MAX], p[AT_V_MIN], p[SPEED_TAU], p[GUARD] != 0.0,
+    )  # fmt: skip
 
 
 @_jit

@@ -2,8 +2,7 @@
 
 Scalar ``math`` and NamedTuples for the records, compiled (numba): the brain's control step
 calls these from its own compiled calls (``core.control``), for every UAV at the control
-rate; Python callers get the same functions. The command (``attitude_command``) is called
-from Python (its arithmetic compiled): ``benchmarks/airspeed.py`` swaps it for its own.
+rate; Python callers get the same functions (the command's arithmetic: ``_attitude``).
 
 VA following (eq. 14-15). The UAV keeps its VA on its left (anticlockwise loiter). While the
 VA is on the right or dead ahead (eq. 14 <= 0) it turns right at its maximum rate (the
@@ -191,23 +190,27 @@ class AttitudeCommand(NamedTuple):
 def attitude_command(
     omega: float, pose: Pose, alt_target: float, yaw_cmd: float, thrust: float,
     limits: PlaneParams, altitude_gain: float, airspeed_m_s: float | None = None,
+    guard: bool = True,
 ) -> AttitudeCommand:  # fmt: skip
     """Coordinated-turn bank for ``omega`` and pitch for the climb that closes the altitude,
     within the plane's bank, pitch and climb limits and its airspeed (module docstring:
     the climb shrinks near ``v_min``, its cost is paid in thrust). ``airspeed_m_s``: the
-    autopilot's airspeed, where it differs from the pose's ground speed (wind)."""
+    autopilot's airspeed, where it differs from the pose's ground speed (wind). ``guard``
+    off (``[guidance] airspeed_guard``): the command as it was before that guard, the climb
+    asked and the thrust as given, to measure what the guard does."""
     p = limits
     roll, pitch, thrust = _attitude(
         omega, pose.alt_m, pose.speed_m_s, alt_target, thrust, altitude_gain,
         math.nan if airspeed_m_s is None else airspeed_m_s, p.max_bank_rad, p.max_pitch_rad,
-        p.max_climb_m_s, p.v_min_m_s, p.v_max_m_s, p.thrust_at_v_min, p.speed_tau_s,
+        p.max_climb_m_s, p.v_min_m_s, p.v_max_m_s, p.thrust_at_v_min, p.speed_tau_s, guard,
     )  # fmt: skip
     return AttitudeCommand(roll, pitch, yaw_cmd, thrust)
 
 
 @_jit
 def _attitude(omega, alt, speed, alt_target, thrust, altitude_gain, airspeed, max_bank_rad,
-              max_pitch_rad, max_climb, v_min, v_max, thrust_at_v_min, speed_tau):  # fmt: skip
+              max_pitch_rad, max_climb, v_min, v_max, thrust_at_v_min, speed_tau,
+              guard):  # fmt: skip
     """``attitude_command``'s (roll, pitch, thrust); ``airspeed`` NaN: the ground speed."""
     v = max(speed, 1.0)
     air = v if math.isnan(airspeed) else max(airspeed, 1.0)
@@ -216,11 +219,12 @@ def _attitude(omega, alt, speed, alt_target, thrust, altitude_gain, airspeed, ma
     roll = max(-max_bank_rad, min(max_bank_rad, roll))
     climb = max(-max_climb, min(max_climb, altitude_gain * (alt_target - alt)))
     # thrust for the climb wanted; the climb flown gives way where the thrust runs out
-    if air < v_min:
-        thrust = THRUST_MAX
-    else:
-        thrust = climb_thrust(thrust, climb, air, thrust_at_v_min, v_min, v_max, speed_tau)
-    if climb > 0.0:
+    if guard:
+        if air < v_min:
+            thrust = THRUST_MAX
+        else:
+            thrust = climb_thrust(thrust, climb, air, thrust_at_v_min, v_min, v_max, speed_tau)
+    if climb > 0.0 and guard:
         room = (air - v_min) / CLIMB_BAND_M_S
         climb *= 0.0 if room <= 0.0 else 1.0 if room >= 1.0 else room
     pitch = math.asin(max(-1.0, min(1.0, climb / v)))

@@ -57,12 +57,20 @@ def step_kernels(brain: Brain) -> None:
         math.nan, 0.0, 20.0, g.alt_m, nearby.table, nearby.order, nearby.count,
         nearby.near_idx, nearby.near_rows,
     )  # fmt: skip
+    out_ids = np.zeros(len(nearby.table), dtype=np.int64)
     control.avoid(
         brain._params, e, n, yaw, speed, omega, omega_max, False, brain._box, thrust, 0.0, 0.0,
         0.0,
         nearby.near_idx, nearby.near_rows, m, nearby.silent_rows(), brain._homes,
-        brain.maps.fire, brain.maps.augmentation, brain._times, brain._hold.copy(),
-        np.zeros(len(nearby.table), dtype=np.int64),
+        brain.maps.fire, brain.maps.augmentation, brain._times, brain._hold.copy(), out_ids,
+    )  # fmt: skip
+    control.attitude(brain._params, omega, alt, speed, g.alt_m, thrust, math.nan)
+    control.step(
+        brain._params, e, n, alt, yaw, speed, brain.va.copy(), brain.va_vel.copy(), math.nan,
+        math.nan, 0.0, 20.0, g.alt_m, nearby.table, nearby.order, nearby.count,
+        nearby.near_idx, nearby.near_rows, brain._box, nearby.silent_rows(), brain._homes,
+        brain.maps.fire, brain.maps.augmentation, brain._times, brain._hold.copy(), out_ids,
+        math.nan,
     )  # fmt: skip
     if brain.cfg.maps.priority:  # coverage refinement's disc sums (``formation.refine``)
         points = refinement.candidates((0.0, 0.0), 1.0)

@@ -299,6 +299,7 @@ class Mission(_Section, kw_only=True):
                 rvo_horizon_s=g.rvo_horizon_s, rvo_margin=g.rvo_margin,
                 heat_limit_c=g.heat_limit_c, heat_climb_m=g.heat_climb_m,
                 fire_safe_turns=g.fire_safe_turns, sync_when_level=g.sync_when_level,
+                airspeed_guard=g.airspeed_guard,
                 silent_obstacle_s=(climb_out_s(rules, u.alt_m, u.safety_radius_m,
                                                ORPHAN_CLIMB * self.plane.max_climb_m_s)
                                    if g.silent_obstacles else 0.0),

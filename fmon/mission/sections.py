@@ -251,6 +251,9 @@ class Guidance(_Section, kw_only=True):
     #: synchronisation (eq. 16-18) only in level flight: in a climb or a descent a UAV flies
     #: the thrust its airspeed needs (core/guidance.py), not the phase's
     sync_when_level: bool = True
+    #: the command keeps the airspeed: thrust for a climb, the climb given up near v_min
+    #: (core/guidance.py); off only to measure what it does (benchmarks/airspeed.py)
+    airspeed_guard: bool = True
     #: a peer gone silent stays an obstacle for avoidance, flown home as fmon's failsafe
     #: flies it, until it has climbed out of the formation's layer (core/failsafe.py)
     silent_obstacles: bool = True
