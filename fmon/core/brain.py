@@ -182,9 +182,10 @@ class Brain:
     def _place(self, obs: Observation) -> None:
         f, pose = self.cfg.formation, obs.pose
         dt = f.step_s
-        pos = np.array([pose.east_m, pose.north_m])
-        if np.linalg.norm(self.va - pos) > f.reinit_distance_m:
-            fresh = placement.init_va(pos[None], [pose.yaw_rad], f.loiter_radius_m)[0]
+        va_e, va_n = self.va.tolist()
+        if math.hypot(va_e - pose.east_m, va_n - pose.north_m) > f.reinit_distance_m:
+            pos = np.array([[pose.east_m, pose.north_m]])
+            fresh = placement.init_va(pos, [pose.yaw_rad], f.loiter_radius_m)[0]
             # eq. 4's point may lie by the fire (a UAV pushed off its VA by an avoidance
             # manoeuvre, over the fire's edge): the VA then waits where it is, outside the
             # augmentation map, and the UAV flies back to it (our reading of sec. 5.2)
