@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -100,6 +102,45 @@ def test_one_set_of_discs_matches_the_batched_all_pairs_test() -> None:
         batched = area.within(vas[None], radius)[0]
         assert one.shape == batched.shape == area.ids.shape
         assert np.array_equal(one, batched)
+
+
+ON_GRID = st.integers(-20, 120).map(lambda k: k * 5.0)  # cell centres and edges: ties
+RADII = st.one_of(st.integers(0, 40).map(lambda k: k * 5.0), st.floats(0.0, 200.0))
+
+
+@settings(max_examples=300, deadline=None)
+@given(points=st.lists(st.tuples(st.one_of(ON_GRID, st.floats(-100.0, 600.0)),
+                                 st.one_of(ON_GRID, st.floats(-100.0, 600.0))),
+                       min_size=1, max_size=6),
+       radius=RADII)  # fmt: skip
+def test_the_discs_are_the_cells_whose_centres_pass_the_distance_test(points, radius) -> None:
+    """Row by row from the half-width, the same cells as the distance test of each cell
+    (squared, as ``disc_cells``), distances equal to the radius included."""
+    priority = np.ones(GRID.shape, dtype=np.float32)
+    area = metrics.MonitoringArea(GRID, priority)
+    vas = np.array(points, dtype=np.float64)
+    want = np.zeros(area.ids.shape, dtype=bool)
+    for pe, pn in points:
+        want |= (area.east - pe) * (area.east - pe) + (area.north - pn) * (
+            area.north - pn) <= radius * radius  # fmt: skip
+    assert np.array_equal(area.within(vas, radius), want)
+
+
+@settings(max_examples=300, deadline=None)
+@given(pe=st.floats(-100.0, 600.0), across=st.floats(-1.0, 1.0), radius=RADII,
+       off=st.floats(-0.99, 0.99), c0=st.integers(0, 49), width=st.integers(0, 49))  # fmt: skip
+def test_a_rows_span_ends_where_the_test_flips_from_any_estimate_within_a_cell(
+    pe, across, radius, off, c0, width
+) -> None:  # fmt: skip
+    """``_row_span`` from a half-width off by up to a cell either way: the run of columns
+    ``c0..c1`` that pass the distance test, or none."""
+    c1 = min(GRID.cols - 1, c0 + width)
+    r2, dn = radius * radius, across * radius
+    half = max(0.0, math.sqrt(max(0.0, r2 - dn * dn)) + off * GRID.cell_m)
+    passing = [c for c in range(c0, c1 + 1)
+               if dn * dn + ((c + 0.5) * GRID.cell_m - pe) ** 2 <= r2]  # fmt: skip
+    lo, hi = metrics._row_span(pe, dn, GRID.cell_m, r2, half, c0, c1)
+    assert list(range(lo, hi + 1)) == passing
 
 
 @settings(max_examples=100, deadline=None)

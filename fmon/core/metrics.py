@@ -185,7 +185,7 @@ class Disagreement:
     def mean(self, only: Sequence[int] | npt.NDArray[np.int64] | None = None) -> float:
         """The mean over the maps (``only`` these, if given)."""
         counts = self.counts if only is None else [self.counts[i] for i in only]
-        return float(np.mean(counts)) if counts else 0.0
+        return sum(counts) / len(counts) if counts else 0.0  # ints: np.mean's value
 
 
 def _xor_change(
@@ -349,16 +349,49 @@ def _discs_over(ids, rows, cols, cell_m, points, radius, r2):
         pe, pn = points[p, 0], points[p, 1]
         r_lo, c_lo = math.floor((pn - radius) / cell_m), math.floor((pe - radius) / cell_m)
         r_hi, c_hi = math.floor((pn + radius) / cell_m), math.floor((pe + radius) / cell_m)
+        c0, c1 = max(0, c_lo), min(cols - 1, c_hi)
         for r in range(max(0, r_lo), min(rows, r_hi + 1)):
             dn = (r + 0.5) * cell_m - pn
-            for c in range(max(0, c_lo), min(cols, c_hi + 1)):
-                de = (c + 0.5) * cell_m - pe
-                if dn * dn + de * de <= r2:
-                    mask[r * cols + c] = True
+            rest = r2 - dn * dn
+            if rest < 0.0 or c0 > c1:  # no cell of this row: dn^2 + de^2 >= dn^2 > r2
+                continue
+            lo, hi = _row_span(pe, dn, cell_m, r2, math.sqrt(rest), c0, c1)
+            for c in range(lo, hi + 1):
+                mask[r * cols + c] = True
     out = np.empty(ids.shape[0], dtype=np.bool_)
     for k in range(ids.shape[0]):
         out[k] = mask[ids[k]]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _in_disc(c, pe, dn, cell_m, r2):
+    """``_discs_over``'s test of the cell of column ``c`` in a row ``dn`` from the point."""
+    de = (c + 0.5) * cell_m - pe
+    return dn * dn + de * de <= r2
+
+
+@numba.njit(cache=True, nogil=True)
+def _row_span(pe, dn, cell_m, r2, half, c0, c1):
+    """The columns (lo, hi; empty: lo > hi) of ``c0..c1`` whose cells pass ``_in_disc`` in a
+    row: from the disc's half-width ``half`` there, each end then moved to where the test
+    itself flips. Exact: de^2 grows with the distance from the point (rounding keeps the
+    order), so the cells that pass make one run, and the half-width puts each end within a
+    cell of the run's."""
+    lo = min(max(math.ceil((pe - half) / cell_m - 0.5), c0), c1 + 1)
+    hi = max(min(math.floor((pe + half) / cell_m - 0.5), c1), lo - 1)
+    while lo - 1 >= c0 and _in_disc(lo - 1, pe, dn, cell_m, r2):
+        lo -= 1
+    while lo <= min(c1, hi + 1) and not _in_disc(lo, pe, dn, cell_m, r2):
+        lo += 1
+    if lo > min(c1, hi + 1):
+        return 1, 0  # none
+    hi = max(hi, lo)
+    while hi + 1 <= c1 and _in_disc(hi + 1, pe, dn, cell_m, r2):
+        hi += 1
+    while hi > lo and not _in_disc(hi, pe, dn, cell_m, r2):
+        hi -= 1
+    return lo, hi
 
 
 @numba.njit(cache=True, nogil=True)
