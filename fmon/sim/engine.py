@@ -287,7 +287,8 @@ class Engine:
             self.airspeed.see(brain.phase, pose.speed_m_s)
             if out.fire_delta is not None:
                 self.bus.publish_fire(t, out.fire_delta)
-            conflict_pairs.extend((i, j) for j in out.conflicts)
+            if out.conflicts:
+                conflict_pairs.extend((i, j) for j in out.conflicts)
             roll[i], pitch[i], thrust[i] = (
                 out.command.roll_rad,
                 out.command.pitch_rad,
