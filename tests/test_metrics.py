@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fmon.core import metrics
+from fmon.core import grid, metrics
 from fmon.core.grid import Grid
 
 GRID = Grid(50, 50, 10.0)
@@ -132,14 +132,14 @@ def test_the_discs_are_the_cells_whose_centres_pass_the_distance_test(points, ra
 def test_a_rows_span_ends_where_the_test_flips_from_any_estimate_within_a_cell(
     pe, across, radius, off, c0, width
 ) -> None:  # fmt: skip
-    """``_row_span`` from a half-width off by up to a cell either way: the run of columns
+    """``grid.disc_row`` from a half-width off by up to a cell either way: the run of columns
     ``c0..c1`` that pass the distance test, or none."""
     c1 = min(GRID.cols - 1, c0 + width)
     r2, dn = radius * radius, across * radius
     half = max(0.0, math.sqrt(max(0.0, r2 - dn * dn)) + off * GRID.cell_m)
     passing = [c for c in range(c0, c1 + 1)
                if dn * dn + ((c + 0.5) * GRID.cell_m - pe) ** 2 <= r2]  # fmt: skip
-    lo, hi = metrics._row_span(pe, dn, GRID.cell_m, r2, half, c0, c1)
+    lo, hi = grid.disc_row(pe, dn, GRID.cell_m, r2, half, c0, c1)
     assert list(range(lo, hi + 1)) == passing
 
 

@@ -32,13 +32,16 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
 from fmon.core import dilation
 from fmon.core.grid import Grid
 from fmon.core.kernels import (
+    NEAR_PRIORITY,
     PRIORITY_KERNELS,
+    RING_PRIORITY,
     BoolMap,
     Kernels,
     MapRadii,
@@ -60,7 +63,10 @@ class PriorityWindows:
 
     def __getitem__(self, key: tuple[slice, slice]) -> npt.NDArray[np.float32]:
         fire, ring, near = self._maps
-        return priority_of(fire[key], ring[key], near[key])
+        (r0, r1, dr), (c0, c1, dc) = (k.indices(n) for k, n in zip(key, self.shape, strict=True))
+        if dr != 1 or dc != 1:
+            return priority_of(fire[key], ring[key], near[key])
+        return _priority_window(fire, ring, near, r0, max(r0, r1), c0, max(c0, c1))
 
 
 class FireMaps:
@@ -377,6 +383,21 @@ class FireMaps:
         r0, r1 = max(0, box[0] - h), min(self.grid.rows, box[1] + h + 1)
         c0, c1 = max(0, box[2] - h), min(self.grid.cols, box[3] + h + 1)
         return slice(r0, r1), slice(c0, c1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _priority_window(fire, ring, near, r0, r1, c0, c1):
+    """``priority_of`` of the maps' cells ``[r0:r1, c0:c1]`` (a refinement's window)."""
+    out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
+    for i in range(r1 - r0):
+        for j in range(c1 - c0):
+            if fire[r0 + i, c0 + j]:
+                continue
+            if ring[r0 + i, c0 + j]:
+                out[i, j] = RING_PRIORITY
+            elif near[r0 + i, c0 + j]:
+                out[i, j] = NEAR_PRIORITY
+    return out
 
 
 def _readonly(a: npt.NDArray) -> npt.NDArray:

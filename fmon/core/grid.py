@@ -149,3 +149,34 @@ def _write(ids, value, cols, tile_cols, side, slot, pool, tiles):
             tiles += 1
         pool[slot[tile], (r % side) * side + c % side] = value
     return tiles
+
+
+@numba.njit(cache=True, nogil=True)
+def in_disc(c, pe, dn, cell_m, r2):
+    """Whether the centre of the cell of column ``c``, in a row ``dn`` north of the point
+    at east ``pe``, lies within the disc of squared radius ``r2`` (the metrics' test)."""
+    de = (c + 0.5) * cell_m - pe
+    return dn * dn + de * de <= r2
+
+
+@numba.njit(cache=True, nogil=True)
+def disc_row(pe, dn, cell_m, r2, half, c0, c1):
+    """The columns (lo, hi; empty: lo > hi) of ``c0..c1`` whose cells pass ``in_disc`` in a
+    row: from the disc's half-width ``half`` there, each end then moved to where the test
+    itself flips. Exact: de^2 grows with the distance from the point (rounding keeps the
+    order), so the cells that pass make one run, and the half-width puts each end within a
+    cell of the run's."""
+    lo = min(max(math.ceil((pe - half) / cell_m - 0.5), c0), c1 + 1)
+    hi = max(min(math.floor((pe + half) / cell_m - 0.5), c1), lo - 1)
+    while lo - 1 >= c0 and in_disc(lo - 1, pe, dn, cell_m, r2):
+        lo -= 1
+    while lo <= min(c1, hi + 1) and not in_disc(lo, pe, dn, cell_m, r2):
+        lo += 1
+    if lo > min(c1, hi + 1):
+        return 1, 0  # none
+    hi = max(hi, lo)
+    while hi + 1 <= c1 and in_disc(hi + 1, pe, dn, cell_m, r2):
+        hi += 1
+    while hi > lo and not in_disc(hi, pe, dn, cell_m, r2):
+        hi -= 1
+    return lo, hi

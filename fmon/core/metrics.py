@@ -28,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fmon.core.fire_map import FireMaps
-from fmon.core.grid import Grid
+from fmon.core.grid import Grid, disc_row
 
 
 class MonitoringArea:
@@ -355,43 +355,13 @@ def _discs_over(ids, rows, cols, cell_m, points, radius, r2):
             rest = r2 - dn * dn
             if rest < 0.0 or c0 > c1:  # no cell of this row: dn^2 + de^2 >= dn^2 > r2
                 continue
-            lo, hi = _row_span(pe, dn, cell_m, r2, math.sqrt(rest), c0, c1)
+            lo, hi = disc_row(pe, dn, cell_m, r2, math.sqrt(rest), c0, c1)
             for c in range(lo, hi + 1):
                 mask[r * cols + c] = True
     out = np.empty(ids.shape[0], dtype=np.bool_)
     for k in range(ids.shape[0]):
         out[k] = mask[ids[k]]
     return out
-
-
-@numba.njit(cache=True, nogil=True)
-def _in_disc(c, pe, dn, cell_m, r2):
-    """``_discs_over``'s test of the cell of column ``c`` in a row ``dn`` from the point."""
-    de = (c + 0.5) * cell_m - pe
-    return dn * dn + de * de <= r2
-
-
-@numba.njit(cache=True, nogil=True)
-def _row_span(pe, dn, cell_m, r2, half, c0, c1):
-    """The columns (lo, hi; empty: lo > hi) of ``c0..c1`` whose cells pass ``_in_disc`` in a
-    row: from the disc's half-width ``half`` there, each end then moved to where the test
-    itself flips. Exact: de^2 grows with the distance from the point (rounding keeps the
-    order), so the cells that pass make one run, and the half-width puts each end within a
-    cell of the run's."""
-    lo = min(max(math.ceil((pe - half) / cell_m - 0.5), c0), c1 + 1)
-    hi = max(min(math.floor((pe + half) / cell_m - 0.5), c1), lo - 1)
-    while lo - 1 >= c0 and _in_disc(lo - 1, pe, dn, cell_m, r2):
-        lo -= 1
-    while lo <= min(c1, hi + 1) and not _in_disc(lo, pe, dn, cell_m, r2):
-        lo += 1
-    if lo > min(c1, hi + 1):
-        return 1, 0  # none
-    hi = max(hi, lo)
-    while hi + 1 <= c1 and _in_disc(hi + 1, pe, dn, cell_m, r2):
-        hi += 1
-    while hi > lo and not _in_disc(hi, pe, dn, cell_m, r2):
-        hi -= 1
-    return lo, hi
 
 
 @numba.njit(cache=True, nogil=True)

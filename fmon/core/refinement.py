@@ -40,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fmon.core.fire_map import PriorityWindows
+from fmon.core.grid import disc_row
 
 Vec = tuple[float, float]
 
@@ -126,8 +127,9 @@ def marginal_shares(
 @numba.njit(cache=True, nogil=True)
 def _shares(window, r0, c0, cell_m, pts, others, r_cov_m):
     """``marginal_shares`` in the priority ``window`` whose first cell is (r0, c0): the
-    others' discs cleared, then each point's disc summed row by row from prefix sums (a
-    row's cells whose centres lie within the disc's half-width of the point).
+    others' discs cleared (``grid.disc_row``: the cells the metric's test puts in them), then
+    each point's disc summed row by row from prefix sums (a row's cells whose centres lie
+    within the disc's half-width of the point).
 
     A priority map's values (0, 0.2 in float32, 1) are multiples of 2^-26: every sum of a
     few million of them is exact in float64, in whatever order it is taken."""
@@ -135,25 +137,28 @@ def _shares(window, r0, c0, cell_m, pts, others, r_cov_m):
     r2 = r_cov_m * r_cov_m
     east_lo, east_hi = (c0 + 0.5) * cell_m, (c0 + n_cols - 1 + 0.5) * cell_m
     north_lo, north_hi = (r0 + 0.5) * cell_m, (r0 + n_rows - 1 + 0.5) * cell_m
+    kept = np.empty((n_rows, n_cols))
+    for i in range(n_rows):
+        for j in range(n_cols):
+            kept[i, j] = window[i, j]
+    for k in range(others.shape[0]):  # the others' discs cleared, row by row
+        oe, on = others[k, 0], others[k, 1]
+        if oe < east_lo - r_cov_m or oe > east_hi + r_cov_m:
+            continue
+        if on < north_lo - r_cov_m or on > north_hi + r_cov_m:
+            continue
+        for i in range(n_rows):
+            dn = (r0 + i + 0.5) * cell_m - on
+            rest = r2 - dn * dn
+            if rest >= 0.0:
+                lo, hi = disc_row(oe, dn, cell_m, r2, math.sqrt(rest), c0, c0 + n_cols - 1)
+                for c in range(lo, hi + 1):
+                    kept[i, c - c0] = 0.0
     prefix = np.zeros((n_rows, n_cols + 1))
     for i in range(n_rows):
-        north = (r0 + i + 0.5) * cell_m
         total = 0.0
         for j in range(n_cols):
-            value = np.float64(window[i, j])
-            if value != 0.0:
-                east = (c0 + j + 0.5) * cell_m
-                for k in range(others.shape[0]):
-                    oe, on = others[k, 0], others[k, 1]
-                    if oe < east_lo - r_cov_m or oe > east_hi + r_cov_m:
-                        continue
-                    if on < north_lo - r_cov_m or on > north_hi + r_cov_m:
-                        continue
-                    dn, de = north - on, east - oe
-                    if dn * dn + de * de <= r2:
-                        value = 0.0
-                        break
-            total += value
+            total += kept[i, j]
             prefix[i, j + 1] = total
     out = np.zeros(pts.shape[0])
     for p in range(pts.shape[0]):
