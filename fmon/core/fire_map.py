@@ -173,7 +173,9 @@ class FireMaps:
         """The whole priority map, derived once per map version (the truth's metrics)."""
         self._check_priority()
         if self._whole_priority is None or self._whole_priority[0] != self.version:
-            whole = priority_of(self._fire, self._near["adjacent"], self._near["monitoring"])
+            rows, cols = self.grid.shape
+            whole = _priority_window(self._fire, self._near["adjacent"], self._near["monitoring"],
+                                     0, rows, 0, cols)  # fmt: skip
             self._whole_priority = (self.version, _readonly(whole))
         return self._whole_priority[1]
 

@@ -331,7 +331,7 @@ class AirspeedLog:
             self.lowest[phase] = airspeed_m_s
 
     def step(self, airspeeds: npt.NDArray[np.float64], dt: float) -> None:
-        if airspeeds.size and float(airspeeds.min()) < self.floor:
+        if airspeeds.size and min(airspeeds.tolist()) < self.floor:  # a team: Python's min
             self.below_s += dt
 
     def stats(self) -> dict[str, float]:
