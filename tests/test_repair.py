@@ -103,7 +103,8 @@ def test_our_digest_settles_a_snapshot_only_while_our_map_is_unchanged():
 TILED_GRID = Grid(70, 45, 10.0)  # neither side a whole number of tiles
 writes = st.lists(
     st.tuples(st.lists(st.integers(0, TILED_GRID.size - 1), max_size=60),
-              st.floats(0, 1e5, width=32)),
+              st.floats(0, 1e5, width=32),
+              st.tuples(st.integers(0, TILED_GRID.size - 1), st.integers(0, 100))),
     max_size=15,
 )  # fmt: skip
 
@@ -116,10 +117,14 @@ def test_tiled_seen_times_read_as_a_flat_float32_array(writes) -> None:
     tiled = TiledCells(TILED_GRID, -np.inf)
     flat = np.full(TILED_GRID.size, -np.inf, dtype=np.float32)
     every = np.arange(TILED_GRID.size)
-    for ids, t in writes:
-        ids = np.array(sorted(set(ids)), dtype=np.int64)
+    cells = []
+    for ids, t, (start, run) in writes:  # and a run of ids along rows, as a camera's
+        ids = np.array(sorted(set(ids) | set(range(start, min(start + run, TILED_GRID.size)))),
+                       dtype=np.int64)  # fmt: skip
+        cells.extend(ids.tolist())
         tiled[ids] = t
         flat[ids] = t
         assert np.array_equal(tiled[every], flat)
-    written = {(i // 45 // 32, i % 45 // 32) for ids, _ in writes for i in ids}
+        assert np.array_equal(tiled[ids[::-1]], flat[ids[::-1]])
+    written = {(i // 45 // 32, i % 45 // 32) for i in cells}
     assert tiled.tiles == len(written)

@@ -87,15 +87,17 @@ def observe(
     inbox: Inbox,
     heat_c: float,
     seen: tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]] | None = None,
+    into: Observation | None = None,
 ) -> Observation:
     """The brain's observation at ``t``: the inbox's peer messages, a camera frame (``seen``,
-    else the inbox's frame if any) and the thermometer reading."""
-    obs = Observation(
-        t=t, pose=pose, fire_deltas=inbox.fire, states=inbox.states, snapshots=inbox.maps,
-        heat_c=heat_c, state_blocks=inbox.state_blocks,
-    )  # fmt: skip
+    else the inbox's frame if any) and the thermometer reading. ``into``: an observation to
+    fill instead of a new one (the offline engine's, one per UAV: a brain reads its
+    observation only while it steps on it)."""
     if seen is None and inbox.sense is not None:
         seen = seen_cells(inbox.sense)
-    if seen is not None:
-        obs.seen_ids, obs.seen_on_fire = seen
+    obs = Observation(t=t, pose=pose) if into is None else into
+    obs.t, obs.pose, obs.heat_c, obs.airspeed_m_s = t, pose, heat_c, None
+    obs.fire_deltas, obs.states, obs.snapshots = inbox.fire, inbox.states, inbox.maps
+    obs.state_blocks = inbox.state_blocks
+    obs.seen_ids, obs.seen_on_fire = seen if seen is not None else (None, None)
     return obs

@@ -86,13 +86,16 @@ class Grid:
         return np.divmod(np.asarray(ids, dtype=np.int64), self.cols)
 
 
+TILE = 32  #: ``TiledCells``' tiles' side, in cells (a constant of its compiled reads and writes)
+
+
 class TiledCells:
     """One float32 per cell of a grid, ``fill`` until written, stored in square tiles made on
     their first write: a UAV's camera sees a band along its path, not a 20 km area, so its
     per-cell record (when it last saw each cell) costs what it has seen. Indexed by arrays
     of flat cell ids, as a flat float32 array would be."""
 
-    TILE = 32  #: cells along a tile's side (4 KiB a tile)
+    TILE = TILE  #: cells along a tile's side (4 KiB a tile)
 
     def __init__(self, grid: Grid, fill: float) -> None:
         self._cols = grid.cols
@@ -105,15 +108,15 @@ class TiledCells:
 
     def __getitem__(self, ids: IntArray) -> npt.NDArray[np.float32]:
         out = np.empty(len(ids), dtype=np.float32)
-        _read(np.ascontiguousarray(ids, dtype=np.int64), self._cols, self._tile_cols, self.TILE,
+        _read(np.ascontiguousarray(ids, dtype=np.int64), self._cols, self._tile_cols,
               self._slot, self._pool, self.fill, out)  # fmt: skip
         return out
 
     def __setitem__(self, ids: IntArray, value: float) -> None:
         ids = np.ascontiguousarray(ids, dtype=np.int64)
         while True:  # tiles made on their first write, the pool doubled as a list grows
-            self.tiles = _write(ids, np.float32(value), self._cols, self._tile_cols, self.TILE,
-                                self._slot, self._pool, self.tiles)  # fmt: skip
+            self.tiles = _write(ids, np.float32(value), self._cols, self._tile_cols, self._slot,
+                                self._pool, self.tiles)  # fmt: skip
             if self.tiles >= 0:
                 return
             self.tiles = -self.tiles - 1  # the pool was full: the writes so far stand
@@ -127,27 +130,42 @@ class TiledCells:
 
 
 @numba.njit(cache=True, nogil=True)
-def _read(ids, cols, tile_cols, side, slot, pool, fill, out):
+def _read(ids, cols, tile_cols, slot, pool, fill, out):
     """``TiledCells.__getitem__``: fills ``out``."""
+    r = c = 0
+    prev = -2
     for k in range(ids.shape[0]):
-        r, c = divmod(ids[k], cols)
-        tile = (r // side) * tile_cols + c // side
-        out[k] = fill if slot[tile] < 0 else pool[slot[tile], (r % side) * side + c % side]
+        r, c = _next_cell(ids[k], prev, r, c, cols)
+        prev = ids[k]
+        tile = (r // TILE) * tile_cols + c // TILE
+        out[k] = fill if slot[tile] < 0 else pool[slot[tile], (r % TILE) * TILE + c % TILE]
 
 
 @numba.njit(cache=True, nogil=True)
-def _write(ids, value, cols, tile_cols, side, slot, pool, tiles):
+def _next_cell(cell, prev, r, c, cols):
+    """(row, column) of flat id ``cell``: the next column of (r, c) when it follows ``prev``
+    in its row (a camera's ids run along rows), else by division."""
+    if cell == prev + 1 and c + 1 < cols:
+        return r, c + 1
+    return cell // cols, cell % cols
+
+
+@numba.njit(cache=True, nogil=True)
+def _write(ids, value, cols, tile_cols, slot, pool, tiles):
     """``TiledCells.__setitem__``: the new number of tiles, or ``-(tiles + 1)`` when the
     pool is full before every cell is written (those before stand: the write repeats)."""
+    r = c = 0
+    prev = -2
     for k in range(ids.shape[0]):
-        r, c = divmod(ids[k], cols)
-        tile = (r // side) * tile_cols + c // side
+        r, c = _next_cell(ids[k], prev, r, c, cols)
+        prev = ids[k]
+        tile = (r // TILE) * tile_cols + c // TILE
         if slot[tile] < 0:
             if tiles == pool.shape[0]:
                 return -(tiles + 1)
             slot[tile] = tiles
             tiles += 1
-        pool[slot[tile], (r % side) * side + c % side] = value
+        pool[slot[tile], (r % TILE) * TILE + c % TILE] = value
     return tiles
 
 

@@ -20,7 +20,7 @@ import numpy.typing as npt
 import shapely
 
 from fmon.core import aircraft, failsafe, fire_spread, messages, metrics, navigator, sensing
-from fmon.core.brain import Brain, Pose, own_maps
+from fmon.core.brain import Brain, Observation, Pose, own_maps
 from fmon.core.cadence import Cadence, observe
 from fmon.core.fire_map import FireMaps
 from fmon.core.guidance import THRUST_NOMINAL
@@ -104,6 +104,7 @@ class Engine:
         self.airspeed = metrics.AirspeedLog(self.plane.airframe_min_m_s)
         self._nobody_gone = np.zeros(self.n, dtype=np.bool_)
         self._all = np.arange(self.n)  #: every UAV
+        self._obs = [Observation(0.0, p) for p in poses]  #: each brain's, filled every step
         one = np.zeros(1)  # the states' kernel compiled (or loaded) before the clock starts
         StateBlock.of_team(0.0, np.zeros(1, np.int64), one, one, one, one, one,
                            np.zeros((1, len(EXTRA))))  # fmt: skip
@@ -283,7 +284,7 @@ class Engine:
                 continue
             pose = poses[i]
             seen = self._sense(t, i, pose) if cadence.sense_due(k) else None
-            out = brain.step(observe(t, pose, inbox[i], self.heat[i], seen))
+            out = brain.step(observe(t, pose, inbox[i], self.heat[i], seen, self._obs[i]))
             self.airspeed.see(brain.phase, pose.speed_m_s)
             if out.fire_delta is not None:
                 self.bus.publish_fire(t, out.fire_delta)
