@@ -152,8 +152,10 @@ class PlaneStates:
 
     @property
     def pos(self) -> npt.NDArray[np.float64]:
-        """(N, 2) east/north position."""
-        return np.stack([self.east_m, self.north_m], 1)
+        """(N, 2) east/north position (a new array)."""
+        out = np.empty((len(self.east_m), 2))
+        out[:, 0], out[:, 1] = self.east_m, self.north_m
+        return out
 
 
 def step(
