@@ -25,9 +25,11 @@ def paper_profile(m: Mission) -> Mission:
     Kept, because the paper cannot be flown without a reading of them (each documented
     where it is made): forces as velocities clipped to vel_max and eq. 7's relative deficit
     (core/placement.py), the fire spread that keeps a front burning (core/fire_spread.py),
-    the camera angle of the paper's own geometry (core/sensing.py), and conflicts resolved
-    by turn arcs a fixed wing can fly (core/avoidance.py: the paper's jump to a heading
-    outside the cones is not flyable).
+    the camera angle of the paper's own geometry (core/sensing.py), conflicts resolved by
+    turn arcs a fixed wing can fly (core/avoidance.py: the paper's jump to a heading outside
+    the cones is not flyable), and the command's airspeed guard (``[guidance]
+    airspeed_guard``, core/guidance.py: the paper's planes hold their speed; a kinematic
+    plane whose climbs cost speed needs the thrust for them, or it stalls).
     """
     sections = {
         name: msgspec.structs.replace(getattr(m, name), **values) for name, values in PAPER.items()
