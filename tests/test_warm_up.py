@@ -11,13 +11,13 @@ import textwrap
 SCRIPT = textwrap.dedent("""
     import numba
     from fmon import mission
-    from fmon.core import (avoidance, control, dilation, failsafe, fire_map, grid, neighbourhood,
+    from fmon.core import (avoidance, control, dilation, failsafe, grid, kernels, neighbourhood,
                            placement, refinement, standoff)
     from fmon.sim.engine import Engine
 
     def signatures():
         return {f"{mod.__name__}.{name}": len(fn.signatures)
-                for mod in (avoidance, control, dilation, failsafe, fire_map, grid, neighbourhood,
+                for mod in (avoidance, control, dilation, failsafe, grid, kernels, neighbourhood,
                             placement, refinement, standoff)
                 for name, fn in vars(mod).items()
                 if isinstance(fn, numba.core.registry.CPUDispatcher)}
@@ -37,7 +37,7 @@ SCRIPT = textwrap.dedent("""
     called = ("control.step", "control.steer", "control.avoid", "control.attitude",
               "neighbourhood._take", "neighbourhood._formation_pass", "neighbourhood._sweep",
               "placement._step", "dilation.or_discs", "grid._write", "avoidance._turns",
-              "avoidance._hits", "refinement._shares", "fire_map._priority_window",
+              "avoidance._hits", "refinement._shares", "kernels.priority_window",
               "standoff._ranks")
     assert all(before[f"fmon.core.{k}"] for k in called), before
     grown = {k: (before[k], after[k]) for k in after if after[k] != before[k]}

@@ -32,41 +32,22 @@ import itertools
 import math
 from collections.abc import Callable, Sequence
 
-import numba
 import numpy as np
 import numpy.typing as npt
 
 from fmon.core import dilation
 from fmon.core.grid import Grid
 from fmon.core.kernels import (
-    NEAR_PRIORITY,
     PRIORITY_KERNELS,
-    RING_PRIORITY,
     BoolMap,
     Kernels,
     MapRadii,
+    PriorityWindows,
     convolve_count,
-    priority_of,
+    priority_window,
 )  # fmt: skip
 
 ChangeObserver = Callable[[npt.NDArray[np.int64], npt.NDArray[np.int64]], None]
-
-
-class PriorityWindows:
-    """The priority map of a ``FireMaps``, computed for the window asked for
-    (``windows[r0:r1, c0:c1]``): a brain's refinement reads a few hundred cells round its
-    VA, not the whole grid it would otherwise keep in float32."""
-
-    def __init__(self, fire: BoolMap, ring: BoolMap, near: BoolMap) -> None:
-        self._maps = (fire, ring, near)
-        self.shape = fire.shape
-
-    def __getitem__(self, key: tuple[slice, slice]) -> npt.NDArray[np.float32]:
-        fire, ring, near = self._maps
-        (r0, r1, dr), (c0, c1, dc) = (k.indices(n) for k, n in zip(key, self.shape, strict=True))
-        if dr != 1 or dc != 1:
-            return priority_of(fire[key], ring[key], near[key])
-        return _priority_window(fire, ring, near, r0, max(r0, r1), c0, max(c0, c1))
 
 
 class FireMaps:
@@ -174,7 +155,7 @@ class FireMaps:
         self._check_priority()
         if self._whole_priority is None or self._whole_priority[0] != self.version:
             rows, cols = self.grid.shape
-            whole = _priority_window(self._fire, self._near["adjacent"], self._near["monitoring"],
+            whole = priority_window(self._fire, self._near["adjacent"], self._near["monitoring"],
                                      0, rows, 0, cols)  # fmt: skip
             self._whole_priority = (self.version, _readonly(whole))
         return self._whole_priority[1]
@@ -385,21 +366,6 @@ class FireMaps:
         r0, r1 = max(0, box[0] - h), min(self.grid.rows, box[1] + h + 1)
         c0, c1 = max(0, box[2] - h), min(self.grid.cols, box[3] + h + 1)
         return slice(r0, r1), slice(c0, c1)
-
-
-@numba.njit(cache=True, nogil=True)
-def _priority_window(fire, ring, near, r0, r1, c0, c1):
-    """``priority_of`` of the maps' cells ``[r0:r1, c0:c1]`` (a refinement's window)."""
-    out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
-    for i in range(r1 - r0):
-        for j in range(c1 - c0):
-            if fire[r0 + i, c0 + j]:
-                continue
-            if ring[r0 + i, c0 + j]:
-                out[i, j] = RING_PRIORITY
-            elif near[r0 + i, c0 + j]:
-                out[i, j] = NEAR_PRIORITY
-    return out
 
 
 def _readonly(a: npt.NDArray) -> npt.NDArray:

@@ -133,21 +133,9 @@ class TiledCells:
 def _read(ids, cols, tile_cols, slot, pool, fill, out):
     """``TiledCells.__getitem__``: fills ``out``."""
     r = c = 0
-    prev = -2
     for k in range(ids.shape[0]):
-        r, c = _next_cell(ids[k], prev, r, c, cols)
-        prev = ids[k]
-        tile = (r // TILE) * tile_cols + c // TILE
-        out[k] = fill if slot[tile] < 0 else pool[slot[tile], (r % TILE) * TILE + c % TILE]
-
-
-@numba.njit(cache=True, nogil=True)
-def _next_cell(cell, prev, r, c, cols):
-    """(row, column) of flat id ``cell``: the next column of (r, c) when it follows ``prev``
-    in its row (a camera's ids run along rows), else by division."""
-    if cell == prev + 1 and c + 1 < cols:
-        return r, c + 1
-    return cell // cols, cell % cols
+        r, c, tile, at = _place(ids, k, r, c, cols, tile_cols)
+        out[k] = fill if slot[tile] < 0 else pool[slot[tile], at]
 
 
 @numba.njit(cache=True, nogil=True)
@@ -155,18 +143,27 @@ def _write(ids, value, cols, tile_cols, slot, pool, tiles):
     """``TiledCells.__setitem__``: the new number of tiles, or ``-(tiles + 1)`` when the
     pool is full before every cell is written (those before stand: the write repeats)."""
     r = c = 0
-    prev = -2
     for k in range(ids.shape[0]):
-        r, c = _next_cell(ids[k], prev, r, c, cols)
-        prev = ids[k]
-        tile = (r // TILE) * tile_cols + c // TILE
+        r, c, tile, at = _place(ids, k, r, c, cols, tile_cols)
         if slot[tile] < 0:
             if tiles == pool.shape[0]:
                 return -(tiles + 1)
             slot[tile] = tiles
             tiles += 1
-        pool[slot[tile], (r % TILE) * TILE + c % TILE] = value
+        pool[slot[tile], at] = value
     return tiles
+
+
+@numba.njit(cache=True, nogil=True)
+def _place(ids, k, r, c, cols, tile_cols):
+    """(row, column, tile, place in the tile) of cell ``ids[k]``; (r, c): the cell before's.
+    The next column when it follows that one in its row (a camera's ids run along rows),
+    else by division; the tiles' side ``TILE``, a constant (shifts, not divisions)."""
+    if k > 0 and ids[k] == ids[k - 1] + 1 and c + 1 < cols:
+        c += 1
+    else:
+        r, c = ids[k] // cols, ids[k] % cols
+    return r, c, (r // TILE) * tile_cols + c // TILE, (r % TILE) * TILE + c % TILE
 
 
 @numba.njit(cache=True, nogil=True)

@@ -10,7 +10,7 @@ This reproduces the example for R = 2.
 The priority map (sec. 3.4): 1.0 for the ring of non-fire cells 8-adjacent to fire, 0.2 for
 the other non-fire cells within ``d_mon / cell``.
 
-Pure: numpy and OpenCV arithmetic only.
+Pure: numpy, OpenCV and numba arithmetic only.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import cv2
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -145,3 +146,36 @@ def derive(fire: BoolMap, counts: dict[str, CountMap]) -> DerivedMaps:
 def recompute(fire: BoolMap, kernels: Kernels) -> DerivedMaps:
     """All derived maps from scratch, the paper's way: each kernel convolved over the map."""
     return derive(fire, {name: convolve_count(fire, k) for name, k in kernels.all().items()})
+
+
+class PriorityWindows:
+    """The priority map of a ``FireMaps``, computed for the window asked for
+    (``windows[r0:r1, c0:c1]``): a brain's refinement reads a few hundred cells round its
+    VA, not the whole grid it would otherwise keep in float32."""
+
+    def __init__(self, fire: BoolMap, ring: BoolMap, near: BoolMap) -> None:
+        self._maps = (fire, ring, near)
+        self.shape = fire.shape
+
+    def __getitem__(self, key: tuple[slice, slice]) -> npt.NDArray[np.float32]:
+        fire, ring, near = self._maps
+        (r0, r1, dr), (c0, c1, dc) = (k.indices(n) for k, n in zip(key, self.shape, strict=True))
+        if dr != 1 or dc != 1:
+            return priority_of(fire[key], ring[key], near[key])
+        return priority_window(fire, ring, near, r0, max(r0, r1), c0, max(c0, c1))
+
+
+@numba.njit(cache=True, nogil=True)
+def priority_window(fire, ring, near, r0, r1, c0, c1):
+    """``priority_of`` of the maps' cells ``[r0:r1, c0:c1]`` in one pass (a refinement's
+    window, or the whole map)."""
+    out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
+    for i in range(r1 - r0):
+        for j in range(c1 - c0):
+            if fire[r0 + i, c0 + j]:
+                continue
+            if ring[r0 + i, c0 + j]:
+                out[i, j] = RING_PRIORITY
+            elif near[r0 + i, c0 + j]:
+                out[i, j] = NEAR_PRIORITY
+    return out

@@ -39,8 +39,8 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
-from fmon.core.fire_map import PriorityWindows
 from fmon.core.grid import disc_row
+from fmon.core.kernels import PriorityWindows
 
 Vec = tuple[float, float]
 

@@ -105,9 +105,24 @@ class Engine:
         self._nobody_gone = np.zeros(self.n, dtype=np.bool_)
         self._all = np.arange(self.n)  #: every UAV
         self._obs = [Observation(0.0, p) for p in poses]  #: each brain's, filled every step
-        one = np.zeros(1)  # the states' kernel compiled (or loaded) before the clock starts
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """The engine's own kernels (the states' block, the metrics, the camera, the
+        planes) compiled, or loaded from numba's cache, before a run's clock starts: reads
+        of the state as it stands, and a step of a copy of one plane."""
+        m, p, one = self.m, self.planes, np.zeros(1)
         StateBlock.of_team(0.0, np.zeros(1, np.int64), one, one, one, one, one,
                            np.zeros((1, len(EXTRA))))  # fmt: skip
+        self.area.area.within(self._vas(), m.r_cov_m)
+        metrics.coverage_efficiency(self.truth.priority, self.footprints)
+        metrics.separations(p.east_m, p.north_m, p.alt_m, self._nobody_gone, 1.0)
+        width = sensing.footprint_width_m(m.uav.alt_m, m.uav.camera_hfov_rad)
+        sensing.footprint_cells(m.grid, float(p.east_m[0]), float(p.north_m[0]), 0.0, width)
+        sensing.thermometer(m.grid, self.world.burning, 0.0, 0.0, m.uav.alt_m)
+        first = (p.east_m, p.north_m, p.alt_m, p.yaw_rad, p.speed_m_s)
+        copy = aircraft.PlaneStates(*(np.array(a[:1]) for a in first))
+        aircraft.step(copy, np.zeros(1), np.zeros(1), np.full(1, 0.7), self.plane, 0.1)
 
     def _plan_losses(self, lost: dict[int, float], plane: str) -> None:
         if any(not 0 <= i < self.n for i in lost):
