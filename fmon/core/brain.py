@@ -326,18 +326,16 @@ class Brain:
 
     def state(self, t: float, pose: Pose) -> UavState:
         """The state message neighbours need (sec. 4, message type 2)."""
-        self._seq += 1
+        seq, va_e, va_n, patrolling, reserve = self.state_extra()
         return UavState(
-            uav=self.uav, seq=self._seq, t=t,
+            uav=self.uav, seq=seq, t=t,
             east_m=pose.east_m, north_m=pose.north_m, alt_m=pose.alt_m, yaw_rad=pose.yaw_rad,
             speed_m_s=pose.speed_m_s,
             vel_east_m_s=pose.speed_m_s * math.cos(pose.yaw_rad),
             vel_north_m_s=pose.speed_m_s * math.sin(pose.yaw_rad),
-            va_east_m=float(self.va[0]), va_north_m=float(self.va[1]),
-            phase_rad=guidance.polar_angle(
-                pose.east_m, pose.north_m, float(self.va[0]), float(self.va[1])
-            ),
-            patrolling=self.patrolling, reserve=self.reserve is not None,
+            va_east_m=va_e, va_north_m=va_n,
+            phase_rad=guidance.polar_angle(pose.east_m, pose.north_m, va_e, va_n),
+            patrolling=patrolling, reserve=reserve,
         )  # fmt: skip
 
     def state_extra(self) -> tuple[int, float, float, bool, bool]:

@@ -291,9 +291,6 @@ class FireMaps:
             ons, offs = [ons[k] for k in keep], [offs[k] for k in keep]
         if not ons:
             return left_out
-        if not any(off.size for off in offs):  # the fire only spread: the union
-            self.apply(np.concatenate(ons))
-            return left_out
         named = [a for on, off in zip(ons, offs, strict=True) for a in (on, off)]
         ids = np.concatenate(named)
         lit = np.repeat(np.tile([True, False], len(ons)), [a.size for a in named])

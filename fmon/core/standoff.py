@@ -82,9 +82,8 @@ class Profile:
         self, east: npt.NDArray[np.float64], north: npt.NDArray[np.float64]
     ) -> npt.NDArray[np.float64]:
         """``depth`` of each point (east, north arrays)."""
-        de, dn = east - self.centre[0], north - self.centre[1]
-        bins = ((np.arctan2(dn, de) % (2.0 * math.pi)) / (2.0 * math.pi) * BINS).astype(np.int64)
-        return np.hypot(de, dn) - self.reach_m[bins % BINS]
+        east, north = (np.ascontiguousarray(a, dtype=np.float64) for a in (east, north))
+        return _depths(east, north, float(self.centre[0]), float(self.centre[1]), self.reach_m)
 
 
 def _bin(bearing: float) -> int:
@@ -170,15 +169,22 @@ def ranks(
 
 
 @numba.njit(cache=True, nogil=True)
-def _ranks(ids, east, north, centre_e, centre_n, reach, target_m, cap):
-    """``ranks``: depth steps about ``target_m`` (``Profile.depths``' arithmetic), members
-    ordered by step, then UAV id; past the first ``cap``, their places."""
+def _depths(east, north, centre_e, centre_n, reach):
+    """``Profile.depths``: each point's distance from the centre less the fire's reach in its
+    bearing's bin (``_bin``'s, with libm's atan2 as ``Profile.depth``)."""
     turn = 2.0 * math.pi
-    steps = np.empty(ids.shape[0])
-    for k in range(ids.shape[0]):
+    out = np.empty(east.shape[0])
+    for k in range(east.shape[0]):
         de, dn = east[k] - centre_e, north[k] - centre_n
-        b = int((math.atan2(dn, de) % turn) / turn * BINS) % BINS
-        steps[k] = np.rint((math.hypot(de, dn) - reach[b] - target_m) / DEPTH_STEP_M)
+        out[k] = math.hypot(de, dn) - reach[int((math.atan2(dn, de) % turn) / turn * BINS) % BINS]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _ranks(ids, east, north, centre_e, centre_n, reach, target_m, cap):
+    """``ranks``: depth steps about ``target_m`` (``_depths``), members ordered by step, then
+    UAV id; past the first ``cap``, their places."""
+    steps = np.rint((_depths(east, north, centre_e, centre_n, reach) - target_m) / DEPTH_STEP_M)
     by_id = np.argsort(ids, kind="mergesort")
     order = by_id[np.argsort(steps[by_id], kind="mergesort")]  # stable: ties by id
     out = np.full(ids.shape[0], -1, dtype=np.int64)

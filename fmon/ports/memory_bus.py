@@ -122,8 +122,9 @@ class MemoryBus:
 
     def collect(self, t: float) -> list[Inbox]:
         """Everything due by ``t``, per receiver, in the order it fell due."""
-        if self._direct and self._in_order and -math.inf < self._newest <= t:
-            # sent in time order and all due (the engine's way): the lists as they stand
+        if self._direct and self._in_order and self._newest <= t:
+            # sent in time order and all due, or none held (the engine's way): the lists as
+            # they stand
             fire, states, maps, blocks = self._msgs
             self._msgs, self._times = self._empty(), self._empty()
             self._newest, self._in_order = -math.inf, True
@@ -133,9 +134,6 @@ class MemoryBus:
                       blocks.get(to, nothing))
                 for to in range(self.n)
             ]  # fmt: skip
-        if self._direct and self._newest == -math.inf and not self._queue:  # nothing held
-            nothing: list = []
-            return [Inbox(nothing, nothing, nothing, None, nothing) for _ in range(self.n)]
         inbox = [Inbox() for _ in range(self.n)]
         if self._direct:
             self._collect_direct(t, inbox)
