@@ -93,6 +93,27 @@ def test_a_climb_gains_at_least_min_gain_and_avoids_the_augmentation(which, q, o
     assert shares[1] - shares[0] >= refinement.MIN_GAIN
 
 
+FIRES = [(450.0, 450.0, 120.0), (200.0, 650.0, 60.0), (700.0, 150.0, 90.0)]
+
+
+@settings(max_examples=200, deadline=None)
+@given(fires=st.lists(st.sampled_from(FIRES), min_size=1, max_size=3), q=POINT,
+       others=st.lists(POINT, max_size=4), reach=st.floats(5.0, 80.0))  # fmt: skip
+def test_a_look_on_a_brains_maps_is_the_look_on_its_arrays(fires, q, others, reach) -> None:
+    """``refine_windows`` (one compiled call on the maps) chooses as ``refine`` does on the
+    whole priority map and the augmentation test: the same point, or both no climb."""
+    east, north = GRID.cell_centre_m(*np.mgrid[: GRID.rows, : GRID.cols])
+    fire = np.zeros(GRID.shape, dtype=bool)
+    for fe, fn, r in fires:
+        fire |= (east - fe) ** 2 + (north - fn) ** 2 <= r * r
+    maps = FireMaps(GRID, mission.load("small").brain_radii, fire)
+    want = refinement.refine(q, maps.priority, GRID.cell_m, others, R, reach,
+                             maps.in_augmentation)  # fmt: skip
+    got = refinement.refine_windows(q, maps.priority_windows, maps.augmentation, GRID.cell_m,
+                                    np.array(others).reshape(-1, 2), R, reach)  # fmt: skip
+    assert got == want
+
+
 def test_nothing_to_gain_means_no_climb() -> None:
     zero = np.zeros(GRID.shape, dtype=np.float32)
     free = lambda pts: np.zeros(len(pts), dtype=bool)  # noqa: E731 -- no augmentation

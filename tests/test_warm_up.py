@@ -32,12 +32,12 @@ SCRIPT = textwrap.dedent("""
     print("before:", {k: v for k, v in before.items() if v})
     # what the step calls from Python: the control step (in one call, or in its parts by a
     # fence of polygons), the states' intake, the VA's step, the map update, the camera's
-    # record, the fence's candidates, the refinement's disc sums (its first climbs come
+    # record, the fence's candidates, the refinement's look (its first climbs come
     # after 300 s), the reserve's ranking
     called = ("control.step", "control.steer", "control.avoid", "control.attitude",
               "neighbourhood._take", "neighbourhood._formation_pass", "neighbourhood._sweep",
               "placement._step", "dilation.or_discs", "grid._write", "avoidance._turns",
-              "avoidance._hits", "refinement._shares", "kernels.priority_window",
+              "avoidance._hits", "refinement._look", "kernels.priority_window",
               "standoff._ranks")
     assert all(before[f"fmon.core.{k}"] for k in called), before
     grown = {k: (before[k], after[k]) for k in after if after[k] != before[k]}

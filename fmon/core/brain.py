@@ -219,8 +219,8 @@ class Brain:
         in_area = self.maps.va_reach_at(*q)
         if self._climber is not None and not patrol:  # coverage refinement (beyond the paper)
             look = functools.partial(
-                refinement.refine, q, self.maps.priority_windows, self.cfg.maps.grid.cell_m, others,
-                f.r_cov_m, f.vel_max_m_s * dt, self.maps.in_augmentation,
+                refinement.refine_windows, q, self.maps.priority_windows, self.maps.augmentation,
+                self.cfg.maps.grid.cell_m, others, f.r_cov_m, f.vel_max_m_s * dt,
             )  # fmt: skip
             near = math.hypot(pose.east_m - q[0], pose.north_m - q[1]) <= (
                 refinement.UAV_NEAR * f.loiter_radius_m

@@ -154,11 +154,11 @@ class PriorityWindows:
     VA, not the whole grid it would otherwise keep in float32."""
 
     def __init__(self, fire: BoolMap, ring: BoolMap, near: BoolMap) -> None:
-        self._maps = (fire, ring, near)
+        self.maps = (fire, ring, near)  #: what the window's priority is made of
         self.shape = fire.shape
 
     def __getitem__(self, key: tuple[slice, slice]) -> npt.NDArray[np.float32]:
-        fire, ring, near = self._maps
+        fire, ring, near = self.maps
         (r0, r1, dr), (c0, c1, dc) = (k.indices(n) for k, n in zip(key, self.shape, strict=True))
         if dr != 1 or dc != 1:
             return priority_of(fire[key], ring[key], near[key])

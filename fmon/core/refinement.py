@@ -40,7 +40,7 @@ import numpy as np
 import numpy.typing as npt
 
 from fmon.core.grid import disc_row
-from fmon.core.kernels import PriorityWindows
+from fmon.core.kernels import PriorityWindows, priority_window
 
 Vec = tuple[float, float]
 
@@ -68,9 +68,21 @@ UAV_NEAR = 1.2
 
 def candidates(q: Vec, reach_m: float) -> npt.NDArray[np.float64]:
     """(33, 2): the VA's own point first, then ``DIRECTIONS`` x ``REACH_SHARES`` around it."""
-    here = np.asarray(q, dtype=np.float64)
-    rings = [here + DIRECTIONS * (share * reach_m) for share in REACH_SHARES]
-    return np.concatenate([here[None], *rings])
+    return _candidates(float(q[0]), float(q[1]), float(reach_m))
+
+
+@numba.njit(cache=True, nogil=True)
+def _candidates(qe, qn, reach_m):
+    out = np.empty((1 + len(REACH_SHARES) * DIRECTIONS.shape[0], 2))
+    out[0, 0], out[0, 1] = qe, qn
+    k = 1
+    for share in REACH_SHARES:
+        step = share * reach_m
+        for d in range(DIRECTIONS.shape[0]):
+            out[k, 0] = qe + DIRECTIONS[d, 0] * step
+            out[k, 1] = qn + DIRECTIONS[d, 1] * step
+            k += 1
+    return out
 
 
 class Climber:
@@ -191,7 +203,60 @@ def refine(
     keep[0] = True  # staying is always a choice
     points = points[keep]
     shares = marginal_shares(priority, cell_m, points, others, r_cov_m)
-    best = int(np.argmax(shares))
+    return _chosen(*_climb(points, shares))
+
+
+def refine_windows(
+    q: Vec, windows: PriorityWindows, augmentation: npt.NDArray[np.bool_], cell_m: float,
+    others: npt.NDArray[np.float64], r_cov_m: float, reach_m: float,
+) -> Vec | None:  # fmt: skip
+    """``refine`` on a brain's maps (its priority ``windows`` and ``augmentation`` map, cells
+    of ``cell_m`` from the origin) in one compiled call: the same candidates, shares and
+    choice, without a round of numpy calls per look."""
+    fire, ring, near = windows.maps
+    away = np.ascontiguousarray(others, dtype=np.float64).reshape(-1, 2)
+    return _chosen(*_look(float(q[0]), float(q[1]), float(reach_m), augmentation, fire, ring,
+                          near, float(cell_m), away, float(r_cov_m)))  # fmt: skip
+
+
+def _chosen(east: float, north: float) -> Vec | None:
+    return None if math.isnan(east) else (east, north)
+
+
+@numba.njit(cache=True, nogil=True)
+def _climb(points, shares):
+    """The point of the largest share (the first of equals), if it beats staying (the first
+    point) by ``MIN_GAIN``; else NaNs."""
+    best = 0
+    for p in range(1, shares.shape[0]):
+        if shares[p] > shares[best]:
+            best = p
     if shares[best] - shares[0] < MIN_GAIN:
-        return None
-    return float(points[best, 0]), float(points[best, 1])
+        return math.nan, math.nan
+    return points[best, 0], points[best, 1]
+
+
+@numba.njit(cache=True, nogil=True)
+def _look(qe, qn, reach_m, aug, fire, ring, near, cell_m, others, r_cov_m):
+    """``refine_windows``' look: the candidates outside ``aug`` (``FireMaps.in_augmentation``'s
+    cells; the VA's own point always), their window of the priority map
+    (``kernels.priority_window``, as ``marginal_shares`` bounds it) and ``_climb``."""
+    every = _candidates(qe, qn, reach_m)
+    points = np.empty_like(every)
+    m = 0
+    for p in range(every.shape[0]):
+        r, c = math.floor(every[p, 1] / cell_m), math.floor(every[p, 0] / cell_m)
+        inside = 0 <= r < aug.shape[0] and 0 <= c < aug.shape[1]
+        if p == 0 or not (inside and aug[r, c]):
+            points[m, 0], points[m, 1] = every[p, 0], every[p, 1]
+            m += 1
+    points = points[:m]
+    rows, cols = fire.shape
+    c0 = max(0, math.floor((points[:, 0].min() - r_cov_m) / cell_m))
+    c1 = min(cols, math.ceil((points[:, 0].max() + r_cov_m) / cell_m) + 1)
+    r0 = max(0, math.floor((points[:, 1].min() - r_cov_m) / cell_m))
+    r1 = min(rows, math.ceil((points[:, 1].max() + r_cov_m) / cell_m) + 1)
+    if c0 >= c1 or r0 >= r1:  # no cell of the map within reach: no share to gain
+        return math.nan, math.nan
+    window = priority_window(fire, ring, near, r0, r1, c0, c1)
+    return _climb(points, _shares(window, r0, c0, cell_m, points, others, r_cov_m))

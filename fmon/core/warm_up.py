@@ -73,8 +73,9 @@ def step_kernels(brain: Brain) -> None:
         math.nan,
     )  # fmt: skip
     if brain.cfg.maps.priority:  # coverage refinement's disc sums (``formation.refine``)
-        points = refinement.candidates((0.0, 0.0), 1.0)
-        refinement.marginal_shares(brain.maps.priority_windows, 10.0, points, [(1.0, 1.0)], 1.0)
+        maps = brain.maps
+        refinement.refine_windows((0.0, 0.0), maps.priority_windows, maps.augmentation, 10.0,
+                                  np.ones((1, 2)), 1.0, 1.0)  # fmt: skip
     if brain.cfg.formation.reserve:  # the reserve's ranking (a team over the ring's capacity)
         ring = standoff.Profile((0.0, 0.0), np.zeros(standoff.BINS))
         standoff.ranks(np.zeros(1, np.int64), np.zeros((1, 2)), ring, 0, 0.0)
