@@ -108,6 +108,26 @@ ON_GRID = st.integers(-20, 120).map(lambda k: k * 5.0)  # cell centres and edges
 RADII = st.one_of(st.integers(0, 40).map(lambda k: k * 5.0), st.floats(0.0, 200.0))
 
 
+@settings(max_examples=200, deadline=None)
+@given(seed=st.integers(0, 2**16), n=st.integers(0, 6), radius=RADII,
+       t=st.floats(0.0, 120.0))  # fmt: skip
+def test_the_compiled_shares_are_the_masks_shares_to_the_bit(seed, n, radius, t) -> None:
+    """``covered`` and ``SeenWindow.coverage_of`` sum in their own order: on priority maps
+    (0, float32 0.2, 1) the same floats as ``share`` of the masks."""
+    rng = np.random.default_rng(seed)
+    priority = rng.choice(np.array([0.0, 0.2, 1.0], dtype=np.float32), GRID.shape,
+                          p=[0.4, 0.45, 0.15])  # fmt: skip
+    area = metrics.MonitoringArea(GRID, priority)
+    vas = rng.uniform(-100, 600, (n, 2))
+    assert area.covered(vas, radius) == area.share(area.within(vas, radius))
+    seen = metrics.SeenWindow(GRID, 60.0)
+    for when in (0.0, 30.0, 60.0, 90.0):
+        seen.saw(when, rng.choice(GRID.size, 300, replace=False))
+    assert seen.coverage_of(t, area) == area.share(seen.last_seen(area.ids) >= t - 60.0)
+    none = metrics.MonitoringArea(GRID, np.zeros(GRID.shape, dtype=np.float32))
+    assert none.covered(vas, radius) == seen.coverage_of(t, none) == 0.0
+
+
 @settings(max_examples=300, deadline=None)
 @given(points=st.lists(st.tuples(st.one_of(ON_GRID, st.floats(-100.0, 600.0)),
                                  st.one_of(ON_GRID, st.floats(-100.0, 600.0))),

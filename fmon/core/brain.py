@@ -134,7 +134,8 @@ class Brain:
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
         # as one update; ids outside this mission's grid: a message for another mission, left
-        self.maps.apply_each([(d.on, d.off) for d in obs.fire_deltas if d.uav != self.uav])
+        if obs.fire_deltas:
+            self.maps.apply_each([(d.on, d.off) for d in obs.fire_deltas if d.uav != self.uav])
         # the newest by its time, not its sequence number: an agent that restarts counts from
         # a new start, and the mesh's admission bounds a sender's time by ours
         for block, senders in obs.state_blocks:

@@ -52,6 +52,17 @@ class MonitoringArea:
         out = np.einsum("...c,c->...", covered, self.weight) / self.total
         return float(out) if covered.ndim == 1 else out
 
+    def covered(self, points: npt.NDArray[np.float64], radius_m: float) -> float:
+        """``share`` of the cells within ``radius_m`` of any of the (N, 2) points (the VA
+        coverage of VAs at ``points``), in one compiled pass. The sums are exact in any
+        order (a priority map's values are multiples of 2^-26): the same float as
+        ``share(within(...))``."""
+        if self.total <= 0:
+            return 0.0
+        g, points = self.grid, np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+        mask = _disc_mask(g.rows, g.cols, g.cell_m, points, radius_m, radius_m**2)
+        return _masked_sum(mask, self.ids, self.weight) / self.total
+
     def within(self, points: npt.NDArray[np.float64], radius_m: float) -> npt.NDArray[np.bool_]:
         """Which cells lie within ``radius_m`` of any of the (..., N, 2) points: (..., cells).
 
@@ -216,8 +227,11 @@ class SeenWindow:
         return priority_share(priority, recent)
 
     def coverage_of(self, t: float, area: MonitoringArea) -> float:
-        """``coverage`` on a precomputed monitoring area (same value, much cheaper)."""
-        return area.share(self._last[area.ids] >= t - self.window_s)
+        """``coverage`` on a precomputed monitoring area (same value, much cheaper: one
+        compiled pass over its cells, the sums exact as ``MonitoringArea.covered``'s)."""
+        if area.total <= 0:
+            return 0.0
+        return _recent_sum(self._last, area.ids, area.weight, t - self.window_s) / area.total
 
 
 class EdgeAge:
@@ -341,9 +355,9 @@ class AirspeedLog:
 
 
 @numba.njit(cache=True, nogil=True)
-def _discs_over(ids, rows, cols, cell_m, points, radius, r2):
-    """``MonitoringArea.within`` of (N, 2) points: per cell of ``ids``, whether its centre is
-    within ``radius`` of one (``r2``: its square, as ``disc_cells`` compares)."""
+def _disc_mask(rows, cols, cell_m, points, radius, r2):
+    """Per cell of the grid, whether its centre is within ``radius`` of one of the (N, 2)
+    ``points`` (``r2``: its square, as ``disc_cells`` compares): each disc by row runs."""
     mask = np.zeros(rows * cols, dtype=np.bool_)
     for p in range(points.shape[0]):
         pe, pn = points[p, 0], points[p, 1]
@@ -358,10 +372,37 @@ def _discs_over(ids, rows, cols, cell_m, points, radius, r2):
             lo, hi = disc_row(pe, dn, cell_m, r2, math.sqrt(rest), c0, c1)
             for c in range(lo, hi + 1):
                 mask[r * cols + c] = True
+    return mask
+
+
+@numba.njit(cache=True, nogil=True)
+def _discs_over(ids, rows, cols, cell_m, points, radius, r2):
+    """``MonitoringArea.within`` of (N, 2) points: ``_disc_mask`` at the cells ``ids``."""
+    mask = _disc_mask(rows, cols, cell_m, points, radius, r2)
     out = np.empty(ids.shape[0], dtype=np.bool_)
     for k in range(ids.shape[0]):
         out[k] = mask[ids[k]]
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _masked_sum(mask, ids, weight):
+    """The summed ``weight`` of the cells ``ids`` that ``mask`` holds."""
+    total = 0.0
+    for k in range(ids.shape[0]):
+        if mask[ids[k]]:
+            total += weight[k]
+    return total
+
+
+@numba.njit(cache=True, nogil=True)
+def _recent_sum(last, ids, weight, since):
+    """The summed ``weight`` of the cells ``ids`` last seen at ``since`` or later."""
+    total = 0.0
+    for k in range(ids.shape[0]):
+        if last[ids[k]] >= since:
+            total += weight[k]
+    return total
 
 
 @numba.njit(cache=True, nogil=True)

@@ -114,7 +114,8 @@ class Engine:
         m, p, one = self.m, self.planes, np.zeros(1)
         StateBlock.of_team(0.0, np.zeros(1, np.int64), one, one, one, one, one,
                            np.zeros((1, len(EXTRA))))  # fmt: skip
-        self.area.area.within(self._vas(), m.r_cov_m)
+        self.area.area.covered(self._vas(), m.r_cov_m)
+        self.seen.coverage_of(0.0, self.area.area)
         metrics.coverage_efficiency(self.truth.priority, self.footprints)
         metrics.separations(p.east_m, p.north_m, p.alt_m, self._nobody_gone, 1.0)
         width = sensing.footprint_width_m(m.uav.alt_m, m.uav.camera_hfov_rad)
@@ -162,12 +163,13 @@ class Engine:
         )
         return ids, sensing.detect(self.world.on_fire, ids)
 
-    def _sample(self, t: float) -> dict[str, float]:
+    def _sample(self, t: float, vas: npt.NDArray[np.float64] | None = None) -> dict[str, float]:
+        """The metrics at ``t``; ``vas``: the VAs of the UAVs in the mission, if known."""
         m, area = self.m, self.area.area
-        vas = self._vas()
+        vas = self._vas() if vas is None else vas
         return {
             "t": t,
-            "va_coverage": area.share(area.within(vas, m.r_cov_m)),
+            "va_coverage": area.covered(vas, m.r_cov_m),
             "uav_coverage": self.seen.coverage_of(t, area),
             "uav_coverage_efficiency": metrics.coverage_efficiency(
                 self.truth.priority, self.footprints
@@ -228,7 +230,8 @@ class Engine:
         spent in the true augmentation map and any UAV over true fire."""
         m = self.m
         vas = np.array([b.va for b in self.brains])
-        if self.truth.in_augmentation(self._vas(vas)).any():
+        live_vas = self._vas(vas)
+        if self.truth.in_augmentation(live_vas).any():
             self.va_in_augmentation_s += 1.0
         east, north = self.planes.east_m, self.planes.north_m
         if self.live is not None:
@@ -242,7 +245,7 @@ class Engine:
             self.outside_area_s += 1.0
         if self.world.on_fire[rows[inside], cols[inside]].any():
             self.uav_over_fire_s += 1.0
-        series.append(self._sample(t))
+        series.append(self._sample(t, live_vas))
         tracks["t"].append(t)
         pos, alt = self.planes.pos, self.planes.alt_m.copy()
         if self.live is not None:  # the tracks of the UAVs gone end where they left
@@ -286,30 +289,27 @@ class Engine:
 
     def _control_step(self, t: float, k: int, cadence: Cadence) -> None:
         inbox = self.bus.collect(t)
-        roll, pitch, thrust = np.zeros(self.n), np.zeros(self.n), np.zeros(self.n)
+        commands = [(0.0, 0.0, 0.0)] * self.n  # (roll, pitch, thrust): wings level, no thrust
         conflict_pairs: list[tuple[int, int]] = []
-        poses = self._poses()
+        poses, sense, see = self._poses(), cadence.sense_due(k), self.airspeed.see
         for i, brain in enumerate(self.brains):
+            pose = poses[i]
             if self.gone[i]:  # its plane flies on wings level, or its failsafe (lost_plane)
                 if i in self._holds:
-                    roll[i], pitch[i], thrust[i] = navigator.loiter_command(
-                        poses[i], self._holds[i], THRUST_NOMINAL, self.plane
+                    commands[i] = navigator.loiter_command(
+                        pose, self._holds[i], THRUST_NOMINAL, self.plane
                     )
-                    self.airspeed.see("failsafe", poses[i].speed_m_s)
+                    see("failsafe", pose.speed_m_s)
                 continue
-            pose = poses[i]
-            seen = self._sense(t, i, pose) if cadence.sense_due(k) else None
+            seen = self._sense(t, i, pose) if sense else None
             out = brain.step(observe(t, pose, inbox[i], self.heat[i], seen, self._obs[i]))
-            self.airspeed.see(brain.phase, pose.speed_m_s)
+            see(brain.phase, pose.speed_m_s)
             if out.fire_delta is not None:
                 self.bus.publish_fire(t, out.fire_delta)
             if out.conflicts:
                 conflict_pairs.extend((i, j) for j in out.conflicts)
-            roll[i], pitch[i], thrust[i] = (
-                out.command.roll_rad,
-                out.command.pitch_rad,
-                out.command.thrust,
-            )
+            command = out.command
+            commands[i] = (command.roll_rad, command.pitch_rad, command.thrust)
         if cadence.map_due(k):
             for i, brain in enumerate(self.brains):
                 if not self.gone[i]:
@@ -317,6 +317,7 @@ class Engine:
         if cadence.state_due(k):
             self.bus.publish_block(t, self._states(t), self.planes.pos)
         self.conflicts.update(conflict_pairs)
+        roll, pitch, thrust = np.array(commands, dtype=np.float64).T.copy()
         self._commands = (roll, pitch, thrust)
 
     def _states(self, t: float) -> StateBlock:
