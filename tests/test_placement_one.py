@@ -3,6 +3,7 @@ for a batch) matches the plain numpy reference of eq. 5-13 (``reference_placemen
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import reference_placement as ref
 from conftest import disc_fire
@@ -60,6 +61,49 @@ def test_one_va_step_equals_the_reference(
     rules = placement.PlacementRules(
         d, M.uav.vel_max_m_s, 1.0, realised, tau, constrained, gradient, patrol
     )
+    one = placement.place_one(va, centre, bool(in_area[0]), [tuple(s) for s in src], K, rules,
+                              maps, velocity)  # fmt: skip
+    np.testing.assert_allclose(one.q, moved[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(one.velocity, vel[0], rtol=0, atol=1e-9)
+    assert one.local_minimum == bool(stuck[0])
+
+
+def _band(maps: FireMaps) -> np.ndarray:
+    """(B, 2) cell centres outside the augmentation map within three cells of it."""
+    aug = np.ascontiguousarray(maps.augmentation)
+    near = cv2.dilate(aug.view(np.uint8), np.ones((7, 7), np.uint8)).view(bool)
+    rows, cols = np.nonzero(near & ~aug)
+    return np.column_stack(GRID.cell_centre_m(rows, cols))
+
+
+BANDS = [_band(m) for m in MAPS]
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    which=st.integers(0, 3), pick=st.integers(0, 10**6),
+    offset=st.tuples(st.floats(-4.9, 4.9), st.floats(-4.9, 4.9)),
+    sources=st.lists(st.tuples(st.floats(-50, 850), st.floats(-50, 850)), max_size=4),
+    velocity=st.tuples(st.floats(-25, 25), st.floats(-25, 25)),
+    d=st.floats(50.0, 600.0), tau=st.sampled_from([0.0, 5.0]), realised=st.booleans(),
+    gradient=st.booleans(),
+)  # fmt: skip
+def test_a_step_from_the_augmentation_maps_edge_equals_the_reference(
+    which, pick, offset, sources, velocity, d, tau, realised, gradient
+) -> None:
+    """The constrained step of a VA just outside the augmentation map, where its move would
+    carry it in: the slide reads "away from fire", which the step takes only then."""
+    maps, band = MAPS[which], BANDS[which]
+    va = tuple(band[pick % len(band)] + np.array(offset))
+    centre = maps.centre_m()
+    src = np.array(sources, dtype=np.float64).reshape(-1, 2)
+    in_area = maps.within_va_reach(np.array([va]))
+    moved, vel, stuck = ref.place(
+        np.array([va]), np.array([centre]), in_area, np.ones((1, len(src)), dtype=bool), d, K,
+        M.uav.vel_max_m_s, 1.0, maps, realised, np.array([velocity]), tau, src, True,
+        gradient, 0.0,
+    )  # fmt: skip
+    rules = placement.PlacementRules(d, M.uav.vel_max_m_s, 1.0, realised, tau, True, gradient)
     one = placement.place_one(va, centre, bool(in_area[0]), [tuple(s) for s in src], K, rules,
                               maps, velocity)  # fmt: skip
     np.testing.assert_allclose(one.q, moved[0], rtol=0, atol=1e-9)

@@ -277,8 +277,14 @@ def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, fire, wid
     it was in a local minimum. ``k`` holds c1..c5, e3, t1, t2; ``patrol`` the speed along
     the fire's edge (anticlockwise positive)."""
     c1, c2, c3, c4, c5, e3, t1, t2 = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]
-    ae, an = _away(qe, qn, ce, cn, fire, widths, counts, cell_m, gradient)
     in_aug = _augmented_at(aug, cell_m, qe, qn)
+    patrolling = patrol != 0.0 and in_area and not in_aug
+    # "away from fire" (a fire-count gradient: a thousand reads of the fire map) only where
+    # a term reads it: inside the augmentation map, on patrol, or a constrained move into
+    # the map (``_reads_away``); elsewhere every term that reads it is zero
+    have_away = in_aug or patrolling
+    ae, an = _away(qe, qn, ce, cn, fire, widths, counts, cell_m, gradient) if have_away else (
+        0.0, 0.0)  # fmt: skip
     ffe, ffn = _formation_force(qe, qn, src, split, d, c3, e3)
     ue, un = _unit(ce - qe, cn - qn)
     gain = c1 if in_area else c2
@@ -287,7 +293,7 @@ def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, fire, wid
     rep = c4 if in_aug else 0.0  # eq. 9
     te = oe + inward * ae + rep * ae
     tn = on + inward * an + rep * an
-    if patrol != 0.0 and in_area and not in_aug:  # along the edge, anticlockwise
+    if patrolling:  # along the edge, anticlockwise
         te -= patrol * an
         tn += patrol * ae
     weak = _norm(te, tn) < t1  # eq. 10-11
@@ -302,6 +308,9 @@ def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, fire, wid
     have_move = False
     me, mn = qe, qn
     if realised:
+        if not have_away and _reads_away(qe, qn, we, wn, dt, aug, cell_m, constrained):
+            ae, an = _away(qe, qn, ce, cn, fire, widths, counts, cell_m, gradient)
+            have_away = True
         me, mn = _move(qe, qn, we, wn, ae, an, dt, aug, cell_m, constrained)
         have_move = True
         if _norm(me - qe, mn - qn) / dt < t1 and f_form_large and not in_aug:
@@ -316,8 +325,17 @@ def _step(qe, qn, ce, cn, in_area, src, split, k, d, vel_max, dt, aug, fire, wid
         wn = vn0 + (wn - vn0) * lag
         have_move = False
     if not have_move:
+        if not have_away and _reads_away(qe, qn, we, wn, dt, aug, cell_m, constrained):
+            ae, an = _away(qe, qn, ce, cn, fire, widths, counts, cell_m, gradient)
         me, mn = _move(qe, qn, we, wn, ae, an, dt, aug, cell_m, constrained)
     return me, mn, (me - qe) / dt, (mn - qn) / dt, stuck
+
+
+@_jit
+def _reads_away(qe, qn, ve, vn, dt, aug, cell_m, constrained) -> bool:
+    """Whether ``_move`` of a VA outside the augmentation map reads "away from fire": a
+    constrained step whose end lies inside the map."""
+    return constrained and _augmented_at(aug, cell_m, qe + ve * dt, qn + vn * dt)
 
 
 @_jit
