@@ -64,8 +64,8 @@ def test_lossy_mesh_still_converges() -> None:
     engine = Engine(m, seed=2, faults=Faults(drop=0.2, duplicate=0.2, jitter_s=1.0))
     recounts, sample = [], engine._sample
 
-    def checked(t: float) -> dict[str, float]:
-        row = sample(t)
+    def checked(t: float, vas: np.ndarray | None = None) -> dict[str, float]:
+        row = sample(t, vas)
         maps = [b.maps.fire for b in engine.brains]
         recounts.append((row["fire_inaccuracy"], metrics.inaccuracy(engine.world.on_fire, maps)))
         return row

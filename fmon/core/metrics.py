@@ -18,6 +18,7 @@ separations every control step).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Iterable, Sequence
@@ -37,10 +38,21 @@ class MonitoringArea:
     def __init__(self, grid: Grid, priority: npt.NDArray[np.float32]) -> None:
         self.grid = grid
         self.ids = np.flatnonzero(priority.reshape(-1) > 0)
-        rows, cols = grid.rowcol(self.ids)
-        self.east, self.north = grid.cell_centre_m(rows, cols)
         self.weight = priority.reshape(-1)[self.ids].astype(np.float64)
         self.total = float(self.weight.sum())
+
+    @functools.cached_property
+    def east(self) -> npt.NDArray[np.float64]:
+        """The cells' centres, east (made when asked for: the engine's discs need none)."""
+        return self._centres[0]
+
+    @functools.cached_property
+    def north(self) -> npt.NDArray[np.float64]:
+        return self._centres[1]
+
+    @functools.cached_property
+    def _centres(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        return self.grid.cell_centre_m(*self.grid.rowcol(self.ids))
 
     def share(self, covered: npt.NDArray[np.bool_]) -> float | npt.NDArray[np.float64]:
         """Summed priority of the covered cells (mask over ``ids``, leading batch axes

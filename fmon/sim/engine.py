@@ -177,7 +177,7 @@ class Engine:
             "conflicts": float(self.conflicts.count),
             "collisions": float(self.collisions.count),
             "fire_inaccuracy": self.disagreement.mean(self.live),
-            "fire_cells": float(self.world.fire_cells),
+            "fire_cells": float(self.truth.fire_cells),  # the world's (the truth mirrors it)
             "edge_age_s": self.edge_age.sample(t, self.truth, self.seen),
         }  # fmt: skip
 
