@@ -77,10 +77,9 @@ class StateBlock:
         from UAVs ``uav``: their poses at those rows of the team's ``east`` .. ``speed``
         arrays, and (K, 5) ``EXTRA`` (sequence number, VA east, north, patrolling, reserve)."""
         block = cls.__new__(cls)
-        block.rows, kinematics = _team_rows(t, uav, east, north, alt, yaw, speed, extra)
+        block.rows, kinematics, block.top = _team_rows(t, uav, east, north, alt, yaw, speed, extra)
         block._messages, block._extra = None, (kinematics, extra)
         block.uav = uav
-        block.top = int(uav.max()) if len(uav) else 0
         return block
 
     @property
@@ -113,11 +112,13 @@ EXTRA = ("seq", "va_east_m", "va_north_m", "patrolling", "reserve")
 @numba.njit(cache=True, nogil=True)
 def _team_rows(t, uav, east, north, alt, yaw, speed, extra):
     """``StateBlock.of_team``'s rows (``Brain.state``'s arithmetic: ``guidance.polar_angle``),
-    and each message's altitude and speed."""
+    each message's altitude and speed, and the highest UAV id (0 for none)."""
     rows = np.empty((uav.shape[0], MESSAGE_COLUMNS))
     kinematics = np.empty((uav.shape[0], 2))
+    top = 0
     for k in range(uav.shape[0]):
         i = uav[k]
+        top = max(top, i)
         e, n, heading, v = east[i], north[i], yaw[i], speed[i]
         va_east, va_north = extra[k, 1], extra[k, 2]
         rows[k, T], rows[k, EAST], rows[k, NORTH] = t, e, n
@@ -126,7 +127,7 @@ def _team_rows(t, uav, east, north, alt, yaw, speed, extra):
         rows[k, PHASE] = math.atan2(n - va_north, e - va_east)
         rows[k, VA_EAST], rows[k, VA_NORTH], rows[k, IN_FORMATION] = va_east, va_north, 1.0
         kinematics[k, 0], kinematics[k, 1] = alt[i], v
-    return rows, kinematics
+    return rows, kinematics, top
 
 
 class Neighbourhood:

@@ -153,13 +153,13 @@ class Engine:
     def _sense(
         self, t: float, i: int, pose: Pose
     ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
-        m = self.m
+        m, grid = self.m, self.truth.grid
         width = sensing.footprint_width_m(pose.alt_m, m.uav.camera_hfov_rad)
-        ids = sensing.footprint_cells(m.grid, pose.east_m, pose.north_m, pose.yaw_rad, width)
+        ids = sensing.footprint_cells(grid, pose.east_m, pose.north_m, pose.yaw_rad, width)
         self.footprints[i] = ids
         self.seen.saw(t, ids)
         self.heat[i] = sensing.thermometer(
-            m.grid, self.world.burning, pose.east_m, pose.north_m, pose.alt_m
+            grid, self.world.burning, pose.east_m, pose.north_m, pose.alt_m
         )
         return ids, sensing.detect(self.world.on_fire, ids)
 
@@ -228,7 +228,6 @@ class Engine:
     def _second(self, t: float, series: list[dict[str, float]], tracks: dict[str, list]) -> None:
         """Once a simulated second: the metrics' sample, the tracks, the seconds any VA
         spent in the true augmentation map and any UAV over true fire."""
-        m = self.m
         vas = np.array([b.va for b in self.brains])
         live_vas = self._vas(vas)
         if self.truth.in_augmentation(live_vas).any():
@@ -236,8 +235,9 @@ class Engine:
         east, north = self.planes.east_m, self.planes.north_m
         if self.live is not None:
             east, north = east[self.live], north[self.live]
-        rows, cols = m.grid.cell_of(east, north)
-        inside = m.grid.inside(rows, cols)
+        grid = self.truth.grid
+        rows, cols = grid.cell_of(east, north)
+        inside = grid.inside(rows, cols)
         in_operation = inside if self._operation is None else shapely.contains_xy(
             self._operation, east, north
         )  # fmt: skip
@@ -316,7 +316,8 @@ class Engine:
                     self.bus.publish_map(t, brain.snapshot(t))
         if cadence.state_due(k):
             self.bus.publish_block(t, self._states(t), self.planes.pos)
-        self.conflicts.update(conflict_pairs)
+        if conflict_pairs or self.conflicts.active:
+            self.conflicts.update(conflict_pairs)
         roll, pitch, thrust = np.array(commands, dtype=np.float64).T.copy()
         self._commands = (roll, pitch, thrust)
 
