@@ -53,6 +53,15 @@ def _assert_matches_scratch(maps: FireMaps) -> None:
         assert np.array_equal(maps.priority, ref.priority)
         window = (slice(3, 30), slice(5, 40))
         assert np.array_equal(maps.priority_windows[window], ref.priority[window])
+        r0, r1, c0, c1 = maps.priority_bounds  # the priority is zero outside its window
+        outside = np.ones(GRID.shape, dtype=bool)
+        outside[r0:r1, c0:c1] = False
+        assert not ref.priority[outside].any()
+        whole = metrics.MonitoringArea(GRID, maps.priority)  # the same cells from the window
+        windowed = metrics.MonitoringArea(GRID, maps.priority, maps.priority_bounds)
+        assert np.array_equal(whole.ids, windowed.ids)
+        assert np.array_equal(whole.weight, windowed.weight)
+        assert whole.total == windowed.total
     else:
         with pytest.raises(LookupError, match="without the priority map"):
             maps.priority  # noqa: B018

@@ -50,6 +50,10 @@ from fmon.core.kernels import (
 ChangeObserver = Callable[[npt.NDArray[np.int64], npt.NDArray[np.int64]], None]
 
 
+#: (map version, whole priority map, its window: ``FireMaps.priority_bounds``)
+_WholePriority = tuple[int, npt.NDArray[np.float32], tuple[int, int, int, int]]
+
+
 class FireMaps:
     """One UAV's fire map and its derived maps, updated incrementally from deltas."""
 
@@ -83,7 +87,8 @@ class FireMaps:
             if va_counts else np.zeros((0, 0), dtype=np.int16)
         )  # fmt: skip
         self._has_priority = priority
-        self._whole_priority: tuple[int, npt.NDArray[np.float32]] | None = None
+        #: the whole priority map and its window (``priority_bounds``), of a map version
+        self._whole_priority: _WholePriority | None = None
         rows, cols = np.nonzero(self._fire)
         self._n = int(rows.size)
         self._sum_r, self._sum_c = int(rows.sum()), int(cols.sum())  # exact: Python ints
@@ -151,14 +156,32 @@ class FireMaps:
 
     @property
     def priority(self) -> npt.NDArray[np.float32]:
-        """The whole priority map, derived once per map version (the truth's metrics)."""
+        """The whole priority map, derived once per map version (the truth's metrics): zero
+        but in the rows and columns its two dilations reach (``priority_bounds``)."""
+        return self._priority_and_bounds()[0]
+
+    @property
+    def priority_bounds(self) -> tuple[int, int, int, int]:
+        """(r0, r1, c0, c1): the half-open window of rows and columns outside which the
+        priority map is zero (empty when the map holds no fire)."""
+        return self._priority_and_bounds()[1]
+
+    def _priority_and_bounds(
+        self,
+    ) -> tuple[npt.NDArray[np.float32], tuple[int, int, int, int]]:  # fmt: skip
         self._check_priority()
         if self._whole_priority is None or self._whole_priority[0] != self.version:
-            rows, cols = self.grid.shape
-            whole = priority_window(self._fire, self._near["adjacent"], self._near["monitoring"],
-                                     0, rows, 0, cols)  # fmt: skip
-            self._whole_priority = (self.version, _readonly(whole))
-        return self._whole_priority[1]
+            ring, near = self._near["adjacent"], self._near["monitoring"]
+            rows = np.flatnonzero(ring.any(axis=1) | near.any(axis=1))
+            cols = np.flatnonzero(ring.any(axis=0) | near.any(axis=0))
+            whole = np.zeros(self.grid.shape, dtype=np.float32)
+            bounds = (0, 0, 0, 0)
+            if rows.size:
+                bounds = (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
+                r0, r1, c0, c1 = bounds
+                whole[r0:r1, c0:c1] = priority_window(self._fire, ring, near, *bounds)
+            self._whole_priority = (self.version, _readonly(whole), bounds)
+        return self._whole_priority[1], self._whole_priority[2]
 
     @property
     def priority_windows(self) -> PriorityWindows:

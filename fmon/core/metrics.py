@@ -35,9 +35,20 @@ from fmon.core.grid import Grid, disc_row
 class MonitoringArea:
     """The cells of positive priority, with their centres: what coverage is measured on."""
 
-    def __init__(self, grid: Grid, priority: npt.NDArray[np.float32]) -> None:
+    def __init__(
+        self, grid: Grid, priority: npt.NDArray[np.float32],
+        bounds: tuple[int, int, int, int] | None = None,
+    ) -> None:  # fmt: skip
+        """``bounds``: (r0, r1, c0, c1), a window outside which ``priority`` is zero
+        (``FireMaps.priority_bounds``): only it is searched, for the same cells."""
         self.grid = grid
-        self.ids = np.flatnonzero(priority.reshape(-1) > 0)
+        if bounds is None:
+            self.ids = np.flatnonzero(priority.reshape(-1) > 0)
+        else:
+            r0, r1, c0, c1 = bounds
+            local = np.flatnonzero(priority[r0:r1, c0:c1] > 0)  # row-major: ids ascending
+            rows, cols = np.divmod(local, c1 - c0)
+            self.ids = (rows + r0) * grid.cols + (cols + c0)
         self.weight = priority.reshape(-1)[self.ids].astype(np.float64)
         self.total = float(self.weight.sum())
 
@@ -101,7 +112,8 @@ class LiveArea:
     @property
     def area(self) -> MonitoringArea:
         if self._area is None or self._version != self._maps.version:
-            self._area = MonitoringArea(self._grid, self._maps.priority)
+            maps = self._maps
+            self._area = MonitoringArea(self._grid, maps.priority, maps.priority_bounds)
             self._version = self._maps.version
         return self._area
 
