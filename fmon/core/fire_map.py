@@ -284,10 +284,14 @@ class FireMaps:
         flat[on] = True
         flat[off] = False
         self.version += 1
-        self._tally(on, +1)
-        self._tally(off, -1)
-        self._dilate(on)
-        self._erode(off)
+        if on.size:  # each change's rows and columns, once for the tally and the dilations
+            rows, cols = self.grid.rowcol(on)
+            self._tally(rows, cols, +1)
+            self._dilate(rows, cols)
+        if off.size:
+            rows, cols = self.grid.rowcol(off)
+            self._tally(rows, cols, -1)
+            self._erode(rows, cols)
         if self.observer is not None:
             self.observer(on, off)
         return on, off
@@ -333,20 +337,15 @@ class FireMaps:
             raise ValueError(f"cell id out of range 0..{self.grid.size - 1}")
         return a
 
-    def _tally(self, ids: npt.NDArray[np.int64], sign: int) -> None:
-        """The fire's cell count and sums of rows and columns (its centre of gravity)."""
-        if ids.size == 0:
-            return
-        rows, cols = self.grid.rowcol(ids)
-        self._n += sign * int(ids.size)
+    def _tally(self, rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64], sign: int) -> None:
+        """The fire's cell count and sums of rows and columns (its centre of gravity), for
+        the cells at ``rows``, ``cols`` set (``sign`` +1) or cleared (-1)."""
+        self._n += sign * int(rows.size)
         self._sum_r += sign * int(rows.sum())
         self._sum_c += sign * int(cols.sum())
 
-    def _dilate(self, on: npt.NDArray[np.int64]) -> None:
-        """Cells come on fire: each dilation gains their kernels."""
-        if on.size == 0:
-            return
-        rows, cols = self.grid.rowcol(on)
+    def _dilate(self, rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]) -> None:
+        """Cells come on fire (at ``rows``, ``cols``): each dilation gains their kernels."""
         for name, near in self._near.items():
             turned = dilation.or_discs(near, rows, cols, self._widths[name], self._fire)
             if name == "augmentation":
@@ -354,12 +353,9 @@ class FireMaps:
         if self._va_counts.size:
             dilation.add_discs(self._va_counts, rows, cols, self._widths["va_area"], 1)
 
-    def _erode(self, off: npt.NDArray[np.int64]) -> None:
-        """Cells cleared: each dilation convolved afresh in the window their kernel reaches
-        (reading the fire one kernel further out)."""
-        if off.size == 0:
-            return
-        rows, cols = self.grid.rowcol(off)
+    def _erode(self, rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]) -> None:
+        """Cells cleared (at ``rows``, ``cols``): each dilation convolved afresh in the
+        window their kernel reaches (reading the fire one kernel further out)."""
         if self._va_counts.size:
             dilation.add_discs(self._va_counts, rows, cols, self._widths["va_area"], -1)
         box = (int(rows.min()), int(rows.max()), int(cols.min()), int(cols.max()))

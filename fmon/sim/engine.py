@@ -148,7 +148,7 @@ class Engine:
         """Every plane's pose now (plain floats: one ``tolist`` per array, not per UAV)."""
         s = self.planes
         arrays = (s.east_m, s.north_m, s.alt_m, s.yaw_rad, s.speed_m_s)
-        return [Pose(*p) for p in zip(*(a.tolist() for a in arrays), strict=True)]
+        return list(map(Pose._make, zip(*(a.tolist() for a in arrays), strict=True)))
 
     def _sense(
         self, t: float, i: int, pose: Pose
