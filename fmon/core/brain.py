@@ -129,6 +129,8 @@ class Brain:
         #: a box fence, checked in the compiled step (else empty)
         self._box = np.array(fence.box if fence is not None and fence.box is not None else (),
                              dtype=np.float64)  # fmt: skip
+        #: the whole control step in one compiled call: no fence of polygons needs Python
+        self._one_call = fence is None or fence.box is not None
         step_kernels(self)  # compiled before any flight depends on them
 
     # -- inputs ---------------------------------------------------------------------------
@@ -270,7 +272,7 @@ class Brain:
     # -- control --------------------------------------------------------------------------
     def _control(self, obs: Observation) -> tuple[guidance.AttitudeCommand, tuple[int, ...], float]:
         """VA following, synchronisation and avoidance (sec. 5.3; ``control``'s steps)."""
-        pose, g, nb = obs.pose, self.cfg.guidance, self._nearby
+        pose, nb = obs.pose, self._nearby
         # floats, whatever the caller's numbers: the kernels are compiled for floats
         east, north, alt, yaw, speed = map(float, pose)
         t = float(obs.t)
@@ -278,15 +280,16 @@ class Brain:
         if len(self._conflict_ids) < len(nb.table):  # room for every peer
             self._conflict_ids = np.zeros(len(nb.table), dtype=np.int64)
         airspeed = math.nan if obs.airspeed_m_s is None else float(obs.airspeed_m_s)
-        fence = self.cfg.formation.inside_fence
-        if fence is None or fence.box is not None:  # the whole step in one compiled call
+        if self._one_call:
+            maps = self.maps
             roll, pitch, thrust, yaw_cmd, yaw_des, code, self.alt_target_m, k = control.step(
                 self._params, east, north, alt, yaw, speed, self.va, self.va_vel, *edge, t,
                 float(obs.heat_c), self.alt_target_m, nb.table, nb.order, nb.count, nb.near_idx,
-                nb.near_rows, self._box, nb.silent_rows(), self._homes, self.maps.fire,
-                self.maps.augmentation, self._times, self._hold, self._conflict_ids, airspeed,
+                nb.near_rows, self._box, nb.silent_rows(), self._homes, maps.fire,
+                maps.augmentation, self._times, self._hold, self._conflict_ids, airspeed,
             )  # fmt: skip
         else:  # a fence of polygons: shapely's turn, in Python, between the steps
+            g, fence = self.cfg.guidance, self.cfg.formation.inside_fence
             omega, omega_max, thrust, code, self.alt_target_m, m = control.steer(
                 self._params, east, north, alt, yaw, speed, self.va, self.va_vel, *edge, t,
                 float(obs.heat_c), self.alt_target_m, nb.table, nb.order, nb.count, nb.near_idx,
