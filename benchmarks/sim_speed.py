@@ -140,12 +140,13 @@ def main() -> None:
     if args.big:
         figures.update(big_case(args.big_duration, args.budget_gib))
     sizes = sorted(per_step)
-    slope = np.polyfit(np.log(sizes), np.log([per_step[s] for s in sizes]), 1)[0]
-    figures["cost_exponent"] = round(float(slope), 2)  # cost per step ~ N^exponent
+    if len(sizes) > 1:  # cost per step ~ N^exponent (one size alone has no slope)
+        slope = np.polyfit(np.log(sizes), np.log([per_step[s] for s in sizes]), 1)[0]
+        figures["cost_exponent"] = round(float(slope), 2)
+        print(f"cost per control step grows as N^{slope:.2f}")
     figures["ms_per_step"] = {str(k): round(v, 3) for k, v in per_step.items()}
     figures["target_8"] = 300
     figures["target_64"] = 30
-    print(f"cost per control step grows as N^{slope:.2f}")
     print(json.dumps(figures))
 
 
