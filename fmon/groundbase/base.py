@@ -252,7 +252,7 @@ class Watch:
         if not states:
             return None
         vas = np.array([[s.va_east_m, s.va_north_m] for s in states])
-        return float(area.share(area.within(vas, m.r_cov_m)))
+        return area.covered(vas, m.r_cov_m)
 
 
 def _monitoring_area(m: Mission, fire: npt.NDArray[np.bool_]) -> metrics.MonitoringArea:

@@ -144,7 +144,7 @@ class _Picture:
         maps = [fire for uav, fire in self.maps.items() if not silent[uav]]
         return {
             "t": t,
-            "va_coverage": live.share(live.within(vas, self.m.r_cov_m)) if len(vas) else 0.0,
+            "va_coverage": live.covered(vas, self.m.r_cov_m),
             "uav_coverage": self.seen.coverage_of(t, live),
             "uav_coverage_efficiency": metrics.coverage_efficiency(truth.priority, footprints),
             "conflicts": float(self.conflicts.count),

@@ -63,5 +63,5 @@ def run(
         q, velocity, _ = placement.place(
             q, centre, known.within_va_reach(q), linked, k, rules, known, velocity
         )
-        coverage.append(area.area.share(area.area.within(q, m.r_cov_m)))
+        coverage.append(area.area.covered(q, m.r_cov_m))
     return coverage, q, truth
