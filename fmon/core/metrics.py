@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import functools
 import itertools
-import math
 from collections.abc import Iterable, Sequence
 
 import cv2
@@ -28,8 +27,9 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from fmon.core import coverage_sums
 from fmon.core.fire_map import FireMaps
-from fmon.core.grid import Grid, disc_row
+from fmon.core.grid import Grid
 
 
 class MonitoringArea:
@@ -83,8 +83,8 @@ class MonitoringArea:
         if self.total <= 0:
             return 0.0
         g, points = self.grid, np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
-        mask = _disc_mask(g.rows, g.cols, g.cell_m, points, radius_m, radius_m**2)
-        return _masked_sum(mask, self.ids, self.weight) / self.total
+        mask = coverage_sums.disc_mask(g.rows, g.cols, g.cell_m, points, radius_m, radius_m**2)
+        return coverage_sums.masked_sum(mask, self.ids, self.weight) / self.total
 
     def within(self, points: npt.NDArray[np.float64], radius_m: float) -> npt.NDArray[np.bool_]:
         """Which cells lie within ``radius_m`` of any of the (..., N, 2) points: (..., cells).
@@ -95,7 +95,7 @@ class MonitoringArea:
         """
         if points.ndim == 2:
             g, points = self.grid, np.ascontiguousarray(points, dtype=np.float64)
-            return _discs_over(self.ids, g.rows, g.cols, g.cell_m, points, radius_m,
+            return coverage_sums.discs_over(self.ids, g.rows, g.cols, g.cell_m, points, radius_m,
                                radius_m**2)  # fmt: skip
         d2 = (self.east - points[..., 0:1]) ** 2 + (self.north - points[..., 1:2]) ** 2
         return (d2 <= radius_m * radius_m).any(axis=-2)
@@ -164,7 +164,7 @@ def coverage_efficiency(
     priority: npt.NDArray[np.float32], footprints: Sequence[npt.NDArray[np.int64]]
 ) -> float:
     ids = np.concatenate(list(footprints)) if footprints else np.empty(0, np.int64)
-    return _efficiency(priority.reshape(-1), ids.astype(np.int64, copy=False))
+    return coverage_sums.efficiency(priority.reshape(-1), ids.astype(np.int64, copy=False))
 
 
 def inaccuracy(
@@ -255,7 +255,8 @@ class SeenWindow:
         compiled pass over its cells, the sums exact as ``MonitoringArea.covered``'s)."""
         if area.total <= 0:
             return 0.0
-        return _recent_sum(self._last, area.ids, area.weight, t - self.window_s) / area.total
+        since = t - self.window_s
+        return coverage_sums.recent_sum(self._last, area.ids, area.weight, since) / area.total
 
 
 class EdgeAge:
@@ -376,75 +377,3 @@ class AirspeedLog:
         out = {f"min_airspeed_{phase}_m_s": round(v, 3) for phase, v in sorted(self.lowest.items())}
         out["below_min_airspeed_s"] = round(self.below_s, 3)
         return out
-
-
-@numba.njit(cache=True, nogil=True)
-def _disc_mask(rows, cols, cell_m, points, radius, r2):
-    """Per cell of the grid, whether its centre is within ``radius`` of one of the (N, 2)
-    ``points`` (``r2``: its square, as ``disc_cells`` compares): each disc by row runs."""
-    mask = np.zeros(rows * cols, dtype=np.bool_)
-    for p in range(points.shape[0]):
-        pe, pn = points[p, 0], points[p, 1]
-        r_lo, c_lo = math.floor((pn - radius) / cell_m), math.floor((pe - radius) / cell_m)
-        r_hi, c_hi = math.floor((pn + radius) / cell_m), math.floor((pe + radius) / cell_m)
-        c0, c1 = max(0, c_lo), min(cols - 1, c_hi)
-        for r in range(max(0, r_lo), min(rows, r_hi + 1)):
-            dn = (r + 0.5) * cell_m - pn
-            rest = r2 - dn * dn
-            if rest < 0.0 or c0 > c1:  # no cell of this row: dn^2 + de^2 >= dn^2 > r2
-                continue
-            lo, hi = disc_row(pe, dn, cell_m, r2, math.sqrt(rest), c0, c1)
-            for c in range(lo, hi + 1):
-                mask[r * cols + c] = True
-    return mask
-
-
-@numba.njit(cache=True, nogil=True)
-def _discs_over(ids, rows, cols, cell_m, points, radius, r2):
-    """``MonitoringArea.within`` of (N, 2) points: ``_disc_mask`` at the cells ``ids``."""
-    mask = _disc_mask(rows, cols, cell_m, points, radius, r2)
-    out = np.empty(ids.shape[0], dtype=np.bool_)
-    for k in range(ids.shape[0]):
-        out[k] = mask[ids[k]]
-    return out
-
-
-@numba.njit(cache=True, nogil=True)
-def _masked_sum(mask, ids, weight):
-    """The summed ``weight`` of the cells ``ids`` that ``mask`` holds."""
-    total = 0.0
-    for k in range(ids.shape[0]):
-        if mask[ids[k]]:
-            total += weight[k]
-    return total
-
-
-@numba.njit(cache=True, nogil=True)
-def _recent_sum(last, ids, weight, since):
-    """The summed ``weight`` of the cells ``ids`` last seen at ``since`` or later."""
-    total = 0.0
-    for k in range(ids.shape[0]):
-        if last[ids[k]] >= since:
-            total += weight[k]
-    return total
-
-
-@numba.njit(cache=True, nogil=True)
-def _efficiency(flat, ids):
-    """``coverage_efficiency`` over the footprints' ids, concatenated. One sum over every
-    footprint: priorities are 1.0 and float32 0.2, whose float64 sums are exact in any
-    order (multiples of 2**-26 far below 2**53 of them); the union as a mask over the span
-    of ids the footprints touch (a few rows of the grid)."""
-    individual = 0.0
-    for i in ids:
-        individual += np.float64(flat[i])
-    if individual <= 0.0:
-        return 1.0
-    lo, hi = ids.min(), ids.max()
-    seen = np.zeros(hi - lo + 1, dtype=np.bool_)
-    union = 0.0
-    for i in ids:
-        if not seen[i - lo]:
-            seen[i - lo] = True
-            union += np.float64(flat[i])
-    return union / individual
