@@ -18,7 +18,8 @@ from fmon.core.grid import disc_row
 @numba.njit(cache=True, nogil=True)
 def disc_mask(rows, cols, cell_m, points, radius, r2):
     """Per cell of the grid, whether its centre is within ``radius`` of one of the (N, 2)
-    ``points`` (``r2``: its square, as ``disc_cells`` compares): each disc by row runs."""
+    ``points`` (``r2``: its square, as ``metrics.disc_cells`` compares): each disc by row
+    runs."""
     mask = np.zeros(rows * cols, dtype=np.bool_)
     for p in range(points.shape[0]):
         pe, pn = points[p, 0], points[p, 1]
@@ -38,7 +39,7 @@ def disc_mask(rows, cols, cell_m, points, radius, r2):
 
 @numba.njit(cache=True, nogil=True)
 def discs_over(ids, rows, cols, cell_m, points, radius, r2):
-    """``metrics.MonitoringArea.within`` of (N, 2) points: ``_disc_mask`` at the cells ``ids``."""
+    """``metrics.MonitoringArea.within`` of (N, 2) points: ``disc_mask`` at the cells ``ids``."""
     mask = disc_mask(rows, cols, cell_m, points, radius, r2)
     out = np.empty(ids.shape[0], dtype=np.bool_)
     for k in range(ids.shape[0]):

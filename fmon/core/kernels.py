@@ -168,7 +168,7 @@ class PriorityWindows:
 @numba.njit(cache=True, nogil=True)
 def priority_window(fire, ring, near, r0, r1, c0, c1):
     """``priority_of`` of the maps' cells ``[r0:r1, c0:c1]`` in one pass (a refinement's
-    window, or the whole map)."""
+    window, or the window of the whole map its dilations reach)."""
     out = np.zeros((r1 - r0, c1 - c0), dtype=np.float32)
     for i in range(r1 - r0):
         for j in range(c1 - c0):

@@ -95,8 +95,8 @@ class MonitoringArea:
         """
         if points.ndim == 2:
             g, points = self.grid, np.ascontiguousarray(points, dtype=np.float64)
-            return coverage_sums.discs_over(self.ids, g.rows, g.cols, g.cell_m, points, radius_m,
-                               radius_m**2)  # fmt: skip
+            return coverage_sums.discs_over(self.ids, g.rows, g.cols, g.cell_m, points,
+                                            radius_m, radius_m**2)  # fmt: skip
         d2 = (self.east - points[..., 0:1]) ** 2 + (self.north - points[..., 1:2]) ** 2
         return (d2 <= radius_m * radius_m).any(axis=-2)
 
@@ -314,6 +314,8 @@ class PairEpisodes:
     def onsets(self, pairs: Iterable[tuple[int, int]]) -> list[tuple[int, int]]:
         """``update``, returning the (lower, higher) pairs whose episode began now, sorted."""
         now = {(min(a, b), max(a, b)) for a, b in pairs if a != b}
+        if not (now or self._active):  # most steps: nothing then, nothing now
+            return []
         new = sorted(now - self._active)
         self.count += len(new)
         self._active = now

@@ -124,16 +124,23 @@ def marginal_shares(
     """Summed priority of the cells within ``r_cov_m`` of each point and of no point in
     ``others`` (cell centres, as the VA coverage metric counts them)."""
     pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
-    rows, cols = priority.shape
-    c0 = max(0, math.floor((pts[:, 0].min() - r_cov_m) / cell_m))
-    c1 = min(cols, math.ceil((pts[:, 0].max() + r_cov_m) / cell_m) + 1)
-    r0 = max(0, math.floor((pts[:, 1].min() - r_cov_m) / cell_m))
-    r1 = min(rows, math.ceil((pts[:, 1].max() + r_cov_m) / cell_m) + 1)
+    r0, r1, c0, c1 = _window_of(pts, float(r_cov_m), float(cell_m), *priority.shape)
     if c0 >= c1 or r0 >= r1:
         return np.zeros(len(pts))
     window = np.ascontiguousarray(priority[r0:r1, c0:c1], dtype=np.float32)
     away = np.ascontiguousarray(others, dtype=np.float64).reshape(-1, 2)
     return _shares(window, r0, c0, float(cell_m), pts, away, float(r_cov_m))
+
+
+@numba.njit(cache=True, nogil=True)
+def _window_of(points, r_cov_m, cell_m, rows, cols):
+    """(r0, r1, c0, c1): the rows and columns of a map of ``rows`` x ``cols`` cells within
+    ``r_cov_m`` of the (N, 2) points' bounding box, half-open (empty: none)."""
+    c0 = max(0, math.floor((points[:, 0].min() - r_cov_m) / cell_m))
+    c1 = min(cols, math.ceil((points[:, 0].max() + r_cov_m) / cell_m) + 1)
+    r0 = max(0, math.floor((points[:, 1].min() - r_cov_m) / cell_m))
+    r1 = min(rows, math.ceil((points[:, 1].max() + r_cov_m) / cell_m) + 1)
+    return r0, r1, c0, c1
 
 
 @numba.njit(cache=True, nogil=True)
@@ -240,7 +247,7 @@ def _climb(points, shares):
 def _look(qe, qn, reach_m, aug, fire, ring, near, cell_m, others, r_cov_m):
     """``refine_windows``' look: the candidates outside ``aug`` (``FireMaps.in_augmentation``'s
     cells; the VA's own point always), their window of the priority map
-    (``kernels.priority_window``, as ``marginal_shares`` bounds it) and ``_climb``."""
+    (``kernels.priority_window`` over ``_window_of``) and ``_climb``."""
     every = _candidates(qe, qn, reach_m)
     points = np.empty_like(every)
     m = 0
@@ -251,11 +258,7 @@ def _look(qe, qn, reach_m, aug, fire, ring, near, cell_m, others, r_cov_m):
             points[m, 0], points[m, 1] = every[p, 0], every[p, 1]
             m += 1
     points = points[:m]
-    rows, cols = fire.shape
-    c0 = max(0, math.floor((points[:, 0].min() - r_cov_m) / cell_m))
-    c1 = min(cols, math.ceil((points[:, 0].max() + r_cov_m) / cell_m) + 1)
-    r0 = max(0, math.floor((points[:, 1].min() - r_cov_m) / cell_m))
-    r1 = min(rows, math.ceil((points[:, 1].max() + r_cov_m) / cell_m) + 1)
+    r0, r1, c0, c1 = _window_of(points, r_cov_m, cell_m, fire.shape[0], fire.shape[1])
     if c0 >= c1 or r0 >= r1:  # no cell of the map within reach: no share to gain
         return math.nan, math.nan
     window = priority_window(fire, ring, near, r0, r1, c0, c1)

@@ -316,8 +316,7 @@ class Engine:
                     self.bus.publish_map(t, brain.snapshot(t))
         if cadence.state_due(k):
             self.bus.publish_block(t, self._states(t), self.planes.pos)
-        if conflict_pairs or self.conflicts.active:
-            self.conflicts.update(conflict_pairs)
+        self.conflicts.update(conflict_pairs)
         roll, pitch, thrust = np.array(commands, dtype=np.float64).T.copy()
         self._commands = (roll, pitch, thrust)
 
@@ -342,8 +341,7 @@ class Engine:
         d2, i, j, close = metrics.separations(
             p.east_m, p.north_m, p.alt_m, excluded, 2.0 * self.m.uav.safety_radius_m
         )  # fmt: skip
-        if len(close) or self.collisions.active:
-            self.collisions.update(map(tuple, close.tolist()))
+        self.collisions.update(map(tuple, close.tolist()))
         if d2 < self.min_separation_m**2:
             self.min_separation_m = math.sqrt(d2)
             self.min_separation_at = (self._t, i, j)
