@@ -99,6 +99,7 @@ def test_the_compiled_step_is_the_python_step(
     until = t + hold_for
     brain._hold[:] = (math.nan if hold is None else hold, until)
     held = Held(alt_target, hold, until)
+    brain._aim(p)  # the edge to fly along, as the brain's ``prepare`` takes it
     edge = brain._edge(p.east_m, p.north_m) if patrol else None
     edge = None if edge is None or math.isnan(edge[0]) else edge
 

@@ -301,3 +301,29 @@ def test_a_copy_reads_its_own_maps_through_read_only_views() -> None:
         assert not layer.any()  # the original is untouched
     with pytest.raises(ValueError, match="read-only"):
         twin.fire[0, 0] = True
+
+
+@settings(max_examples=60, deadline=None)
+@given(deltas=deltas, start=st.lists(cells, max_size=40))
+def test_maps_adopted_into_given_arrays_update_there_as_before(deltas, start) -> None:
+    """A brain's maps in its rows of a team's arrays (``FireMaps.adopt``) take every delta
+    there, as maps in their own arrays do; the other rows stay as they were."""
+    initial = np.zeros(GRID.shape, dtype=bool)
+    initial.reshape(-1)[start] = True
+    own = FireMaps(GRID, RADII, initial, priority=False)
+    adopted = FireMaps(GRID, RADII, initial, priority=False)
+    fire, aug = np.zeros((3, *GRID.shape), bool), np.ones((3, *GRID.shape), bool)
+    adopted.adopt(fire[1], aug[1])
+    for on, off in [((), ()), *deltas]:
+        own.apply(on, off)
+        adopted.apply(on, off)
+        assert np.array_equal(fire[1], own.fire)
+        assert np.array_equal(aug[1], own.augmentation)
+        assert np.array_equal(adopted.va_area, own.va_area)
+        assert adopted.augmentation_cells == own.augmentation_cells
+    assert not fire[[0, 2]].any()
+    assert aug[[0, 2]].all()
+    with pytest.raises(ValueError, match="read-only"):
+        adopted.fire[0, 0] = True
+    with pytest.raises(ValueError, match="map, not"):
+        adopted.adopt(np.zeros((2, 2), bool), aug[0])

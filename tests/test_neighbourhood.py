@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -14,7 +15,13 @@ from fmon import mission
 from fmon.core import guidance
 from fmon.core.brain import Brain, Pose
 from fmon.core.messages import UavState
-from fmon.core.neighbourhood import MAX_AGE_S, OUT_OF_FORMATION, Neighbourhood, StateBlock
+from fmon.core.neighbourhood import (
+    MAX_AGE_S,
+    OUT_OF_FORMATION,
+    Neighbourhood,
+    StateBlock,
+    TableRows,
+)  # fmt: skip
 
 ME, TEAM = 0, 5
 TIMEOUT_S, KEEP_S = 3.0, 6.0
@@ -108,6 +115,41 @@ def test_the_table_keeps_what_the_record_kept(steps, keep_blocks) -> None:
         assert list(zip(ids.tolist(), map(tuple, vas.tolist()), strict=True)) == [
             (s.uav, (s.va_east_m, s.va_north_m)) for s in near if s.mode not in OUT_OF_FORMATION
         ]  # fmt: skip
+
+
+@settings(max_examples=100, deadline=None)
+@given(steps=st.lists(step, max_size=25))
+def test_a_table_in_a_teams_rows_keeps_what_its_own_kept(steps) -> None:
+    """A brain's table kept in its rows of a team's arrays (``TableRows.row``, the offline
+    engine's) reads as a table in its own arrays, and leaves the other brains' rows alone;
+    a peer beyond the team's rows is refused."""
+    size = TEAM + 2  # every id the messages carry
+    team = TableRows.of(3, size)
+    shared, own, now = Neighbourhood(ME, size, rows=team.row(1)), Neighbourhood(ME, size), 0.0
+    for kind, states, advance, pick in steps:
+        now += advance
+        for table in (shared, own):
+            if kind == "sweep":
+                table.sweep(now, TIMEOUT_S, KEEP_S)
+            elif states:
+                rows = np.array([i for i in range(len(states)) if pick >> i & 1], dtype=np.int64)
+                table.take(StateBlock(states), None if kind == "list" else rows, now)
+        assert list(shared.newest().items()) == list(own.newest().items())
+        assert (shared.count, shared.any_silent) == (own.count, own.any_silent)
+        assert team.count[1] == own.count
+        assert team.any_silent[1] == own.any_silent
+        assert np.array_equal(team.table[1], own.table)
+        assert np.array_equal(team.order[1, : own.count], own.order[: own.count])
+        assert np.array_equal(team.silent[1], own.silent)
+        assert shared.silent_rows().tolist() == own.silent_rows().tolist()
+        assert shared.near(10.0, 5.0, 600.0, now, 0.3)[0].tolist() == own.near(
+            10.0, 5.0, 600.0, now, 0.3
+        )[0].tolist()  # fmt: skip
+    for other in (0, 2):
+        assert not team.table[other].any()
+        assert team.count[other] == 0
+    with pytest.raises(ValueError, match="beyond the team"):
+        shared.take(StateBlock([_state(size, now + 1.0, 0.0, 0.0, 0.0, "formation")]), None, now)
 
 
 FINITE = st.floats(-5e4, 5e4, allow_nan=False)

@@ -43,7 +43,9 @@ def test_vas_and_uavs_stay_inside_a_cut_operation_area(tmp_path) -> None:
     m = mission.load(str(_mission(tmp_path, CUT)))
     assert m.area.operation_polygons  # read from the file into the mission
     shape = m.brain_config().formation.inside_shape
-    r = Engine(m, seed=1).run()
+    engine = Engine(m, seed=1)
+    assert not engine._team_step  # shapely's fence between a brain's compiled steps
+    r = engine.run()
     vas = r.tracks["va"][r.tracks["t"] >= 300.0].reshape(-1, 2)
     assert shapely.contains_xy(shape.buffer(1.0), vas[:, 0], vas[:, 1]).all()
     # the UAVs too, from the start line on

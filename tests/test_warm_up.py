@@ -12,13 +12,13 @@ SCRIPT = textwrap.dedent("""
     import numba
     from fmon import mission
     from fmon.core import (avoidance, control, dilation, failsafe, grid, kernels, neighbourhood,
-                           placement, refinement, standoff)
+                           placement, refinement, standoff, team_control)
     from fmon.sim.engine import Engine
 
     def signatures():
         return {f"{mod.__name__}.{name}": len(fn.signatures)
                 for mod in (avoidance, control, dilation, failsafe, grid, kernels, neighbourhood,
-                            placement, refinement, standoff)
+                            placement, refinement, standoff, team_control)
                 for name, fn in vars(mod).items()
                 if isinstance(fn, numba.core.registry.CPUDispatcher)}
 
@@ -30,11 +30,12 @@ SCRIPT = textwrap.dedent("""
     assert r.final["conflicts"] > 0 and r.stats["uavs_lost"] == 1, (r.final, r.stats)
     assert any(b._climber.climbed_t > 0 for b in engine.brains)  # a refinement climb
     print("before:", {k: v for k, v in before.items() if v})
-    # what the step calls from Python: the control step (in one call, or in its parts by a
-    # fence of polygons), the states' intake, the VA's step, the map update, the camera's
-    # record, the fence's candidates, the refinement's look (its first climbs come
-    # after 300 s), the reserve's ranking
-    called = ("control.step", "control.steer", "control.avoid", "control.attitude",
+    # what the step calls from Python: the team's control steps (the engine's), a brain's
+    # (in one call, or in its parts by a fence of polygons), the states' intake, the VA's
+    # step, the map update, the camera's record, the fence's candidates, the refinement's
+    # look (its first climbs come after 300 s), the reserve's ranking
+    called = ("team_control.team_step", "control.step", "control.steer", "control.avoid",
+              "control.attitude",
               "neighbourhood._take", "neighbourhood._formation_pass", "neighbourhood._sweep",
               "placement._step", "dilation.or_discs", "grid._write", "avoidance._turns",
               "avoidance._hits", "refinement._look", "kernels.priority_window",

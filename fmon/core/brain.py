@@ -32,6 +32,7 @@ from fmon.core.map_sync import MapSync
 from fmon.core.messages import FireDelta, MapSnapshot, UavState
 from fmon.core.neighbourhood import Neighbourhood, StateBlock
 from fmon.core.roles import Roles
+from fmon.core.team_control import BrainRows, TeamRows
 from fmon.core.warm_up import step_kernels
 
 
@@ -76,13 +77,14 @@ class Brain:
 
     def __init__(
         self, uav: int, cfg: BrainConfig, fire: npt.NDArray[np.bool_] | FireMaps, pose: Pose,
-        seq_start: int = 0,
+        seq_start: int = 0, rows: BrainRows | None = None,
     ) -> None:  # fmt: skip
         """``fire``: the mission's first fire map, or maps built from it with the mission's
         ``brain_radii`` (copied: a team's brains then share one build of the kernels), with
         a priority map when ``formation.refine`` needs one (``own_maps``). ``seq_start``: the
         first sequence number of its messages (an agent starts from its mission clock, so a
-        restarted one is not taken for a replay of its earlier run)."""
+        restarted one is not taken for a replay of its earlier run). ``rows``: its rows of
+        a team's control state (``team_control``: the offline engine's), else its own."""
         self.uav = uav
         self.cfg = cfg
         f = cfg.formation
@@ -92,12 +94,16 @@ class Brain:
             self.maps = copy.deepcopy(fire)
         else:
             self.maps = own_maps(cfg, fire)
+        size = max(cfg.team, uav + 1, 1)
+        #: what its control step reads and writes (``team_control``)
+        self.rows = TeamRows(1, size, cfg.maps.grid.shape).row(0) if rows is None else rows
+        self.maps.adopt(self.rows.fire, self.rows.augmentation)
         self.va = placement.init_va(
             np.array([[pose.east_m, pose.north_m]]), [pose.yaw_rad], f.loiter_radius_m
         )[0]
         self.va_vel = np.zeros(2)
         self.alt_target_m = cfg.guidance.alt_m
-        self.phase = "transit"  #: ``PHASES``: what the UAV did in its last step
+        self.rows.code[0] = control.TRANSIT
         self._inside = False  #: the VA has been inside the operation area's VA box
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self.patrolling = False  #: the VA moves along the fire's edge (placement.py)
@@ -109,11 +115,12 @@ class Brain:
         self._seq = seq_start
         #: the peers' newest states, and those gone silent, still obstacles for avoidance
         #: (``silent_obstacle_s``)
-        self._nearby = Neighbourhood(uav, cfg.team)
+        self._nearby = Neighbourhood(uav, cfg.team, rows=self.rows.neighbours, grows=rows is None)
         self._homes = np.array(cfg.guidance.homes, dtype=np.float64).reshape(-1, 2)
         #: the avoidance manoeuvre held while a conflict lasts: (turn rate or NaN, until)
-        self._hold = np.array([math.nan, -math.inf])
-        self._conflict_ids = np.zeros(0, dtype=np.int64)  #: ``control.avoid`` fills
+        self._hold = self.rows.hold
+        self._hold[:] = (math.nan, -math.inf)
+        self._conflict_ids = self.rows.conflict_ids  #: ``control.avoid`` fills
         self._times = avoidance.horizon_times(cfg.guidance.rvo_horizon_s)
         self._next_sweep_t = -math.inf
         #: when this UAV's own camera last saw each cell (mission s: its eyes beat a peer's
@@ -132,6 +139,40 @@ class Brain:
         #: the whole control step in one compiled call: no fence of polygons needs Python
         self._one_call = fence is None or fence.box is not None
         step_kernels(self)  # compiled before any flight depends on them
+
+    # -- the state its control step reads: in its rows (``team_control``) -------------------
+    @property
+    def va(self) -> npt.NDArray[np.float64]:
+        """(2,) its virtual agent, east and north, m (its row: a copy is the caller's to
+        take)."""
+        return self.rows.va
+
+    @va.setter
+    def va(self, value: npt.ArrayLike) -> None:
+        self.rows.va[:] = value
+
+    @property
+    def va_vel(self) -> npt.NDArray[np.float64]:
+        """(2,) its virtual agent's velocity, m/s (its row)."""
+        return self.rows.va_vel
+
+    @va_vel.setter
+    def va_vel(self, value: npt.ArrayLike) -> None:
+        self.rows.va_vel[:] = value
+
+    @property
+    def alt_target_m(self) -> float:
+        """The altitude its control step flies to (the heat climb's, ``avoidance``)."""
+        return float(self.rows.alt_target[0])
+
+    @alt_target_m.setter
+    def alt_target_m(self, value: float) -> None:
+        self.rows.alt_target[0] = value
+
+    @property
+    def phase(self) -> str:
+        """``PHASES``: what the UAV did in its last step."""
+        return PHASES[int(self.rows.code[0])]
 
     # -- inputs ---------------------------------------------------------------------------
     def _take_messages(self, obs: Observation) -> None:
@@ -276,7 +317,7 @@ class Brain:
         # floats, whatever the caller's numbers: the kernels are compiled for floats
         east, north, alt, yaw, speed = map(float, pose)
         t = float(obs.t)
-        edge = self._edge(east, north) if self.patrolling else _NO_EDGE
+        edge = self.rows.edge.tolist()
         if len(self._conflict_ids) < len(nb.table):  # room for every peer
             self._conflict_ids = np.zeros(len(nb.table), dtype=np.int64)
         airspeed = math.nan if obs.airspeed_m_s is None else float(obs.airspeed_m_s)
@@ -306,7 +347,7 @@ class Brain:
             roll, pitch, thrust = control.attitude(
                 self._params, omega, alt, speed, self.alt_target_m, thrust, airspeed
             )  # fmt: skip
-        self.phase = PHASES[code]
+        self.rows.code[0], self.rows.conflicts[0] = code, k
         conflicts = tuple(self._conflict_ids[:k].tolist()) if k else ()
         return guidance.AttitudeCommand(roll, pitch, yaw_cmd, thrust), conflicts, yaw_des
 
@@ -317,16 +358,38 @@ class Brain:
         edge = self.maps.nearest_fire(east, north, reach)
         return edge or self.maps.nearest_fire(*self.va.tolist(), reach) or _NO_EDGE
 
+    def _aim(self, pose: Pose) -> None:
+        """The fire's edge the step flies along from ``pose`` (``_edge``), into its rows:
+        NaNs unless it patrols."""
+        self.rows.edge[:] = (
+            self._edge(float(pose.east_m), float(pose.north_m)) if self.patrolling else _NO_EDGE
+        )  # fmt: skip
+
     def step(self, obs: Observation) -> StepOutput:
         """One pass of fig. 4 for this UAV."""
+        delta = self.prepare(obs)
+        command, conflicts, yaw_des = self._control(obs)
+        return StepOutput(command, delta, conflicts, yaw_des)
+
+    def prepare(self, obs: Observation) -> FireDelta | None:
+        """The step up to its control: the messages, the camera frame, the placement when
+        due and the fire's edge to fly along; returns the fire delta to publish. The offline
+        engine prepares the brains that have something to do, then runs their control steps
+        in one call (``team_control``)."""
         self._take_messages(obs)
         delta = self._sense(obs)
         if obs.t >= self._next_place_t:
             self._place(obs)
             self._keep_inside()
             self._next_place_t = obs.t + self.cfg.formation.step_s - 1e-9
-        command, conflicts, yaw_des = self._control(obs)
-        return StepOutput(command, delta, conflicts, yaw_des)
+        self._aim(obs.pose)
+        return delta
+
+    def prepare_due(self, t: float) -> bool:
+        """Whether ``prepare`` has anything to do at ``t`` beside the messages and a camera
+        frame: a placement, the once-a-second sweep of its neighbours, or the edge to fly
+        along (a patrolling UAV's moves with it)."""
+        return self.patrolling or t >= self._next_place_t or t >= self._next_sweep_t
 
     def state(self, t: float, pose: Pose) -> UavState:
         """The state message neighbours need (sec. 4, message type 2)."""

@@ -34,6 +34,12 @@ class Inbox:
     #: states in blocks, each with the rows of it for this UAV (``Observation.state_blocks``)
     state_blocks: list[tuple[StateBlock, npt.NDArray[np.int64]]] = field(default_factory=list)
 
+    def holds_any(self) -> bool:
+        """Whether anything reached the UAV."""
+        return bool(self.fire or self.states or self.maps or self.state_blocks) or (
+            self.sense is not None
+        )  # fmt: skip
+
     def state_messages(self) -> list[UavState]:
         """Every state message in the inbox, in the order a brain takes them (the blocks'
         first)."""

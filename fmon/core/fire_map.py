@@ -106,6 +106,18 @@ class FireMaps:
             self._aug_view, (self.kernels.radii.augmentation + 0.5) * self.grid.cell_m
         )  # fmt: skip
 
+    def adopt(self, fire: BoolMap, augmentation: BoolMap) -> None:
+        """Keep the fire and augmentation maps in the arrays given (a brain's rows of a
+        team's, ``team_control.TeamRows``), their contents copied in: views of the maps
+        taken before then are of the old arrays."""
+        for into, now in ((fire, self._fire), (augmentation, self._aug)):
+            if into.shape != now.shape or into.dtype != now.dtype:
+                raise ValueError(f"a {into.dtype} {into.shape} map, not {now.dtype} {now.shape}")
+            into[...] = now
+        self._fire = fire
+        self._aug = self._near["augmentation"] = augmentation
+        self._make_views()
+
     def __getstate__(self) -> dict[str, object]:
         """A copy (``copy.deepcopy``, pickling) is not observed: the observer stays behind.
         The views are made anew for the copy's own arrays."""

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -130,28 +131,81 @@ def _team_rows(t, uav, east, north, alt, yaw, speed, extra):
     return rows, kinematics, top
 
 
+class TableRows(NamedTuple):
+    """A ``Neighbourhood``'s arrays: its own (``of``), or one brain's rows of a team's
+    (``team_control.TeamRows``: the offline engine steps a team's control in one call).
+    ``count`` and ``any_silent`` are one-element arrays."""
+
+    table: npt.NDArray[np.float64]  #: (S, COLUMNS) by UAV id
+    present: npt.NDArray[np.bool_]  #: heard within the time-out
+    silent: npt.NDArray[np.bool_]  #: gone silent, still an obstacle
+    order: npt.NDArray[np.int64]  #: the present UAVs, first heard first
+    count: npt.NDArray[np.int64]  #: of them
+    any_silent: npt.NDArray[np.bool_]  #: ``silent.any()``
+    near_idx: npt.NDArray[np.int64]  #: scratch of ``near`` and ``formation_within``: UAVs
+    near_rows: npt.NDArray[np.float64]  #: and their (S, 5) rows
+
+    @classmethod
+    def of(cls, n: int, size: int) -> TableRows:
+        """The arrays of ``n`` brains' tables of ``size`` UAVs (each with a leading axis of
+        ``n``: ``row`` takes one brain's)."""
+        return cls(
+            np.zeros((n, size, COLUMNS)), np.zeros((n, size), np.bool_),
+            np.zeros((n, size), np.bool_), np.zeros((n, size), np.int64), np.zeros(n, np.int64),
+            np.zeros(n, np.bool_), np.zeros((n, size), np.int64), np.zeros((n, size, 5)),
+        )  # fmt: skip
+
+    def row(self, i: int) -> TableRows:
+        """Brain ``i``'s views (one-element views of ``count`` and ``any_silent``)."""
+        return TableRows(*(a[i : i + 1] if a.ndim == 1 else a[i] for a in self))
+
+
 class Neighbourhood:
     """One brain's table of its peers' newest states (module docstring)."""
 
-    def __init__(self, me: int, team: int, keep_blocks: int = 32) -> None:
+    def __init__(
+        self, me: int, team: int, keep_blocks: int = 32, rows: TableRows | None = None,
+        grows: bool | None = None,
+    ) -> None:  # fmt: skip
         """``keep_blocks``: state blocks held before a sweep lets go of those that hold no
-        peer's newest state any more."""
+        peer's newest state any more. ``rows``: the arrays to keep the table in
+        (``TableRows.row``), else its own. ``grows``: whether a peer beyond them makes
+        room for itself (in new arrays; the default: when the arrays are its own), else it
+        is refused (``ValueError``)."""
         self.me, self.keep_blocks = me, keep_blocks
         size = max(team, me + 1, 1)
-        self.table = np.zeros((size, COLUMNS))  #: by UAV id
-        self.present = np.zeros(size, dtype=np.bool_)  #: heard within the time-out
-        self.silent = np.zeros(size, dtype=np.bool_)  #: gone silent, still an obstacle
-        self.any_silent = False  #: ``silent.any()``
+        self._grows = rows is None if grows is None else grows
+        if rows is None:
+            rows = TableRows.of(1, size).row(0)
+        elif rows.table.shape[0] < size:
+            raise ValueError(f"rows for {rows.table.shape[0]} UAVs, not {size}")
+        self.table, self.present, self.silent, self.order = rows[:4]
+        self._count, self._any_silent = rows.count, rows.any_silent
         self._silent_rows: npt.NDArray[np.float64] | None = None  #: ``silent_rows``, kept
-        self.order = np.zeros(size, dtype=np.int64)  #: the present UAVs, first heard first
-        self.count = 0  #: of them
         #: scratch that ``near`` (``near_pass``, ``control.steer``) and ``formation_within``
         #: fill: UAVs and their rows
-        self.near_idx = np.zeros(size, dtype=np.int64)
-        self.near_rows = np.zeros((size, 5))
+        self.near_idx, self.near_rows = rows.near_idx, rows.near_rows
         #: the blocks that hold the newest state of some peer, by their number
         self._blocks: dict[int, StateBlock] = {}
         self._next_block = 0
+
+    @property
+    def count(self) -> int:
+        """How many peers are present (``order[:count]``)."""
+        return int(self._count[0])
+
+    @count.setter
+    def count(self, value: int) -> None:
+        self._count[0] = value
+
+    @property
+    def any_silent(self) -> bool:
+        """Whether any peer is silent (``silent.any()``)."""
+        return bool(self._any_silent[0])
+
+    @any_silent.setter
+    def any_silent(self, value: bool) -> None:
+        self._any_silent[0] = value
 
     # -- intake ---------------------------------------------------------------------------
     def take(self, block: StateBlock, senders: npt.NDArray[np.int64] | None, now: float) -> None:
@@ -230,6 +284,8 @@ class Neighbourhood:
 
     def _grow(self, size: int) -> None:
         """Room for UAV ids below ``size`` (a peer beyond the team the brain was made for)."""
+        if not self._grows:
+            raise ValueError(f"UAV {size - 1} is beyond the team's table of {len(self.table)}")
         extra = size - self.table.shape[0]
         self.table = np.concatenate([self.table, np.zeros((extra, COLUMNS))])
         self.present = np.concatenate([self.present, np.zeros(extra, dtype=np.bool_)])

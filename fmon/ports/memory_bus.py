@@ -59,7 +59,7 @@ class MemoryBus:
         self._in_order = True  #: every list is in time order (the engine's way)
         #: what ``collect`` hands out while nothing is held: one empty inbox per receiver,
         #: read only (an ``Inbox``'s lists are read, never changed, by their readers)
-        self._idle = [Inbox() for _ in range(self.n)]
+        self.idle = [Inbox() for _ in range(self.n)]
         one = np.zeros(1)  # the range kernel loaded before any clock runs
         in_range(one, one, np.zeros(1, np.int64), np.zeros((1, 2)), 1.0)
 
@@ -126,7 +126,7 @@ class MemoryBus:
     def collect(self, t: float) -> list[Inbox]:
         """Everything due by ``t``, per receiver, in the order it fell due."""
         if self._direct and self._newest == -math.inf:  # nothing held: the idle inboxes
-            return self._idle
+            return self.idle
         if self._direct and self._in_order and self._newest <= t:
             # sent in time order and all due (the engine's way): the lists as they stand
             fire, states, maps, blocks = self._msgs

@@ -21,11 +21,13 @@ import shapely
 
 from fmon.core import aircraft, failsafe, fire_spread, messages, metrics, navigator, sensing
 from fmon.core.brain import Brain, Observation, Pose, own_maps
-from fmon.core.cadence import Cadence, observe
+from fmon.core.cadence import Cadence, Inbox, observe
+from fmon.core.control import PHASES
 from fmon.core.fire_map import FireMaps
 from fmon.core.guidance import THRUST_NOMINAL
 from fmon.core.neighbourhood import EXTRA, StateBlock
 from fmon.core.run_result import RunResult, is_frame
+from fmon.core.team_control import TeamRows
 from fmon.mission import Mission
 from fmon.ports.memory_bus import Faults, MemoryBus
 
@@ -46,9 +48,14 @@ class Engine:
         self, m: Mission, uavs: int | None = None, seed: int | None = None,
         duration_s: float | None = None, faults: Faults | None = None,
         world: fire_spread.FireWorld | None = None, lost: Mapping[int, float] | None = None,
-        lost_plane: str = "vanish",
+        lost_plane: str = "vanish", team_step: bool = True,
     ) -> None:  # fmt: skip
         """``world`` replaces the mission's grown fire (benchmarks, tests).
+
+        ``team_step``: the team's control steps in one compiled call (``team_control``)
+        after each brain has prepared its step, where no brain needs Python in its control
+        step (a geofence of polygons); False: each brain's ``step`` in turn, as each agent
+        steps its own (the same floats: the tests hold the two to it).
 
         ``lost`` (beyond the paper): UAV -> the mission time it leaves the team (a battery,
         a fault, a pilot taking it home). From then it neither flies the mission nor talks,
@@ -78,7 +85,15 @@ class Engine:
         speed = float(cfg.limits.steady_speed(0.7))
         poses = start_poses(m, self.n, speed)
         first = own_maps(cfg, self.world.on_fire)
-        self.brains = [Brain(i, cfg, first, p) for i, p in enumerate(poses)]
+        #: the brains' control state (``team_control``)
+        self.rows = TeamRows(self.n, max(cfg.team, self.n), m.grid.shape)
+        self.brains = [Brain(i, cfg, first, p, rows=self.rows.row(i)) for i, p in enumerate(poses)]
+        self._team_step = team_step and self.brains[0]._one_call
+        self._params, self._box = self.brains[0]._params, self.brains[0]._box
+        self._homes, self._times = self.brains[0]._homes, self.brains[0]._times
+        self._airspeeds = np.full(self.n, math.nan)  #: the autopilots' (no wind: the poses')
+        #: the lowest speed flown in each flight phase (``control.PHASES``) by the team step
+        self._lowest = np.full(len(PHASES), math.inf)
         self.disagreement = self._watch_maps()
         columns = zip(Pose._fields, zip(*poses, strict=True), strict=True)
         self.planes = aircraft.PlaneStates(**{k: np.array(v) for k, v in columns})
@@ -93,7 +108,7 @@ class Engine:
         self._t = 0.0  #: mission time of the step being run
         self._commands = (np.zeros(self.n), np.zeros(self.n), np.full(self.n, 0.7))
         self.area = metrics.LiveArea(m.grid, self.truth)  #: the true monitoring area
-        self.heat = [sensing.AMBIENT_C] * self.n
+        self.heat = np.full(self.n, sensing.AMBIENT_C)  #: each UAV's thermometer reading
         self.min_separation_m = math.inf
         self.min_separation_at: tuple[float, int, int] | None = None
         self.va_in_augmentation_s = 0.0  #: seconds with any VA inside the TRUE augmentation map
@@ -103,6 +118,7 @@ class Engine:
         self._operation = m.operation_area if m.area.operation_polygons else None
         self.airspeed = metrics.AirspeedLog(self.plane.airframe_min_m_s)
         self._nobody_gone = np.zeros(self.n, dtype=np.bool_)
+        self._flying = ~self._nobody_gone  #: the UAVs in the mission, for the team step
         self._all = np.arange(self.n)  #: every UAV
         self._obs = [Observation(0.0, p) for p in poses]  #: each brain's, filled every step
         self._warm_up()
@@ -124,6 +140,10 @@ class Engine:
         first = (p.east_m, p.north_m, p.alt_m, p.yaw_rad, p.speed_m_s)
         copy = aircraft.PlaneStates(*(np.array(a[:1]) for a in first))
         aircraft.step(copy, np.zeros(1), np.zeros(1), np.full(1, 0.7), self.plane, 0.1)
+        if self._team_step:  # no UAV active: nothing of the team's state changes
+            self.rows.step(self._params, ~self._flying, first, 0.0, self.heat, self._airspeeds,
+                      self._box, self._homes, self._times, tuple(np.zeros((3, self.n))),
+                      self._lowest.copy())  # fmt: skip
 
     def _plan_losses(self, lost: dict[int, float], plane: str) -> None:
         if any(not 0 <= i < self.n for i in lost):
@@ -211,6 +231,9 @@ class Engine:
                 if progress:
                     progress(t)
         wall = time.perf_counter() - wall0
+        for phase, lowest in zip(PHASES, self._lowest.tolist(), strict=True):
+            if lowest < math.inf:  # the team step's (``_team_control``)
+                self.airspeed.see(phase, lowest)
         return RunResult(
             mission=m.name, uavs=n, seed=self.seed, sim_seconds=steps * dt, wall_seconds=wall,
             series=series, tracks={k: np.array(v) for k, v in tracks.items()},
@@ -286,20 +309,30 @@ class Engine:
             self.gone[i] = True
         if gone:
             self.live = np.flatnonzero(~np.array(self.gone))
+            self._flying = ~np.array(self.gone)
 
     def _control_step(self, t: float, k: int, cadence: Cadence) -> None:
-        inbox = self.bus.collect(t)
+        inbox, sense = self.bus.collect(t), cadence.sense_due(k)
+        if self._team_step:
+            self._team_control(t, sense, inbox)
+        else:
+            self._brains_control(t, sense, inbox)
+        if cadence.map_due(k):
+            for i, brain in enumerate(self.brains):
+                if not self.gone[i]:
+                    self.bus.publish_map(t, brain.snapshot(t))
+        if cadence.state_due(k):
+            self.bus.publish_block(t, self._states(t), self.planes.pos)
+
+    def _brains_control(self, t: float, sense: bool, inbox: list[Inbox]) -> None:
+        """Each brain's step in turn (``team_step=False``)."""
         commands = [(0.0, 0.0, 0.0)] * self.n  # (roll, pitch, thrust): wings level, no thrust
         conflict_pairs: list[tuple[int, int]] = []
-        poses, sense, see = self._poses(), cadence.sense_due(k), self.airspeed.see
+        poses, see = self._poses(), self.airspeed.see
         for i, brain in enumerate(self.brains):
             pose = poses[i]
-            if self.gone[i]:  # its plane flies on wings level, or its failsafe (lost_plane)
-                if i in self._holds:
-                    commands[i] = navigator.loiter_command(
-                        pose, self._holds[i], THRUST_NOMINAL, self.plane
-                    )
-                    see("failsafe", pose.speed_m_s)
+            if self.gone[i]:
+                commands[i] = self._lost_command(i, pose)
                 continue
             seen = self._sense(t, i, pose) if sense else None
             out = brain.step(observe(t, pose, inbox[i], self.heat[i], seen, self._obs[i]))
@@ -310,15 +343,54 @@ class Engine:
                 conflict_pairs.extend((i, j) for j in out.conflicts)
             command = out.command
             commands[i] = (command.roll_rad, command.pitch_rad, command.thrust)
-        if cadence.map_due(k):
-            for i, brain in enumerate(self.brains):
-                if not self.gone[i]:
-                    self.bus.publish_map(t, brain.snapshot(t))
-        if cadence.state_due(k):
-            self.bus.publish_block(t, self._states(t), self.planes.pos)
         self.conflicts.update(conflict_pairs)
         roll, pitch, thrust = np.array(commands, dtype=np.float64).T.copy()
         self._commands = (roll, pitch, thrust)
+
+    def _team_control(self, t: float, sense: bool, inbox: list[Inbox]) -> None:
+        """The brains with something to do prepare their steps (``Brain.prepare``), then
+        the team's control steps run in one call (``team_control``)."""
+        idle = inbox is self.bus.idle  # nothing for anyone
+        poses: list[Pose] | None = None
+        for i, brain in enumerate(self.brains):
+            if self.gone[i]:
+                continue
+            box = inbox[i]
+            if not (sense or brain.prepare_due(t) or (not idle and box.holds_any())):
+                continue
+            if poses is None:
+                poses = self._poses()
+            pose = poses[i]
+            seen = self._sense(t, i, pose) if sense else None
+            delta = brain.prepare(observe(t, pose, box, self.heat[i], seen, self._obs[i]))
+            if delta is not None:
+                self.bus.publish_fire(t, delta)
+        p, rows = self.planes, self.rows
+        self._commands = commands = (np.empty(self.n), np.empty(self.n), np.empty(self.n))
+        conflicts = rows.step(
+            self._params, self._flying, (p.east_m, p.north_m, p.alt_m, p.yaw_rad, p.speed_m_s),
+            t, self.heat, self._airspeeds, self._box, self._homes, self._times, commands,
+            self._lowest,
+        )  # fmt: skip
+        if self._holds:
+            poses = self._poses() if poses is None else poses
+            for i in self._holds:
+                commands[0][i], commands[1][i], commands[2][i] = self._lost_command(i, poses[i])
+        if conflicts:
+            ids, counts = rows.conflict_ids, rows.conflicts.tolist()
+            self.conflicts.update(
+                [(i, j) for i, c in enumerate(counts) if c for j in ids[i, :c].tolist()]
+            )  # fmt: skip
+        elif self.conflicts.active:  # the episodes end
+            self.conflicts.update(())
+
+    def _lost_command(self, i: int, pose: Pose) -> tuple[float, float, float]:
+        """A lost UAV's plane's (roll, pitch, thrust): wings level and no thrust, or its
+        failsafe's (``lost_plane``)."""
+        if i not in self._holds:
+            return (0.0, 0.0, 0.0)
+        self.airspeed.see("failsafe", pose.speed_m_s)
+        return navigator.loiter_command(pose, self._holds[i], THRUST_NOMINAL, self.plane)
 
     def _states(self, t: float) -> StateBlock:
         """The state messages of the UAVs still in the mission at ``t``, as one block (the
