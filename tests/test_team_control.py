@@ -50,4 +50,3 @@ def test_the_teams_one_call_flies_as_each_brains_own_step(name: str) -> None:
     else:
         assert modes == {"patrol"}
         assert not np.isnan(team.rows.edge).any()  # along the fire's edge, by then
-
