@@ -107,6 +107,7 @@ class Brain:
         self._inside = False  #: the VA has been inside the operation area's VA box
         self.reinits = 0  #: times the VA was re-initialised next to its UAV (sec. 5.2)
         self.patrolling = False  #: the VA moves along the fire's edge (placement.py)
+        self._aimed = False  #: its rows hold an edge to fly along (``_aim``)
         #: which fire it serves, its arrival sector, the reserve (beyond the paper)
         self.roles = Roles(uav, cfg)
         self._next_place_t = -math.inf
@@ -361,9 +362,12 @@ class Brain:
     def _aim(self, pose: Pose) -> None:
         """The fire's edge the step flies along from ``pose`` (``_edge``), into its rows:
         NaNs unless it patrols."""
-        self.rows.edge[:] = (
-            self._edge(float(pose.east_m), float(pose.north_m)) if self.patrolling else _NO_EDGE
-        )  # fmt: skip
+        if self.patrolling:
+            self.rows.edge[:] = self._edge(float(pose.east_m), float(pose.north_m))
+            self._aimed = True
+        elif self._aimed:  # (NaNs already, else)
+            self.rows.edge[:] = _NO_EDGE
+            self._aimed = False
 
     def step(self, obs: Observation) -> StepOutput:
         """One pass of fig. 4 for this UAV."""
