@@ -71,6 +71,26 @@ def own_maps(cfg: BrainConfig, fire: npt.NDArray[np.bool_]) -> FireMaps:
 
 _NO_EDGE = (math.nan, math.nan)  #: ``control.steer``'s "no fire edge to fly along"
 
+#: ``delta_ids``' arrays by message: (the message, on, off), the newest ``_DELTA_IDS_KEPT``
+_DELTA_IDS: dict[int, tuple[FireDelta, npt.NDArray[np.int64], npt.NDArray[np.int64]]] = {}
+_DELTA_IDS_KEPT = 4096
+
+
+def delta_ids(d: FireDelta) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """A peer's delta's cells on and off as (read-only) int64 arrays, made once a message:
+    the offline engine hands every brain of its team the same message objects, and each
+    took its lists of ids apart anew. A memo by the message's identity (it holds the
+    message, so the id is not another's); the oldest let go past ``_DELTA_IDS_KEPT``."""
+    held = _DELTA_IDS.get(id(d))
+    if held is not None and held[0] is d:
+        return held[1], held[2]
+    on, off = np.array(d.on, dtype=np.int64), np.array(d.off, dtype=np.int64)
+    on.flags.writeable = off.flags.writeable = False
+    if len(_DELTA_IDS) >= _DELTA_IDS_KEPT:
+        del _DELTA_IDS[next(iter(_DELTA_IDS))]
+    _DELTA_IDS[id(d)] = (d, on, off)
+    return on, off
+
 
 class Brain:
     """The decision-making of one UAV."""
@@ -179,7 +199,7 @@ class Brain:
     def _take_messages(self, obs: Observation) -> None:
         # as one update; ids outside this mission's grid: a message for another mission, left
         if obs.fire_deltas:
-            self.maps.apply_each([(d.on, d.off) for d in obs.fire_deltas if d.uav != self.uav])
+            self.maps.apply_each([delta_ids(d) for d in obs.fire_deltas if d.uav != self.uav])
         # the newest by its time, not its sequence number: an agent that restarts counts from
         # a new start, and the mesh's admission bounds a sender's time by ours
         for block, senders in obs.state_blocks:

@@ -28,7 +28,6 @@ Pure: numpy, OpenCV and numba arithmetic only.
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections.abc import Callable, Sequence
 
@@ -315,12 +314,12 @@ class FireMaps:
         outside the grid is left out, as ``apply`` refuses it; returns how many were."""
         if not changes:
             return 0
+        ons = [np.asarray(on, dtype=np.int64).reshape(-1) for on, _ in changes]
         if all(len(off) == 0 for _, off in changes):  # the fire spread: one array of them all
-            on = np.fromiter(itertools.chain.from_iterable(on for on, _ in changes), np.int64)
+            on = np.concatenate(ons)
             if on.size == 0 or (on.min() >= 0 and on.max() < self.grid.size):
                 self.apply(on)
                 return 0
-        ons = [np.asarray(on, dtype=np.int64).reshape(-1) for on, _ in changes]
         offs = [np.asarray(off, dtype=np.int64).reshape(-1) for _, off in changes]
         every = np.concatenate([*ons, *offs, np.zeros(1, np.int64)])
         left_out = 0
