@@ -441,10 +441,13 @@ def _ignitions(burning, state, p, spatial, r0, c0, draw, new):
     rows, cols = new.shape
     for r in range(rows):
         for c in range(cols):
+            if state[r0 + r, c0 + c] != _BURNABLE:  # burning, burned or bare: not lit
+                new[r, c] = False
+                continue
             unlit = 1.0
             for k in range(_OFFSETS.shape[0]):
                 rr, cc = r + _OFFSETS[k, 0], c + _OFFSETS[k, 1]
                 if 0 <= rr < rows and 0 <= cc < cols and burning[r0 + rr, c0 + cc]:
                     pk = p[k, r0 + r, c0 + c] if spatial else p[k, 0, 0]
                     unlit *= np.float64(np.float32(1.0) - pk)
-            new[r, c] = state[r0 + r, c0 + c] == _BURNABLE and draw[r, c] < 1.0 - unlit
+            new[r, c] = draw[r, c] < 1.0 - unlit
