@@ -22,6 +22,7 @@ from fmon.core.kernels import (
     disc_kernel,
     recompute,
 )
+from fmon.core.messages import pack_map
 
 PAPER_KERNEL = np.array(
     [[0, 1, 1, 1, 0], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1], [1, 1, 1, 1, 1], [0, 1, 1, 1, 0]]
@@ -44,6 +45,8 @@ def test_mission_radii_follow_sec_5_1(exp1: mission.Mission) -> None:
 
 def _assert_matches_scratch(maps: FireMaps) -> None:
     ref = recompute(maps.fire, maps.kernels)
+    # a snapshot's bits: packed whole at the first call, then kept by each change
+    assert maps.packed_bits() == pack_map(maps.fire)
     assert np.array_equal(maps.augmentation, ref.augmentation)
     assert maps.augmentation_cells == np.count_nonzero(ref.augmentation)
     assert np.array_equal(maps.va_area, ref.va_area)

@@ -11,14 +11,14 @@ import textwrap
 SCRIPT = textwrap.dedent("""
     import numba
     from fmon import mission
-    from fmon.core import (avoidance, control, dilation, failsafe, grid, kernels, neighbourhood,
-                           placement, refinement, standoff, team_control)
+    from fmon.core import (avoidance, control, dilation, failsafe, fire_map, grid, kernels,
+                           neighbourhood, placement, refinement, standoff, team_control)
     from fmon.sim.engine import Engine
 
     def signatures():
         return {f"{mod.__name__}.{name}": len(fn.signatures)
-                for mod in (avoidance, control, dilation, failsafe, grid, kernels, neighbourhood,
-                            placement, refinement, standoff, team_control)
+                for mod in (avoidance, control, dilation, failsafe, fire_map, grid, kernels,
+                            neighbourhood, placement, refinement, standoff, team_control)
                 for name, fn in vars(mod).items()
                 if isinstance(fn, numba.core.registry.CPUDispatcher)}
 
@@ -32,14 +32,14 @@ SCRIPT = textwrap.dedent("""
     print("before:", {k: v for k, v in before.items() if v})
     # what the step calls from Python: the team's control steps (the engine's), a brain's
     # (in one call, or in its parts by a fence of polygons), the states' intake, the VA's
-    # step, the map update, the camera's record, the fence's candidates, the refinement's
-    # look (its first climbs come after 300 s), the reserve's ranking
+    # step, the map update (and its snapshot's bits), the camera's record, the fence's
+    # candidates, the refinement's look (its first climbs come after 300 s), the reserve's
+    # ranking
     called = ("team_control.team_step", "control.step", "control.steer", "control.avoid",
-              "control.attitude",
-              "neighbourhood._take", "neighbourhood._formation_pass", "neighbourhood._sweep",
-              "placement._step", "dilation.or_discs", "grid._write", "avoidance._turns",
-              "avoidance._hits", "refinement._look", "kernels.priority_window",
-              "standoff._ranks")
+              "control.attitude", "neighbourhood._take", "neighbourhood._formation_pass",
+              "neighbourhood._sweep", "placement._step", "dilation.or_discs", "fire_map._repack",
+              "grid._write", "avoidance._turns", "avoidance._hits", "refinement._look",
+              "kernels.priority_window", "standoff._ranks")
     assert all(before[f"fmon.core.{k}"] for k in called), before
     grown = {k: (before[k], after[k]) for k in after if after[k] != before[k]}
     print("compiled during the flight:", grown)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
@@ -95,6 +96,8 @@ class FireMaps:
         #: told the cells every change set and cleared (the offline engine's metrics)
         self.observer: ChangeObserver | None = None
         self._aug_cells = int(np.count_nonzero(self._aug))  #: kept by ``_dilate``, ``_erode``
+        #: the fire map's bits (``packed_bits``), kept by every change once asked for
+        self._packed: npt.NDArray[np.uint8] | None = None
         self._make_views()
 
     def _make_views(self) -> None:
@@ -104,6 +107,14 @@ class FireMaps:
         self._clearance = (
             self._aug_view, (self.kernels.radii.augmentation + 0.5) * self.grid.cell_m
         )  # fmt: skip
+
+    def packed_bits(self) -> bytes:
+        """The fire map as bits, row-major (``messages.pack_map``: a snapshot's). Packed
+        whole on the first call; from then on every change sets or clears its bits, so a
+        snapshot of a large map costs a copy, not a pass over the map."""
+        if self._packed is None:
+            self._packed = np.packbits(self._fire.reshape(-1))
+        return self._packed.tobytes()
 
     def adopt(self, fire: BoolMap, augmentation: BoolMap) -> None:
         """Keep the fire and augmentation maps in the arrays given (a brain's rows of a
@@ -294,6 +305,8 @@ class FireMaps:
             return on, off
         flat[on] = True
         flat[off] = False
+        if self._packed is not None:
+            _repack(self._packed, on, off)
         self.version += 1
         if on.size:  # each change's rows and columns, once for the tally and the dilations
             rows, cols = self.grid.rowcol(on)
@@ -393,6 +406,18 @@ class FireMaps:
         r0, r1 = max(0, box[0] - h), min(self.grid.rows, box[1] + h + 1)
         c0, c1 = max(0, box[2] - h), min(self.grid.cols, box[3] + h + 1)
         return slice(r0, r1), slice(c0, c1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _repack(packed, on, off):
+    """Set the bits of cells ``on``, then clear those of ``off``, in ``np.packbits``'s
+    layout (a cell's bit: byte id // 8, from the high bit down)."""
+    for k in on:
+        b = k >> 3
+        packed[b] = packed[b] | np.uint8(128 >> (k & 7))
+    for k in off:
+        b = k >> 3
+        packed[b] = packed[b] & np.uint8(255 - (128 >> (k & 7)))
 
 
 def _readonly(a: npt.NDArray) -> npt.NDArray:

@@ -19,7 +19,7 @@ import numpy.typing as npt
 
 from fmon.core.fire_map import FireMaps
 from fmon.core.grid import TiledCells
-from fmon.core.messages import MapSnapshot, MessageError, bits_digest, cells_only_in, pack_map
+from fmon.core.messages import MapSnapshot, MessageError, bits_digest, cells_only_in
 
 
 class MapSync:
@@ -94,7 +94,7 @@ class MapSync:
     def _packed(self) -> bytes:
         """This UAV's fire map as ``pack_map`` bits, packed once per map version."""
         if self._packed_version != self.maps.version:
-            self._packed_bits, self._packed_digest = pack_map(self.maps.fire), None
+            self._packed_bits, self._packed_digest = self.maps.packed_bits(), None
             self._packed_version = self.maps.version
         return self._packed_bits
 

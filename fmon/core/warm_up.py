@@ -95,6 +95,7 @@ def _map_updates(radii: MapRadii, cell_m: float, priority: bool) -> None:
     grid = Grid(48, 48, cell_m)
     maps = FireMaps(grid, radii, np.zeros(grid.shape, dtype=bool), priority=priority)
     cell = grid.size // 2 + grid.cols // 2
+    maps.packed_bits()  # a snapshot's bits, kept from then on by every change
     maps.apply([cell], [])
     maps.apply([], [cell])
     seen = TiledCells(grid, -np.inf)  # a camera frame's record, and a snapshot's reading
