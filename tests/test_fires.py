@@ -100,3 +100,54 @@ def test_a_team_shares_two_fires_and_rings_both() -> None:
     vas = r.tracks["va"][-1]
     west = vas[:, 0] < 2500.0
     assert west.sum() == 4  # four UAVs a fire: their rings are as long
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    discs=st.lists(
+        st.tuples(st.floats(0.0, 5000.0), st.floats(0.0, 5000.0), st.floats(0.0, 400.0)),
+        min_size=1, max_size=4,
+    ),
+    cleared=st.lists(st.integers(0, GRID.size - 1), max_size=300),
+)  # fmt: skip
+def test_fires_found_in_the_maps_window_are_those_of_the_whole_map(discs, cleared) -> None:
+    """The augmentation map's window (``FireMaps.augmentation_window``) holds every cell
+    of it, after fire and after corrections, and the fires found in it are the whole
+    map's to the bit."""
+    maps = FireMaps(GRID, EXP2.map_radii)
+    for e, n, r in discs:
+        maps.apply(np.flatnonzero(GRID.disc(r, (e, n))))
+        r0, r1, c0, c1 = window = maps.augmentation_window
+        outside = np.ones(GRID.shape, dtype=bool)
+        outside[r0:r1, c0:c1] = False
+        assert not maps.augmentation[outside].any()
+        whole = fires.separate_fires(maps.fire, maps.augmentation, GRID.cell_m)
+        assert fires.separate_fires(maps.fire, maps.augmentation, GRID.cell_m, window) == whole
+    maps.apply((), cleared)  # corrections: the window may hold more, never less
+    r0, r1, c0, c1 = window = maps.augmentation_window
+    assert maps.augmentation[r0:r1, c0:c1].sum() == maps.augmentation_cells
+    whole = fires.separate_fires(maps.fire, maps.augmentation, GRID.cell_m)
+    assert fires.separate_fires(maps.fire, maps.augmentation, GRID.cell_m, window) == whole
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    boxes=st.lists(
+        st.tuples(st.integers(0, 60), st.integers(0, 60), st.integers(1, 9), st.integers(1, 9)),
+        min_size=2, max_size=5,
+    ),
+    pad=st.tuples(st.integers(0, 5), st.integers(0, 5), st.integers(0, 5), st.integers(0, 5)),
+)  # fmt: skip
+def test_any_window_round_the_augmentation_finds_the_whole_maps_fires(boxes, pad) -> None:
+    """Parts a cell or two apart, whichever way the window's edge falls between the
+    grid's blocks: a window holding the augmentation map sees the same parts."""
+    aug = np.zeros((80, 80), dtype=bool)
+    fire = np.zeros_like(aug)
+    for r, c, h, w in boxes:
+        aug[r : r + h, c : c + w] = True
+        fire[r + h // 2, c + w // 2] = True
+    rows, cols = np.nonzero(aug)
+    window = (max(0, rows.min() - pad[0]), rows.max() + 1 + pad[1],
+              max(0, cols.min() - pad[2]), cols.max() + 1 + pad[3])  # fmt: skip
+    whole = fires.separate_fires(fire, aug, 10.0)
+    assert fires.separate_fires(fire, aug, 10.0, tuple(map(int, window))) == whole

@@ -90,8 +90,12 @@ class FireMaps:
         #: the whole priority map and its window (``priority_bounds``), of a map version
         self._whole_priority: _WholePriority | None = None
         rows, cols = np.nonzero(self._fire)
-        self._n = int(rows.size)
-        self._sum_r, self._sum_c = int(rows.sum()), int(cols.sum())  # exact: Python ints
+        self._n = 0
+        self._sum_r = self._sum_c = 0  # exact: Python ints
+        #: (r0, r1, c0, c1): a half-open window holding every fire cell (widened as cells
+        #: come on fire; a correction leaves it as it was)
+        self._fire_box = (grid.rows, 0, grid.cols, 0)
+        self._tally(rows.astype(np.int64), cols.astype(np.int64), +1)
         self.version = 0  #: bumped whenever the map changes
         #: told the cells every change set and cleared (the offline engine's metrics)
         self.observer: ChangeObserver | None = None
@@ -214,6 +218,17 @@ class FireMaps:
     @property
     def fire_cells(self) -> int:
         return self._n
+
+    @property
+    def augmentation_window(self) -> tuple[int, int, int, int]:
+        """(r0, r1, c0, c1): a half-open window holding every cell of the augmentation map
+        (the fire's, widened by the kernel; it may hold more); empty without fire."""
+        r0, r1, c0, c1 = self._fire_box
+        if r0 >= r1:
+            return (0, 0, 0, 0)
+        h = self.kernels.augmentation.shape[0] // 2
+        g = self.grid
+        return (max(0, r0 - h), min(g.rows, r1 + h), max(0, c0 - h), min(g.cols, c1 + h))
 
     @property
     def augmentation_cells(self) -> int:
@@ -363,10 +378,16 @@ class FireMaps:
 
     def _tally(self, rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64], sign: int) -> None:
         """The fire's cell count and sums of rows and columns (its centre of gravity), for
-        the cells at ``rows``, ``cols`` set (``sign`` +1) or cleared (-1)."""
+        the cells at ``rows``, ``cols`` set (``sign`` +1) or cleared (-1), and its window."""
+        if rows.size == 0:
+            return
+        sum_r, sum_c, r_lo, r_hi, c_lo, c_hi = _extent(rows, cols)
         self._n += sign * int(rows.size)
-        self._sum_r += sign * int(rows.sum())
-        self._sum_c += sign * int(cols.sum())
+        self._sum_r += sign * sum_r
+        self._sum_c += sign * sum_c
+        if sign > 0:
+            r0, r1, c0, c1 = self._fire_box
+            self._fire_box = (min(r0, r_lo), max(r1, r_hi + 1), min(c0, c_lo), max(c1, c_hi + 1))
 
     def _dilate(self, rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]) -> None:
         """Cells come on fire (at ``rows``, ``cols``): each dilation gains their kernels."""
@@ -406,6 +427,20 @@ class FireMaps:
         r0, r1 = max(0, box[0] - h), min(self.grid.rows, box[1] + h + 1)
         c0, c1 = max(0, box[2] - h), min(self.grid.cols, box[3] + h + 1)
         return slice(r0, r1), slice(c0, c1)
+
+
+@numba.njit(cache=True, nogil=True)
+def _extent(rows, cols):
+    """(sum of ``rows``, of ``cols``, their lowest and highest row, column): one pass."""
+    sum_r = sum_c = 0
+    r_lo, r_hi, c_lo, c_hi = rows[0], rows[0], cols[0], cols[0]
+    for k in range(rows.shape[0]):
+        r, c = rows[k], cols[k]
+        sum_r += r
+        sum_c += c
+        r_lo, r_hi = min(r_lo, r), max(r_hi, r)
+        c_lo, c_hi = min(c_lo, c), max(c_hi, c)
+    return sum_r, sum_c, r_lo, r_hi, c_lo, c_hi
 
 
 @numba.njit(cache=True, nogil=True)

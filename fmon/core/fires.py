@@ -50,11 +50,22 @@ class Fire:
 
 
 def separate_fires(
-    fire: npt.NDArray[np.bool_], augmentation: npt.NDArray[np.bool_], cell_m: float
-) -> list[Fire]:
+    fire: npt.NDArray[np.bool_], augmentation: npt.NDArray[np.bool_], cell_m: float,
+    window: tuple[int, int, int, int] | None = None,
+) -> list[Fire]:  # fmt: skip
     """The fires of a map, ordered by their centres (east, then north): the connected
     parts (8-neighbours, at ``BLOCK`` cells) of the augmentation map that hold fire; an
-    empty list while it holds one or none (the paper's case: the map's own centre)."""
+    empty list while it holds one or none (the paper's case: the map's own centre).
+    ``window``: (r0, r1, c0, c1), rows and columns outside which the augmentation map
+    holds nothing (``FireMaps.augmentation_window``): only they are looked at, in the
+    grid's blocks, the same parts found."""
+    r0 = c0 = 0
+    if window is not None:
+        r0, r1, c0, c1 = window
+        r0, c0 = r0 - r0 % BLOCK, c0 - c0 % BLOCK  # the grid's blocks
+        fire, augmentation = fire[r0:r1, c0:c1], augmentation[r0:r1, c0:c1]
+        if augmentation.size == 0:
+            return []
     count, labels = cv2.connectedComponents(blocks_any(augmentation).view(np.uint8), connectivity=8)
     if count <= 2:  # one part (or none) besides the background
         return []
@@ -66,8 +77,9 @@ def separate_fires(
     fl = label(fr, fc)
     aug_per = np.bincount(label(*np.nonzero(augmentation)), minlength=count)
     n_per = np.bincount(fl, minlength=count)
-    r_per = np.bincount(fl, weights=fr, minlength=count)
-    c_per = np.bincount(fl, weights=fc, minlength=count)
+    # the grid's rows and columns, summed: the centres to the bit of a whole-map look
+    r_per = np.bincount(fl, weights=fr + r0, minlength=count)
+    c_per = np.bincount(fl, weights=fc + c0, minlength=count)
     out = [
         _fire(((c_per[k] / n_per[k]) + 0.5) * cell_m, ((r_per[k] / n_per[k]) + 0.5) * cell_m,
               int(aug_per[k]), cell_m)

@@ -39,7 +39,8 @@ class Roles:
         """The fires of the map when it holds several (``fires.separate_fires``)."""
         if maps.version != self._fires_version and t >= self._fires_t + FIRES_EVERY_S:
             self._fires = fires.separate_fires(maps.fire, maps.augmentation,
-                                               self.cfg.maps.grid.cell_m)  # fmt: skip
+                                               self.cfg.maps.grid.cell_m,
+                                               maps.augmentation_window)  # fmt: skip
             self._fires_version, self._fires_t = maps.version, t
         return self._fires
 
