@@ -312,27 +312,3 @@ def test_an_unknown_lost_plane_behaviour_is_one_line() -> None:
     assert result.returncode == 2
     assert result.stderr.count("\n") == 1
     assert "--lost-plane 'fly': one of vanish, hold, return" in result.stderr
-
-
-def test_a_peers_delta_is_taken_apart_once_for_the_whole_team() -> None:
-    """Every brain of the engine reads the same delta objects: their ids become arrays once
-    a message (read-only: shared), equal to the message's lists; another message with the
-    same ids is its own; a memo full to its bound still answers right."""
-    from fmon.core import brain
-    from fmon.core.messages import FireDelta
-
-    d = FireDelta(uav=1, seq=1, t=0.0, on=[5, 3, 9], off=[4])
-    on, off = brain.delta_ids(d)
-    assert (on.tolist(), off.tolist()) == ([5, 3, 9], [4])
-    again = brain.delta_ids(d)
-    assert again[0] is on
-    assert again[1] is off
-    with pytest.raises(ValueError, match="read-only"):
-        on[0] = 7
-    twin = FireDelta(uav=1, seq=1, t=0.0, on=[5, 3, 9], off=[4])
-    assert brain.delta_ids(twin)[0] is not on
-    for k in range(brain._DELTA_IDS_KEPT + 10):
-        other = FireDelta(uav=2, seq=k, t=0.0, on=[k], off=[])
-        assert brain.delta_ids(other)[0].tolist() == [k]
-    assert len(brain._DELTA_IDS) <= brain._DELTA_IDS_KEPT
-    assert brain.delta_ids(d)[0].tolist() == [5, 3, 9]

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from fmon.core import messages
 from fmon.core.messages import (
     MAX_EXPANDED,
     FireDelta,
@@ -128,3 +129,24 @@ def test_bits_digest_keeps_only_a_right_answer(sequence: list[bytes]) -> None:
 
     for bits in sequence:
         assert bits_digest(bits) == hashlib.blake2b(bits, digest_size=16).hexdigest()
+
+
+def test_a_peers_delta_is_taken_apart_once_for_the_whole_team() -> None:
+    """Every brain of the engine reads the same delta objects: their ids become arrays once
+    a message (read-only: shared), equal to the message's lists; another message with the
+    same ids is its own; a memo full to its bound still answers right."""
+    d = FireDelta(uav=1, seq=1, t=0.0, on=[5, 3, 9], off=[4])
+    on, off = messages.delta_ids(d)
+    assert (on.tolist(), off.tolist()) == ([5, 3, 9], [4])
+    again = messages.delta_ids(d)
+    assert again[0] is on
+    assert again[1] is off
+    with pytest.raises(ValueError, match="read-only"):
+        on[0] = 7
+    twin = FireDelta(uav=1, seq=1, t=0.0, on=[5, 3, 9], off=[4])
+    assert messages.delta_ids(twin)[0] is not on
+    for k in range(messages._DELTA_IDS_KEPT + 10):
+        other = FireDelta(uav=2, seq=k, t=0.0, on=[k], off=[])
+        assert messages.delta_ids(other)[0].tolist() == [k]
+    assert len(messages._DELTA_IDS) <= messages._DELTA_IDS_KEPT
+    assert messages.delta_ids(d)[0].tolist() == [5, 3, 9]

@@ -29,7 +29,7 @@ from fmon.core.control import PATROL_SEARCH, PHASES
 from fmon.core.fire_map import FireMaps
 from fmon.core.grid import TiledCells
 from fmon.core.map_sync import MapSync
-from fmon.core.messages import FireDelta, MapSnapshot, UavState
+from fmon.core.messages import FireDelta, MapSnapshot, UavState, delta_ids
 from fmon.core.neighbourhood import Neighbourhood, StateBlock
 from fmon.core.roles import Roles
 from fmon.core.team_control import BrainRows, TeamRows
@@ -70,26 +70,6 @@ def own_maps(cfg: BrainConfig, fire: npt.NDArray[np.bool_]) -> FireMaps:
 
 
 _NO_EDGE = (math.nan, math.nan)  #: ``control.steer``'s "no fire edge to fly along"
-
-#: ``delta_ids``' arrays by message: (the message, on, off), the newest ``_DELTA_IDS_KEPT``
-_DELTA_IDS: dict[int, tuple[FireDelta, npt.NDArray[np.int64], npt.NDArray[np.int64]]] = {}
-_DELTA_IDS_KEPT = 4096
-
-
-def delta_ids(d: FireDelta) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
-    """A peer's delta's cells on and off as (read-only) int64 arrays, made once a message:
-    the offline engine hands every brain of its team the same message objects, and each
-    took its lists of ids apart anew. A memo by the message's identity (it holds the
-    message, so the id is not another's); the oldest let go past ``_DELTA_IDS_KEPT``."""
-    held = _DELTA_IDS.get(id(d))
-    if held is not None and held[0] is d:
-        return held[1], held[2]
-    on, off = np.array(d.on, dtype=np.int64), np.array(d.off, dtype=np.int64)
-    on.flags.writeable = off.flags.writeable = False
-    if len(_DELTA_IDS) >= _DELTA_IDS_KEPT:
-        del _DELTA_IDS[next(iter(_DELTA_IDS))]
-    _DELTA_IDS[id(d)] = (d, on, off)
-    return on, off
 
 
 class Brain:

@@ -62,6 +62,28 @@ def activity(mode: str, patrolling: bool, reserve: bool) -> str:
     return mode
 
 
+#: ``delta_ids``' arrays by message: (the message, on, off), the newest ``_DELTA_IDS_KEPT``
+_DELTA_IDS: dict[int, tuple[FireDelta, npt.NDArray[np.int64], npt.NDArray[np.int64]]] = {}
+_DELTA_IDS_KEPT = 4096
+
+
+def delta_ids(d: FireDelta) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """A peer's delta's cells on and off as (read-only) int64 arrays, made once a message:
+    the offline engine hands every brain of its team the same message objects, each of
+    which would take the lists of ids apart anew. A memo by the message's identity (it
+    holds the message, so the id is no other's); the oldest let go past
+    ``_DELTA_IDS_KEPT``."""
+    held = _DELTA_IDS.get(id(d))
+    if held is not None and held[0] is d:
+        return held[1], held[2]
+    on, off = np.array(d.on, dtype=np.int64), np.array(d.off, dtype=np.int64)
+    on.flags.writeable = off.flags.writeable = False
+    if len(_DELTA_IDS) >= _DELTA_IDS_KEPT:
+        del _DELTA_IDS[next(iter(_DELTA_IDS))]
+    _DELTA_IDS[id(d)] = (d, on, off)
+    return on, off
+
+
 class UavState(_Message, frozen=True, kw_only=True):
     """A UAV's pose, velocity and VA: what neighbours need for formation, sync, avoidance."""
 
