@@ -55,6 +55,15 @@ class Observation:
     airspeed_m_s: float | None = None
 
 
+class ControlConstants(NamedTuple):
+    """A brain's constants for its control step (``Brain.control_constants``)."""
+
+    params: npt.NDArray[np.float64]  #: ``control.params``
+    box: npt.NDArray[np.float64]  #: the box fence (4,), or empty
+    homes: npt.NDArray[np.float64]  #: (H, 2) the team's homes (the failsafe's)
+    times: npt.NDArray[np.float64]  #: the RVO horizon's sample times
+
+
 class StepOutput(NamedTuple):
     command: guidance.AttitudeCommand
     fire_delta: FireDelta | None  #: to publish to every UAV, if the camera saw a change
@@ -142,6 +151,17 @@ class Brain:
         step_kernels(self)  # compiled before any flight depends on them
 
     # -- the state its control step reads: in its rows (``team_control``) -------------------
+    @property
+    def one_call(self) -> bool:
+        """Whether its control step is one compiled call (no fence of polygons needs Python
+        between its parts): ``team_control`` can run it."""
+        return self._one_call
+
+    def control_constants(self) -> ControlConstants:
+        """What its control step reads beside its rows and its pose: the same for every
+        brain of one config (``team_control.TeamRows.step`` takes them once)."""
+        return ControlConstants(self._params, self._box, self._homes, self._times)
+
     @property
     def va(self) -> npt.NDArray[np.float64]:
         """(2,) its virtual agent, east and north, m (its row: a copy is the caller's to

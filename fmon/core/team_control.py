@@ -17,7 +17,7 @@ Pure: numpy, numba and math only.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
@@ -25,6 +25,9 @@ import numpy.typing as npt
 
 from fmon.core import control
 from fmon.core.neighbourhood import TableRows, _silent_table
+
+if TYPE_CHECKING:
+    from fmon.core.brain import ControlConstants
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -73,20 +76,19 @@ class TeamRows:
         )  # fmt: skip
 
     def step(
-        self, p: npt.NDArray[np.float64], active: npt.NDArray[np.bool_],
+        self, constants: ControlConstants, active: npt.NDArray[np.bool_],
         pose: tuple[npt.NDArray[np.float64], ...], t: float, heat_c: npt.NDArray[np.float64],
-        airspeed: npt.NDArray[np.float64], box: npt.NDArray[np.float64],
-        homes: npt.NDArray[np.float64], times: npt.NDArray[np.float64],
-        command: tuple[npt.NDArray[np.float64], ...], lowest: npt.NDArray[np.float64],
+        airspeed: npt.NDArray[np.float64], command: tuple[npt.NDArray[np.float64], ...],
+        lowest: npt.NDArray[np.float64],
     ) -> int:  # fmt: skip
         """Every ``active`` brain's ``control.step`` at ``t`` with the brains' constants
-        ``p``, box fence ``box``, ``homes`` and RVO sample ``times`` (a team's are one
-        config's): ``pose`` (east, north, alt, yaw, speed) (N,) each, ``heat_c`` and
-        ``airspeed`` (NaN: the ground speed's) (N,). Writes each one's (roll, pitch,
-        thrust) into ``command`` ((0, 0, 0) for the others), its rows' altitude target,
-        phase, hold and conflicts, and the lowest speed flown in each phase into ``lowest``
-        (``control.PHASES``); returns how many conflicts there are in all."""
-        nb = self.neighbours
+        (``Brain.control_constants``: a team's are one config's): ``pose`` (east, north,
+        alt, yaw, speed) (N,) each, ``heat_c`` and ``airspeed`` (NaN: the ground speed's)
+        (N,). Writes each one's (roll, pitch, thrust) into ``command`` ((0, 0, 0) for the
+        others), its rows' altitude target, phase, hold and conflicts, and the lowest speed
+        flown in each phase into ``lowest`` (``control.PHASES``); returns how many
+        conflicts there are in all."""
+        nb, (p, box, homes, times) = self.neighbours, constants
         return team_step(
             p, active, *pose, t, heat_c, airspeed, box, homes, times, self.fire,
             self.augmentation, nb.table, nb.order, nb.count, nb.near_idx, nb.near_rows,

@@ -88,9 +88,8 @@ class Engine:
         #: the brains' control state (``team_control``)
         self.rows = TeamRows(self.n, max(cfg.team, self.n), m.grid.shape)
         self.brains = [Brain(i, cfg, first, p, rows=self.rows.row(i)) for i, p in enumerate(poses)]
-        self._team_step = team_step and self.brains[0]._one_call
-        self._params, self._box = self.brains[0]._params, self.brains[0]._box
-        self._homes, self._times = self.brains[0]._homes, self.brains[0]._times
+        self._team_step = team_step and self.brains[0].one_call
+        self._constants = self.brains[0].control_constants()  #: every brain's: one config
         self._airspeeds = np.full(self.n, math.nan)  #: the autopilots' (no wind: the poses')
         #: the lowest speed flown in each flight phase (``control.PHASES``) by the team step
         self._lowest = np.full(len(PHASES), math.inf)
@@ -141,9 +140,9 @@ class Engine:
         copy = aircraft.PlaneStates(*(np.array(a[:1]) for a in first))
         aircraft.step(copy, np.zeros(1), np.zeros(1), np.full(1, 0.7), self.plane, 0.1)
         if self._team_step:  # no UAV active: nothing of the team's state changes
-            self.rows.step(self._params, ~self._flying, first, 0.0, self.heat, self._airspeeds,
-                      self._box, self._homes, self._times, tuple(np.zeros((3, self.n))),
-                      self._lowest.copy())  # fmt: skip
+            self.rows.step(self._constants, ~self._flying, first, 0.0, self.heat,
+                           self._airspeeds, tuple(np.zeros((3, self.n))),
+                           self._lowest.copy())  # fmt: skip
 
     def _plan_losses(self, lost: dict[int, float], plane: str) -> None:
         if any(not 0 <= i < self.n for i in lost):
@@ -368,9 +367,8 @@ class Engine:
         p, rows = self.planes, self.rows
         self._commands = commands = (np.empty(self.n), np.empty(self.n), np.empty(self.n))
         conflicts = rows.step(
-            self._params, self._flying, (p.east_m, p.north_m, p.alt_m, p.yaw_rad, p.speed_m_s),
-            t, self.heat, self._airspeeds, self._box, self._homes, self._times, commands,
-            self._lowest,
+            self._constants, self._flying, (p.east_m, p.north_m, p.alt_m, p.yaw_rad, p.speed_m_s),
+            t, self.heat, self._airspeeds, commands, self._lowest,
         )  # fmt: skip
         if self._holds:
             poses = self._poses() if poses is None else poses
