@@ -43,6 +43,20 @@ def test_a_restarted_ground_base_resumes_the_same_mission_and_clock(tmp_path):
     assert {payload for _, key, payload in records if kind_of(key) == "mission"} == {first.payload}
 
 
+@pytest.mark.parametrize("up_s", [0.0, 0.5])
+def test_the_log_starts_with_the_announcement_once_however_soon_the_base_stops(
+    tmp_path, up_s
+) -> None:
+    """Stopped at once (the mesh has not handed its own announcement back yet) or after
+    the mesh has: the log holds the announcement, first, once."""
+    zenoh, log_path = f"tcp/127.0.0.1:{free_tcp_port()}", tmp_path / "m.mcap"
+    with GroundBase(SMALL, "m", 1, 1, zenoh, log_path) as base:
+        time.sleep(up_s)
+    records = list(mission_log.read(log_path))
+    assert kind_of(records[0][1]) == "mission"
+    assert [p for _, k, p in records if kind_of(k) == "mission"] == [base.payload]
+
+
 def test_a_mission_that_ended_or_a_log_without_one_cannot_be_resumed(tmp_path):
     zenoh, log_path = f"tcp/127.0.0.1:{free_tcp_port()}", tmp_path / "short.mcap"
     with GroundBase(SMALL, "short", 1, 1, zenoh, log_path, time_scale=50.0, duration_s=1.0):

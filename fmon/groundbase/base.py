@@ -32,6 +32,7 @@ from fmon.groundbase import foxglove
 from fmon.groundbase import log as mission_log
 from fmon.groundbase.log import MissionLog
 from fmon.mission import Mission
+from fmon.ports import zenoh_mesh
 from fmon.ports.clock import WallClock
 from fmon.ports.credentials import Credentials
 from fmon.ports.protocols import Clock
@@ -308,15 +309,23 @@ class GroundBase:
         self.refused_bytes = 0  #: of refused records written to the log
         self.unlogged = 0  #: refused records past the quota, counted only
 
-        def record(key: str, payload: bytes) -> None:
-            admitted = self.watch.see(key, payload)
+        own = zenoh_mesh.key(mission_id, "mission")
+
+        def record(k: str, payload: bytes) -> None:
+            if k == own and payload == self.payload:
+                return  # our own announcement, back from the mesh: in the log already
+            admitted = self.watch.see(k, payload)
             if not admitted:
                 if self.refused_bytes + len(payload) > REFUSED_LOG_QUOTA_BYTES:
                     self.unlogged += 1
                     return
                 self.refused_bytes += len(payload)
-            self.log.write(time.time(), key, payload, view=admitted)
+            self.log.write(time.time(), k, payload, view=admitted)
 
+        # the log starts with the announcement, whenever the mesh hands it back (a base
+        # stopped at once, on a loaded machine, had logged nothing to resume from)
+        self.watch.see(own, self.payload)
+        self.log.write(time.time(), own, self.payload, view=True)
         self.mesh.subscribe("**", record)
         self.mesh.serve("mission", lambda: self.payload)
         self.mesh.put(self.payload, "mission")
