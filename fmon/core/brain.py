@@ -32,7 +32,7 @@ from fmon.core.map_sync import MapSync
 from fmon.core.messages import FireDelta, MapSnapshot, UavState, delta_ids
 from fmon.core.neighbourhood import Neighbourhood, StateBlock
 from fmon.core.roles import Roles
-from fmon.core.team_control import BrainRows, TeamRows
+from fmon.core.team_control import BrainRows, ControlConstants, TeamRows
 from fmon.core.warm_up import step_kernels
 
 
@@ -53,15 +53,6 @@ class Observation:
     snapshots: list[MapSnapshot] = field(default_factory=list)  #: peers' whole maps
     #: the autopilot's airspeed where it differs from the pose's ground speed (wind)
     airspeed_m_s: float | None = None
-
-
-class ControlConstants(NamedTuple):
-    """A brain's constants for its control step (``Brain.control_constants``)."""
-
-    params: npt.NDArray[np.float64]  #: ``control.params``
-    box: npt.NDArray[np.float64]  #: the box fence (4,), or empty
-    homes: npt.NDArray[np.float64]  #: (H, 2) the team's homes (the failsafe's)
-    times: npt.NDArray[np.float64]  #: the RVO horizon's sample times
 
 
 class StepOutput(NamedTuple):

@@ -17,7 +17,7 @@ Pure: numpy, numba and math only.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -26,10 +26,16 @@ import numpy.typing as npt
 from fmon.core import control
 from fmon.core.neighbourhood import TableRows, _silent_table
 
-if TYPE_CHECKING:
-    from fmon.core.brain import ControlConstants
-
 _jit = numba.njit(cache=True, nogil=True)
+
+
+class ControlConstants(NamedTuple):
+    """A brain's constants for its control step (``Brain.control_constants``)."""
+
+    params: npt.NDArray[np.float64]  #: ``control.params``
+    box: npt.NDArray[np.float64]  #: the box fence (4,), or empty
+    homes: npt.NDArray[np.float64]  #: (H, 2) the team's homes (the failsafe's)
+    times: npt.NDArray[np.float64]  #: the RVO horizon's sample times
 
 
 class BrainRows(NamedTuple):

@@ -21,6 +21,7 @@ import shapely
 
 from fmon.core import aircraft, failsafe, fire_spread, messages, metrics, navigator, sensing
 from fmon.core.brain import Brain, Observation, Pose, own_maps
+from fmon.core.brain_config import BrainConfig
 from fmon.core.cadence import Cadence, Inbox, observe
 from fmon.core.control import PHASES
 from fmon.core.fire_map import FireMaps
@@ -84,15 +85,7 @@ class Engine:
         self.plane = cfg.limits
         speed = float(cfg.limits.steady_speed(0.7))
         poses = start_poses(m, self.n, speed)
-        first = own_maps(cfg, self.world.on_fire)
-        #: the brains' control state (``team_control``)
-        self.rows = TeamRows(self.n, max(cfg.team, self.n), m.grid.shape)
-        self.brains = [Brain(i, cfg, first, p, rows=self.rows.row(i)) for i, p in enumerate(poses)]
-        self._team_step = team_step and self.brains[0].one_call
-        self._constants = self.brains[0].control_constants()  #: every brain's: one config
-        self._airspeeds = np.full(self.n, math.nan)  #: the autopilots' (no wind: the poses')
-        #: the lowest speed flown in each flight phase (``control.PHASES``) by the team step
-        self._lowest = np.full(len(PHASES), math.inf)
+        self._make_brains(cfg, poses, team_step)
         self.disagreement = self._watch_maps()
         columns = zip(Pose._fields, zip(*poses, strict=True), strict=True)
         self.planes = aircraft.PlaneStates(**{k: np.array(v) for k, v in columns})
@@ -121,6 +114,18 @@ class Engine:
         self._all = np.arange(self.n)  #: every UAV
         self._obs = [Observation(0.0, p) for p in poses]  #: each brain's, filled every step
         self._warm_up()
+
+    def _make_brains(self, cfg: BrainConfig, poses: list[Pose], team_step: bool) -> None:
+        """The brains, on their rows of the team's control state (``team_control``), and
+        what the team's call reads beside them."""
+        first = own_maps(cfg, self.world.on_fire)
+        self.rows = TeamRows(self.n, max(cfg.team, self.n), self.m.grid.shape)
+        self.brains = [Brain(i, cfg, first, p, rows=self.rows.row(i)) for i, p in enumerate(poses)]
+        self._team_step = team_step and self.brains[0].one_call
+        self._constants = self.brains[0].control_constants()  #: every brain's: one config
+        self._airspeeds = np.full(self.n, math.nan)  #: the autopilots' (no wind: the poses')
+        #: the lowest speed flown in each flight phase (``control.PHASES``) by the team step
+        self._lowest = np.full(len(PHASES), math.inf)
 
     def _warm_up(self) -> None:
         """The engine's own kernels (the states' block, the metrics, the camera, the
