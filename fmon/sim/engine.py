@@ -255,7 +255,7 @@ class Engine:
     def _second(self, t: float, series: list[dict[str, float]], tracks: dict[str, list]) -> None:
         """Once a simulated second: the metrics' sample, the tracks, the seconds any VA
         spent in the true augmentation map and any UAV over true fire."""
-        vas = np.array([b.va for b in self.brains])
+        vas = self.rows.va.copy()  # every brain's VA, in its row
         live_vas = self._vas(vas)
         if self.truth.in_augmentation(live_vas).any():
             self.va_in_augmentation_s += 1.0
@@ -293,7 +293,7 @@ class Engine:
     def _vas(self, vas: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float64]:
         """(L, 2): the VAs of the UAVs still in the mission (of ``vas`` if given, (N, 2))."""
         if vas is None:
-            vas = np.array([b.va for b in self.brains])
+            vas = self.rows.va.copy()
         return vas if self.live is None else vas[self.live]
 
     def _leave(self, t: float) -> None:
