@@ -311,9 +311,7 @@ class GroundBase:
 
         own = zenoh_mesh.key(mission_id, "mission")
 
-        def record(k: str, payload: bytes) -> None:
-            if k == own and payload == self.payload:
-                return  # our own announcement, back from the mesh: in the log already
+        def log_one(k: str, payload: bytes) -> None:
             admitted = self.watch.see(k, payload)
             if not admitted:
                 if self.refused_bytes + len(payload) > REFUSED_LOG_QUOTA_BYTES:
@@ -322,10 +320,13 @@ class GroundBase:
                 self.refused_bytes += len(payload)
             self.log.write(time.time(), k, payload, view=admitted)
 
+        def record(k: str, payload: bytes) -> None:
+            if not (k == own and payload == self.payload):  # ours, back from the mesh
+                log_one(k, payload)
+
         # the log starts with the announcement, whenever the mesh hands it back (a base
         # stopped at once, on a loaded machine, had logged nothing to resume from)
-        self.watch.see(own, self.payload)
-        self.log.write(time.time(), own, self.payload, view=True)
+        log_one(own, self.payload)
         self.mesh.subscribe("**", record)
         self.mesh.serve("mission", lambda: self.payload)
         self.mesh.put(self.payload, "mission")
